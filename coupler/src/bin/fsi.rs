@@ -1,0 +1,108 @@
+//! `fsi`: the one entry point (started by the `./fsi` script at the repository root, which
+//! builds the workspace first).
+//!
+//! * `fsi verify <area>` and `fsi bench <area>` hand over to the executable that owns the
+//!   area, which writes `results/verify/<area>.json` or `results/bench/<area>.json`.
+//! * `fsi run [CASE]` starts the three participants of a coupled run.
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::{Command, ExitCode};
+
+#[derive(Parser)]
+#[command(
+    name = "fsi",
+    version,
+    about = "Wave-ice fluid-structure co-simulation: run, verify, benchmark"
+)]
+struct Cli {
+    /// Folder under which `verify/`, `bench/` and run folders are written.
+    #[arg(long, global = true, default_value = "results")]
+    results: PathBuf,
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Run the verification cases of one area and write results/verify/<area>.json.
+    Verify {
+        /// One of: solid, fluid, coupling, theory.
+        area: String,
+        /// Further arguments for the area's executable (e.g. `--quick`).
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
+    /// Run the benchmark of one area and write results/bench/<area>.json.
+    Bench {
+        /// One of: solid, fluid, coupling.
+        area: String,
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
+}
+
+/// Which executable owns each verification/benchmark area.
+const AREAS: &[(&str, &str)] = &[
+    ("solid", "solid-solver"),
+    ("fluid", "fluid-solver"),
+    ("coupling", "coupler"),
+    ("theory", "wave-analysis"),
+];
+
+fn owner(area: &str) -> Result<&'static str, String> {
+    AREAS
+        .iter()
+        .find(|(a, _)| *a == area)
+        .map(|(_, exe)| *exe)
+        .ok_or_else(|| {
+            let names: Vec<_> = AREAS.iter().map(|(a, _)| *a).collect();
+            format!("unknown area '{area}'; allowed: {}", names.join(", "))
+        })
+}
+
+/// Runs `<owner> <verb> --out <results>/<verb>/<area>.json [args...]` from the folder of this
+/// executable and returns its exit status.
+fn delegate(
+    verb: &str,
+    area: &str,
+    args: &[String],
+    results: &std::path::Path,
+) -> Result<ExitCode, String> {
+    let exe_name = owner(area)?;
+    let here = std::env::current_exe().map_err(|e| format!("cannot locate fsi executable: {e}"))?;
+    let exe = here.with_file_name(exe_name);
+    let out = results.join(verb).join(format!("{area}.json"));
+    let status = Command::new(&exe)
+        .arg(verb)
+        .arg("--out")
+        .arg(&out)
+        .args(args)
+        .status()
+        .map_err(|e| format!("cannot start {}: {e}", exe.display()))?;
+    if status.success() {
+        eprintln!("fsi: wrote {}", out.display());
+        Ok(ExitCode::SUCCESS)
+    } else {
+        Err(format!(
+            "{exe_name} {verb} failed ({status}); entries written so far are in {}",
+            out.display()
+        ))
+    }
+}
+
+fn main() -> ExitCode {
+    ipc_schema::logging::init();
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Cmd::Verify { area, args } => delegate("verify", area, args, &cli.results),
+        Cmd::Bench { area, args } => delegate("bench", area, args, &cli.results),
+    };
+    match result {
+        Ok(code) => code,
+        Err(msg) => {
+            eprintln!("fsi: error: {msg}");
+            ExitCode::FAILURE
+        }
+    }
+}

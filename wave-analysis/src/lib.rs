@@ -1,0 +1,2 @@
+//! Wave analysis (energy, R, T, overwash, vibration amplitude) and linear hydroelastic theory
+//! (paper sections 3.1–3.3).
