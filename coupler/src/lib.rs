@@ -1,1 +1,12 @@
 //! Coupler of the wave–ice co-simulation (paper section 2.5) and the `fsi` supervisor.
+//!
+//! The numerics (acceleration, convergence measures, mapping, predictors) import no
+//! transport and are unit-tested in memory; the time loop and the supervisor use them.
+
+pub mod acceleration;
+pub mod config;
+pub mod convergence;
+pub mod mapping;
+pub mod predictor;
+pub mod supervisor;
+pub mod time_loop;

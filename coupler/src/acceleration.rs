@@ -1,0 +1,1 @@
+//! Coupling numerics: acceleration (see the crate documentation).

@@ -1,0 +1,1 @@
+//! The `[coupling]` section of a case file.

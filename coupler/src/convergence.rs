@@ -1,0 +1,1 @@
+//! Coupling numerics: convergence (see the crate documentation).

@@ -1,0 +1,1 @@
+//! Coupling numerics: mapping (see the crate documentation).

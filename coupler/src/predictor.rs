@@ -1,0 +1,1 @@
+//! Coupling numerics: predictor (see the crate documentation).

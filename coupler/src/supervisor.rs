@@ -1,0 +1,1 @@
+//! Supervision of the three participant processes started by `fsi run`.

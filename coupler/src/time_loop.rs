@@ -1,0 +1,1 @@
+//! The coupled time loop: serial implicit Dirichlet–Neumann iterations.
