@@ -10,3 +10,4 @@ pub mod mapping;
 pub mod predictor;
 pub mod supervisor;
 pub mod time_loop;
+pub mod verify;

@@ -40,6 +40,16 @@ enum Cmd {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
+    /// Analyse a finished run folder: R, T, overwash depth, vibration amplitudes, plots.
+    Analyse {
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
+    /// Linear thin-plate theory for a case: R, T, plate displacement, wavelengths.
+    Theory {
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
 }
 
 /// Which executable owns each verification/benchmark area.
@@ -61,6 +71,27 @@ fn owner(area: &str) -> Result<&'static str, String> {
         })
 }
 
+/// The sibling executable `name` in the folder of this one.
+fn sibling(name: &str) -> Result<PathBuf, String> {
+    let here = std::env::current_exe().map_err(|e| format!("cannot locate fsi executable: {e}"))?;
+    Ok(here.with_file_name(name))
+}
+
+/// Runs `<exe> <verb> [args...]` and maps its exit status.
+fn pass_through(exe_name: &str, verb: &str, args: &[String]) -> Result<ExitCode, String> {
+    let exe = sibling(exe_name)?;
+    let status = Command::new(&exe)
+        .arg(verb)
+        .args(args)
+        .status()
+        .map_err(|e| format!("cannot start {}: {e}", exe.display()))?;
+    if status.success() {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        Err(format!("{exe_name} {verb} failed ({status})"))
+    }
+}
+
 /// Runs `<owner> <verb> --out <results>/<verb>/<area>.json [args...]` from the folder of this
 /// executable and returns its exit status.
 fn delegate(
@@ -70,8 +101,7 @@ fn delegate(
     results: &std::path::Path,
 ) -> Result<ExitCode, String> {
     let exe_name = owner(area)?;
-    let here = std::env::current_exe().map_err(|e| format!("cannot locate fsi executable: {e}"))?;
-    let exe = here.with_file_name(exe_name);
+    let exe = sibling(exe_name)?;
     let out = results.join(verb).join(format!("{area}.json"));
     let status = Command::new(&exe)
         .arg(verb)
@@ -97,6 +127,8 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Cmd::Verify { area, args } => delegate("verify", area, args, &cli.results),
         Cmd::Bench { area, args } => delegate("bench", area, args, &cli.results),
+        Cmd::Analyse { args } => pass_through("wave-analysis", "analyse", args),
+        Cmd::Theory { args } => pass_through("wave-analysis", "theory", args),
     };
     match result {
         Ok(code) => code,

@@ -1,0 +1,1 @@
+//! Verification entries of the coupling numerics (`./fsi verify coupling`): mapping and acceleration on problems with known answers.
