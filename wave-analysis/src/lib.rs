@@ -1,2 +1,4 @@
 //! Wave analysis (energy, R, T, overwash, vibration amplitude) and linear hydroelastic theory
 //! (paper sections 3.1–3.3).
+
+pub mod dispersion;

@@ -1,0 +1,652 @@
+//! Dispersion relations of linear water waves in water of finite depth.
+//!
+//! * Open water: ω² = g k tanh(k h); its evanescent modes k = i κ with κ tan(κ h) = −ω²/g.
+//! * Flexural-gravity waves under a floating thin elastic plate (zero draft, plate inertia):
+//!   (D k⁴ + ρ_w g − ρ_i t ω²) k tanh(k h) = ρ_w ω², D = E t³ / (12 (1 − ν²)).
+//!   Besides the propagating root k₀ > 0 it has two complex roots with positive real part
+//!   (±a + i b, b > 0, when written with Im k > 0) and infinitely many imaginary ones.
+//!
+//! Roots are returned in the convention of waves e^{i(k x − ω t)}: decaying modes have
+//! Im k > 0 so that e^{i k x} decays for x → +∞.
+
+use num_complex::Complex64;
+use std::f64::consts::PI;
+
+/// Errors of the root finders (bad parameters; a root finder that did not converge).
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum DispersionError {
+    #[error("{name} = {value} is not allowed: {allowed}")]
+    BadParameter {
+        name: &'static str,
+        value: f64,
+        allowed: &'static str,
+    },
+    #[error("{what} did not converge: {detail}")]
+    NoConvergence { what: &'static str, detail: String },
+}
+
+fn positive(name: &'static str, value: f64) -> Result<f64, DispersionError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(DispersionError::BadParameter {
+            name,
+            value,
+            allowed: "a finite number > 0",
+        })
+    }
+}
+
+/// Real propagating wavenumber k (1/m) of open water: the root of ω² = g k tanh(k h).
+///
+/// `depth = f64::INFINITY` gives the deep-water k = ω²/g. Robust for every k h: with
+/// x = ω² h / g and y = k h, the root of y tanh y = x lies in [max(x, √x), x / tanh(max(x, √x))]
+/// (since tanh y < 1 and tanh y < y), and a Newton iteration is kept inside that bracket.
+/// Panics never; for invalid input (non-positive or non-finite ω, g; non-positive depth) it
+/// returns NaN — use [`try_open_water_wavenumber`] for an error message.
+pub fn open_water_wavenumber(omega: f64, depth: f64, g: f64) -> f64 {
+    try_open_water_wavenumber(omega, depth, g).unwrap_or(f64::NAN)
+}
+
+/// [`open_water_wavenumber`] with errors that name the bad parameter.
+pub fn try_open_water_wavenumber(omega: f64, depth: f64, g: f64) -> Result<f64, DispersionError> {
+    let omega = positive("omega", omega)?;
+    let g = positive("g", g)?;
+    if depth == f64::INFINITY {
+        return Ok(omega * omega / g);
+    }
+    let h = positive("depth", depth)?;
+    let x = omega * omega * h / g;
+    let y = solve_y_tanh_y(x)?;
+    Ok(y / h)
+}
+
+/// Root y > 0 of y tanh(y) = x (x > 0), bracketed Newton.
+fn solve_y_tanh_y(x: f64) -> Result<f64, DispersionError> {
+    let mut lo = x.max(x.sqrt());
+    let mut hi = x / lo.tanh();
+    if hi <= lo {
+        return Ok(lo);
+    }
+    // Eckart's approximation as the first guess, clipped into the bracket.
+    let mut y = (x / x.tanh().sqrt()).clamp(lo, hi);
+    for _ in 0..200 {
+        let t = y.tanh();
+        let f = y * t - x;
+        if f == 0.0 {
+            return Ok(y);
+        }
+        if f > 0.0 {
+            hi = y;
+        } else {
+            lo = y;
+        }
+        let df = t + y * (1.0 - t * t);
+        let mut next = y - f / df;
+        if !(next > lo && next < hi) {
+            next = 0.5 * (lo + hi);
+        }
+        if (next - y).abs() <= 1e-15 * y.max(1e-300) || hi - lo <= 4.0 * f64::EPSILON * hi {
+            return Ok(next);
+        }
+        y = next;
+    }
+    Err(DispersionError::NoConvergence {
+        what: "open-water wavenumber",
+        detail: format!("y tanh y = {x}"),
+    })
+}
+
+/// Open-water wavelength λ = 2π / k (m).
+pub fn open_water_wavelength(omega: f64, depth: f64, g: f64) -> f64 {
+    2.0 * PI / open_water_wavenumber(omega, depth, g)
+}
+
+/// Group velocity c_g = (ω / k) (1/2) (1 + 2 k h / sinh(2 k h)) of open water (m/s).
+pub fn open_water_group_velocity(omega: f64, depth: f64, g: f64) -> f64 {
+    let k = open_water_wavenumber(omega, depth, g);
+    let kh2 = 2.0 * k * depth;
+    let n = if kh2 > 700.0 || depth == f64::INFINITY {
+        0.5
+    } else {
+        0.5 * (1.0 + kh2 / kh2.sinh())
+    };
+    n * omega / k
+}
+
+/// The first `n` evanescent open-water roots κ_m (1/m), m = 1..n: κ tan(κ h) = −ω²/g with
+/// κ_m in ((m − ½)π/h, mπ/h). The modes are k = i κ_m (decaying as e^{−κ x}).
+pub fn open_water_evanescent(
+    omega: f64,
+    depth: f64,
+    g: f64,
+    n: usize,
+) -> Result<Vec<f64>, DispersionError> {
+    let omega = positive("omega", omega)?;
+    let g = positive("g", g)?;
+    let h = positive("depth", depth)?;
+    let x = omega * omega * h / g;
+    (1..=n)
+        .map(|m| {
+            // f(y) = y sin y + x cos y changes sign exactly once on ((m-1/2)π, mπ).
+            let f = |y: f64| y * y.sin() + x * y.cos();
+            let df = |y: f64| y.sin() + y * y.cos() - x * y.sin();
+            bracketed_newton(f, df, (m as f64 - 0.5) * PI, m as f64 * PI)
+                .map(|y| y / h)
+                .ok_or_else(|| DispersionError::NoConvergence {
+                    what: "open-water evanescent root",
+                    detail: format!("mode {m}, ω²h/g = {x}"),
+                })
+        })
+        .collect()
+}
+
+/// Newton's method kept inside [a, b] where f(a), f(b) have opposite signs (bisection
+/// whenever Newton would leave the bracket).
+fn bracketed_newton(
+    f: impl Fn(f64) -> f64,
+    df: impl Fn(f64) -> f64,
+    a: f64,
+    b: f64,
+) -> Option<f64> {
+    let (mut lo, mut hi) = (a, b);
+    let flo = f(lo);
+    let fhi = f(hi);
+    if flo == 0.0 {
+        return Some(lo);
+    }
+    if fhi == 0.0 {
+        return Some(hi);
+    }
+    if flo.signum() == fhi.signum() {
+        return None;
+    }
+    let rising = fhi > 0.0;
+    let mut y = 0.5 * (lo + hi);
+    for _ in 0..300 {
+        let fy = f(y);
+        if fy == 0.0 {
+            return Some(y);
+        }
+        if (fy > 0.0) == rising {
+            hi = y;
+        } else {
+            lo = y;
+        }
+        let mut next = y - fy / df(y);
+        if !(next > lo && next < hi) {
+            next = 0.5 * (lo + hi);
+        }
+        if (next - y).abs() <= 1e-15 * y.abs().max(1e-300)
+            || hi - lo <= 4.0 * f64::EPSILON * hi.abs()
+        {
+            return Some(next);
+        }
+        y = next;
+    }
+    None
+}
+
+/// A floating thin elastic plate (zero draft) on water: all SI units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plate {
+    /// Young's modulus E (Pa).
+    pub youngs_modulus: f64,
+    /// Poisson's ratio ν (–).
+    pub poisson: f64,
+    /// Ice density ρ_i (kg/m³).
+    pub density: f64,
+    /// Thickness t (m).
+    pub thickness: f64,
+}
+
+impl Plate {
+    /// Flexural rigidity D = E t³ / (12 (1 − ν²)) (N m).
+    pub fn rigidity(&self) -> f64 {
+        self.youngs_modulus * self.thickness.powi(3) / (12.0 * (1.0 - self.poisson * self.poisson))
+    }
+
+    /// Mass per unit area m = ρ_i t (kg/m²).
+    pub fn mass(&self) -> f64 {
+        self.density * self.thickness
+    }
+}
+
+/// Parameters of the flexural-gravity dispersion relation
+/// (D k⁴ + ρ_w g − m ω²) k tanh(k h) = ρ_w ω².
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlexuralGravity {
+    /// Flexural rigidity D (N m).
+    pub rigidity: f64,
+    /// Plate mass per unit area m = ρ_i t (kg/m²).
+    pub mass: f64,
+    /// Water density ρ_w (kg/m³).
+    pub rho_w: f64,
+    /// Gravitational acceleration g (m/s²).
+    pub g: f64,
+    /// Water depth under the plate h (m).
+    pub depth: f64,
+    /// Angular frequency ω (rad/s).
+    pub omega: f64,
+}
+
+/// tanh of a complex number without overflow for large |Re z|.
+pub(crate) fn ctanh(z: Complex64) -> Complex64 {
+    if z.re > 20.0 {
+        Complex64::new(1.0, 0.0)
+    } else if z.re < -20.0 {
+        Complex64::new(-1.0, 0.0)
+    } else {
+        z.tanh()
+    }
+}
+
+impl FlexuralGravity {
+    pub fn new(plate: &Plate, rho_w: f64, g: f64, depth: f64, omega: f64) -> Self {
+        FlexuralGravity {
+            rigidity: plate.rigidity(),
+            mass: plate.mass(),
+            rho_w,
+            g,
+            depth,
+            omega,
+        }
+    }
+
+    fn validate(&self) -> Result<(), DispersionError> {
+        positive("omega", self.omega)?;
+        positive("g", self.g)?;
+        positive("rho_w", self.rho_w)?;
+        positive("depth", self.depth)?;
+        if !(self.rigidity.is_finite() && self.rigidity >= 0.0) {
+            return Err(DispersionError::BadParameter {
+                name: "rigidity",
+                value: self.rigidity,
+                allowed: "a finite number >= 0",
+            });
+        }
+        if !(self.mass.is_finite() && self.mass >= 0.0) {
+            return Err(DispersionError::BadParameter {
+                name: "mass",
+                value: self.mass,
+                allowed: "a finite number >= 0",
+            });
+        }
+        let a = self.restoring();
+        if a <= 0.0 {
+            return Err(DispersionError::BadParameter {
+                name: "mass",
+                value: self.mass,
+                allowed: "m ω² < ρ_w g (a plate so heavy or a wave so short that buoyancy no longer restores it is not modelled)",
+            });
+        }
+        Ok(())
+    }
+
+    /// ρ_w g − m ω² (Pa/m).
+    fn restoring(&self) -> f64 {
+        self.rho_w * self.g - self.mass * self.omega * self.omega
+    }
+
+    /// Residual of the dispersion relation scaled by ρ_w ω²:
+    /// f(k) = (D k⁴ + ρ_w g − m ω²) k tanh(k h) / (ρ_w ω²) − 1.
+    pub fn residual(&self, k: Complex64) -> Complex64 {
+        let w2 = self.rho_w * self.omega * self.omega;
+        (self.rigidity * k.powi(4) + self.restoring()) * k * ctanh(k * self.depth) / w2 - 1.0
+    }
+
+    fn residual_and_derivative(&self, k: Complex64) -> (Complex64, Complex64) {
+        let w2 = self.rho_w * self.omega * self.omega;
+        let h = self.depth;
+        let t = ctanh(k * h);
+        let p = self.rigidity * k.powi(4) + self.restoring();
+        let dp = 4.0 * self.rigidity * k.powi(3);
+        let f = p * k * t / w2 - 1.0;
+        let df = (dp * k * t + p * t + p * k * h * (1.0 - t * t)) / w2;
+        (f, df)
+    }
+
+    /// Propagating root k₀ > 0 (1/m). F(k) = (D k⁴ + a) k tanh(k h) − ρ_w ω² increases
+    /// monotonically from −ρ_w ω² for a = ρ_w g − m ω² > 0: one bracketed root.
+    pub fn propagating(&self) -> Result<f64, DispersionError> {
+        self.validate()?;
+        let w2 = self.rho_w * self.omega * self.omega;
+        let (d, a, h) = (self.rigidity, self.restoring(), self.depth);
+        let f = |k: f64| (d * k.powi(4) + a) * k * (k * h).tanh() - w2;
+        let df = |k: f64| {
+            let t = (k * h).tanh();
+            4.0 * d * k.powi(4) * t + (d * k.powi(4) + a) * (t + k * h * (1.0 - t * t))
+        };
+        // Upper bound: the open-water root of the lighter relation a k tanh(kh) = ρ_w ω².
+        let hi0 = solve_y_tanh_y(w2 * h / a)? / h;
+        let mut hi = hi0 * 1.0000001 + 1e-12;
+        let mut lo = 0.0;
+        // The root is ≤ hi0 since D k⁴ ≥ 0; widen only if rounding says otherwise.
+        while f(hi) < 0.0 {
+            lo = hi;
+            hi *= 2.0;
+        }
+        bracketed_newton(f, df, lo, hi).ok_or_else(|| DispersionError::NoConvergence {
+            what: "flexural-gravity propagating root",
+            detail: format!("{self:?}"),
+        })
+    }
+
+    /// Flexural-gravity wavelength 2π / k₀ (m).
+    pub fn wavelength(&self) -> Result<f64, DispersionError> {
+        Ok(2.0 * PI / self.propagating()?)
+    }
+
+    /// The two complex roots with Im k > 0 (the pair ±a + i b; returned as [a + i b, −a + i b]
+    /// with a > 0). Found by Newton from the deep-water quintic D k⁵ + (ρ_w g − m ω²) k −
+    /// ρ_w ω² = 0, followed in depth from deep water (where tanh k h = 1 to rounding) down to
+    /// the actual depth. Requires D > 0.
+    pub fn complex_pair(&self) -> Result<[Complex64; 2], DispersionError> {
+        self.validate()?;
+        if self.rigidity <= 0.0 {
+            return Err(DispersionError::BadParameter {
+                name: "rigidity",
+                value: self.rigidity,
+                allowed: "D > 0 for the complex roots",
+            });
+        }
+        let fail = |detail: String| DispersionError::NoConvergence {
+            what: "flexural-gravity complex root",
+            detail,
+        };
+        // Deep-water quintic in the scaled variable z = k ℓ, ℓ = (D/a)^{1/4}:
+        // z⁵ + z − s = 0, s = ρ_w ω² ℓ / a.
+        let a = self.restoring();
+        let ell = (self.rigidity / a).powf(0.25);
+        let s = self.rho_w * self.omega * self.omega * ell / a;
+        let quintic = |z: Complex64| (z.powi(5) + z - s, 5.0 * z.powi(4) + 1.0);
+        let z = quintic_upper_root(s).ok_or_else(|| fail(format!("quintic z⁵ + z = {s}")))?;
+        let z = newton_complex(quintic, z, 1e-14, 50).unwrap_or(z);
+        // Continue in depth: start where Re(k) h ≥ 20.
+        let mut k = z / ell;
+        let h_target = self.depth;
+        let h_start = (20.0 / k.re).max(h_target);
+        let steps = if h_start > h_target {
+            ((h_start / h_target).ln() / 0.05).ceil() as usize
+        } else {
+            0
+        };
+        let mut this = *self;
+        for i in 0..=steps {
+            let frac = if steps == 0 {
+                1.0
+            } else {
+                i as f64 / steps as f64
+            };
+            this.depth = h_start * (h_target / h_start).powf(frac);
+            k = newton_complex(|k| this.residual_and_derivative(k), k, 1e-13, 100)
+                .ok_or_else(|| fail(format!("continuation at depth {} m", this.depth)))?;
+        }
+        if !(k.re > 0.0 && k.im > 0.0) {
+            return Err(fail(format!("continuation ended at {k}")));
+        }
+        Ok([k, Complex64::new(-k.re, k.im)])
+    }
+
+    /// The first `n` imaginary roots k = i κ_m (κ_m > 0, 1/m):
+    /// κ tan(κ h) = −ρ_w ω² / (D κ⁴ + ρ_w g − m ω²). Each interval ((m − ½)π/h, mπ/h) is
+    /// searched for sign changes on a fine grid, so a root is not missed if two share it.
+    pub fn imaginary(&self, n: usize) -> Result<Vec<f64>, DispersionError> {
+        self.validate()?;
+        let w2 = self.rho_w * self.omega * self.omega;
+        let (d, a, h) = (self.rigidity, self.restoring(), self.depth);
+        // g(κ) = (D κ⁴ + a) κ sin(κh) + ρ_w ω² cos(κh): finite, zero where the relation holds.
+        let f = |q: f64| (d * q.powi(4) + a) * q * (q * h).sin() + w2 * (q * h).cos();
+        let df = |q: f64| {
+            let (s, c) = (q * h).sin_cos();
+            (5.0 * d * q.powi(4) + a) * s + (d * q.powi(4) + a) * q * h * c - w2 * h * s
+        };
+        let mut roots = Vec::with_capacity(n);
+        let mut m = 1usize;
+        while roots.len() < n {
+            let a0 = (m as f64 - 0.5) * PI / h;
+            let b0 = m as f64 * PI / h;
+            const GRID: usize = 16;
+            let mut found = 0;
+            for j in 0..GRID {
+                let lo = a0 + (b0 - a0) * j as f64 / GRID as f64;
+                let hi = a0 + (b0 - a0) * (j + 1) as f64 / GRID as f64;
+                if f(lo).signum() != f(hi).signum() || f(hi) == 0.0 {
+                    let r = bracketed_newton(f, df, lo, hi).ok_or_else(|| {
+                        DispersionError::NoConvergence {
+                            what: "flexural-gravity imaginary root",
+                            detail: format!("interval {m}"),
+                        }
+                    })?;
+                    if roots.len() < n {
+                        roots.push(r);
+                    }
+                    found += 1;
+                }
+            }
+            if found != 1 {
+                tracing::warn!(
+                    interval = m,
+                    found,
+                    "flexural-gravity relation: unusual number of imaginary roots in ((m-1/2)π/h, mπ/h)"
+                );
+            }
+            m += 1;
+            if m > 10 * n + 10 {
+                return Err(DispersionError::NoConvergence {
+                    what: "flexural-gravity imaginary roots",
+                    detail: format!("only {} of {n} found", roots.len()),
+                });
+            }
+        }
+        Ok(roots)
+    }
+}
+
+/// The root of z⁵ + z − s = 0 (s > 0) with Re z > 0, Im z > 0, by Durand–Kerner iteration
+/// for all five roots.
+fn quintic_upper_root(s: f64) -> Option<Complex64> {
+    let p = |z: Complex64| z.powi(5) + z - s;
+    let radius = 1.0 + s.abs().max(1.0);
+    let seed = Complex64::from_polar(1.0, 0.4);
+    let mut z: Vec<Complex64> = (0..5).map(|i| seed.powi(i) * radius * 0.5).collect();
+    for _ in 0..500 {
+        let mut change = 0.0f64;
+        for i in 0..5 {
+            let mut den = Complex64::new(1.0, 0.0);
+            for j in 0..5 {
+                if i != j {
+                    den *= z[i] - z[j];
+                }
+            }
+            let dz = p(z[i]) / den;
+            z[i] -= dz;
+            change = change.max(dz.norm() / z[i].norm().max(1e-300));
+        }
+        if change < 1e-15 {
+            break;
+        }
+    }
+    z.into_iter()
+        .filter(|z| z.re > 0.0 && z.im > 1e-9 * z.norm() && p(*z).norm() < 1e-8 * (1.0 + s))
+        .max_by(|a, b| a.im.total_cmp(&b.im))
+}
+
+/// Newton's method for a complex function with damping (step halved while |f| grows).
+fn newton_complex(
+    f: impl Fn(Complex64) -> (Complex64, Complex64),
+    mut z: Complex64,
+    tol: f64,
+    max_iter: usize,
+) -> Option<Complex64> {
+    let (mut fz, mut dfz) = f(z);
+    for _ in 0..max_iter {
+        if !(fz.norm().is_finite() && dfz.norm() > 0.0) {
+            return None;
+        }
+        let step = fz / dfz;
+        let mut lambda = 1.0;
+        let mut accepted = false;
+        for _ in 0..30 {
+            let trial = z - step * lambda;
+            let (ft, dft) = f(trial);
+            if ft.norm().is_finite() && ft.norm() < fz.norm() * (1.0 - 1e-4 * lambda) {
+                z = trial;
+                fz = ft;
+                dfz = dft;
+                accepted = true;
+                break;
+            }
+            lambda *= 0.5;
+        }
+        if step.norm() * lambda <= tol * z.norm().max(1e-300) || fz.norm() < 1e-15 {
+            return Some(z);
+        }
+        if !accepted {
+            // No decrease possible: at the root to rounding if the residual is tiny.
+            return (fz.norm() < 1e-10).then_some(z);
+        }
+    }
+    (fz.norm() < 1e-10).then_some(z)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const G: f64 = 9.81;
+
+    fn residual_open(omega: f64, k: f64, h: f64) -> f64 {
+        (G * k * (k * h).tanh() - omega * omega) / (omega * omega)
+    }
+
+    #[test]
+    fn open_water_root_satisfies_relation_for_all_kh() {
+        // From very shallow (kh ~ 1e-4) to very deep (kh ~ 1e4).
+        for &h in &[1e-4, 1e-2, 0.1, 0.3, 0.9, 5.0, 100.0, 1e4] {
+            for &period in &[0.3, 0.7, 1.0, 2.0, 10.0, 60.0] {
+                let omega = 2.0 * PI / period;
+                let k = open_water_wavenumber(omega, h, G);
+                assert!(k > 0.0 && k.is_finite(), "h={h} T={period}");
+                assert!(residual_open(omega, k, h).abs() < 1e-13, "h={h} T={period}");
+            }
+        }
+    }
+
+    #[test]
+    fn open_water_limits() {
+        let omega = 2.0 * PI / 0.8;
+        let deep = open_water_wavenumber(omega, 1e3, G);
+        assert!((deep - omega * omega / G).abs() < 1e-12 * deep);
+        assert_eq!(
+            open_water_wavenumber(omega, f64::INFINITY, G),
+            omega * omega / G
+        );
+        let h = 1e-5;
+        let shallow = open_water_wavenumber(omega, h, G);
+        assert!((shallow - omega / (G * h).sqrt()).abs() < 1e-3 * shallow);
+    }
+
+    #[test]
+    fn open_water_wavelengths_of_reference_tanks() {
+        // linear_water_waves.json: waves2Foam waveFlume (h 0.4 m, T 2 s) λ = 3.695 m;
+        // Proteus regularWaves (h 1 m, T 3 s) λ = 8.693 m, both with g = 9.81.
+        let l1 = open_water_wavelength(2.0 * PI / 2.0, 0.4, G);
+        let l2 = open_water_wavelength(2.0 * PI / 3.0, 1.0, G);
+        assert!((l1 - 3.695).abs() < 5e-4, "{l1}");
+        assert!((l2 - 8.693).abs() < 5e-4, "{l2}");
+    }
+
+    #[test]
+    fn bad_input_is_an_error_not_a_panic() {
+        assert!(open_water_wavenumber(-1.0, 1.0, G).is_nan());
+        assert!(open_water_wavenumber(1.0, 0.0, G).is_nan());
+        let e = try_open_water_wavenumber(1.0, -2.0, G).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "depth = -2 is not allowed: a finite number > 0"
+        );
+    }
+
+    #[test]
+    fn evanescent_roots_lie_in_their_intervals_and_satisfy_relation() {
+        let omega = 2.0 * PI / 0.7;
+        let h = 0.3;
+        let roots = open_water_evanescent(omega, h, G, 50).unwrap();
+        for (m, &q) in roots.iter().enumerate() {
+            let m = (m + 1) as f64;
+            assert!(q * h > (m - 0.5) * PI && q * h < m * PI);
+            let r = q * (q * h).tan() + omega * omega / G;
+            assert!(r.abs() < 1e-8 * q, "mode {m}: {r}");
+        }
+    }
+
+    fn case19() -> FlexuralGravity {
+        let plate = Plate {
+            youngs_modulus: 870e6,
+            poisson: 0.3,
+            density: 910.0,
+            thickness: 0.01,
+        };
+        FlexuralGravity::new(&plate, 1000.0, G, 0.3, 2.0 * PI / 0.7)
+    }
+
+    #[test]
+    fn flexural_roots_satisfy_relation() {
+        let fg = case19();
+        let k0 = fg.propagating().unwrap();
+        assert!(fg.residual(Complex64::new(k0, 0.0)).norm() < 1e-12);
+        // Stiffer than open water: longer wave.
+        assert!(k0 < open_water_wavenumber(fg.omega, fg.depth, G));
+        let [c1, c2] = fg.complex_pair().unwrap();
+        assert!(fg.residual(c1).norm() < 1e-10 && fg.residual(c2).norm() < 1e-10);
+        assert!(c1.re > 0.0 && c1.im > 0.0);
+        // The tanh form amplifies rounding for large κ (D κ⁵ / ρ_w ω² ~ 1e6): check instead
+        // that the relation changes sign within a relative 1e-12 of each root.
+        for q in fg.imaginary(30).unwrap() {
+            let lo = fg.residual(Complex64::new(0.0, q * (1.0 - 1e-12))).re;
+            let hi = fg.residual(Complex64::new(0.0, q * (1.0 + 1e-12))).re;
+            assert!(lo * hi < 0.0, "{q}: {lo} {hi}");
+        }
+    }
+
+    #[test]
+    fn flexural_tends_to_open_water_as_plate_vanishes() {
+        let mut fg = case19();
+        fg.rigidity = 1e-12;
+        fg.mass = 0.0;
+        let k0 = fg.propagating().unwrap();
+        let kw = open_water_wavenumber(fg.omega, fg.depth, G);
+        assert!((k0 - kw).abs() < 1e-9 * kw);
+        let plate_ev = fg.imaginary(5).unwrap();
+        let open_ev = open_water_evanescent(fg.omega, fg.depth, G, 5).unwrap();
+        for (a, b) in plate_ev.iter().zip(&open_ev) {
+            assert!((a - b).abs() < 1e-6 * b);
+        }
+    }
+
+    #[test]
+    fn complex_pair_over_depths_and_stiffness() {
+        for &h in &[0.05, 0.3, 0.9, 10.0] {
+            for &e in &[1e6, 870e6, 1.6e9, 1e11] {
+                let plate = Plate {
+                    youngs_modulus: e,
+                    poisson: 0.3,
+                    density: 910.0,
+                    thickness: 0.01,
+                };
+                let fg = FlexuralGravity::new(&plate, 1000.0, G, h, 2.0 * PI / 0.8);
+                let [c, _] = fg.complex_pair().unwrap();
+                assert!(fg.residual(c).norm() < 1e-10, "h={h} E={e}: {c}");
+            }
+        }
+    }
+
+    #[test]
+    fn too_heavy_plate_is_rejected() {
+        let mut fg = case19();
+        fg.mass = 1e6;
+        let e = fg.propagating().unwrap_err();
+        assert!(e.to_string().starts_with("mass = 1000000 is not allowed"));
+    }
+}
