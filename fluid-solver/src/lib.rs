@@ -1,2 +1,8 @@
 //! Two-phase finite-volume numerical wave tank with a floating, deforming ice sheet
 //! (paper sections 2.1–2.3).
+// Numerical kernels index several arrays by the same cell or face number.
+#![allow(clippy::needless_range_loop)]
+
+pub mod blockmesh;
+pub mod linalg;
+pub mod mesh;

@@ -1,0 +1,255 @@
+//! 2D unstructured finite-volume mesh of polygonal cells (per unit width in z).
+//!
+//! A face is a straight edge between two points. Faces `0..n_internal` have an owner and a
+//! neighbour (owner < neighbour); the rest are boundary faces grouped in named patches. The
+//! face area vector `S_f = (t_y, -t_x)` of the edge `t = p1 - p0` points out of the owner.
+//!
+//! Geometry follows from the divergence theorem on each polygon:
+//! `V = ½ Σ_f x_f·S_f`, `x_c = (1 / 3V) Σ_f x_f (x_f·S_f)` (exact for straight edges).
+
+use serde::Serialize;
+
+/// A named range of boundary faces.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Patch {
+    pub name: String,
+    /// First face index of the patch.
+    pub start: usize,
+    /// Number of faces.
+    pub len: usize,
+}
+
+impl Patch {
+    pub fn faces(&self) -> std::ops::Range<usize> {
+        self.start..self.start + self.len
+    }
+}
+
+/// Topology plus the geometry of the current point positions.
+#[derive(Debug, Clone)]
+pub struct Mesh {
+    pub points: Vec<[f64; 2]>,
+    /// Point indices of each face.
+    pub faces: Vec<[usize; 2]>,
+    pub owner: Vec<usize>,
+    /// Neighbour of each internal face (length `n_internal`).
+    pub neighbour: Vec<usize>,
+    pub n_cells: usize,
+    pub patches: Vec<Patch>,
+    pub cell_centres: Vec<[f64; 2]>,
+    /// Cell volumes (areas, m² per m width).
+    pub volumes: Vec<f64>,
+    pub face_centres: Vec<[f64; 2]>,
+    /// Face area vectors (m² per m width), out of the owner.
+    pub face_areas: Vec<[f64; 2]>,
+    pub face_mag: Vec<f64>,
+    /// Linear interpolation weight of the owner value on each internal face.
+    pub weights: Vec<f64>,
+    /// `|S|² / (S·d)`: orthogonal-part coefficient of a face gradient, `d` between the
+    /// two cell centres (or cell centre to face centre on boundary faces).
+    pub delta_coeff: Vec<f64>,
+}
+
+/// Mesh quality figures.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Quality {
+    pub cells: usize,
+    pub faces: usize,
+    pub points: usize,
+    /// Largest angle between the face normal and the centre-to-centre vector, degrees.
+    pub max_non_orthogonality_deg: f64,
+    /// Largest ratio of the longest to the shortest face of a cell.
+    pub max_aspect_ratio: f64,
+    pub min_volume: f64,
+    pub max_volume: f64,
+}
+
+#[inline]
+pub fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
+    a[0] * b[0] + a[1] * b[1]
+}
+
+#[inline]
+pub fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
+    [a[0] - b[0], a[1] - b[1]]
+}
+
+impl Mesh {
+    /// Builds a mesh from its topology and computes the geometry.
+    pub fn new(
+        points: Vec<[f64; 2]>,
+        faces: Vec<[usize; 2]>,
+        owner: Vec<usize>,
+        neighbour: Vec<usize>,
+        n_cells: usize,
+        patches: Vec<Patch>,
+    ) -> Mesh {
+        let nf = faces.len();
+        let mut m = Mesh {
+            points,
+            faces,
+            owner,
+            neighbour,
+            n_cells,
+            patches,
+            cell_centres: vec![[0.0; 2]; n_cells],
+            volumes: vec![0.0; n_cells],
+            face_centres: vec![[0.0; 2]; nf],
+            face_areas: vec![[0.0; 2]; nf],
+            face_mag: vec![0.0; nf],
+            weights: Vec::new(),
+            delta_coeff: vec![0.0; nf],
+        };
+        m.update_geometry();
+        m
+    }
+
+    pub fn n_internal(&self) -> usize {
+        self.neighbour.len()
+    }
+
+    pub fn n_faces(&self) -> usize {
+        self.faces.len()
+    }
+
+    pub fn patch(&self, name: &str) -> Option<&Patch> {
+        self.patches.iter().find(|p| p.name == name)
+    }
+
+    /// Index of the patch holding boundary face `f`.
+    pub fn patch_of_face(&self, f: usize) -> Option<usize> {
+        self.patches.iter().position(|p| p.faces().contains(&f))
+    }
+
+    /// Moves the points and recomputes all geometry.
+    pub fn set_points(&mut self, points: Vec<[f64; 2]>) {
+        self.points = points;
+        self.update_geometry();
+    }
+
+    /// Recomputes face and cell geometry from the points.
+    pub fn update_geometry(&mut self) {
+        let nf = self.faces.len();
+        for f in 0..nf {
+            let [a, b] = self.faces[f];
+            let (pa, pb) = (self.points[a], self.points[b]);
+            self.face_centres[f] = [0.5 * (pa[0] + pb[0]), 0.5 * (pa[1] + pb[1])];
+            let s = [pb[1] - pa[1], -(pb[0] - pa[0])];
+            self.face_areas[f] = s;
+            self.face_mag[f] = s[0].hypot(s[1]);
+        }
+        let mut vol = vec![0.0; self.n_cells];
+        let mut mom = vec![[0.0; 2]; self.n_cells];
+        for f in 0..nf {
+            let xf = self.face_centres[f];
+            let s = self.face_areas[f];
+            let xs = dot(xf, s);
+            let o = self.owner[f];
+            vol[o] += 0.5 * xs;
+            mom[o][0] += xf[0] * xs / 3.0;
+            mom[o][1] += xf[1] * xs / 3.0;
+            if f < self.neighbour.len() {
+                let n = self.neighbour[f];
+                vol[n] -= 0.5 * xs;
+                mom[n][0] -= xf[0] * xs / 3.0;
+                mom[n][1] -= xf[1] * xs / 3.0;
+            }
+        }
+        for c in 0..self.n_cells {
+            self.volumes[c] = vol[c];
+            self.cell_centres[c] = [mom[c][0] / vol[c], mom[c][1] / vol[c]];
+        }
+        let ni = self.neighbour.len();
+        self.weights = vec![0.5; ni];
+        for f in 0..nf {
+            let s = self.face_areas[f];
+            let xo = self.cell_centres[self.owner[f]];
+            let xf = self.face_centres[f];
+            let d = if f < ni {
+                let xn = self.cell_centres[self.neighbour[f]];
+                // weight from normal distances to the face
+                let dof = dot(sub(xf, xo), s).abs();
+                let dnf = dot(sub(xn, xf), s).abs();
+                self.weights[f] = dnf / (dof + dnf);
+                sub(xn, xo)
+            } else {
+                sub(xf, xo)
+            };
+            let sd = dot(s, d);
+            self.delta_coeff[f] = dot(s, s) / sd.max(1e-300);
+        }
+    }
+
+    /// Quality report of the current geometry.
+    pub fn quality(&self) -> Quality {
+        let ni = self.n_internal();
+        let mut max_no = 0.0f64;
+        for f in 0..self.n_faces() {
+            let xo = self.cell_centres[self.owner[f]];
+            let d = if f < ni {
+                sub(self.cell_centres[self.neighbour[f]], xo)
+            } else {
+                sub(self.face_centres[f], xo)
+            };
+            let s = self.face_areas[f];
+            let c = dot(d, s) / (dot(d, d).sqrt() * self.face_mag[f]);
+            max_no = max_no.max(c.clamp(-1.0, 1.0).acos().to_degrees());
+        }
+        let mut lmin = vec![f64::INFINITY; self.n_cells];
+        let mut lmax = vec![0.0f64; self.n_cells];
+        for f in 0..self.n_faces() {
+            let l = self.face_mag[f];
+            let mut upd = |c: usize| {
+                lmin[c] = lmin[c].min(l);
+                lmax[c] = lmax[c].max(l);
+            };
+            upd(self.owner[f]);
+            if f < ni {
+                upd(self.neighbour[f]);
+            }
+        }
+        let max_ar = (0..self.n_cells)
+            .map(|c| lmax[c] / lmin[c])
+            .fold(0.0, f64::max);
+        Quality {
+            cells: self.n_cells,
+            faces: self.n_faces(),
+            points: self.points.len(),
+            max_non_orthogonality_deg: max_no,
+            max_aspect_ratio: max_ar,
+            min_volume: self.volumes.iter().copied().fold(f64::INFINITY, f64::min),
+            max_volume: self.volumes.iter().copied().fold(0.0, f64::max),
+        }
+    }
+
+    /// Checks that every cell is closed (Σ S_f = 0) and has positive volume; returns the
+    /// largest relative closure error.
+    pub fn check(&self) -> Result<f64, String> {
+        let mut sum = vec![[0.0; 2]; self.n_cells];
+        let mut per = vec![0.0; self.n_cells];
+        for f in 0..self.n_faces() {
+            let s = self.face_areas[f];
+            let o = self.owner[f];
+            sum[o][0] += s[0];
+            sum[o][1] += s[1];
+            per[o] += self.face_mag[f];
+            if f < self.n_internal() {
+                let n = self.neighbour[f];
+                sum[n][0] -= s[0];
+                sum[n][1] -= s[1];
+                per[n] += self.face_mag[f];
+            }
+        }
+        let mut worst = 0.0f64;
+        for c in 0..self.n_cells {
+            if self.volumes[c] <= 0.0 || !self.volumes[c].is_finite() {
+                return Err(format!(
+                    "cell {c} has non-positive volume {}",
+                    self.volumes[c]
+                ));
+            }
+            worst = worst.max(sum[c][0].hypot(sum[c][1]) / per[c]);
+        }
+        Ok(worst)
+    }
+}
