@@ -1,1 +1,430 @@
-//! Coupling numerics: acceleration (see the crate documentation).
+//! Acceleration of the coupling iterations of one time window (paper section 2.5).
+//!
+//! Each coupling iteration k evaluates the fixed-point map x̃ᵏ = S(F(xᵏ)) (fluid, then
+//! solid) and asks the acceleration for the next input xᵏ⁺¹ from xᵏ and x̃ᵏ. The residual is
+//! rᵏ = x̃ᵏ − xᵏ. All three methods return affine combinations of past x and x̃ with weights
+//! that sum to one, so they may be applied to the stacked (displacement, velocity) vector
+//! without breaking the consistency of velocity with the solid's time integrator.
+//!
+//! * [`ConstantRelaxation`]: xᵏ⁺¹ = xᵏ + ω rᵏ.
+//! * [`Aitken`]: the same with a dynamic factor (paper eq. 18–19).
+//! * [`IqnIls`]: interface quasi-Newton with an inverse Jacobian from a least-squares model.
+//!
+//! # Protocol
+//! ```text
+//! let mut acc = config.build();          // once, after validate()
+//! for each time window {
+//!     x = predictor value;
+//!     loop {                             // coupling iterations
+//!         x_tilde = solid(fluid(x));
+//!         if converged { break }
+//!         x = acc.update(&x, &x_tilde);   // acc.info() for the history CSV
+//!     }
+//!     acc.end_time_window();             // also after a non-converged window
+//! }
+//! ```
+//! The acceleration holds the whole coupling history of the method (previous residual,
+//! Aitken factor, quasi-Newton columns); [`Acceleration::save_state`] and
+//! [`Acceleration::load_state`] carry it through a restart exactly.
+
+mod aitken;
+mod constant;
+mod iqn_ils;
+
+pub use aitken::Aitken;
+pub use constant::ConstantRelaxation;
+pub use iqn_ils::IqnIls;
+
+use ipc_schema::case::{CaseError, require};
+use serde::{Deserialize, Serialize};
+
+/// What the acceleration did in its last [`Acceleration::update`], for the convergence history.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct AccelerationInfo {
+    /// Relaxation factor ω of the last update, when it was a relaxation step (constant,
+    /// Aitken, or the first iteration of IQN-ILS without reusable columns).
+    pub relaxation: Option<f64>,
+    /// Number of quasi-Newton columns used in the last update after filtering (IQN-ILS only;
+    /// 0 when it fell back to relaxation).
+    pub columns: Option<usize>,
+    /// Columns dropped by the QR filter in the last update (IQN-ILS only).
+    pub filtered: Option<usize>,
+}
+
+/// The acceleration could not restore a saved state.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot restore the {method} acceleration state: {message}")]
+pub struct StateError {
+    pub method: &'static str,
+    pub message: String,
+}
+
+/// One acceleration method; see the [module documentation](self) for the calling protocol.
+pub trait Acceleration: Send {
+    /// Short name of the method (`constant`, `aitken`, `iqn-ils`), for logs.
+    fn name(&self) -> &'static str;
+
+    /// Next iterate xᵏ⁺¹ from the current input `x` = xᵏ and the map's output `x_tilde` = x̃ᵏ.
+    ///
+    /// # Panics
+    /// If `x` and `x_tilde` differ in length, or differ from the length of earlier calls
+    /// (the time loop checks payload lengths when it receives them).
+    fn update(&mut self, x: &[f64], x_tilde: &[f64]) -> Vec<f64>;
+
+    /// The time window ended (converged or given up): the next [`update`](Self::update) is
+    /// the first of a new window.
+    fn end_time_window(&mut self);
+
+    /// Diagnostics of the last update.
+    fn info(&self) -> AccelerationInfo;
+
+    /// The complete internal state, for a checkpoint file.
+    fn save_state(&self) -> serde_json::Value;
+
+    /// Restores a state written by [`save_state`](Self::save_state) of the same method.
+    ///
+    /// # Errors
+    /// [`StateError`] when `state` is not a state of this method.
+    fn load_state(&mut self, state: &serde_json::Value) -> Result<(), StateError>;
+}
+
+/// Default lower bound of |ω| for Aitken.
+pub const DEFAULT_MIN_RELAXATION: f64 = 1e-4;
+/// Default upper bound of |ω| for Aitken.
+pub const DEFAULT_MAX_RELAXATION: f64 = 1.0;
+/// Default number of past time windows whose quasi-Newton columns IQN-ILS reuses.
+pub const DEFAULT_REUSE: usize = 8;
+/// Default QR filter threshold of IQN-ILS (relative to the column norm).
+pub const DEFAULT_FILTER: f64 = 1e-8;
+
+fn default_min_relaxation() -> f64 {
+    DEFAULT_MIN_RELAXATION
+}
+fn default_max_relaxation() -> f64 {
+    DEFAULT_MAX_RELAXATION
+}
+fn default_reuse() -> usize {
+    DEFAULT_REUSE
+}
+fn default_filter() -> f64 {
+    DEFAULT_FILTER
+}
+
+/// `coupling.acceleration` of a case file, e.g.
+/// `acceleration = { type = "aitken", initial_relaxation = 0.5 }`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum AccelerationConfig {
+    /// `{ type = "constant", relaxation = 0.5 }`: xᵏ⁺¹ = xᵏ + ω rᵏ.
+    Constant {
+        /// Relaxation factor ω, in (0, 1]; 1 is the plain Dirichlet–Neumann iteration.
+        relaxation: f64,
+    },
+    /// `{ type = "aitken", initial_relaxation = 0.5 }`: dynamic relaxation, paper eq. 18–19.
+    Aitken {
+        /// Factor of the first coupling iteration of the first time window, in (0, 1]. Later
+        /// windows start from the last factor of the previous window, with its magnitude
+        /// capped at this value.
+        initial_relaxation: f64,
+        /// Lower bound of |ω| (default 1e-4); must be > 0 and ≤ `max_relaxation`.
+        #[serde(default = "default_min_relaxation")]
+        min_relaxation: f64,
+        /// Upper bound of |ω| (default 1.0); must be ≥ `initial_relaxation` and ≤ 2.
+        #[serde(default = "default_max_relaxation")]
+        max_relaxation: f64,
+    },
+    /// `{ type = "iqn-ils", initial_relaxation = 0.1, reuse = 8, filter = 1e-8 }`.
+    IqnIls {
+        /// Relaxation factor of a first coupling iteration with no quasi-Newton columns
+        /// (the first window, or every window when `reuse = 0`), in (0, 1].
+        initial_relaxation: f64,
+        /// Number of past time windows whose columns are reused (default 8; 0 = none).
+        #[serde(default = "default_reuse")]
+        reuse: usize,
+        /// QR filter: a column whose part orthogonal to the newer columns is below
+        /// `filter` × its norm is left out (default 1e-8), in [0, 1).
+        #[serde(default = "default_filter")]
+        filter: f64,
+    },
+}
+
+impl AccelerationConfig {
+    /// Checks the values; errors name the dotted key `coupling.acceleration.<field>`.
+    pub fn validate(&self) -> Result<(), CaseError> {
+        const P: &str = "coupling.acceleration";
+        let unit = |v: f64| v.is_finite() && v > 0.0 && v <= 1.0;
+        match *self {
+            AccelerationConfig::Constant { relaxation } => require(
+                unit(relaxation),
+                &format!("{P}.relaxation"),
+                relaxation,
+                "must be in (0, 1]",
+            ),
+            AccelerationConfig::Aitken {
+                initial_relaxation,
+                min_relaxation,
+                max_relaxation,
+            } => {
+                require(
+                    unit(initial_relaxation),
+                    &format!("{P}.initial_relaxation"),
+                    initial_relaxation,
+                    "must be in (0, 1]",
+                )?;
+                require(
+                    max_relaxation.is_finite()
+                        && max_relaxation >= initial_relaxation
+                        && max_relaxation <= 2.0,
+                    &format!("{P}.max_relaxation"),
+                    max_relaxation,
+                    &format!("must be in [initial_relaxation = {initial_relaxation}, 2]"),
+                )?;
+                require(
+                    min_relaxation.is_finite()
+                        && min_relaxation > 0.0
+                        && min_relaxation <= initial_relaxation,
+                    &format!("{P}.min_relaxation"),
+                    min_relaxation,
+                    &format!("must be in (0, initial_relaxation = {initial_relaxation}]"),
+                )
+            }
+            AccelerationConfig::IqnIls {
+                initial_relaxation,
+                reuse,
+                filter,
+            } => {
+                require(
+                    unit(initial_relaxation),
+                    &format!("{P}.initial_relaxation"),
+                    initial_relaxation,
+                    "must be in (0, 1]",
+                )?;
+                require(
+                    reuse <= 100,
+                    &format!("{P}.reuse"),
+                    reuse,
+                    "must be in [0, 100] time windows",
+                )?;
+                require(
+                    filter.is_finite() && (0.0..1.0).contains(&filter),
+                    &format!("{P}.filter"),
+                    filter,
+                    "must be in [0, 1)",
+                )
+            }
+        }
+    }
+
+    /// The acceleration described by this configuration (call [`validate`](Self::validate)
+    /// first; out-of-range values are not re-checked here).
+    pub fn build(&self) -> Box<dyn Acceleration> {
+        match *self {
+            AccelerationConfig::Constant { relaxation } => {
+                Box::new(ConstantRelaxation::new(relaxation))
+            }
+            AccelerationConfig::Aitken {
+                initial_relaxation,
+                min_relaxation,
+                max_relaxation,
+            } => Box::new(Aitken::new(
+                initial_relaxation,
+                min_relaxation,
+                max_relaxation,
+            )),
+            AccelerationConfig::IqnIls {
+                initial_relaxation,
+                reuse,
+                filter,
+            } => Box::new(IqnIls::new(initial_relaxation, reuse, filter)),
+        }
+    }
+}
+
+/// Checks the lengths of one update's inputs against each other and the first update.
+fn check_lengths(len: &mut Option<usize>, x: &[f64], x_tilde: &[f64]) {
+    assert_eq!(
+        x.len(),
+        x_tilde.len(),
+        "acceleration: input and output of the coupling iteration differ in length"
+    );
+    let expected = *len.get_or_insert(x.len());
+    assert_eq!(
+        expected,
+        x.len(),
+        "acceleration: interface vector changed length"
+    );
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+fn residual(x: &[f64], x_tilde: &[f64]) -> Vec<f64> {
+    x_tilde.iter().zip(x).map(|(t, s)| t - s).collect()
+}
+
+fn relax(x: &[f64], r: &[f64], omega: f64) -> Vec<f64> {
+    x.iter().zip(r).map(|(x, r)| x + omega * r).collect()
+}
+
+fn restore<T: serde::de::DeserializeOwned>(
+    method: &'static str,
+    state: &serde_json::Value,
+) -> Result<T, StateError> {
+    T::deserialize(state).map_err(|e| StateError {
+        method,
+        message: e.to_string(),
+    })
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::verify::{LinearProblem, solve_fixed_point};
+    use std::path::Path;
+
+    fn parse(text: &str) -> Result<AccelerationConfig, CaseError> {
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Coupling {
+            acceleration: AccelerationConfig,
+        }
+        ipc_schema::case::required_section::<Coupling>(text, "coupling", Path::new("case.toml"))
+            .map(|c| c.acceleration)
+    }
+
+    #[test]
+    fn parses_the_three_methods_with_defaults() {
+        let a = parse("[coupling]\nacceleration = { type = \"aitken\", initial_relaxation = 0.5 }")
+            .unwrap();
+        assert_eq!(
+            a,
+            AccelerationConfig::Aitken {
+                initial_relaxation: 0.5,
+                min_relaxation: 1e-4,
+                max_relaxation: 1.0
+            }
+        );
+        let q = parse(
+            "[coupling]\nacceleration = { type = \"iqn-ils\", initial_relaxation = 0.1, reuse = 4 }",
+        )
+        .unwrap();
+        assert_eq!(
+            q,
+            AccelerationConfig::IqnIls {
+                initial_relaxation: 0.1,
+                reuse: 4,
+                filter: 1e-8
+            }
+        );
+        assert_eq!(q.build().name(), "iqn-ils");
+        let c =
+            parse("[coupling]\nacceleration = { type = \"constant\", relaxation = 0.5 }").unwrap();
+        c.validate().unwrap();
+        assert_eq!(c.build().name(), "constant");
+    }
+
+    #[test]
+    fn unknown_fields_and_types_are_refused() {
+        let msg = parse("[coupling]\nacceleration = { type = \"constant\", relax = 0.5 }")
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("relax"), "{msg}");
+        let msg = parse("[coupling]\nacceleration = { type = \"anderson\" }")
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("anderson"), "{msg}");
+    }
+
+    #[test]
+    fn validate_names_the_field() {
+        let e = AccelerationConfig::Constant { relaxation: 1.5 }
+            .validate()
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "invalid value coupling.acceleration.relaxation = 1.5: must be in (0, 1]"
+        );
+        let e = AccelerationConfig::IqnIls {
+            initial_relaxation: 0.1,
+            reuse: 8,
+            filter: -1.0,
+        }
+        .validate()
+        .unwrap_err()
+        .to_string();
+        assert_eq!(
+            e,
+            "invalid value coupling.acceleration.filter = -1: must be in [0, 1)"
+        );
+        let e = AccelerationConfig::Aitken {
+            initial_relaxation: 0.5,
+            min_relaxation: 1e-4,
+            max_relaxation: 0.2,
+        }
+        .validate()
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("coupling.acceleration.max_relaxation = 0.2"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn state_round_trip_continues_identically() {
+        let p = LinearProblem::added_mass_like(6, 3);
+        for config in [
+            AccelerationConfig::Aitken {
+                initial_relaxation: 0.3,
+                min_relaxation: 1e-4,
+                max_relaxation: 1.0,
+            },
+            AccelerationConfig::IqnIls {
+                initial_relaxation: 0.1,
+                reuse: 2,
+                filter: 1e-8,
+            },
+        ] {
+            let mut a = config.build();
+            let mut x = vec![0.0; p.dim()];
+            for _ in 0..3 {
+                x = a.update(&x, &p.apply(&x));
+            }
+            a.end_time_window();
+            let x1 = a.update(&x, &p.apply(&x));
+            let saved = a.save_state();
+            let mut b = config.build();
+            b.load_state(&saved).unwrap();
+            let next_a = a.update(&x1, &p.apply(&x1));
+            let next_b = b.update(&x1, &p.apply(&x1));
+            assert_eq!(next_a, next_b, "{}", a.name());
+            assert!(b.load_state(&serde_json::json!({"nonsense": 1})).is_err());
+        }
+    }
+
+    #[test]
+    fn all_methods_solve_a_convergent_linear_problem() {
+        let p = LinearProblem::added_mass_like(8, 11);
+        for config in [
+            AccelerationConfig::Constant { relaxation: 0.04 },
+            AccelerationConfig::Aitken {
+                initial_relaxation: 0.04,
+                min_relaxation: 1e-4,
+                max_relaxation: 1.0,
+            },
+            AccelerationConfig::IqnIls {
+                initial_relaxation: 0.04,
+                reuse: 0,
+                filter: 1e-8,
+            },
+        ] {
+            let mut a = config.build();
+            let run = solve_fixed_point(&p, a.as_mut(), &vec![0.0; p.dim()], 1e-10, 3000);
+            assert!(run.converged, "{config:?}: {run:?}");
+            let err = p.error(&run.x);
+            assert!(err < 1e-8, "{config:?}: error {err}");
+        }
+    }
+}

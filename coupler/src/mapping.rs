@@ -1,1 +1,556 @@
-//! Coupling numerics: mapping (see the crate documentation).
+//! Data mapping between the non-matching interface discretisations of fluid and solid.
+//!
+//! A [`Mapping`] is a sparse interpolation matrix H (targets × sources), built once on the
+//! reference configuration from the source boundary (a [`Polyline`] of source points and
+//! segments) and the target points:
+//!
+//! * consistent mapping (displacement, velocity; source → target): u_t = H u_s,
+//!   [`Mapping::map_consistent`];
+//! * conservative mapping (forces; target → source): F_s = Hᵀ f_t, [`Mapping::map_conservative`].
+//!
+//! Every row of H sums to one, so Σ F_s = Σ f_t exactly (to round-off). The moment
+//! Σ x_s × F_s = Σ (H x_s)ᵢ × fᵢ equals Σ x_t × f_t whenever H reproduces the position field
+//! at the targets: always for [`MappingConfig::Rbf`] (linear polynomial augmentation), and
+//! for [`MappingConfig::NearestProjection`] when the targets lie on the source boundary.
+//!
+//! # Use in the coupler (interfaces.md, steps 1 and 3)
+//! ```text
+//! let solid = Polyline::new(&solid.points, &solid.segments)?;        // source: solid nodes
+//! let motion = Mapping::build(&config, &solid, &fluid.points)?;      // solid → fluid points
+//! let centres = face_centres(&fluid.points, &fluid.segments)?;
+//! let forces = Mapping::build(&config, &solid, &centres)?;           // solid → face centres
+//! d_fluid = motion.map_consistent(&d_solid)?;  v_fluid = motion.map_consistent(&v_solid)?;
+//! nodal_forces = forces.map_conservative(&face_forces)?;             // Hᵀ
+//! ```
+//! Values carry [`COMPONENTS`] = 2 entries per point, `[x0, y0, x1, y1, …]`.
+
+mod nearest_projection;
+mod rbf;
+
+use ipc_schema::case::{CaseError, require};
+use serde::{Deserialize, Serialize};
+
+/// Entries per point of mapped values (x and y).
+pub const COMPONENTS: usize = 2;
+
+/// `coupling.mapping` of a case file.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum MappingConfig {
+    /// `{ type = "nearest-projection" }`: each target is projected onto the nearest segment
+    /// of the source boundary and the source values are interpolated linearly there. Exact
+    /// for fields linear along the boundary; second order in the segment length.
+    #[default]
+    NearestProjection,
+    /// `{ type = "rbf", support_radius = 0.05 }`: Wendland C2 radial basis functions
+    /// φ(r) = (1 − r/ρ)⁴₊ (4 r/ρ + 1) with a linear polynomial, exact for linear fields at any
+    /// target.
+    Rbf {
+        /// Support radius ρ of the basis functions, m; > 0. A few source spacings is usual;
+        /// the dense interpolation system costs O(n³) in the number n of source points.
+        support_radius: f64,
+    },
+}
+
+impl MappingConfig {
+    /// Checks the values; errors name the dotted key `coupling.mapping.<field>`.
+    pub fn validate(&self) -> Result<(), CaseError> {
+        match *self {
+            MappingConfig::NearestProjection => Ok(()),
+            MappingConfig::Rbf { support_radius } => require(
+                support_radius.is_finite() && support_radius > 0.0,
+                "coupling.mapping.support_radius",
+                support_radius,
+                "must be a length > 0 (m)",
+            ),
+        }
+    }
+}
+
+/// A mapping could not be built or applied.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MappingError {
+    #[error(
+        "interface segment {segment} has {len} points; 2 (linear) or 3 (quadratic: end, end, mid) are allowed"
+    )]
+    SegmentArity { segment: usize, len: usize },
+    #[error("interface segment {segment} refers to point {index}, but there are {points} points")]
+    PointIndex {
+        segment: usize,
+        index: u32,
+        points: usize,
+    },
+    #[error("interface point {point} is not finite: {coordinates:?}")]
+    NonFinite { point: usize, coordinates: [f64; 2] },
+    #[error("the source interface has no {0}")]
+    Empty(&'static str),
+    #[error("the radial-basis-function system is singular (duplicate source points?)")]
+    Singular,
+    #[error("{what}: expected {expected} values ({COMPONENTS} per point), got {got}")]
+    Length {
+        what: &'static str,
+        expected: usize,
+        got: usize,
+    },
+}
+
+/// A boundary as points and straight pieces between them. Quadratic segments
+/// (end, end, mid) become two pieces through their mid node, so interpolation along the
+/// boundary is piecewise linear in the nodes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Polyline {
+    points: Vec<[f64; 2]>,
+    pieces: Vec<[usize; 2]>,
+}
+
+impl Polyline {
+    /// The boundary made of `segments` (2 or 3 indices into `points` each).
+    ///
+    /// # Errors
+    /// A segment with another number of points or an index out of range, a non-finite
+    /// point, or no point at all.
+    pub fn new<S: AsRef<[u32]>>(points: &[[f64; 2]], segments: &[S]) -> Result<Self, MappingError> {
+        check_points(points)?;
+        let mut pieces = Vec::with_capacity(2 * segments.len());
+        for (s, seg) in segments.iter().enumerate() {
+            let seg = seg.as_ref();
+            let mut idx = Vec::with_capacity(seg.len());
+            for &i in seg {
+                if i as usize >= points.len() {
+                    return Err(MappingError::PointIndex {
+                        segment: s,
+                        index: i,
+                        points: points.len(),
+                    });
+                }
+                idx.push(i as usize);
+            }
+            match idx[..] {
+                [a, b] => pieces.push([a, b]),
+                [a, b, mid] => pieces.extend([[a, mid], [mid, b]]),
+                _ => {
+                    return Err(MappingError::SegmentArity {
+                        segment: s,
+                        len: seg.len(),
+                    });
+                }
+            }
+        }
+        Ok(Polyline {
+            points: points.to_vec(),
+            pieces,
+        })
+    }
+
+    /// Source points.
+    pub fn points(&self) -> &[[f64; 2]] {
+        &self.points
+    }
+
+    /// Straight pieces (pairs of point indices).
+    pub fn pieces(&self) -> &[[usize; 2]] {
+        &self.pieces
+    }
+}
+
+/// Centres of faces given as segments of `points`: the midpoint of each segment's first two
+/// points (its ends).
+///
+/// # Errors
+/// As [`Polyline::new`].
+pub fn face_centres<S: AsRef<[u32]>>(
+    points: &[[f64; 2]],
+    segments: &[S],
+) -> Result<Vec<[f64; 2]>, MappingError> {
+    check_points(points)?;
+    segments
+        .iter()
+        .enumerate()
+        .map(|(s, seg)| {
+            let seg = seg.as_ref();
+            let (&a, &b) = match seg {
+                [a, b] | [a, b, _] => (a, b),
+                _ => {
+                    return Err(MappingError::SegmentArity {
+                        segment: s,
+                        len: seg.len(),
+                    });
+                }
+            };
+            let get = |i: u32| {
+                points
+                    .get(i as usize)
+                    .copied()
+                    .ok_or(MappingError::PointIndex {
+                        segment: s,
+                        index: i,
+                        points: points.len(),
+                    })
+            };
+            let (pa, pb) = (get(a)?, get(b)?);
+            Ok([0.5 * (pa[0] + pb[0]), 0.5 * (pa[1] + pb[1])])
+        })
+        .collect()
+}
+
+fn check_points(points: &[[f64; 2]]) -> Result<(), MappingError> {
+    if let Some((i, p)) = points
+        .iter()
+        .enumerate()
+        .find(|(_, p)| !(p[0].is_finite() && p[1].is_finite()))
+    {
+        return Err(MappingError::NonFinite {
+            point: i,
+            coordinates: *p,
+        });
+    }
+    Ok(())
+}
+
+/// Sparse interpolation matrix H (targets × sources) in compressed rows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mapping {
+    sources: usize,
+    row_start: Vec<usize>,
+    columns: Vec<usize>,
+    weights: Vec<f64>,
+}
+
+impl Mapping {
+    /// H from the source boundary to the `targets` by the method of `config`.
+    ///
+    /// # Errors
+    /// An empty source, a non-finite target, or (RBF) a singular system.
+    pub fn build(
+        config: &MappingConfig,
+        source: &Polyline,
+        targets: &[[f64; 2]],
+    ) -> Result<Self, MappingError> {
+        check_points(targets)?;
+        let rows = match *config {
+            MappingConfig::NearestProjection => nearest_projection::rows(source, targets)?,
+            MappingConfig::Rbf { support_radius } => {
+                rbf::rows(source.points(), targets, support_radius)?
+            }
+        };
+        Ok(Self::from_rows(source.points().len(), rows))
+    }
+
+    /// H from its rows, each a list of (source index, weight).
+    fn from_rows(sources: usize, rows: Vec<Vec<(usize, f64)>>) -> Self {
+        let mut m = Mapping {
+            sources,
+            row_start: Vec::with_capacity(rows.len() + 1),
+            columns: Vec::new(),
+            weights: Vec::new(),
+        };
+        m.row_start.push(0);
+        for row in rows {
+            for (j, w) in row {
+                debug_assert!(j < sources);
+                if w != 0.0 {
+                    m.columns.push(j);
+                    m.weights.push(w);
+                }
+            }
+            m.row_start.push(m.columns.len());
+        }
+        m
+    }
+
+    /// Number of target points (rows).
+    pub fn targets(&self) -> usize {
+        self.row_start.len() - 1
+    }
+
+    /// Number of source points (columns).
+    pub fn sources(&self) -> usize {
+        self.sources
+    }
+
+    /// Number of stored weights.
+    pub fn nonzeros(&self) -> usize {
+        self.weights.len()
+    }
+
+    /// Row `i` of H as (source index, weight); empty when `i` is out of range.
+    pub fn row(&self, i: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
+        let range = match (self.row_start.get(i), self.row_start.get(i + 1)) {
+            (Some(&a), Some(&b)) => a..b,
+            _ => 0..0,
+        };
+        self.columns[range.clone()]
+            .iter()
+            .copied()
+            .zip(self.weights[range].iter().copied())
+    }
+
+    /// Consistent mapping u_t = H u_s of `source` values (2 per source point) to the targets.
+    ///
+    /// # Errors
+    /// [`MappingError::Length`] when `source` does not hold 2 values per source point.
+    pub fn map_consistent(&self, source: &[f64]) -> Result<Vec<f64>, MappingError> {
+        let mut out = vec![0.0; COMPONENTS * self.targets()];
+        self.map_consistent_into(source, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`map_consistent`](Self::map_consistent) into `out` (2 per target point).
+    pub fn map_consistent_into(&self, source: &[f64], out: &mut [f64]) -> Result<(), MappingError> {
+        check_len(
+            "consistent mapping input",
+            COMPONENTS * self.sources,
+            source,
+        )?;
+        check_len(
+            "consistent mapping output",
+            COMPONENTS * self.targets(),
+            out,
+        )?;
+        for (i, o) in out.chunks_exact_mut(COMPONENTS).enumerate() {
+            let (mut x, mut y) = (0.0, 0.0);
+            for (j, w) in self.row(i) {
+                x += w * source[COMPONENTS * j];
+                y += w * source[COMPONENTS * j + 1];
+            }
+            o[0] = x;
+            o[1] = y;
+        }
+        Ok(())
+    }
+
+    /// Conservative mapping F_s = Hᵀ f_t of `target` forces (2 per target point) to the
+    /// source points.
+    ///
+    /// # Errors
+    /// [`MappingError::Length`] when `target` does not hold 2 values per target point.
+    pub fn map_conservative(&self, target: &[f64]) -> Result<Vec<f64>, MappingError> {
+        let mut out = vec![0.0; COMPONENTS * self.sources];
+        self.map_conservative_into(target, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`map_conservative`](Self::map_conservative) into `out` (2 per source point).
+    pub fn map_conservative_into(
+        &self,
+        target: &[f64],
+        out: &mut [f64],
+    ) -> Result<(), MappingError> {
+        check_len(
+            "conservative mapping input",
+            COMPONENTS * self.targets(),
+            target,
+        )?;
+        check_len(
+            "conservative mapping output",
+            COMPONENTS * self.sources,
+            out,
+        )?;
+        out.fill(0.0);
+        for (i, f) in target.chunks_exact(COMPONENTS).enumerate() {
+            for (j, w) in self.row(i) {
+                out[COMPONENTS * j] += w * f[0];
+                out[COMPONENTS * j + 1] += w * f[1];
+            }
+        }
+        Ok(())
+    }
+}
+
+fn check_len(what: &'static str, expected: usize, got: &[f64]) -> Result<(), MappingError> {
+    if got.len() == expected {
+        Ok(())
+    } else {
+        Err(MappingError::Length {
+            what,
+            expected,
+            got: got.len(),
+        })
+    }
+}
+
+/// Total force Σ fᵢ and moment Σ xᵢ × fᵢ about the origin of point forces.
+pub fn force_and_moment(points: &[[f64; 2]], forces: &[f64]) -> ([f64; 2], f64) {
+    let mut total = [0.0; 2];
+    let mut moment = 0.0;
+    for (p, f) in points.iter().zip(forces.chunks_exact(COMPONENTS)) {
+        total[0] += f[0];
+        total[1] += f[1];
+        moment += p[0] * f[1] - p[1] * f[0];
+    }
+    (total, moment)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::verify::{
+        arc_boundary, conservation_errors, mapping_order, sample, straight_boundary,
+    };
+    use std::path::Path;
+
+    const METHODS: [MappingConfig; 2] = [
+        MappingConfig::NearestProjection,
+        MappingConfig::Rbf {
+            support_radius: 0.5,
+        },
+    ];
+
+    #[test]
+    fn config_parses_and_validates() {
+        #[derive(Deserialize)]
+        struct Coupling {
+            mapping: MappingConfig,
+        }
+        let read = |t: &str| {
+            ipc_schema::case::required_section::<Coupling>(t, "coupling", Path::new("c.toml"))
+                .map(|c| c.mapping)
+        };
+        assert_eq!(
+            read("[coupling]\nmapping = { type = \"nearest-projection\" }").unwrap(),
+            MappingConfig::NearestProjection
+        );
+        let rbf = read("[coupling]\nmapping = { type = \"rbf\", support_radius = 0.05 }").unwrap();
+        rbf.validate().unwrap();
+        let msg = read("[coupling]\nmapping = { type = \"rbf\", radius = 0.05 }")
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("radius"), "{msg}");
+        let msg = MappingConfig::Rbf {
+            support_radius: 0.0,
+        }
+        .validate()
+        .unwrap_err()
+        .to_string();
+        assert_eq!(
+            msg,
+            "invalid value coupling.mapping.support_radius = 0: must be a length > 0 (m)"
+        );
+    }
+
+    #[test]
+    fn bad_geometry_and_lengths_are_errors() {
+        let pts = [[0.0, 0.0], [1.0, 0.0]];
+        assert_eq!(
+            Polyline::new(&pts, &[vec![0u32, 2]]),
+            Err(MappingError::PointIndex {
+                segment: 0,
+                index: 2,
+                points: 2
+            })
+        );
+        assert_eq!(
+            Polyline::new(&pts, &[vec![0u32]]),
+            Err(MappingError::SegmentArity { segment: 0, len: 1 })
+        );
+        assert!(Polyline::new(&[[f64::NAN, 0.0]], &[[0u32, 0]]).is_err());
+        let line = Polyline::new(&pts, &[[0u32, 1]]).unwrap();
+        let h = Mapping::build(&MappingConfig::NearestProjection, &line, &[[0.5, 0.0]]).unwrap();
+        let e = h.map_consistent(&[1.0, 2.0]).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "consistent mapping input: expected 4 values (2 per point), got 2"
+        );
+        assert!(h.map_conservative(&[1.0]).is_err());
+        let empty: [[u32; 2]; 0] = [];
+        let none = Polyline::new(&[], &empty).unwrap();
+        assert!(Mapping::build(&MappingConfig::NearestProjection, &none, &[[0.0, 0.0]]).is_err());
+    }
+
+    #[test]
+    fn quadratic_segments_interpolate_through_the_mid_node() {
+        let pts = [[0.0, 0.0], [2.0, 0.0], [1.0, 0.0]];
+        let line = Polyline::new(&pts, &[[0u32, 1, 2]]).unwrap();
+        assert_eq!(line.pieces(), &[[0, 2], [2, 1]]);
+        let h = Mapping::build(&MappingConfig::NearestProjection, &line, &[[1.5, 0.3]]).unwrap();
+        let u = h.map_consistent(&[0.0, 0.0, 4.0, 0.0, 1.0, 1.0]).unwrap();
+        assert_eq!(u, vec![2.5, 0.5]);
+        let c = face_centres(&pts, &[[0u32, 1, 2]]).unwrap();
+        assert_eq!(c, vec![[1.0, 0.0]]);
+    }
+
+    /// Linear fields u = a + B x are reproduced exactly by nearest projection at targets on
+    /// the source boundary (non-matching points on a polyline, corners included), and by the
+    /// RBF at any target.
+    #[test]
+    fn linear_fields_are_reproduced() {
+        let linear = |p: &[f64; 2]| [0.3 + 2.0 * p[0] - p[1], -1.0 + 0.5 * p[0] + 4.0 * p[1]];
+        let (src, seg) = arc_boundary(13, 0.0);
+        let source = Polyline::new(&src, &seg).unwrap();
+        // targets on the source polyline: points along each piece at irregular fractions
+        let targets: Vec<[f64; 2]> = seg
+            .iter()
+            .enumerate()
+            .flat_map(|(k, s)| {
+                let (a, b) = (src[s[0] as usize], src[s[1] as usize]);
+                [0.0, 0.31 + 0.05 * (k % 3) as f64, 0.77]
+                    .map(|t| [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])])
+            })
+            .collect();
+        for method in &METHODS {
+            let h = Mapping::build(method, &source, &targets).unwrap();
+            let u = h.map_consistent(&sample(&src, linear)).unwrap();
+            let exact = sample(&targets, linear);
+            let err = u
+                .iter()
+                .zip(&exact)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(err < 1e-12, "{method:?}: {err}");
+        }
+        // RBF: also away from the boundary
+        let off = [[0.2, 0.9], [-0.5, 0.1], [0.0, 1.4]];
+        let h = Mapping::build(&METHODS[1], &source, &off).unwrap();
+        let u = h.map_consistent(&sample(&src, linear)).unwrap();
+        let exact = sample(&off, linear);
+        let err = u
+            .iter()
+            .zip(&exact)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(err < 1e-12, "rbf off-boundary: {err}");
+    }
+
+    /// Total force and moment conserved to 1e-12 relative: straight boundary (both methods,
+    /// face centres on the source line) and curved boundary (fluid face centres on the chords
+    /// of a finer, shifted discretisation of the arc; force for both methods, moment for RBF).
+    #[test]
+    fn force_and_moment_are_conserved() {
+        for method in &METHODS {
+            let (src, sseg) = straight_boundary(17, 0.0);
+            let (tgt, tseg) = straight_boundary(29, 0.37);
+            let e = conservation_errors(method, &src, &sseg, &tgt, &tseg).unwrap();
+            assert!(
+                e.force < 1e-12 && e.moment < 1e-12,
+                "{method:?} straight: {e:?}"
+            );
+            let (src, sseg) = arc_boundary(21, 0.0);
+            let (tgt, tseg) = arc_boundary(34, 0.41);
+            let e = conservation_errors(method, &src, &sseg, &tgt, &tseg).unwrap();
+            assert!(e.force < 1e-12, "{method:?} arc: {e:?}");
+            if matches!(method, MappingConfig::Rbf { .. }) {
+                assert!(e.moment < 1e-12, "{method:?} arc: {e:?}");
+            } else {
+                // face centres lie off the source chords: moment error O(h²), but small
+                assert!(e.moment < 1e-2, "{method:?} arc: {e:?}");
+            }
+        }
+    }
+
+    /// Second-order convergence of nearest projection for a smooth field on a curved boundary
+    /// with non-matching refined discretisations (targets on the exact arc, off the source
+    /// chords). Observed orders pinned to [1.9, 2.1].
+    #[test]
+    fn nearest_projection_is_second_order() {
+        let (orders, errors) = mapping_order(&MappingConfig::NearestProjection, &[16, 32, 64, 128]);
+        for w in errors.windows(2) {
+            assert!(w[1] < w[0], "{errors:?}");
+        }
+        for p in &orders {
+            assert!(
+                (1.9..=2.1).contains(p),
+                "observed orders {orders:?}, errors {errors:?}"
+            );
+        }
+    }
+}

@@ -1,0 +1,244 @@
+//! Interface quasi-Newton with an inverse Jacobian from a least-squares model (IQN-ILS,
+//! Degroote, Bathe & Vierendeels 2009).
+
+use super::{Acceleration, AccelerationInfo, StateError, check_lengths, relax, residual};
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+
+/// IQN-ILS.
+///
+/// From the coupling iterations of the current time window (and of the last `reuse` windows)
+/// it keeps the columns
+///
+/// ```text
+/// vᵢ = rⁱ − rⁱ⁻¹   (residual differences,  V = [v…]),
+/// wᵢ = x̃ⁱ − x̃ⁱ⁻¹   (output differences,    W = [w…]),
+/// ```
+///
+/// newest first, and takes the step
+///
+/// ```text
+/// α = argmin ‖V α + rᵏ‖₂   (by a thin QR of V),      xᵏ⁺¹ = x̃ᵏ + W α.
+/// ```
+///
+/// The weights of xᵏ⁺¹ on past outputs sum to one. Without any column (first iteration of the
+/// first window, or of every window when `reuse = 0`) it relaxes: xᵏ⁺¹ = xᵏ + ω₀ rᵏ with
+/// ω₀ = `initial_relaxation`.
+///
+/// QR filter: columns are orthogonalised newest first; a column whose diagonal entry of R is
+/// below `filter` × its own norm (|Rⱼⱼ| < ε ‖vⱼ‖, preCICE's "QR2" criterion) is left out of
+/// this update and the QR is recomputed. Older, near-dependent information is thus dropped in
+/// favour of newer. At most as many columns as the interface vector has entries are used.
+///
+/// For a linear map x̃ = A x + b in n dimensions the residual of the next iterate is
+/// A (rᵏ + V α): once V spans ℝⁿ (n columns, after n + 1 evaluations) the (n + 1)-th update
+/// is the fixed point.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct IqnIls {
+    initial_relaxation: f64,
+    reuse: usize,
+    filter: f64,
+    /// (v, w) columns of the current time window, newest first.
+    current: Vec<(Vec<f64>, Vec<f64>)>,
+    /// Columns of past time windows, newest window first.
+    past: VecDeque<Vec<(Vec<f64>, Vec<f64>)>>,
+    /// (rᵏ⁻¹, x̃ᵏ⁻¹) of the previous coupling iteration of this window.
+    previous: Option<(Vec<f64>, Vec<f64>)>,
+    info: AccelerationInfo,
+    len: Option<usize>,
+}
+
+impl IqnIls {
+    /// IQN-ILS relaxing by `initial_relaxation` when it has no columns, reusing the columns
+    /// of the last `reuse` time windows, with QR filter threshold `filter`.
+    pub fn new(initial_relaxation: f64, reuse: usize, filter: f64) -> Self {
+        IqnIls {
+            initial_relaxation,
+            reuse,
+            filter,
+            current: Vec::new(),
+            past: VecDeque::new(),
+            previous: None,
+            info: AccelerationInfo::default(),
+            len: None,
+        }
+    }
+
+    /// Number of stored columns (current window plus reused windows) before filtering.
+    pub fn stored_columns(&self) -> usize {
+        self.current.len() + self.past.iter().map(Vec::len).sum::<usize>()
+    }
+
+    /// Quasi-Newton step, or `None` when no usable column is left after filtering.
+    fn quasi_newton(&mut self, r: &[f64], x_tilde: &[f64]) -> Option<Vec<f64>> {
+        let m = r.len();
+        let mut columns: Vec<&(Vec<f64>, Vec<f64>)> = self
+            .current
+            .iter()
+            .chain(self.past.iter().flatten())
+            .take(m)
+            .collect();
+        let stored = columns.len();
+        let mut v = DMatrix::from_fn(m, columns.len(), |i, j| columns[j].0[i]);
+        let (q, rr) = loop {
+            if columns.is_empty() {
+                self.info.filtered = Some(stored);
+                return None;
+            }
+            let qr = v.clone().qr();
+            let rr = qr.r();
+            let dependent = (0..columns.len()).find(|&j| {
+                let norm = v.column(j).norm();
+                norm == 0.0 || rr[(j, j)].abs() < self.filter * norm
+            });
+            match dependent {
+                Some(j) => {
+                    columns.remove(j);
+                    v = v.remove_column(j);
+                }
+                None => break (qr.q(), rr),
+            }
+        };
+        let k = columns.len();
+        self.info.filtered = Some(stored - k);
+        self.info.columns = Some(k);
+        let rhs = -(q.transpose() * DVector::from_column_slice(r));
+        let alpha = rr.solve_upper_triangular(&rhs)?;
+        let mut next = x_tilde.to_vec();
+        for (j, (_, w)) in columns.iter().enumerate() {
+            for (n, wi) in next.iter_mut().zip(w) {
+                *n += alpha[j] * wi;
+            }
+        }
+        Some(next)
+    }
+}
+
+impl Acceleration for IqnIls {
+    fn name(&self) -> &'static str {
+        "iqn-ils"
+    }
+
+    fn update(&mut self, x: &[f64], x_tilde: &[f64]) -> Vec<f64> {
+        check_lengths(&mut self.len, x, x_tilde);
+        let r = residual(x, x_tilde);
+        if let Some((r_prev, xt_prev)) = self.previous.take() {
+            let v = residual(&r_prev, &r);
+            // a repeated evaluation carries no secant information
+            if v.iter().any(|&e| e != 0.0) {
+                self.current.insert(0, (v, residual(&xt_prev, x_tilde)));
+            }
+        }
+        self.info = AccelerationInfo {
+            relaxation: None,
+            columns: Some(0),
+            filtered: Some(0),
+        };
+        let next = match self.quasi_newton(&r, x_tilde) {
+            Some(next) => next,
+            None => {
+                self.info.relaxation = Some(self.initial_relaxation);
+                self.info.columns = Some(0);
+                relax(x, &r, self.initial_relaxation)
+            }
+        };
+        self.previous = Some((r, x_tilde.to_vec()));
+        next
+    }
+
+    fn end_time_window(&mut self) {
+        self.previous = None;
+        let window = std::mem::take(&mut self.current);
+        if self.reuse > 0 && !window.is_empty() {
+            self.past.push_front(window);
+        }
+        self.past.truncate(self.reuse);
+    }
+
+    fn info(&self) -> AccelerationInfo {
+        self.info
+    }
+
+    fn save_state(&self) -> serde_json::Value {
+        serde_json::to_value(self).unwrap_or_default()
+    }
+
+    fn load_state(&mut self, state: &serde_json::Value) -> Result<(), StateError> {
+        *self = super::restore("iqn-ils", state)?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::verify::{LinearProblem, solve_fixed_point};
+
+    /// For an n-dimensional linear map the (n + 1)-th update is the fixed point; the run
+    /// confirms it with one more evaluation. Pinned exactly: n + 1 updates, n columns used.
+    #[test]
+    fn linear_map_is_solved_in_n_plus_one_updates() {
+        for (n, seed) in [(1, 1), (4, 2), (10, 3), (25, 4)] {
+            let p = LinearProblem::added_mass_like(n, seed);
+            let mut iqn = IqnIls::new(0.1, 0, 1e-12);
+            let run = solve_fixed_point(&p, &mut iqn, &vec![0.0; n], 1e-10, 100);
+            assert!(run.converged, "n = {n}: {run:?}");
+            assert_eq!(run.updates, n + 1, "n = {n}");
+            assert!(p.error(&run.x) < 1e-9, "n = {n}: {}", p.error(&run.x));
+            assert_eq!(run.max_columns, n, "n = {n}");
+        }
+    }
+
+    /// With reuse, a second time window on the same linear map starts with a complete
+    /// secant model: its first update already lands on the fixed point.
+    #[test]
+    fn reuse_of_past_windows_solves_the_next_window_at_once() {
+        let n = 6;
+        let p = LinearProblem::added_mass_like(n, 5);
+        let mut iqn = IqnIls::new(0.1, 2, 1e-12);
+        let first = solve_fixed_point(&p, &mut iqn, &vec![0.0; n], 1e-10, 100);
+        assert_eq!(first.updates, n + 1);
+        iqn.end_time_window();
+        let q = p.shifted(0.3);
+        let start = vec![0.1; n];
+        let second = solve_fixed_point(&q, &mut iqn, &start, 1e-10, 100);
+        assert!(second.converged && q.error(&second.x) < 1e-9, "{second:?}");
+        assert_eq!(second.updates, 1, "{second:?}");
+        // without reuse the second window starts from scratch
+        let mut fresh = IqnIls::new(0.1, 0, 1e-12);
+        solve_fixed_point(&p, &mut fresh, &vec![0.0; n], 1e-10, 100);
+        fresh.end_time_window();
+        let again = solve_fixed_point(&q, &mut fresh, &start, 1e-10, 100);
+        assert_eq!(again.updates, n + 1);
+    }
+
+    #[test]
+    fn filter_drops_dependent_columns() {
+        let mut iqn = IqnIls::new(0.5, 0, 1e-8);
+        // duplicate secant pairs: same v twice (dependent), one kept
+        iqn.current = vec![
+            (vec![1.0, 0.0, 0.0], vec![0.5, 0.0, 0.0]),
+            (vec![2.0, 0.0, 1e-12], vec![1.0, 0.0, 0.0]),
+            (vec![0.0, 1.0, 0.0], vec![0.0, 0.5, 0.0]),
+        ];
+        iqn.previous = None;
+        iqn.len = Some(3);
+        let next = iqn.update(&[0.0; 3], &[1.0, 1.0, 0.0]);
+        let info = iqn.info();
+        assert_eq!(info.columns, Some(2));
+        assert_eq!(info.filtered, Some(1));
+        // V α = −r with α = (−1, −1) on the kept columns, x = x̃ + W α
+        assert!((next[0] - 0.5).abs() < 1e-15 && (next[1] - 0.5).abs() < 1e-15);
+        assert_eq!(iqn.stored_columns(), 3);
+    }
+
+    #[test]
+    fn first_iteration_relaxes_and_reports() {
+        let mut iqn = IqnIls::new(0.25, 8, 1e-8);
+        let next = iqn.update(&[0.0, 0.0], &[4.0, 8.0]);
+        assert_eq!(next, vec![1.0, 2.0]);
+        assert_eq!(iqn.info().relaxation, Some(0.25));
+        assert_eq!(iqn.info().columns, Some(0));
+    }
+}
