@@ -125,20 +125,62 @@ pub fn open_water_evanescent(
     let omega = positive("omega", omega)?;
     let g = positive("g", g)?;
     let h = positive("depth", depth)?;
-    let x = omega * omega * h / g;
-    (1..=n)
-        .map(|m| {
-            // f(y) = y sin y + x cos y changes sign exactly once on ((m-1/2)π, mπ).
-            let f = |y: f64| y * y.sin() + x * y.cos();
-            let df = |y: f64| y.sin() + y * y.cos() - x * y.sin();
-            bracketed_newton(f, df, (m as f64 - 0.5) * PI, m as f64 * PI)
-                .map(|y| y / h)
-                .ok_or_else(|| DispersionError::NoConvergence {
-                    what: "open-water evanescent root",
-                    detail: format!("mode {m}, ω²h/g = {x}"),
-                })
-        })
-        .collect()
+    let sigma = omega * omega / g;
+    imaginary_roots(h, n, |_| (sigma, 0.0)).ok_or_else(|| DispersionError::NoConvergence {
+        what: "open-water evanescent roots",
+        detail: format!("ω²h/g = {}", sigma * h),
+    })
+}
+
+/// The first `n` roots κ > 0 of κ tan(κ h) = −s(κ) with s > 0, one or more in each interval
+/// ((m − ½)π/h, mπ/h). Written as κ h = mπ − δ, δ ∈ (0, π/2), the relation is
+/// G(δ) = δ − atan(s(κ)/κ) = 0 with G(0) < 0 < G(π/2): solved for δ, so κ keeps full
+/// relative precision even when κ h is within rounding of mπ (large κ under a stiff plate).
+/// `s` returns (s(κ), ds/dκ).
+fn imaginary_roots(h: f64, n: usize, s: impl Fn(f64) -> (f64, f64)) -> Option<Vec<f64>> {
+    let mut roots = Vec::with_capacity(n);
+    let mut m = 1usize;
+    while roots.len() < n {
+        let mpi = m as f64 * PI;
+        let kappa = |d: f64| (mpi - d) / h;
+        let g = |d: f64| {
+            let q = kappa(d);
+            d - (s(q).0 / q).atan()
+        };
+        let dg = |d: f64| {
+            let q = kappa(d);
+            let (sv, ds) = s(q);
+            let u = sv / q;
+            let du = (ds * q - sv) / (q * q);
+            1.0 + du / (1.0 + u * u) / h
+        };
+        const GRID: usize = 16;
+        let mut found = 0;
+        for j in 0..GRID {
+            let lo = 0.5 * PI * j as f64 / GRID as f64;
+            let hi = 0.5 * PI * (j + 1) as f64 / GRID as f64;
+            let (glo, ghi) = (g(lo), g(hi));
+            if glo == 0.0 || glo.signum() != ghi.signum() {
+                let d = bracketed_newton(g, dg, lo, hi)?;
+                if roots.len() < n {
+                    roots.push(kappa(d));
+                }
+                found += 1;
+            }
+        }
+        if found != 1 {
+            tracing::warn!(
+                interval = m,
+                found,
+                "unusual number of imaginary dispersion roots in ((m-1/2)π/h, mπ/h)"
+            );
+        }
+        if found == 0 {
+            return None;
+        }
+        m += 1;
+    }
+    Some(roots)
 }
 
 /// Newton's method kept inside [a, b] where f(a), f(b) have opposite signs (bisection
@@ -231,7 +273,7 @@ pub struct FlexuralGravity {
 }
 
 /// tanh of a complex number without overflow for large |Re z|.
-pub(crate) fn ctanh(z: Complex64) -> Complex64 {
+pub fn ctanh(z: Complex64) -> Complex64 {
     if z.re > 20.0 {
         Complex64::new(1.0, 0.0)
     } else if z.re < -20.0 {
@@ -394,52 +436,15 @@ impl FlexuralGravity {
     pub fn imaginary(&self, n: usize) -> Result<Vec<f64>, DispersionError> {
         self.validate()?;
         let w2 = self.rho_w * self.omega * self.omega;
-        let (d, a, h) = (self.rigidity, self.restoring(), self.depth);
-        // g(κ) = (D κ⁴ + a) κ sin(κh) + ρ_w ω² cos(κh): finite, zero where the relation holds.
-        let f = |q: f64| (d * q.powi(4) + a) * q * (q * h).sin() + w2 * (q * h).cos();
-        let df = |q: f64| {
-            let (s, c) = (q * h).sin_cos();
-            (5.0 * d * q.powi(4) + a) * s + (d * q.powi(4) + a) * q * h * c - w2 * h * s
-        };
-        let mut roots = Vec::with_capacity(n);
-        let mut m = 1usize;
-        while roots.len() < n {
-            let a0 = (m as f64 - 0.5) * PI / h;
-            let b0 = m as f64 * PI / h;
-            const GRID: usize = 16;
-            let mut found = 0;
-            for j in 0..GRID {
-                let lo = a0 + (b0 - a0) * j as f64 / GRID as f64;
-                let hi = a0 + (b0 - a0) * (j + 1) as f64 / GRID as f64;
-                if f(lo).signum() != f(hi).signum() || f(hi) == 0.0 {
-                    let r = bracketed_newton(f, df, lo, hi).ok_or_else(|| {
-                        DispersionError::NoConvergence {
-                            what: "flexural-gravity imaginary root",
-                            detail: format!("interval {m}"),
-                        }
-                    })?;
-                    if roots.len() < n {
-                        roots.push(r);
-                    }
-                    found += 1;
-                }
-            }
-            if found != 1 {
-                tracing::warn!(
-                    interval = m,
-                    found,
-                    "flexural-gravity relation: unusual number of imaginary roots in ((m-1/2)π/h, mπ/h)"
-                );
-            }
-            m += 1;
-            if m > 10 * n + 10 {
-                return Err(DispersionError::NoConvergence {
-                    what: "flexural-gravity imaginary roots",
-                    detail: format!("only {} of {n} found", roots.len()),
-                });
-            }
-        }
-        Ok(roots)
+        let (d, a) = (self.rigidity, self.restoring());
+        imaginary_roots(self.depth, n, |q| {
+            let p = d * q.powi(4) + a;
+            (w2 / p, -w2 * 4.0 * d * q.powi(3) / (p * p))
+        })
+        .ok_or_else(|| DispersionError::NoConvergence {
+            what: "flexural-gravity imaginary roots",
+            detail: format!("{self:?}"),
+        })
     }
 }
 

@@ -2,3 +2,4 @@
 //! (paper sections 3.1–3.3).
 
 pub mod dispersion;
+pub mod theory;
