@@ -369,6 +369,70 @@ fn check_len(what: &'static str, expected: usize, got: &[f64]) -> Result<(), Map
     }
 }
 
+/// The two mappings of one fluid–solid interface (interfaces.md, steps 1 and 3), both with
+/// the solid nodes as source:
+/// * `motion`: solid nodes → fluid interface points (displacement and velocity);
+/// * `forces`: solid nodes → fluid face centres, applied transposed to the face forces.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InterfaceMaps {
+    motion: Mapping,
+    forces: Mapping,
+}
+
+impl InterfaceMaps {
+    /// Builds both mappings from the reference geometries of the two sides.
+    ///
+    /// # Errors
+    /// As [`Polyline::new`], [`face_centres`] and [`Mapping::build`].
+    pub fn build<S: AsRef<[u32]>, F: AsRef<[u32]>>(
+        config: &MappingConfig,
+        solid_points: &[[f64; 2]],
+        solid_segments: &[S],
+        fluid_points: &[[f64; 2]],
+        fluid_segments: &[F],
+    ) -> Result<Self, MappingError> {
+        let solid = Polyline::new(solid_points, solid_segments)?;
+        let centres = face_centres(fluid_points, fluid_segments)?;
+        Ok(InterfaceMaps {
+            motion: Mapping::build(config, &solid, fluid_points)?,
+            forces: Mapping::build(config, &solid, &centres)?,
+        })
+    }
+
+    /// Solid nodes → fluid points.
+    pub fn motion(&self) -> &Mapping {
+        &self.motion
+    }
+
+    /// Solid nodes → fluid face centres (its transpose maps the forces).
+    pub fn forces(&self) -> &Mapping {
+        &self.forces
+    }
+
+    /// The stacked coupling vector `[d…, v…]` at the solid nodes mapped to displacement and
+    /// velocity at the fluid points.
+    ///
+    /// # Errors
+    /// [`MappingError::Length`] unless `x` holds 4 values per solid node.
+    pub fn motion_to_fluid(&self, x: &[f64]) -> Result<(Vec<f64>, Vec<f64>), MappingError> {
+        let half = COMPONENTS * self.motion.sources();
+        check_len("stacked displacement and velocity", 2 * half, x)?;
+        let (d, v) = x.split_at(half);
+        Ok((
+            self.motion.map_consistent(d)?,
+            self.motion.map_consistent(v)?,
+        ))
+    }
+
+    /// Fluid face forces (2 per face) mapped conservatively to nodal forces (2 per solid node).
+    ///
+    /// # Errors
+    /// [`MappingError::Length`] unless `face_forces` holds 2 values per fluid face.
+    pub fn forces_to_solid(&self, face_forces: &[f64]) -> Result<Vec<f64>, MappingError> {
+        self.forces.map_conservative(face_forces)
+    }
+}
+
 /// Total force Σ fᵢ and moment Σ xᵢ × fᵢ about the origin of point forces.
 pub fn force_and_moment(points: &[[f64; 2]], forces: &[f64]) -> ([f64; 2], f64) {
     let mut total = [0.0; 2];
@@ -385,7 +449,8 @@ pub fn force_and_moment(points: &[[f64; 2]], forces: &[f64]) -> ([f64; 2], f64) 
 mod tests {
     use super::*;
     use crate::verify::{
-        arc_boundary, conservation_errors, mapping_order, sample, straight_boundary,
+        arc_boundary, conservation_errors, mapping_order, rectangle_boundary, sample,
+        straight_boundary,
     };
     use std::path::Path;
 
@@ -551,6 +616,56 @@ mod tests {
                 (1.9..=2.1).contains(p),
                 "observed orders {orders:?}, errors {errors:?}"
             );
+        }
+    }
+
+    /// An ice-sheet-like rectangle (1 m × 0.01 m): solid with quadratic edges (20 × 2 cells),
+    /// fluid with 33 × 3 linear faces, different point sets. Face centres lie on the solid
+    /// boundary, so both methods keep force and moment to round-off; a rigid motion
+    /// (translation + small rotation, linear in x) is mapped exactly to the fluid points.
+    #[test]
+    fn ice_sheet_interface_keeps_force_moment_and_rigid_motion() {
+        let (sp, ss) = rectangle_boundary(20, 2, true, [0.0, 0.0]);
+        let (fp, fs) = rectangle_boundary(33, 3, false, [0.0, 0.0]);
+        let rigid = |p: &[f64; 2]| [1e-3 - 0.02 * (p[1] - 0.3), 2e-3 + 0.02 * (p[0] - 5.5)];
+        for method in [
+            MappingConfig::NearestProjection,
+            MappingConfig::Rbf {
+                support_radius: 0.08,
+            },
+        ] {
+            let maps = InterfaceMaps::build(&method, &sp, &ss, &fp, &fs).unwrap();
+            let mut x = sample(&sp, rigid);
+            x.extend(sample(&sp, |p| rigid(p).map(|c| 10.0 * c)));
+            let (d, v) = maps.motion_to_fluid(&x).unwrap();
+            let exact = sample(&fp, rigid);
+            for (i, (a, b)) in d.iter().zip(&exact).enumerate() {
+                assert!((a - b).abs() < 1e-14, "{method:?} point {i}: {a} vs {b}");
+                assert!((v[i] - 10.0 * b).abs() < 1e-13, "{method:?} velocity {i}");
+            }
+            let centres = face_centres(&fp, &fs).unwrap();
+            // hydrostatic-like pressure on every face: p = 1000 (0.3 − y + 0.1 x), plus shear
+            let forces: Vec<f64> = fs
+                .iter()
+                .flat_map(|s| {
+                    let (a, b) = (fp[s[0] as usize], fp[s[1] as usize]);
+                    let c = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
+                    let p = 1000.0 * (0.3 - c[1] + 0.1 * c[0]);
+                    // area vector of a counter-clockwise boundary: outward (dy, −dx)
+                    let n = [b[1] - a[1], a[0] - b[0]];
+                    [-p * n[0] + 3.0 * (b[0] - a[0]), -p * n[1]]
+                })
+                .collect();
+            let nodal = maps.forces_to_solid(&forces).unwrap();
+            let (ft, mt) = force_and_moment(&centres, &forces);
+            let (fs_, ms) = force_and_moment(&sp, &nodal);
+            let ef = (fs_[0] - ft[0]).hypot(fs_[1] - ft[1]) / ft[0].hypot(ft[1]);
+            let em = (ms - mt).abs() / mt.abs();
+            assert!(
+                ef < 1e-12 && em < 1e-12,
+                "{method:?}: force {ef:e}, moment {em:e}"
+            );
+            assert!(maps.motion_to_fluid(&x[1..]).is_err());
         }
     }
 }

@@ -283,6 +283,50 @@ pub fn arc_boundary(segments: usize, shift: f64) -> (Vec<[f64; 2]>, Vec<[u32; 2]
     (pts, seg)
 }
 
+/// The boundary of the rectangle [5, 6] × [0.295, 0.305] m (an ice sheet 1 m × 0.01 m at the
+/// still-water level 0.3 m) with `nx` segments along and `ny` through the thickness on each
+/// side, counter-clockwise from the lower left corner. `quadratic`: segments (end, end, mid)
+/// with mid nodes, like the solid's quadratic edges; otherwise linear faces.
+pub fn rectangle_boundary(
+    nx: usize,
+    ny: usize,
+    quadratic: bool,
+    offset: [f64; 2],
+) -> (Vec<[f64; 2]>, Vec<Vec<u32>>) {
+    let (x0, x1, y0, y1) = (
+        5.0 + offset[0],
+        6.0 + offset[0],
+        0.295 + offset[1],
+        0.305 + offset[1],
+    );
+    let corners = [[x0, y0], [x1, y0], [x1, y1], [x0, y1]];
+    let counts = [nx, ny, nx, ny];
+    let mut points: Vec<[f64; 2]> = Vec::new();
+    let mut ends = Vec::new();
+    for side in 0..4 {
+        let (a, b) = (corners[side], corners[(side + 1) % 4]);
+        for i in 0..counts[side] {
+            let s = i as f64 / counts[side] as f64;
+            ends.push(points.len() as u32);
+            points.push([a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])]);
+        }
+    }
+    let n = ends.len();
+    let mut segments = Vec::with_capacity(n);
+    for k in 0..n {
+        let (i, j) = (ends[k], ends[(k + 1) % n]);
+        if quadratic {
+            let (p, q) = (points[i as usize], points[j as usize]);
+            let mid = points.len() as u32;
+            points.push([0.5 * (p[0] + q[0]), 0.5 * (p[1] + q[1])]);
+            segments.push(vec![i, j, mid]);
+        } else {
+            segments.push(vec![i, j]);
+        }
+    }
+    (points, segments)
+}
+
 /// Values of `f` at `points`, 2 per point.
 pub fn sample(points: &[[f64; 2]], f: impl Fn(&[f64; 2]) -> [f64; 2]) -> Vec<f64> {
     points.iter().flat_map(f).collect()
@@ -373,6 +417,20 @@ mod tests {
     #[test]
     fn entries_have_the_issue_names_and_pass() {
         let entries = numerics_entries();
+        for e in &entries {
+            eprintln!(
+                "{}.{} = {:?} (reference {:?})",
+                e.case, e.quantity, e.value, e.reference
+            );
+        }
+        let (orders, errors) =
+            mapping_order(&MappingConfig::NearestProjection, &[32, 64, 128, 256]);
+        eprintln!("nearest projection: orders {orders:?}, RMS errors {errors:?}");
+        let rbf = MappingConfig::Rbf {
+            support_radius: 0.5,
+        };
+        let (orders, errors) = mapping_order(&rbf, &[32, 64, 128, 256]);
+        eprintln!("rbf (support 0.5): orders {orders:?}, RMS errors {errors:?}");
         let get = |case: &str, q: &str| {
             entries
                 .iter()
