@@ -427,4 +427,53 @@ pub(crate) mod tests {
             assert!(err < 1e-8, "{config:?}: error {err}");
         }
     }
+
+    /// A sequence of time windows on a slowly changing linear interface map whose spectrum
+    /// looks like added mass: a few strongly negative eigenvalues λᵢ = −18/i² and many small
+    /// ones (n = 120). Each window starts from the last solution. Mean coupling iterations
+    /// (evaluations) per window, pinned: IQN-ILS with reuse needs well under half of Aitken's.
+    #[test]
+    fn time_windows_with_added_mass_spectrum() {
+        let n = 120;
+        let windows = 12;
+        let run = |config: &AccelerationConfig| {
+            let mut acc = config.build();
+            let mut x = vec![0.0; n];
+            let mut total = 0;
+            for k in 0..windows {
+                let scale = 1.0 + 0.02 * (k as f64).sin();
+                let lambda: Vec<f64> = (1..=n).map(|i| -18.0 * scale / (i * i) as f64).collect();
+                let p = LinearProblem::with_spectrum(&lambda, 42, k as u64);
+                let r = solve_fixed_point(&p, acc.as_mut(), &x, 1e-8, 500);
+                assert!(r.converged && p.error(&r.x) < 1e-6, "{config:?} window {k}");
+                total += r.evaluations;
+                x = r.x;
+                acc.end_time_window();
+            }
+            total as f64 / windows as f64
+        };
+        let aitken = run(&AccelerationConfig::Aitken {
+            initial_relaxation: 0.05,
+            min_relaxation: 1e-4,
+            max_relaxation: 1.0,
+        });
+        let iqn0 = run(&AccelerationConfig::IqnIls {
+            initial_relaxation: 0.05,
+            reuse: 0,
+            filter: 1e-8,
+        });
+        let iqn8 = run(&AccelerationConfig::IqnIls {
+            initial_relaxation: 0.05,
+            reuse: 8,
+            filter: 1e-8,
+        });
+        eprintln!(
+            "mean evaluations per window: aitken {aitken}, iqn reuse 0 {iqn0}, reuse 8 {iqn8}"
+        );
+        // 46.3, 14.9 and 8.8 when written
+        assert!(aitken <= 50.0, "aitken {aitken}");
+        assert!(iqn0 <= 16.0, "iqn-ils without reuse {iqn0}");
+        assert!(iqn8 <= 10.0, "iqn-ils with reuse {iqn8}");
+        assert!(iqn8 <= 0.5 * aitken, "aitken {aitken}, iqn-ils {iqn8}");
+    }
 }

@@ -131,7 +131,23 @@ impl LinearProblem {
     /// ratio of DESIGN.md: plain Dirichlet–Neumann iteration diverges), A = S Λ S⁻¹ with a
     /// non-orthogonal S; b and S pseudo-random from `seed`.
     pub fn added_mass_like(n: usize, seed: u64) -> Self {
-        let mut rng = SplitMix::new(seed);
+        let lambda: Vec<f64> = (0..n)
+            .map(|i| {
+                if n == 1 {
+                    -18.0
+                } else {
+                    -18.0 + 18.5 * i as f64 / (n - 1) as f64
+                }
+            })
+            .collect();
+        Self::with_spectrum(&lambda, seed, seed)
+    }
+
+    /// x̃ = A x + b with A = S diag(`lambda`) S⁻¹, S = Q (I + U) from `basis_seed` (Q
+    /// orthogonal, U strictly upper triangular with entries up to 0.3), b from `rhs_seed`.
+    pub fn with_spectrum(lambda: &[f64], basis_seed: u64, rhs_seed: u64) -> Self {
+        let n = lambda.len();
+        let mut rng = SplitMix::new(basis_seed);
         let g = DMatrix::from_fn(n, n, |_, _| rng.next());
         let q = g.qr().q();
         let u = DMatrix::from_fn(n, n, |i, j| {
@@ -144,18 +160,12 @@ impl LinearProblem {
             }
         });
         let s = q * u;
-        let lambda = DVector::from_fn(n, |i, _| {
-            if n == 1 {
-                -18.0
-            } else {
-                -18.0 + 18.5 * i as f64 / (n - 1) as f64
-            }
-        });
         let s_inv = s
             .clone()
             .try_inverse()
             .unwrap_or_else(|| DMatrix::identity(n, n));
-        let a = &s * DMatrix::from_diagonal(&lambda) * s_inv;
+        let a = &s * DMatrix::from_diagonal(&DVector::from_column_slice(lambda)) * s_inv;
+        let mut rng = SplitMix::new(rhs_seed.wrapping_add(0x5EED));
         let b = DVector::from_fn(n, |_, _| rng.next());
         Self::from_parts(a, b)
     }
