@@ -4,10 +4,25 @@
 //!   with errors that name the file, the line, the field and the value.
 //! * [`report`]: the `results/verify/<area>.json` and `results/bench/<area>.json` writers.
 //! * [`logging`]: one `tracing` set-up for every executable.
+//! * [`messages`]: the versioned messages ([`SCHEMA_VERSION`], [`StepHeader`], [`Command`],
+//!   handshake), [`geometry`]: the interface geometry of the handshake.
+//! * [`transport`]: the iceoryx2 domain of a run ([`Link`]), service names
+//!   `fsi/<run-id>/<role>/<channel>`, bounded waits with dead-peer checks, cleanup.
+//! * [`participant`]: the [`Participant`] trait and the driver [`participant::run`] that a
+//!   solver calls, and the coupler's side of the same protocol ([`ParticipantLink`]).
 //!
-//! The shared-memory transport (message types, schema version, service names, the
-//! participant trait and driver) lives here too, so that a new solver needs this crate only.
+//! A new solver needs only this crate: implement [`Participant`], then
+//! `ipc_schema::participant::run(&mut solver, &ipc_schema::Link::from_env()?)`.
 
 pub mod case;
+pub mod geometry;
 pub mod logging;
+pub mod messages;
+pub mod participant;
 pub mod report;
+pub mod transport;
+
+pub use geometry::InterfaceGeometry;
+pub use messages::{Command, Role, SCHEMA_VERSION, Status, StepHeader};
+pub use participant::{BoxError, Participant, ParticipantLink, Window};
+pub use transport::{Link, TransportError};

@@ -1,0 +1,595 @@
+//! The participant API: a solver implements [`Participant`] and calls [`run`]; the coupler
+//! talks to it through a [`ParticipantLink`].
+//!
+//! The command sequence one participant sees (serial implicit coupling, one time window):
+//!
+//! ```text
+//! initialize                                   once, reply = initial output
+//! write-checkpoint                             start of every window
+//! solve-iteration(input) -> output             iteration 0
+//! restore, solve-iteration(input) -> output    iterations 1, 2, ... until converged
+//! advance                                      window converged: commit
+//! ...
+//! stop                                         end of run (or abort)
+//! ```
+//!
+//! Each command gets exactly one reply with the same step, iteration, command and sequence
+//! number. A participant whose call fails replies with [`Status::Failed`], logs the reason and
+//! returns the error, so its executable exits non-zero.
+//!
+//! A minimal participant (a spring "solid"):
+//!
+//! ```no_run
+//! use ipc_schema::participant::{self, Participant, Window};
+//! use ipc_schema::{BoxError, InterfaceGeometry, Role};
+//! struct Spring { geometry: InterfaceGeometry, k: f64, d: Vec<f64> }
+//! impl Participant for Spring {
+//!     fn role(&self) -> Role { Role::Solid }
+//!     fn name(&self) -> String { "spring".into() }
+//!     fn interface(&self) -> InterfaceGeometry { self.geometry.clone() }
+//!     fn solve(&mut self, _w: &Window, force: &[f64], out: &mut [f64]) -> Result<(), BoxError> {
+//!         let n = force.len();
+//!         for i in 0..n { out[i] = force[i] / self.k; }  // displacement; velocity left 0
+//!         Ok(())
+//!     }
+//! }
+//! let link = ipc_schema::Link::from_env()?;
+//! participant::run(&mut Spring { geometry: InterfaceGeometry::default(), k: 1.0, d: vec![] }, &link)?;
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+use crate::geometry::InterfaceGeometry;
+use crate::messages::{
+    Command, Hello, Role, SCHEMA_VERSION, Status, StepHeader, Welcome, decode_versioned,
+    encode_versioned, peek_version,
+};
+use crate::transport::{
+    BytesReceiver, BytesSender, COUPLER_NODE, DataReceiver, DataSender, LIVENESS_POLL, Link,
+    PeerState, PeerWatch, Received, Svc, TransportError, check_alive,
+};
+use iceoryx2::prelude::*;
+use std::time::{Duration, Instant};
+
+/// Error type of the participant callbacks.
+pub type BoxError = Box<dyn std::error::Error + Send + Sync>;
+
+/// The time window and iteration a command refers to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Window {
+    /// Time-window index, 0 for the first.
+    pub step: u64,
+    /// Coupling iteration within the window, 0 for the first.
+    pub iteration: u32,
+    /// Simulated time at the start of the window, s.
+    pub time: f64,
+    /// Window size, s.
+    pub dt: f64,
+}
+
+impl Window {
+    fn of(h: &StepHeader) -> Window {
+        Window {
+            step: h.step,
+            iteration: h.iteration,
+            time: h.time,
+            dt: h.dt,
+        }
+    }
+}
+
+/// A solver that takes part in a coupled run (the preCICE-like adapter API).
+///
+/// Input and output layouts per [`Role`] are in [`Role::input_len`] and
+/// [`Role::output_len`]: fluid reads displacement and velocity `[d | v]` at its points and
+/// writes one force per segment; solid reads nodal forces and writes `[d | v]` at its points.
+pub trait Participant {
+    /// Which side of the interface this solver is.
+    fn role(&self) -> Role;
+    /// Name for messages (the executable's name, e.g. "solid-solver").
+    fn name(&self) -> String;
+    /// The interface geometry, sent once in the handshake.
+    fn interface(&self) -> InterfaceGeometry;
+    /// Prepares the run at `window.time` with step `window.dt`. `output` (zeroed) may receive
+    /// the initial output (solid: initial `[d | v]`, usually zero).
+    fn initialize(&mut self, window: &Window, output: &mut [f64]) -> Result<(), BoxError> {
+        let _ = (window, output);
+        Ok(())
+    }
+    /// Saves the start-of-window state.
+    fn write_checkpoint(&mut self, window: &Window) -> Result<(), BoxError> {
+        let _ = window;
+        Ok(())
+    }
+    /// Returns to the state saved by the last [`Participant::write_checkpoint`].
+    fn restore_checkpoint(&mut self, window: &Window) -> Result<(), BoxError> {
+        let _ = window;
+        Ok(())
+    }
+    /// Solves the window from its start-of-window state: reads `input`, writes `output`
+    /// (zeroed, of [`Role::output_len`] values). Must not commit the step.
+    fn solve(&mut self, window: &Window, input: &[f64], output: &mut [f64])
+    -> Result<(), BoxError>;
+    /// Commits the last solve; time becomes `window.time + window.dt`.
+    fn advance(&mut self, window: &Window) -> Result<(), BoxError> {
+        let _ = window;
+        Ok(())
+    }
+    /// End of the run (also called on an aborted run, before the driver returns).
+    fn finalize(&mut self) -> Result<(), BoxError> {
+        Ok(())
+    }
+}
+
+/// Options of [`run_with`]; [`run`] uses the defaults.
+#[derive(Debug, Clone)]
+pub struct DriverOptions {
+    /// Schema version announced in the handshake. Only tests change it (to check that a
+    /// mismatch is refused).
+    pub schema_version: u32,
+    /// How long to wait for the coupler to answer the handshake.
+    pub startup_timeout: Duration,
+}
+
+impl Default for DriverOptions {
+    fn default() -> Self {
+        DriverOptions {
+            schema_version: SCHEMA_VERSION,
+            startup_timeout: Duration::from_secs(60),
+        }
+    }
+}
+
+/// Connects `participant` to the coupler of `link`'s run, answers its commands until
+/// `stop`, then returns. Errors (dead coupler, refused handshake, failed callback) are
+/// returned after a log line; the executable should exit non-zero on `Err`.
+pub fn run<P: Participant + ?Sized>(
+    participant: &mut P,
+    link: &Link,
+) -> Result<(), TransportError> {
+    run_with(participant, link, &DriverOptions::default())
+}
+
+/// [`run`] with explicit options.
+pub fn run_with<P: Participant + ?Sized>(
+    participant: &mut P,
+    link: &Link,
+    options: &DriverOptions,
+) -> Result<(), TransportError> {
+    let result = drive(participant, link, options);
+    if let Err(e) = &result {
+        tracing::error!("{} ({}): {e}", participant.name(), participant.role());
+    }
+    result
+}
+
+fn drive<P: Participant + ?Sized>(
+    p: &mut P,
+    link: &Link,
+    options: &DriverOptions,
+) -> Result<(), TransportError> {
+    let role = p.role();
+    let geometry = p.interface();
+    geometry
+        .validate()
+        .map_err(|e| TransportError::Participant(format!("invalid interface geometry: {e}")))?;
+    let (n_in, n_out) = (role.input_len(&geometry), role.output_len(&geometry));
+    let node = link.create_node(role.as_str())?;
+    let config = node.config().clone();
+    let r = role.as_str();
+
+    // Receivers first: they must exist before the coupler sends anything.
+    let welcome_rx = BytesReceiver::open(&node, &link.service_name(r, "welcome"))?;
+    let commands = DataReceiver::open(&node, &link.service_name(r, "command"))?;
+    let replies = DataSender::open(&node, &link.service_name(r, "reply"), n_out)?;
+    let hello = Hello {
+        role,
+        name: p.name(),
+        pid: std::process::id(),
+        geometry,
+    };
+    let hello_bytes =
+        encode_versioned(options.schema_version, &hello).map_err(TransportError::Protocol)?;
+    let hello_tx = BytesSender::open(&node, &link.service_name(r, "hello"), hello_bytes.len())?;
+    let mut coupler = PeerWatch::new(COUPLER_NODE);
+    tracing::info!(
+        "{} ({r}): {} interface points, {} segments; waiting for the coupler of run {}",
+        hello.name,
+        hello.geometry.points.len(),
+        hello.geometry.segments.len(),
+        link.run_id()
+    );
+
+    // Handshake: repeat the hello until the welcome comes (the coupler may start later).
+    let start = Instant::now();
+    let welcome_bytes = loop {
+        hello_tx.send(&hello_bytes)?;
+        if let Some(b) = welcome_rx.try_receive()? {
+            break b;
+        }
+        if coupler.check(&config)? == PeerState::Gone {
+            return Err(TransportError::PeerDied {
+                peer: COUPLER_NODE.into(),
+                during: "during the handshake".into(),
+            });
+        }
+        if start.elapsed() > options.startup_timeout {
+            return Err(TransportError::Timeout {
+                what: "the coupler's answer to the handshake".into(),
+                secs: options.startup_timeout.as_secs_f64(),
+            });
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let theirs = peek_version(&welcome_bytes)
+        .ok_or_else(|| TransportError::Protocol("empty welcome message".into()))?;
+    // A refusal is reported with the coupler's reason (which names both versions); a
+    // welcome of another version that cannot even be read is a mismatch all the same.
+    let welcome = decode_versioned::<Welcome>(&welcome_bytes);
+    if let Ok(Welcome {
+        accepted: false,
+        message,
+    }) = welcome
+    {
+        return Err(TransportError::Refused(message));
+    }
+    if theirs != options.schema_version {
+        return Err(TransportError::VersionMismatch {
+            who: COUPLER_NODE.into(),
+            theirs,
+            me: hello.name.clone(),
+            ours: options.schema_version,
+        });
+    }
+    welcome.map_err(TransportError::Protocol)?;
+    tracing::info!("{} ({r}): accepted by the coupler", hello.name);
+
+    let reply = |h: &StepHeader, status: Status, len: usize, fill: &mut dyn FnMut(&mut [f64])| {
+        let header = StepHeader {
+            status: status as u32,
+            ..*h
+        };
+        let mut sample = replies.loan(header, len)?;
+        fill(sample.payload_mut());
+        replies.send(sample)
+    };
+    loop {
+        let sample: Received =
+            commands.receive(&mut coupler, &config, link.timeout, "the next command")?;
+        let h = *sample.user_header();
+        let w = Window::of(&h);
+        let Some(cmd) = h.command() else {
+            return Err(TransportError::Protocol(format!(
+                "unknown command {} from the coupler",
+                h.command
+            )));
+        };
+        tracing::debug!(step = h.step, iteration = h.iteration, "{}", cmd.as_str());
+        let result: Result<(), BoxError> = match cmd {
+            Command::Initialize | Command::SolveIteration => {
+                if cmd == Command::SolveIteration && sample.payload().len() != n_in {
+                    let msg = format!(
+                        "solve-iteration input has {} values, expected {n_in}",
+                        sample.payload().len()
+                    );
+                    reply(&h, Status::Failed, 0, &mut |_| {})?;
+                    return Err(TransportError::Protocol(msg));
+                }
+                // The output is written straight into the loaned shared-memory sample.
+                let mut out = replies.loan(h, n_out)?;
+                let res = if cmd == Command::Initialize {
+                    p.initialize(&w, out.payload_mut())
+                } else {
+                    p.solve(&w, sample.payload(), out.payload_mut())
+                };
+                drop(sample);
+                match res {
+                    Ok(()) => {
+                        out.user_header_mut().status = Status::Ok as u32;
+                        replies.send(out)?;
+                        continue;
+                    }
+                    Err(e) => {
+                        drop(out);
+                        Err(e)
+                    }
+                }
+            }
+            Command::WriteCheckpoint => p.write_checkpoint(&w),
+            Command::Restore => p.restore_checkpoint(&w),
+            Command::Advance => p.advance(&w),
+            Command::Stop => {
+                drop(sample);
+                let fin = p.finalize();
+                let status = if fin.is_ok() {
+                    Status::Ok
+                } else {
+                    Status::Failed
+                };
+                reply(&h, status, 0, &mut |_| {})?;
+                if let Err(e) = fin {
+                    return Err(TransportError::Participant(format!("finalize failed: {e}")));
+                }
+                if h.status() == Some(Status::Abort) {
+                    return Err(TransportError::Aborted);
+                }
+                tracing::info!("{} ({r}): stopped by the coupler", hello.name);
+                return Ok(());
+            }
+        };
+        match result {
+            Ok(()) => reply(&h, Status::Ok, 0, &mut |_| {})?,
+            Err(e) => {
+                reply(&h, Status::Failed, 0, &mut |_| {})?;
+                return Err(TransportError::Participant(format!(
+                    "{} failed in step {}, iteration {}: {e}",
+                    cmd.as_str(),
+                    h.step,
+                    h.iteration
+                )));
+            }
+        }
+    }
+}
+
+/// A reply of a participant, read in place from shared memory.
+pub struct Reply(Received);
+
+impl Reply {
+    pub fn payload(&self) -> &[f64] {
+        self.0.payload()
+    }
+    pub fn header(&self) -> &StepHeader {
+        self.0.user_header()
+    }
+}
+
+/// The coupler's connection to one participant.
+pub struct ParticipantLink {
+    role: Role,
+    hello: Hello,
+    commands: DataSender,
+    replies: DataReceiver,
+    watch: PeerWatch,
+    config: Config,
+    sequence: u32,
+    input_len: usize,
+    output_len: usize,
+    /// Upper bound of one wait for a reply (a solve included).
+    pub timeout: Duration,
+}
+
+impl ParticipantLink {
+    /// Waits (at most `startup_timeout`) for the participant of `role` to say hello, checks
+    /// its schema version and geometry, and welcomes or refuses it. A refused participant
+    /// gets the reason and this returns the same error.
+    pub fn accept(
+        node: &Node<Svc>,
+        link: &Link,
+        role: Role,
+        startup_timeout: Duration,
+    ) -> Result<ParticipantLink, TransportError> {
+        let r = role.as_str();
+        let config = node.config().clone();
+        let hello_rx = BytesReceiver::open(node, &link.service_name(r, "hello"))?;
+        let replies = DataReceiver::open(node, &link.service_name(r, "reply"))?;
+        let welcome_tx = BytesSender::open(node, &link.service_name(r, "welcome"), 4096)?;
+        let mut watch = PeerWatch::new(r);
+        let start = Instant::now();
+        let bytes = loop {
+            if let Some(b) = hello_rx.try_receive()? {
+                break b;
+            }
+            check_alive(&mut watch, &config, "its handshake")?;
+            if start.elapsed() > startup_timeout {
+                return Err(TransportError::Timeout {
+                    what: format!("the {r} participant to connect"),
+                    secs: startup_timeout.as_secs_f64(),
+                });
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        };
+        let refuse = |e: TransportError| -> TransportError {
+            let welcome = Welcome {
+                accepted: false,
+                message: e.to_string(),
+            };
+            if let Ok(b) = encode_versioned(SCHEMA_VERSION, &welcome) {
+                let _ = welcome_tx.send(&b);
+            }
+            // Give the refused participant time to read the reason before our ports go.
+            let mut watch = PeerWatch::new(r);
+            let t = Instant::now();
+            while t.elapsed() < Duration::from_secs(2)
+                && watch.check(&config).is_ok_and(|s| s != PeerState::Gone)
+            {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            e
+        };
+        let theirs =
+            peek_version(&bytes).ok_or_else(|| TransportError::Protocol("empty hello".into()))?;
+        if theirs != SCHEMA_VERSION {
+            return Err(refuse(TransportError::VersionMismatch {
+                who: format!("the {r} participant"),
+                theirs,
+                me: "the coupler".into(),
+                ours: SCHEMA_VERSION,
+            }));
+        }
+        let hello: Hello = decode_versioned(&bytes).map_err(TransportError::Protocol)?;
+        if hello.role != role {
+            return Err(refuse(TransportError::Protocol(format!(
+                "{} connected as {r} but says it is the {} participant",
+                hello.name, hello.role
+            ))));
+        }
+        if let Err(e) = hello.geometry.validate() {
+            return Err(refuse(TransportError::Protocol(format!(
+                "invalid interface geometry of {}: {e}",
+                hello.name
+            ))));
+        }
+        let input_len = role.input_len(&hello.geometry);
+        let output_len = role.output_len(&hello.geometry);
+        let commands = DataSender::open(node, &link.service_name(r, "command"), input_len)?;
+        let welcome = Welcome {
+            accepted: true,
+            message: String::new(),
+        };
+        welcome_tx
+            .send(&encode_versioned(SCHEMA_VERSION, &welcome).map_err(TransportError::Protocol)?)?;
+        tracing::info!(
+            "{r}: {} (pid {}) connected, {} points, {} segments",
+            hello.name,
+            hello.pid,
+            hello.geometry.points.len(),
+            hello.geometry.segments.len()
+        );
+        Ok(ParticipantLink {
+            role,
+            hello,
+            commands,
+            replies,
+            watch,
+            config,
+            sequence: 0,
+            input_len,
+            output_len,
+            timeout: link.timeout,
+        })
+    }
+
+    pub fn role(&self) -> Role {
+        self.role
+    }
+    pub fn hello(&self) -> &Hello {
+        &self.hello
+    }
+    pub fn geometry(&self) -> &InterfaceGeometry {
+        &self.hello.geometry
+    }
+    /// Values of a solve-iteration input.
+    pub fn input_len(&self) -> usize {
+        self.input_len
+    }
+    /// Values of a solve-iteration (or initialize) reply.
+    pub fn output_len(&self) -> usize {
+        self.output_len
+    }
+    /// "fluid (fluid-solver, pid 123)".
+    pub fn describe(&self) -> String {
+        format!(
+            "{} ({}, pid {})",
+            self.role, self.hello.name, self.hello.pid
+        )
+    }
+
+    /// Sends `command` for `window` (with `status`), its payload written in place by `fill`
+    /// (`input_len` values for solve-iteration, none otherwise).
+    pub fn send(
+        &mut self,
+        command: Command,
+        window: &Window,
+        status: Status,
+        fill: impl FnOnce(&mut [f64]),
+    ) -> Result<u32, TransportError> {
+        self.sequence = self.sequence.wrapping_add(1);
+        let header = StepHeader {
+            step: window.step,
+            iteration: window.iteration,
+            command: command as u32,
+            time: window.time,
+            dt: window.dt,
+            status: status as u32,
+            sequence: self.sequence,
+        };
+        let len = if command == Command::SolveIteration {
+            self.input_len
+        } else {
+            0
+        };
+        let mut sample = self.commands.loan(header, len)?;
+        fill(sample.payload_mut());
+        self.commands.send(sample)?;
+        Ok(self.sequence)
+    }
+
+    /// Waits for the reply to request `sequence`; a failure status, a dead participant or
+    /// the timeout become errors that name the participant.
+    pub fn wait_reply(
+        &mut self,
+        sequence: u32,
+        timeout: Duration,
+    ) -> Result<Reply, TransportError> {
+        let what = format!("the reply of {}", self.describe());
+        loop {
+            let sample = self
+                .replies
+                .receive(&mut self.watch, &self.config, timeout, &what)
+                .map_err(|e| match e {
+                    TransportError::PeerDied { .. } => TransportError::PeerDied {
+                        peer: self.describe(),
+                        during: "while the coupler waited for its reply".into(),
+                    },
+                    e => e,
+                })?;
+            let h = *sample.user_header();
+            if h.sequence != sequence {
+                tracing::warn!("{}: discarding stale reply {}", self.role, h.sequence);
+                continue;
+            }
+            if h.status() != Some(Status::Ok) {
+                return Err(TransportError::PeerFailed {
+                    who: self.describe(),
+                    step: h.step,
+                    iteration: h.iteration,
+                    command: h.command().map(Command::as_str).unwrap_or("?").into(),
+                });
+            }
+            let expected = match h.command() {
+                Some(Command::SolveIteration | Command::Initialize) => self.output_len,
+                _ => 0,
+            };
+            if sample.payload().len() != expected {
+                return Err(TransportError::Protocol(format!(
+                    "{} replied with {} values, expected {expected}",
+                    self.describe(),
+                    sample.payload().len()
+                )));
+            }
+            return Ok(Reply(sample));
+        }
+    }
+
+    /// [`ParticipantLink::send`] then [`ParticipantLink::wait_reply`] with the link's timeout.
+    pub fn request(
+        &mut self,
+        command: Command,
+        window: &Window,
+        fill: impl FnOnce(&mut [f64]),
+    ) -> Result<Reply, TransportError> {
+        let seq = self.send(command, window, Status::Ok, fill)?;
+        self.wait_reply(seq, self.timeout)
+    }
+
+    /// Tells the participant to stop (`abort`: because the run failed) and waits at most
+    /// `wait` for its acknowledgement.
+    pub fn stop(
+        &mut self,
+        window: &Window,
+        abort: bool,
+        wait: Duration,
+    ) -> Result<(), TransportError> {
+        let status = if abort { Status::Abort } else { Status::Ok };
+        let seq = self.send(Command::Stop, window, status, |_| {})?;
+        self.wait_reply(seq, wait).map(|_| ())
+    }
+
+    /// Whether the participant's node is still alive (for a last check before giving up).
+    pub fn is_alive(&mut self) -> bool {
+        !matches!(self.watch.check(&self.config), Ok(PeerState::Gone))
+    }
+}
+
+/// The time a liveness check takes to notice a killed peer, at most.
+pub const DEATH_NOTICE: Duration = LIVENESS_POLL;

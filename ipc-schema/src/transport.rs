@@ -1,0 +1,553 @@
+//! Shared-memory transport over iceoryx2: one domain per run, the service layout, bounded
+//! waits with dead-peer checks, and cleanup of a run's leftovers.
+//!
+//! Every service of a run is called `fsi/<run-id>/<role>/<channel>` and lives in its own
+//! iceoryx2 domain (prefix `fsi_<run-id>_`, root path `$TMP/fsi-iox2/<run-id>/`), so two runs
+//! on one machine never see each other, and the leftovers of a killed run (named by its
+//! run id) cannot block a run with another id. Channels per role:
+//!
+//! | channel | direction | type |
+//! | --- | --- | --- |
+//! | `hello` | participant → coupler | `[u8]`, version-prefixed [`Hello`](crate::messages::Hello) |
+//! | `welcome` | coupler → participant | `[u8]`, version-prefixed [`Welcome`](crate::messages::Welcome) |
+//! | `command` | coupler → participant | `[f64]` + [`StepHeader`], plus an event service of the same name |
+//! | `reply` | participant → coupler | `[f64]` + [`StepHeader`], plus an event service of the same name |
+//!
+//! iceoryx2 pushes nothing when a peer dies, so every wait here is a loop of short waits
+//! ([`LIVENESS_POLL`]) that asks, in between, whether the peer's node is still alive
+//! ([`PeerWatch`]), and that gives up at a deadline.
+
+use crate::messages::StepHeader;
+use iceoryx2::node::NodeView;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::sample::Sample;
+use iceoryx2::sample_mut::SampleMut;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+use std::time::{Duration, Instant};
+
+/// The iceoryx2 service flavour of every port (single-threaded; ports are `!Send`).
+pub type Svc = ipc::Service;
+
+/// Environment variable through which the supervisor hands the run id to every process.
+pub const ENV_RUN_ID: &str = "FSI_RUN_ID";
+/// Environment variable overriding [`Link::timeout`] (seconds).
+pub const ENV_TIMEOUT: &str = "FSI_TIMEOUT";
+/// Node name of the coupler in every domain.
+pub const COUPLER_NODE: &str = "coupler";
+/// How often a waiting process checks that its peer is still alive. A killed peer is noticed
+/// within about this time.
+pub const LIVENESS_POLL: Duration = Duration::from_millis(100);
+/// Default upper bound of any single wait (a solve of the other participant included), s.
+pub const DEFAULT_TIMEOUT_S: f64 = 3600.0;
+
+/// Errors of the transport; their text is what a user reads when a run stops.
+#[derive(Debug, thiserror::Error)]
+pub enum TransportError {
+    #[error("invalid run id '{0}': use 1 to 40 characters from A-Z a-z 0-9 - _")]
+    RunId(String),
+    #[error(
+        "{ENV_RUN_ID} is not set: participants are started by `fsi run` or a test, which set it"
+    )]
+    NoRunId,
+    #[error("iceoryx2: {0}")]
+    Ipc(String),
+    #[error("{peer} died ({during})")]
+    PeerDied { peer: String, during: String },
+    #[error("timed out after {secs:.1} s waiting for {what}")]
+    Timeout { what: String, secs: f64 },
+    #[error(
+        "schema version mismatch: {who} speaks ipc-schema version {theirs}, {me} speaks version {ours}; refused"
+    )]
+    VersionMismatch {
+        who: String,
+        theirs: u32,
+        me: String,
+        ours: u32,
+    },
+    #[error("refused by the coupler: {0}")]
+    Refused(String),
+    #[error("protocol error: {0}")]
+    Protocol(String),
+    #[error("{who} failed in step {step}, iteration {iteration} ({command}); see its log")]
+    PeerFailed {
+        who: String,
+        step: u64,
+        iteration: u32,
+        command: String,
+    },
+    #[error("stopped by the coupler because the run failed elsewhere")]
+    Aborted,
+    #[error("{0}")]
+    Participant(String),
+}
+
+/// Wraps any iceoryx2 error (all implement `Display`) with what was being done.
+pub(crate) fn ipc<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> TransportError + '_ {
+    move |e| TransportError::Ipc(format!("{what}: {e:?}"))
+}
+
+/// The identity of one coupled run, shared by its three processes.
+#[derive(Debug, Clone)]
+pub struct Link {
+    run_id: String,
+    /// Upper bound of any single wait for a peer (default [`DEFAULT_TIMEOUT_S`]).
+    pub timeout: Duration,
+}
+
+impl Link {
+    /// A link for `run_id` (1–40 characters of `[A-Za-z0-9_-]`).
+    pub fn new(run_id: &str) -> Result<Link, TransportError> {
+        let ok = !run_id.is_empty()
+            && run_id.len() <= 40
+            && run_id
+                .bytes()
+                .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_');
+        if !ok {
+            return Err(TransportError::RunId(run_id.to_string()));
+        }
+        Ok(Link {
+            run_id: run_id.to_string(),
+            timeout: Duration::from_secs_f64(DEFAULT_TIMEOUT_S),
+        })
+    }
+
+    /// The link of the run this process was started for ([`ENV_RUN_ID`], [`ENV_TIMEOUT`]).
+    pub fn from_env() -> Result<Link, TransportError> {
+        let id = std::env::var(ENV_RUN_ID).map_err(|_| TransportError::NoRunId)?;
+        let mut link = Link::new(&id)?;
+        if let Some(t) = std::env::var(ENV_TIMEOUT)
+            .ok()
+            .and_then(|s| s.parse::<f64>().ok())
+            .filter(|t| t.is_finite() && *t > 0.0)
+        {
+            link.timeout = Duration::from_secs_f64(t);
+        }
+        Ok(link)
+    }
+
+    /// A fresh run id: UTC date and time, process id and a counter, e.g.
+    /// `20261213-091512-4711-0`.
+    pub fn new_run_id() -> String {
+        use std::sync::atomic::{AtomicU32, Ordering};
+        static N: AtomicU32 = AtomicU32::new(0);
+        let secs = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_secs())
+            .unwrap_or(0);
+        let (days, rem) = (secs / 86_400, secs % 86_400);
+        let (y, m, d) = civil_from_days(days as i64);
+        format!(
+            "{y:04}{m:02}{d:02}-{:02}{:02}{:02}-{}-{}",
+            rem / 3600,
+            (rem % 3600) / 60,
+            rem % 60,
+            std::process::id(),
+            N.fetch_add(1, Ordering::Relaxed)
+        )
+    }
+
+    pub fn run_id(&self) -> &str {
+        &self.run_id
+    }
+
+    /// `fsi/<run-id>/<role>/<channel>`.
+    pub fn service_name(&self, role: &str, channel: &str) -> String {
+        format!("fsi/{}/{role}/{channel}", self.run_id)
+    }
+
+    /// The iceoryx2 prefix of this run's domain (begins every shared-memory file name).
+    pub fn prefix(&self) -> String {
+        format!("fsi_{}_", self.run_id)
+    }
+
+    /// Folder of the node and service bookkeeping files of this run.
+    pub fn root_path(&self) -> std::path::PathBuf {
+        std::env::temp_dir().join("fsi-iox2").join(&self.run_id)
+    }
+
+    /// The iceoryx2 configuration of this run's domain. Built from `Config::default()`, never
+    /// from a config file found in the working directory.
+    pub fn config(&self) -> Result<Config, TransportError> {
+        let mut config = Config::default();
+        config.global.prefix =
+            FileName::new(self.prefix().as_bytes()).map_err(ipc("domain prefix"))?;
+        let root = format!("{}/", self.root_path().display());
+        config
+            .global
+            .set_root_path(&Path::new(root.as_bytes()).map_err(ipc("domain root path"))?);
+        Ok(config)
+    }
+
+    /// Creates this process's node, named `name`, with iceoryx2's signal handling off (the
+    /// supervisor and our own code decide what a signal means).
+    pub fn create_node(&self, name: &str) -> Result<Node<Svc>, TransportError> {
+        let config = self.config()?;
+        NodeBuilder::new()
+            .name(&NodeName::new(name).map_err(ipc("node name"))?)
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Svc>()
+            .map_err(ipc("node creation"))
+    }
+
+    /// Removes everything this run left in shared memory and under its root path: the
+    /// resources of dead nodes (through iceoryx2's own cleanup), the root folder and the
+    /// `/dev/shm` files with this run's prefix. Call it only when no process of the run is
+    /// alive any more.
+    pub fn remove_resources(&self) {
+        if let Ok(node) = self.create_node("cleanup") {
+            let _ = node.try_cleanup_dead_nodes();
+        }
+        let _ = std::fs::remove_dir_all(self.root_path());
+        let prefix = self.prefix();
+        for e in std::fs::read_dir("/dev/shm")
+            .into_iter()
+            .flatten()
+            .flatten()
+        {
+            if e.file_name().to_string_lossy().starts_with(&prefix) {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+}
+
+/// Days since 1970-01-01 to (year, month, day), proleptic Gregorian (H. Hinnant's algorithm).
+fn civil_from_days(z: i64) -> (i64, u32, u32) {
+    let z = z + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
+    (yoe + era * 400 + i64::from(m <= 2), m, d)
+}
+
+/// What a [`PeerWatch`] knows about its peer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PeerState {
+    /// No live node of that name has been seen yet (still starting).
+    NotSeen,
+    Alive,
+    /// It was alive and now is dead or gone.
+    Gone,
+}
+
+/// Follows one peer node (by name, then by its unique id) in the run's domain. Dead nodes of
+/// the same name from an earlier, killed run with the same id are ignored: only the node
+/// first seen alive is followed.
+#[derive(Debug)]
+pub struct PeerWatch {
+    name: String,
+    id: Option<u128>,
+}
+
+impl PeerWatch {
+    pub fn new(name: &str) -> Self {
+        PeerWatch {
+            name: name.to_string(),
+            id: None,
+        }
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Looks at the domain's node list now.
+    pub fn check(&mut self, config: &Config) -> Result<PeerState, TransportError> {
+        let mut alive_ids = Vec::new();
+        let mut followed_alive = false;
+        let name = self.name.as_str();
+        let followed = self.id;
+        Node::<Svc>::list(config, |state| {
+            if let NodeState::Alive(view) = &state {
+                let id = view.id().value();
+                if followed == Some(id) {
+                    followed_alive = true;
+                    return CallbackProgression::Stop;
+                }
+                if view
+                    .details()
+                    .as_ref()
+                    .is_some_and(|d| d.name().as_str() == name)
+                {
+                    alive_ids.push(id);
+                }
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(ipc("node list"))?;
+        match self.id {
+            Some(_) if followed_alive => Ok(PeerState::Alive),
+            Some(_) => Ok(PeerState::Gone),
+            None => match alive_ids.first() {
+                Some(&id) => {
+                    self.id = Some(id);
+                    Ok(PeerState::Alive)
+                }
+                None => Ok(PeerState::NotSeen),
+            },
+        }
+    }
+}
+
+type DataService = publish_subscribe::PortFactory<Svc, [f64], StepHeader>;
+type BytesService = publish_subscribe::PortFactory<Svc, [u8], ()>;
+type EventService = event::PortFactory<Svc>;
+
+fn service_name(name: &str) -> Result<ServiceName, TransportError> {
+    ServiceName::new(name).map_err(ipc("service name"))
+}
+
+/// One command or reply channel: `[f64]` samples with a [`StepHeader`], one publisher, one
+/// subscriber, no history (the receiver always exists before the first send), and an event
+/// service of the same name so the receiver can sleep until a sample arrives.
+fn open_data(node: &Node<Svc>, name: &str) -> Result<(DataService, EventService), TransportError> {
+    let sn = service_name(name)?;
+    let data = node
+        .service_builder(&sn)
+        .publish_subscribe::<[f64]>()
+        .user_header::<StepHeader>()
+        .max_publishers(1)
+        .max_subscribers(1)
+        .history_size(0)
+        .subscriber_max_buffer_size(2)
+        .subscriber_max_borrowed_samples(1)
+        .enable_safe_overflow(false)
+        .open_or_create()
+        .map_err(ipc(name))?;
+    let events = node
+        .service_builder(&sn)
+        .event()
+        .max_notifiers(1)
+        .max_listeners(1)
+        .open_or_create()
+        .map_err(ipc(name))?;
+    Ok((data, events))
+}
+
+/// One start-up channel of `[u8]` (hello, welcome).
+fn open_bytes(node: &Node<Svc>, name: &str) -> Result<BytesService, TransportError> {
+    node.service_builder(&service_name(name)?)
+        .publish_subscribe::<[u8]>()
+        .max_publishers(1)
+        .max_subscribers(1)
+        .history_size(0)
+        .subscriber_max_buffer_size(2)
+        .subscriber_max_borrowed_samples(1)
+        .open_or_create()
+        .map_err(ipc(name))
+}
+
+/// Sending end of a command or reply channel.
+pub struct DataSender {
+    publisher: Publisher<Svc, [f64], StepHeader>,
+    notifier: Notifier<Svc>,
+    max_len: usize,
+}
+
+/// A loaned, zero-initialised sample being filled in place.
+pub type Loan = SampleMut<Svc, [f64], StepHeader>;
+/// A received sample, read in place.
+pub type Received = Sample<Svc, [f64], StepHeader>;
+
+impl DataSender {
+    /// `max_len`: the largest payload ever sent (fixed at start: the interface does not change).
+    pub fn open(node: &Node<Svc>, name: &str, max_len: usize) -> Result<Self, TransportError> {
+        let (data, events) = open_data(node, name)?;
+        let max_len = max_len.max(1);
+        let publisher = data
+            .publisher_builder()
+            .initial_max_slice_len(max_len)
+            .allocation_strategy(AllocationStrategy::Static)
+            .max_loaned_samples(1)
+            .create()
+            .map_err(ipc(name))?;
+        let notifier = events.notifier_builder().create().map_err(ipc(name))?;
+        Ok(DataSender {
+            publisher,
+            notifier,
+            max_len,
+        })
+    }
+
+    /// Loans a zeroed sample of `len` values in shared memory, with `header`.
+    pub fn loan(&self, header: StepHeader, len: usize) -> Result<Loan, TransportError> {
+        if len > self.max_len {
+            return Err(TransportError::Protocol(format!(
+                "payload of {len} values exceeds the channel's {}",
+                self.max_len
+            )));
+        }
+        let mut sample = self.publisher.loan_slice(len).map_err(ipc("loan"))?;
+        *sample.user_header_mut() = header;
+        Ok(sample)
+    }
+
+    /// Publishes a filled sample and wakes the receiver.
+    pub fn send(&self, sample: Loan) -> Result<(), TransportError> {
+        sample.send().map_err(ipc("send"))?;
+        self.notifier.notify().map_err(ipc("notify"))?;
+        Ok(())
+    }
+}
+
+/// Receiving end of a command or reply channel.
+pub struct DataReceiver {
+    subscriber: Subscriber<Svc, [f64], StepHeader>,
+    listener: Listener<Svc>,
+}
+
+impl DataReceiver {
+    pub fn open(node: &Node<Svc>, name: &str) -> Result<Self, TransportError> {
+        let (data, events) = open_data(node, name)?;
+        let subscriber = data.subscriber_builder().create().map_err(ipc(name))?;
+        let listener = events.listener_builder().create().map_err(ipc(name))?;
+        Ok(DataReceiver {
+            subscriber,
+            listener,
+        })
+    }
+
+    /// Takes a sample if one is there.
+    pub fn try_receive(&self) -> Result<Option<Received>, TransportError> {
+        self.subscriber.receive().map_err(ipc("receive"))
+    }
+
+    /// Waits for the next sample for at most `timeout`, checking every [`LIVENESS_POLL`]
+    /// that `peer` is still alive. `what` names the awaited message in errors.
+    pub fn receive(
+        &self,
+        peer: &mut PeerWatch,
+        config: &Config,
+        timeout: Duration,
+        what: &str,
+    ) -> Result<Received, TransportError> {
+        let start = Instant::now();
+        let mut last_check = start;
+        loop {
+            if let Some(sample) = self.try_receive()? {
+                return Ok(sample);
+            }
+            let now = Instant::now();
+            if now.duration_since(last_check) >= LIVENESS_POLL {
+                last_check = now;
+                check_alive(peer, config, what)?;
+            }
+            if now.duration_since(start) >= timeout {
+                return Err(TransportError::Timeout {
+                    what: what.to_string(),
+                    secs: timeout.as_secs_f64(),
+                });
+            }
+            // Sleeps until the sender's notify, or the next liveness check.
+            let slice = LIVENESS_POLL.min(timeout.saturating_sub(now.duration_since(start)));
+            self.listener
+                .timed_wait(|_| {}, slice.max(Duration::from_millis(1)))
+                .map_err(ipc("listener wait"))?;
+        }
+    }
+}
+
+/// `Err(PeerDied)` if the peer was seen and is gone now.
+pub(crate) fn check_alive(
+    peer: &mut PeerWatch,
+    config: &Config,
+    what: &str,
+) -> Result<(), TransportError> {
+    if peer.check(config)? == PeerState::Gone {
+        return Err(TransportError::PeerDied {
+            peer: peer.name().to_string(),
+            during: format!("while waiting for {what}"),
+        });
+    }
+    Ok(())
+}
+
+/// Sending end of a start-up channel.
+pub struct BytesSender {
+    publisher: Publisher<Svc, [u8], ()>,
+    max_len: usize,
+}
+
+impl BytesSender {
+    pub fn open(node: &Node<Svc>, name: &str, max_len: usize) -> Result<Self, TransportError> {
+        let max_len = max_len.max(1);
+        let publisher = open_bytes(node, name)?
+            .publisher_builder()
+            .initial_max_slice_len(max_len)
+            .allocation_strategy(AllocationStrategy::Static)
+            .create()
+            .map_err(ipc(name))?;
+        Ok(BytesSender { publisher, max_len })
+    }
+
+    pub fn send(&self, bytes: &[u8]) -> Result<(), TransportError> {
+        if bytes.len() > self.max_len {
+            return Err(TransportError::Protocol(format!(
+                "start-up message of {} bytes exceeds the channel's {}",
+                bytes.len(),
+                self.max_len
+            )));
+        }
+        let sample = self
+            .publisher
+            .loan_slice_uninit(bytes.len())
+            .map_err(ipc("loan"))?;
+        sample.write_from_slice(bytes).send().map_err(ipc("send"))?;
+        Ok(())
+    }
+}
+
+/// Receiving end of a start-up channel (polled: start-up only).
+pub struct BytesReceiver {
+    subscriber: Subscriber<Svc, [u8], ()>,
+}
+
+impl BytesReceiver {
+    pub fn open(node: &Node<Svc>, name: &str) -> Result<Self, TransportError> {
+        let subscriber = open_bytes(node, name)?
+            .subscriber_builder()
+            .create()
+            .map_err(ipc(name))?;
+        Ok(BytesReceiver { subscriber })
+    }
+
+    /// The newest message waiting, if any (older ones are dropped).
+    pub fn try_receive(&self) -> Result<Option<Vec<u8>>, TransportError> {
+        let mut last = None;
+        while let Some(s) = self.subscriber.receive().map_err(ipc("receive"))? {
+            last = Some(s.payload().to_vec());
+        }
+        Ok(last)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn run_ids_are_checked_and_fresh_ones_valid() {
+        assert!(Link::new("abc-12_x").is_ok());
+        for bad in ["", "a/b", "a b", &"x".repeat(41)] {
+            let e = Link::new(bad).unwrap_err().to_string();
+            assert!(e.contains("invalid run id"), "{e}");
+        }
+        let id = Link::new_run_id();
+        let link = Link::new(&id).unwrap();
+        assert_eq!(
+            link.service_name("fluid", "command"),
+            format!("fsi/{id}/fluid/command")
+        );
+        assert_eq!(civil_from_days(0), (1970, 1, 1));
+        assert_eq!(civil_from_days(20_800), (2026, 12, 13));
+    }
+}
