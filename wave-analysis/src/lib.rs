@@ -2,4 +2,6 @@
 //! (paper sections 3.1–3.3).
 
 pub mod dispersion;
+pub mod separation;
+pub mod signal;
 pub mod theory;
