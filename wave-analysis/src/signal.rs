@@ -281,7 +281,7 @@ impl Spectrum {
         let coef = (0..=half)
             .map(|j| {
                 let x = buf[j] / n as f64;
-                if j == 0 || (n % 2 == 0 && j == half) {
+                if j == 0 || (n.is_multiple_of(2) && j == half) {
                     x
                 } else {
                     x * 2.0
