@@ -1,1 +1,292 @@
-//! The `[coupling]` section of a case file.
+//! The `[coupling]` section of a case file: time windows, convergence, acceleration,
+//! predictor, mapping, and which executables are the fluid and the solid.
+//!
+//! ```toml
+//! [coupling]
+//! dt = 0.005                 # time-window size, s
+//! end_time = 2.0             # s
+//! tolerance = 1e-5           # relative displacement residual
+//! max_iterations = 50
+//! non_converged_fatal = false
+//! acceleration = { type = "iqn-ils", initial_relaxation = 0.1, reuse = 8 }
+//! predictor = { type = "linear" }
+//! mapping = { type = "nearest-projection" }
+//! fluid = "fluid-solver"     # executable: a name next to `fsi`, or a path relative to the case
+//! solid = "solid-solver"     # swap the solid solver here; the coupler needs no change
+//! ```
+
+use crate::acceleration::AccelerationConfig;
+use crate::convergence::{DEFAULT_ABSOLUTE_FLOOR, RelativeResidual};
+use crate::mapping::MappingConfig;
+use crate::predictor::PredictorConfig;
+use ipc_schema::case::{self, CaseError, require};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// Arguments a participant executable is started with when the case gives none; `{case}`
+/// becomes the case folder and `{out}` the run folder.
+pub const DEFAULT_PARTICIPANT_ARGS: &[&str] = &["couple", "{case}", "--out", "{out}"];
+
+fn default_floor() -> f64 {
+    DEFAULT_ABSOLUTE_FLOOR
+}
+fn default_max_iterations() -> u32 {
+    50
+}
+fn default_timeout() -> f64 {
+    ipc_schema::transport::DEFAULT_TIMEOUT_S
+}
+fn default_startup_timeout() -> f64 {
+    60.0
+}
+fn default_acceleration() -> AccelerationConfig {
+    AccelerationConfig::IqnIls {
+        initial_relaxation: 0.1,
+        reuse: crate::acceleration::DEFAULT_REUSE,
+        filter: crate::acceleration::DEFAULT_FILTER,
+    }
+}
+fn default_args() -> Vec<String> {
+    DEFAULT_PARTICIPANT_ARGS
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+}
+
+/// `[coupling]` of a case file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CouplingConfig {
+    /// Time-window size (the time step of both solvers), s; > 0.
+    pub dt: f64,
+    /// Simulated end time, s; ≥ dt. The run starts at t = 0.
+    pub end_time: f64,
+    /// Relative tolerance of the interface-displacement residual ‖x̃ − x‖ / ‖x̃‖, in (0, 1).
+    pub tolerance: f64,
+    /// Floor of the reference norm of the relative residual, m (default 1e-9), ≥ 0.
+    #[serde(default = "default_floor")]
+    pub absolute_floor: f64,
+    /// Coupling iterations per time window at most (default 50), ≥ 1.
+    #[serde(default = "default_max_iterations")]
+    pub max_iterations: u32,
+    /// Whether a window that does not converge in `max_iterations` stops the run (default
+    /// false: it is counted, reported, and the run goes on with the last iterate).
+    #[serde(default)]
+    pub non_converged_fatal: bool,
+    /// Acceleration of the coupling iterations (default IQN-ILS, initial relaxation 0.1,
+    /// reuse 8, filter 1e-8); see `coupler::acceleration::AccelerationConfig`.
+    #[serde(default = "default_acceleration")]
+    pub acceleration: AccelerationConfig,
+    /// First iterate of a window (default `{ type = "none" }`: last converged values).
+    #[serde(default)]
+    pub predictor: PredictorConfig,
+    /// Mapping between the non-matching interfaces (default nearest projection).
+    #[serde(default)]
+    pub mapping: MappingConfig,
+    /// Fluid executable: a bare name is looked up next to the `fsi` executable
+    /// (`target/release/`), anything with a `/` is a path relative to the case folder.
+    pub fluid: String,
+    /// Solid executable, as `fluid`.
+    pub solid: String,
+    /// Arguments of the fluid executable (default `["couple", "{case}", "--out", "{out}"]`).
+    #[serde(default = "default_args")]
+    pub fluid_args: Vec<String>,
+    /// Arguments of the solid executable (same default).
+    #[serde(default = "default_args")]
+    pub solid_args: Vec<String>,
+    /// Longest single wait for a participant (one solve), s (default 3600); > 0. A dead
+    /// participant is noticed within 0.1 s regardless.
+    #[serde(default = "default_timeout")]
+    pub timeout: f64,
+    /// Longest wait for a participant to connect at start, s (default 60); > 0.
+    #[serde(default = "default_startup_timeout")]
+    pub startup_timeout: f64,
+}
+
+impl CouplingConfig {
+    /// Reads and validates `[coupling]` of the case file `path`.
+    pub fn read(path: &Path) -> Result<CouplingConfig, CaseError> {
+        let text = case::read(path)?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses and validates `[coupling]` of `text` (`path` for messages).
+    pub fn parse(text: &str, path: &Path) -> Result<CouplingConfig, CaseError> {
+        let c: CouplingConfig = case::required_section(text, "coupling", path)?;
+        c.validate().map_err(|e| e.in_file(path))?;
+        Ok(c)
+    }
+
+    /// Checks every value; errors name the dotted field.
+    pub fn validate(&self) -> Result<(), CaseError> {
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        require(
+            pos(self.dt),
+            "coupling.dt",
+            self.dt,
+            "must be a time > 0 (s)",
+        )?;
+        require(
+            self.end_time.is_finite() && self.end_time >= self.dt,
+            "coupling.end_time",
+            self.end_time,
+            &format!("must be >= coupling.dt = {} (s)", self.dt),
+        )?;
+        require(
+            self.windows() <= 100_000_000,
+            "coupling.end_time",
+            self.end_time,
+            "gives more than 1e8 time windows",
+        )?;
+        self.residual().validate("coupling")?;
+        require(
+            (1..=10_000).contains(&self.max_iterations),
+            "coupling.max_iterations",
+            self.max_iterations,
+            "must be in [1, 10000]",
+        )?;
+        self.acceleration.validate()?;
+        self.predictor.validate()?;
+        self.mapping.validate()?;
+        for (field, exe) in [
+            ("coupling.fluid", &self.fluid),
+            ("coupling.solid", &self.solid),
+        ] {
+            require(
+                !exe.trim().is_empty(),
+                field,
+                format!("{exe:?}"),
+                "must name an executable",
+            )?;
+        }
+        require(
+            pos(self.timeout),
+            "coupling.timeout",
+            self.timeout,
+            "must be > 0 (s)",
+        )?;
+        require(
+            pos(self.startup_timeout),
+            "coupling.startup_timeout",
+            self.startup_timeout,
+            "must be > 0 (s)",
+        )
+    }
+
+    /// The convergence measure.
+    pub fn residual(&self) -> RelativeResidual {
+        RelativeResidual {
+            tolerance: self.tolerance,
+            absolute_floor: self.absolute_floor,
+        }
+    }
+
+    /// Number of time windows: end_time / dt rounded to the nearest integer (a last window
+    /// shorter than a few per mille of dt is not run).
+    pub fn windows(&self) -> u64 {
+        let n = (self.end_time / self.dt - 1e-3).ceil();
+        if n.is_finite() && n >= 1.0 {
+            n as u64
+        } else {
+            1
+        }
+    }
+}
+
+/// Where a participant executable named in the case lives: a bare name is next to
+/// `exe_dir` (the folder of `fsi`), a name with a `/` is relative to `case_dir`.
+pub fn resolve_executable(name: &str, exe_dir: &Path, case_dir: &Path) -> PathBuf {
+    if name.contains('/') {
+        let p = PathBuf::from(name);
+        if p.is_absolute() { p } else { case_dir.join(p) }
+    } else {
+        exe_dir.join(name)
+    }
+}
+
+/// The participant arguments with `{case}` and `{out}` replaced.
+pub fn expand_args(args: &[String], case_dir: &Path, out_dir: &Path) -> Vec<String> {
+    args.iter()
+        .map(|a| {
+            a.replace("{case}", &case_dir.display().to_string())
+                .replace("{out}", &out_dir.display().to_string())
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MINIMAL: &str =
+        "[coupling]\ndt = 0.01\nend_time = 0.1\ntolerance = 1e-6\nfluid = \"f\"\nsolid = \"s\"\n";
+
+    fn p() -> &'static Path {
+        Path::new("cases/x/case.toml")
+    }
+
+    #[test]
+    fn minimal_section_takes_the_defaults() {
+        let c = CouplingConfig::parse(MINIMAL, p()).unwrap();
+        assert_eq!(c.windows(), 10);
+        assert_eq!(c.max_iterations, 50);
+        assert!(!c.non_converged_fatal);
+        assert_eq!(c.mapping, MappingConfig::NearestProjection);
+        assert_eq!(c.fluid_args, ["couple", "{case}", "--out", "{out}"]);
+        assert_eq!(
+            expand_args(&c.fluid_args, Path::new("cases/x"), Path::new("r/1")),
+            ["couple", "cases/x", "--out", "r/1"]
+        );
+    }
+
+    #[test]
+    fn bad_values_name_field_value_and_range() {
+        let text = MINIMAL.replace("dt = 0.01", "dt = -1");
+        let msg = CouplingConfig::parse(&text, p()).unwrap_err().to_string();
+        assert_eq!(
+            msg,
+            "cases/x/case.toml: invalid value coupling.dt = -1: must be a time > 0 (s)"
+        );
+        let text = MINIMAL.replace("tolerance = 1e-6", "tolerance = 2");
+        let msg = CouplingConfig::parse(&text, p()).unwrap_err().to_string();
+        assert!(
+            msg.contains("coupling.tolerance = 2: must be in (0, 1)"),
+            "{msg}"
+        );
+        let text = format!("{MINIMAL}max_iterations = 0\n");
+        let msg = CouplingConfig::parse(&text, p()).unwrap_err().to_string();
+        assert!(msg.contains("coupling.max_iterations = 0"), "{msg}");
+        let text = format!("{MINIMAL}acceleration = {{ type = \"constant\", relaxation = 1.5 }}\n");
+        let msg = CouplingConfig::parse(&text, p()).unwrap_err().to_string();
+        assert!(
+            msg.contains("coupling.acceleration.relaxation = 1.5"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn unknown_and_missing_fields_are_named() {
+        let msg = CouplingConfig::parse(&format!("{MINIMAL}tolerence = 1\n"), p())
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("tolerence") && msg.contains("line 7"), "{msg}");
+        let msg = CouplingConfig::parse(&MINIMAL.replace("solid = \"s\"\n", ""), p())
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("missing field `solid`"), "{msg}");
+    }
+
+    #[test]
+    fn executables_resolve_by_name_or_path() {
+        let exe = Path::new("/w/target/release");
+        let case = Path::new("cases/x");
+        assert_eq!(
+            resolve_executable("solid-solver", exe, case),
+            PathBuf::from("/w/target/release/solid-solver")
+        );
+        assert_eq!(
+            resolve_executable("./bin/beam", exe, case),
+            PathBuf::from("cases/x/./bin/beam")
+        );
+    }
+}

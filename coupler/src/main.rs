@@ -1,11 +1,152 @@
-use clap::Parser;
+//! `coupler`: the coupling process of a run (`coupler run`), and the coupling area's
+//! verification (`coupler verify`) and benchmark (`coupler bench`).
+
+use clap::{Parser, Subcommand};
+use coupler::config::CouplingConfig;
+use coupler::time_loop::{self, Participants};
+use ipc_schema::report::{VerifyReport, write_json};
+use ipc_schema::{Link, ParticipantLink, Role};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Duration;
 
 /// Coupler of the wave-ice co-simulation (Dirichlet-Neumann iterations, Aitken and IQN-ILS acceleration, non-conformal mapping) and the `fsi` supervisor.
 #[derive(Parser)]
 #[command(version)]
-struct Cli {}
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
 
-fn main() {
+#[derive(Subcommand)]
+enum Cmd {
+    /// Couple the fluid and solid participants of one run (started by `fsi run`).
+    Run {
+        /// Case folder holding case.toml (or the case file itself).
+        case: PathBuf,
+        /// Run folder for the convergence history.
+        #[arg(long)]
+        out: PathBuf,
+        /// Run id shared with the participants (default: the FSI_RUN_ID environment variable).
+        #[arg(long)]
+        run_id: Option<String>,
+    },
+    /// Verification entries of the coupling numerics -> JSON list.
+    Verify {
+        #[arg(long)]
+        out: PathBuf,
+        /// Accepted for symmetry with the other areas (the entries are quick already).
+        #[arg(long)]
+        quick: bool,
+    },
+    /// Transport round trip (header + 1000-point displacement out, 1000 tractions back).
+    Bench {
+        #[arg(long)]
+        out: PathBuf,
+        /// Measured round trips.
+        #[arg(long, default_value_t = 5000)]
+        samples: usize,
+    },
+}
+
+type BoxError = Box<dyn std::error::Error>;
+
+fn case_file(case: &Path) -> PathBuf {
+    if case.is_dir() {
+        case.join("case.toml")
+    } else {
+        case.to_path_buf()
+    }
+}
+
+fn run(case: &Path, out: &Path, run_id: Option<String>) -> Result<(), BoxError> {
+    let file = case_file(case);
+    let config = CouplingConfig::read(&file)?;
+    let mut link = match run_id {
+        Some(id) => Link::new(&id)?,
+        None => Link::from_env()?,
+    };
+    link.timeout = Duration::from_secs_f64(config.timeout);
+    let node = link.create_node(ipc_schema::transport::COUPLER_NODE)?;
+    let startup = Duration::from_secs_f64(config.startup_timeout);
+    tracing::info!(
+        "run {}: {} time windows of {} s, waiting for fluid and solid",
+        link.run_id(),
+        config.windows(),
+        config.dt
+    );
+    let fluid = ParticipantLink::accept(&node, &link, Role::Fluid, startup)?;
+    let solid = match ParticipantLink::accept(&node, &link, Role::Solid, startup) {
+        Ok(s) => s,
+        Err(e) => {
+            let mut fluid = fluid;
+            let w = ipc_schema::Window {
+                step: 0,
+                iteration: 0,
+                time: 0.0,
+                dt: config.dt,
+            };
+            let _ = fluid.stop(&w, true, Duration::from_secs(2));
+            return Err(e.into());
+        }
+    };
+    let mut parts = Participants { fluid, solid };
+    let s = time_loop::run(&config, &mut parts, out)?;
+    tracing::info!(
+        "finished: {} windows, {:.2} coupling iterations per window (max {}), {} not converged, coupler share {:.3} %",
+        s.windows,
+        s.mean_iterations,
+        s.max_iterations_in_a_window,
+        s.non_converged_windows,
+        100.0 * s.coupler_share
+    );
+    Ok(())
+}
+
+fn verify(out: &Path) -> Result<(), BoxError> {
+    let mut report = VerifyReport::create(out)?;
+    for entry in coupler::verify::numerics_entries() {
+        report.push(entry)?;
+    }
+    Ok(())
+}
+
+fn bench(out: &Path, samples: usize) -> Result<(), BoxError> {
+    let r = time_loop::bench_round_trip(1000, samples)?;
+    tracing::info!(
+        "round trip (header + {} values out, {} back): median {:.1} µs, p90 {:.1} µs, min {:.1} µs",
+        r.values_out,
+        r.values_back,
+        r.median_us,
+        r.p90_us,
+        r.min_us
+    );
+    let json = serde_json::json!({
+        "round_trip_us_median": r.median_us,
+        "round_trip_us_p90": r.p90_us,
+        "round_trip_us_min": r.min_us,
+        "round_trip_samples": r.samples,
+        "round_trip_values_out": r.values_out,
+        "round_trip_values_back": r.values_back,
+    });
+    write_json(out, &json)?;
+    Ok(())
+}
+
+fn main() -> ExitCode {
     ipc_schema::logging::init();
-    let _cli = Cli::parse();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Cmd::Run { case, out, run_id } => run(&case, &out, run_id),
+        Cmd::Verify { out, quick: _ } => verify(&out),
+        Cmd::Bench { out, samples } => bench(&out, samples),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            tracing::error!("{e}");
+            eprintln!("coupler: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
 }

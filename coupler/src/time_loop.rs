@@ -1,1 +1,568 @@
-//! The coupled time loop: serial implicit Dirichlet–Neumann iterations.
+//! The coupled time loop: serial implicit Dirichlet–Neumann iterations (paper section 2.5).
+//!
+//! One coupling iteration k of time window n (interfaces.md):
+//!
+//! ```text
+//! x = [d | v] at the solid interface nodes            (predictor for k = 0)
+//! fluid:  (d_f, v_f) = H x          -> face forces f    (consistent mapping)
+//! solid:  F = Hᵀ f                  -> x̃ = [d | v]      (conservative mapping)
+//! r = x̃ − x, ε = ‖r_d‖ / max(‖x̃_d‖, floor); converged if ε ≤ tolerance
+//! otherwise x ← acceleration(x, x̃), restore both participants, repeat
+//! ```
+//!
+//! The coupler owns all coupling state (acceleration history, predictor history). Both
+//! participants get `write-checkpoint` at the start of a window, `restore` before every
+//! further iteration and `advance` at its end. Every window and every iteration is written to
+//! the convergence history (`coupling_steps.csv`, `coupling_iterations.csv`) with the wall
+//! time split into fluid, solid, numerics (mapping + acceleration) and transport.
+
+use crate::acceleration::Acceleration;
+use crate::config::CouplingConfig;
+use crate::convergence::displacement_part;
+use crate::mapping::{InterfaceMaps, MappingError};
+use crate::predictor::Predictor;
+use ipc_schema::participant::ParticipantLink;
+use ipc_schema::{Command, Link, TransportError, Window};
+use serde::Serialize;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// Why a coupled run stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum CouplerError {
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    #[error("interface mapping: {0}")]
+    Mapping(#[from] MappingError),
+    #[error("cannot write the convergence history {}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error(
+        "time window {step} (t = {time:.6} s) did not converge in {iterations} iterations (relative residual {residual:.3e} > tolerance {tolerance:.1e}) and coupling.non_converged_fatal = true"
+    )]
+    NotConverged {
+        step: u64,
+        time: f64,
+        iterations: u32,
+        residual: f64,
+        tolerance: f64,
+    },
+    #[error(
+        "the interface residual is not finite in time window {step}, iteration {iteration}: the coupling diverged"
+    )]
+    Diverged { step: u64, iteration: u32 },
+}
+
+/// Wall-time split, s.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct WallTimes {
+    /// Waiting for the fluid's replies (its solves and checkpoints).
+    pub fluid: f64,
+    /// Waiting for the solid's replies.
+    pub solid: f64,
+    /// Mapping, convergence measure and acceleration in the coupler.
+    pub numerics: f64,
+    /// Loaning, filling and sending samples and reading replies.
+    pub transport: f64,
+}
+
+impl WallTimes {
+    fn add(&mut self, o: &WallTimes) {
+        self.fluid += o.fluid;
+        self.solid += o.solid;
+        self.numerics += o.numerics;
+        self.transport += o.transport;
+    }
+    pub fn total(&self) -> f64 {
+        self.fluid + self.solid + self.numerics + self.transport
+    }
+}
+
+/// What a finished run reports (also written as `coupling_summary.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    pub windows: u64,
+    pub iterations: u64,
+    pub mean_iterations: f64,
+    pub max_iterations_in_a_window: u32,
+    pub non_converged_windows: u64,
+    pub end_time: f64,
+    pub acceleration: String,
+    pub wall: WallTimes,
+    /// (numerics + transport) / total wall time of the loop.
+    pub coupler_share: f64,
+}
+
+/// The two CSV files of the convergence history.
+struct History {
+    steps: std::io::BufWriter<std::fs::File>,
+    iterations: std::io::BufWriter<std::fs::File>,
+    dir: PathBuf,
+}
+
+impl History {
+    fn create(dir: &Path) -> Result<History, CouplerError> {
+        let io = |path: PathBuf| move |source| CouplerError::Io { path, source };
+        std::fs::create_dir_all(dir).map_err(io(dir.to_path_buf()))?;
+        let open = |name: &str, header: &str| -> Result<_, CouplerError> {
+            let path = dir.join(name);
+            let f = std::fs::File::create(&path).map_err(io(path.clone()))?;
+            let mut w = std::io::BufWriter::new(f);
+            writeln!(w, "{header}").map_err(io(path))?;
+            Ok(w)
+        };
+        Ok(History {
+            steps: open(
+                "coupling_steps.csv",
+                "step,time,dt,iterations,converged,relative_residual,wall_fluid_s,wall_solid_s,wall_numerics_s,wall_transport_s,wall_total_s",
+            )?,
+            iterations: open(
+                "coupling_iterations.csv",
+                "step,iteration,time,residual_norm,reference_norm,relative_residual,converged,relaxation,qn_columns,qn_filtered,wall_fluid_s,wall_solid_s,wall_numerics_s,wall_transport_s",
+            )?,
+            dir: dir.to_path_buf(),
+        })
+    }
+
+    fn err(&self, source: std::io::Error) -> CouplerError {
+        CouplerError::Io {
+            path: self.dir.clone(),
+            source,
+        }
+    }
+}
+
+fn opt<T: std::fmt::Display>(v: Option<T>) -> String {
+    v.map(|v| v.to_string()).unwrap_or_default()
+}
+
+/// Both participants, for error handling: on any failure the survivors are told to stop.
+pub struct Participants {
+    pub fluid: ParticipantLink,
+    pub solid: ParticipantLink,
+}
+
+impl Participants {
+    /// Tells both to stop (`abort` after a failure), ignoring the ones that are gone.
+    pub fn stop_all(&mut self, window: &Window, abort: bool) {
+        let wait = if abort {
+            Duration::from_secs(2)
+        } else {
+            Duration::from_secs(30)
+        };
+        for p in [&mut self.fluid, &mut self.solid] {
+            if p.is_alive()
+                && let Err(e) = p.stop(window, abort, wait)
+            {
+                tracing::warn!("{}: stop not acknowledged: {e}", p.describe());
+            }
+        }
+    }
+}
+
+/// Runs the coupled time loop to `config.end_time`, writing the history into `out`. On error
+/// the participants still alive are told to stop (abort) before it returns.
+pub fn run(
+    config: &CouplingConfig,
+    parts: &mut Participants,
+    out: &Path,
+) -> Result<Summary, CouplerError> {
+    let mut window = Window {
+        step: 0,
+        iteration: 0,
+        time: 0.0,
+        dt: config.dt,
+    };
+    let result = run_inner(config, parts, out, &mut window);
+    match &result {
+        Ok(_) => parts.stop_all(&window, false),
+        Err(_) => parts.stop_all(&window, true),
+    }
+    result
+}
+
+fn run_inner(
+    config: &CouplingConfig,
+    parts: &mut Participants,
+    out: &Path,
+    window: &mut Window,
+) -> Result<Summary, CouplerError> {
+    let (fg, sg) = (
+        parts.fluid.geometry().clone(),
+        parts.solid.geometry().clone(),
+    );
+    let t = Instant::now();
+    let maps = InterfaceMaps::build(
+        &config.mapping,
+        &sg.points,
+        &sg.segments,
+        &fg.points,
+        &fg.segments,
+    )?;
+    tracing::info!(
+        "mapping {:?}: {} solid nodes, {} fluid points, {} fluid faces ({:.1} ms)",
+        config.mapping,
+        sg.points.len(),
+        fg.points.len(),
+        fg.segments.len(),
+        t.elapsed().as_secs_f64() * 1e3
+    );
+    let mut history = History::create(out)?;
+    let mut acc: Box<dyn Acceleration> = config.acceleration.build();
+    let mut predictor = Predictor::new(config.predictor);
+    let residual = config.residual();
+    let ns = 2 * sg.points.len();
+    let nf = 2 * fg.points.len();
+
+    // Initialize: the solid's reply is the initial interface state x(0).
+    let mut x: Vec<f64> = parts
+        .solid
+        .request(Command::Initialize, window, |_| {})?
+        .payload()
+        .to_vec();
+    parts.fluid.request(Command::Initialize, window, |_| {})?;
+    predictor.push_converged(0.0, &x);
+
+    let windows = config.windows();
+    let mut total = WallTimes::default();
+    let (mut iterations_total, mut max_it, mut non_converged) = (0u64, 0u32, 0u64);
+    let loop_start = Instant::now();
+    let mut face_forces = vec![0.0; parts.fluid.output_len()];
+    let mut x_tilde = vec![0.0; 4 * sg.points.len()];
+    for step in 0..windows {
+        let time = step as f64 * config.dt;
+        *window = Window {
+            step,
+            iteration: 0,
+            time,
+            dt: config.dt,
+        };
+        let mut step_wall = WallTimes::default();
+        let w0 = Instant::now();
+        parts
+            .fluid
+            .request(Command::WriteCheckpoint, window, |_| {})?;
+        step_wall.fluid += w0.elapsed().as_secs_f64();
+        let w0 = Instant::now();
+        parts
+            .solid
+            .request(Command::WriteCheckpoint, window, |_| {})?;
+        step_wall.solid += w0.elapsed().as_secs_f64();
+        if let Some(p) = predictor.predict(time + config.dt) {
+            x = p;
+        }
+        let mut converged;
+        let mut last_relative;
+        let mut k = 0u32;
+        loop {
+            window.iteration = k;
+            let mut it = WallTimes::default();
+            if k > 0 {
+                let w0 = Instant::now();
+                parts.fluid.request(Command::Restore, window, |_| {})?;
+                it.fluid += w0.elapsed().as_secs_f64();
+                let w0 = Instant::now();
+                parts.solid.request(Command::Restore, window, |_| {})?;
+                it.solid += w0.elapsed().as_secs_f64();
+            }
+            // 1–2: x -> fluid points, written straight into the fluid's shared-memory sample.
+            let t0 = Instant::now();
+            let mut map_time = 0.0;
+            let mut map_result = Ok(());
+            let seq = parts.fluid.send(
+                Command::SolveIteration,
+                window,
+                ipc_schema::Status::Ok,
+                |buf| {
+                    let tm = Instant::now();
+                    let (d, v) = x.split_at(ns);
+                    let (bd, bv) = buf.split_at_mut(nf);
+                    map_result = maps
+                        .motion()
+                        .map_consistent_into(d, bd)
+                        .and_then(|_| maps.motion().map_consistent_into(v, bv));
+                    map_time = tm.elapsed().as_secs_f64();
+                },
+            )?;
+            std::mem::replace(&mut map_result, Ok(()))?;
+            it.numerics += map_time;
+            it.transport += t0.elapsed().as_secs_f64() - map_time;
+            let t0 = Instant::now();
+            let reply = parts.fluid.wait_reply(seq, parts.fluid.timeout)?;
+            let t1 = Instant::now();
+            it.fluid += (t1 - t0).as_secs_f64();
+            face_forces.copy_from_slice(reply.payload());
+            drop(reply);
+            it.transport += t1.elapsed().as_secs_f64();
+
+            // 3–4: face forces -> nodal forces (Hᵀ), straight into the solid's sample.
+            let t0 = Instant::now();
+            let mut map_time = 0.0;
+            let seq = parts.solid.send(
+                Command::SolveIteration,
+                window,
+                ipc_schema::Status::Ok,
+                |buf| {
+                    let tm = Instant::now();
+                    map_result = maps.forces().map_conservative_into(&face_forces, buf);
+                    map_time = tm.elapsed().as_secs_f64();
+                },
+            )?;
+            map_result?;
+            it.numerics += map_time;
+            it.transport += t0.elapsed().as_secs_f64() - map_time;
+            let t0 = Instant::now();
+            let reply = parts.solid.wait_reply(seq, parts.solid.timeout)?;
+            let t1 = Instant::now();
+            it.solid += (t1 - t0).as_secs_f64();
+            x_tilde.copy_from_slice(reply.payload());
+            drop(reply);
+            it.transport += t1.elapsed().as_secs_f64();
+
+            // 5: residual on the displacement part, then acceleration.
+            let t0 = Instant::now();
+            let check = residual.check(displacement_part(&x), displacement_part(&x_tilde));
+            if !check.relative.is_finite() {
+                return Err(CouplerError::Diverged { step, iteration: k });
+            }
+            last_relative = check.relative;
+            converged = check.converged;
+            let last = converged || k + 1 >= config.max_iterations;
+            let mut info = None;
+            if !last {
+                x = acc.update(&x, &x_tilde);
+                info = Some(acc.info());
+            }
+            it.numerics += t0.elapsed().as_secs_f64();
+            writeln!(
+                history.iterations,
+                "{step},{k},{time},{:e},{:e},{:e},{},{},{},{},{:e},{:e},{:e},{:e}",
+                check.residual_norm,
+                check.reference_norm,
+                check.relative,
+                u8::from(check.converged),
+                opt(info.and_then(|i| i.relaxation)),
+                opt(info.and_then(|i| i.columns)),
+                opt(info.and_then(|i| i.filtered)),
+                it.fluid,
+                it.solid,
+                it.numerics,
+                it.transport
+            )
+            .map_err(|e| history.err(e))?;
+            step_wall.add(&it);
+            k += 1;
+            if last {
+                break;
+            }
+        }
+        acc.end_time_window();
+        let iterations = k;
+        if !converged {
+            non_converged += 1;
+            tracing::warn!(
+                "time window {step} (t = {time:.6} s) not converged after {iterations} iterations (relative residual {last_relative:.3e})"
+            );
+            if config.non_converged_fatal {
+                return Err(CouplerError::NotConverged {
+                    step,
+                    time,
+                    iterations,
+                    residual: last_relative,
+                    tolerance: config.tolerance,
+                });
+            }
+        }
+        // The window's result is the solid's answer to the last forces.
+        x.copy_from_slice(&x_tilde);
+        let w0 = Instant::now();
+        parts.fluid.request(Command::Advance, window, |_| {})?;
+        step_wall.fluid += w0.elapsed().as_secs_f64();
+        let w0 = Instant::now();
+        parts.solid.request(Command::Advance, window, |_| {})?;
+        step_wall.solid += w0.elapsed().as_secs_f64();
+        predictor.push_converged(time + config.dt, &x);
+
+        iterations_total += u64::from(iterations);
+        max_it = max_it.max(iterations);
+        total.add(&step_wall);
+        writeln!(
+            history.steps,
+            "{step},{},{},{iterations},{},{last_relative:e},{:e},{:e},{:e},{:e},{:e}",
+            time + config.dt,
+            config.dt,
+            u8::from(converged),
+            step_wall.fluid,
+            step_wall.solid,
+            step_wall.numerics,
+            step_wall.transport,
+            step_wall.total()
+        )
+        .map_err(|e| history.err(e))?;
+        history.steps.flush().map_err(|e| history.err(e))?;
+        history.iterations.flush().map_err(|e| history.err(e))?;
+        // A progress line on stdout for the supervisor (`fsi run`) to show.
+        let elapsed = loop_start.elapsed().as_secs_f64();
+        let done = (step + 1) as f64 / windows as f64;
+        println!(
+            "progress time={:.6} end={:.6} dt={} step={} windows={} iterations={iterations} converged={} elapsed={elapsed:.1} remaining={:.1}",
+            time + config.dt,
+            config.end_time,
+            config.dt,
+            step + 1,
+            windows,
+            u8::from(converged),
+            elapsed / done - elapsed
+        );
+        let _ = std::io::stdout().flush();
+    }
+    window.time = windows as f64 * config.dt;
+    let wall = loop_start.elapsed().as_secs_f64();
+    let summary = Summary {
+        windows,
+        iterations: iterations_total,
+        mean_iterations: iterations_total as f64 / windows.max(1) as f64,
+        max_iterations_in_a_window: max_it,
+        non_converged_windows: non_converged,
+        end_time: window.time,
+        acceleration: acc.name().to_string(),
+        wall: total,
+        coupler_share: if wall > 0.0 {
+            (total.numerics + total.transport) / wall
+        } else {
+            0.0
+        },
+    };
+    let path = out.join("coupling_summary.json");
+    ipc_schema::report::write_json(&path, &summary)
+        .map_err(|source| CouplerError::Io { path, source })?;
+    Ok(summary)
+}
+
+/// Result of [`bench_round_trip`], µs.
+#[derive(Debug, Clone, Serialize)]
+pub struct RoundTrip {
+    pub median_us: f64,
+    pub p90_us: f64,
+    pub min_us: f64,
+    pub samples: usize,
+    pub values_out: usize,
+    pub values_back: usize,
+}
+
+/// A fluid participant that answers at once: one force per face from the displacement.
+struct EchoFluid {
+    points: usize,
+}
+
+impl ipc_schema::Participant for EchoFluid {
+    fn role(&self) -> ipc_schema::Role {
+        ipc_schema::Role::Fluid
+    }
+    fn name(&self) -> String {
+        "bench-echo".into()
+    }
+    fn interface(&self) -> ipc_schema::InterfaceGeometry {
+        // A closed polygon: as many faces as points.
+        let n = self.points;
+        let angle = |i: usize| 2.0 * std::f64::consts::PI * i as f64 / n as f64;
+        ipc_schema::InterfaceGeometry {
+            points: (0..n).map(|i| [angle(i).cos(), angle(i).sin()]).collect(),
+            segments: (0..n)
+                .map(|i| vec![i as u32, ((i + 1) % n) as u32])
+                .collect(),
+            normals: (0..n)
+                .map(|i| {
+                    let a = 0.5 * (angle(i) + angle(i + 1));
+                    [a.cos(), a.sin()]
+                })
+                .collect(),
+            segment_patch: vec![0; n],
+            patches: vec!["top".into()],
+        }
+    }
+    fn solve(
+        &mut self,
+        _: &Window,
+        input: &[f64],
+        output: &mut [f64],
+    ) -> Result<(), ipc_schema::BoxError> {
+        output.copy_from_slice(&input[..output.len()]);
+        Ok(())
+    }
+}
+
+/// Median round trip of one solve-iteration exchange without a solve: header plus the
+/// displacement and velocity of `points` fluid points (4 values each) to a participant, and
+/// `points` face forces (2 values each) back. The participant runs the real driver in a
+/// thread of this process with its own node; the exchange goes through shared memory and
+/// the event services exactly as between processes.
+pub fn bench_round_trip(points: usize, samples: usize) -> Result<RoundTrip, CouplerError> {
+    let link = Link::new(&format!("bench-{}", std::process::id()))?;
+    struct Cleanup(Link);
+    impl Drop for Cleanup {
+        fn drop(&mut self) {
+            self.0.remove_resources();
+        }
+    }
+    let _cleanup = Cleanup(link.clone());
+    let participant = {
+        let link = link.clone();
+        std::thread::spawn(move || ipc_schema::participant::run(&mut EchoFluid { points }, &link))
+    };
+    let node = link.create_node(ipc_schema::transport::COUPLER_NODE)?;
+    let mut fluid = ParticipantLink::accept(
+        &node,
+        &link,
+        ipc_schema::Role::Fluid,
+        Duration::from_secs(10),
+    )?;
+    let mut w = Window {
+        step: 0,
+        iteration: 0,
+        time: 0.0,
+        dt: 1e-3,
+    };
+    fluid.request(Command::Initialize, &w, |_| {})?;
+    let warmup = 200.min(samples);
+    let mut times = Vec::with_capacity(samples);
+    let mut sink = 0.0;
+    for i in 0..warmup + samples {
+        w.iteration = i as u32;
+        let t0 = Instant::now();
+        let reply = fluid.request(Command::SolveIteration, &w, |buf| {
+            for (j, v) in buf.iter_mut().enumerate() {
+                *v = (i + j) as f64;
+            }
+        })?;
+        sink += reply.payload()[0];
+        drop(reply);
+        if i >= warmup {
+            times.push(t0.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    std::hint::black_box(sink);
+    let (values_out, values_back) = (fluid.input_len(), fluid.output_len());
+    fluid.stop(&w, false, Duration::from_secs(5))?;
+    participant
+        .join()
+        .map_err(|_| TransportError::Protocol("bench participant panicked".into()))??;
+    times.sort_by(f64::total_cmp);
+    let q = |f: f64| {
+        times
+            .get(((times.len() as f64 - 1.0) * f).round() as usize)
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
+    Ok(RoundTrip {
+        median_us: q(0.5),
+        p90_us: q(0.9),
+        min_us: q(0.0),
+        samples: times.len(),
+        values_out,
+        values_back,
+    })
+}
