@@ -81,7 +81,7 @@ impl IqnIls {
             .collect();
         let stored = columns.len();
         let mut v = DMatrix::from_fn(m, columns.len(), |i, j| columns[j].0[i]);
-        let (q, rr) = loop {
+        let (qr, rr) = loop {
             if columns.is_empty() {
                 self.info.filtered = Some(stored);
                 return None;
@@ -97,18 +97,23 @@ impl IqnIls {
                     columns.remove(j);
                     v = v.remove_column(j);
                 }
-                None => break (qr.q(), rr),
+                None => break (qr, rr),
             }
         };
         let k = columns.len();
         self.info.filtered = Some(stored - k);
         self.info.columns = Some(k);
-        let rhs = -(q.transpose() * DVector::from_column_slice(r));
-        let alpha = rr.solve_upper_triangular(&rhs)?;
+        // α = −R⁻¹ Qᵀ r, with Qᵀ applied as Householder reflections (Q never formed)
+        let mut rhs = -DVector::from_column_slice(r);
+        qr.q_tr_mul(&mut rhs);
+        let alpha = rr.solve_upper_triangular(&rhs.rows(0, k))?;
+        if alpha.iter().any(|a| !a.is_finite()) {
+            return None;
+        }
         let mut next = x_tilde.to_vec();
-        for (j, (_, w)) in columns.iter().enumerate() {
+        for (a, (_, w)) in alpha.iter().zip(&columns) {
             for (n, wi) in next.iter_mut().zip(w) {
-                *n += alpha[j] * wi;
+                *n += a * wi;
             }
         }
         Some(next)
