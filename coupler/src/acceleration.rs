@@ -476,4 +476,53 @@ pub(crate) mod tests {
         assert!(iqn8 <= 10.0, "iqn-ils with reuse {iqn8}");
         assert!(iqn8 <= 0.5 * aitken, "aitken {aitken}, iqn-ils {iqn8}");
     }
+
+    /// Stacked (d, v) with the solid's velocity an affine function of its displacement,
+    /// v = c(d) = (2/Δt)(d − dₙ) − vₙ (Newmark, average acceleration). The map's output is
+    /// consistent, the first input is not (predictor). Updates are affine combinations with
+    /// unit weight sum, so the inconsistency e = x_v − c(x_d) of a relaxation step is
+    /// (1 − ω) e, and it vanishes from the first quasi-Newton update on (x = x̃ + W α).
+    #[test]
+    fn velocity_consistency_of_the_updates() {
+        let n = 4;
+        let dt = 5e-4;
+        let p = LinearProblem::added_mass_like(2 * n, 13);
+        let (d_n, v_n) = (vec![0.01; n], vec![0.2; n]);
+        let c = |d: &[f64]| -> Vec<f64> {
+            d.iter()
+                .zip(&d_n)
+                .zip(&v_n)
+                .map(|((d, dn), vn)| 2.0 / dt * (d - dn) - vn)
+                .collect()
+        };
+        // x̃ = (d̃, c(d̃)) with d̃ the displacement part of the linear problem's output
+        let map = |x: &[f64]| {
+            let mut d = p.apply(x);
+            d.truncate(n);
+            let v = c(&d);
+            d.extend(v);
+            d
+        };
+        let inconsistency = |x: &[f64]| -> f64 {
+            c(&x[..n])
+                .iter()
+                .zip(&x[n..])
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+        };
+        let mut x0 = vec![0.012; n];
+        x0.extend(v_n.clone()); // the "none" predictor: vₙ, while c(x0_d) differs
+        let e0 = inconsistency(&x0);
+        let mut constant = ConstantRelaxation::new(0.25);
+        let x1 = constant.update(&x0, &map(&x0));
+        assert!((inconsistency(&x1) - 0.75 * e0).abs() < 1e-9 * e0);
+        let mut iqn = IqnIls::new(0.25, 0, 1e-12);
+        let x1 = iqn.update(&x0, &map(&x0));
+        let x2 = iqn.update(&x1, &map(&x1));
+        assert!(
+            inconsistency(&x2) < 1e-9 * e0,
+            "{} vs {e0}",
+            inconsistency(&x2)
+        );
+    }
 }

@@ -102,6 +102,19 @@ pub fn displacement_part(x: &[f64]) -> &[f64] {
     &x[..x.len() / 2]
 }
 
+/// The velocity part of the stacked coupling vector `[d…, v…]`: its second half.
+///
+/// Why test it too: the solid's output velocity is an affine function of its displacement
+/// (its time integrator), but the first iterate of a window (the predictor's) is not, and a
+/// relaxation step only damps that inconsistency by (1 − ω) (IQN-ILS removes it from its
+/// first quasi-Newton update on; see the acceleration tests). With the "none" predictor and
+/// Newmark it starts at 2 vₙ. A displacement-only test can therefore accept a window whose
+/// fluid wall velocity still differs from the solid's; testing this part with the same
+/// measure rules that out.
+pub fn velocity_part(x: &[f64]) -> &[f64] {
+    &x[x.len() / 2..]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -131,6 +144,7 @@ mod tests {
     #[test]
     fn displacement_is_the_first_half() {
         assert_eq!(displacement_part(&[1.0, 2.0, 3.0, 4.0]), &[1.0, 2.0]);
+        assert_eq!(velocity_part(&[1.0, 2.0, 3.0, 4.0]), &[3.0, 4.0]);
     }
 
     #[test]
