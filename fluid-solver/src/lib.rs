@@ -4,5 +4,10 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod blockmesh;
+pub mod cavity;
+pub mod config;
+pub mod fvm;
 pub mod linalg;
 pub mod mesh;
+pub mod solver;
+pub mod verify;

@@ -1,11 +1,49 @@
-use clap::Parser;
+use clap::{Parser, Subcommand};
+use fluid_solver::verify;
+use std::path::PathBuf;
+use std::process::ExitCode;
 
 /// Two-phase (VOF) incompressible finite-volume numerical wave tank on a moving body-fitted mesh (library and participant executable).
 #[derive(Parser)]
 #[command(version)]
-struct Cli {}
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
 
-fn main() {
+#[derive(Subcommand)]
+enum Cmd {
+    /// Run the verification cases and write their entries to a JSON file.
+    Verify {
+        /// Output file (results/verify/fluid.json).
+        #[arg(long)]
+        out: PathBuf,
+        /// Only the short cases (long ones are skipped and get no entry).
+        #[arg(long)]
+        quick: bool,
+        /// Folder of the verification cases.
+        #[arg(long, default_value = "cases/verify")]
+        cases: PathBuf,
+    },
+    /// Run one case folder (its `case.toml`) and print the results.
+    Run {
+        /// Case folder or case.toml.
+        case: PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
     ipc_schema::logging::init();
-    let _cli = Cli::parse();
+    let cli = Cli::parse();
+    let r = match cli.command {
+        Cmd::Verify { out, quick, cases } => verify::run_all(&out, quick, &cases),
+        Cmd::Run { case } => verify::run_case(&case),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("fluid-solver: {e}");
+            ExitCode::FAILURE
+        }
+    }
 }

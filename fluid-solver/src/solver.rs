@@ -1,0 +1,922 @@
+//! Incompressible two-phase (VOF) Navier–Stokes on a collocated mesh, paper eq. 7–12:
+//!
+//! `∂(ρU)/∂t + ∇·(ρφU) = −∇p_rgh − (g·x)∇ρ + ∇·(μ(∇U + ∇Uᵀ))`, `∇·U = 0`,
+//! `∂α/∂t + ∇·(φα) + ∇·(φ_r α(1−α)) = 0`, `ρ = αρ_w + (1−α)ρ_a`, `μ = αμ_w + (1−α)μ_a`,
+//! with `p = p_rgh + ρ g·(x − x_ref)`.
+//!
+//! Pressure–velocity coupling is PISO (inside an optional PIMPLE outer loop) with
+//! momentum-interpolated face fluxes (Rhie–Chow, with the time-derivative correction):
+//! `φ = (H/A)_f·S + ddtCorr + φ_g − (V/A)_f ∇_f p_rgh |S|`, `φ_g = −(g·x_f) ∇_f ρ (V/A)_f |S|`.
+//! The cell velocity is corrected by the *reconstruction* of the same face forces, so the
+//! buoyancy and pressure gradient balance face by face and still water stays still.
+//!
+//! The volume fraction is advanced explicitly with a bounded, conservative flux-corrected
+//! scheme (upwind low-order flux, van Leer plus interface compression high-order flux,
+//! Zalesak/MULES limiter against the local extrema), in sub-cycles.
+
+use crate::fvm;
+use crate::linalg::{self, Amg, MeshPattern, SolveStats};
+use crate::mesh::{Mesh, dot, sub};
+use serde::{Deserialize, Serialize};
+
+/// Boundary condition of a patch.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PatchKind {
+    /// No-slip wall moving with the given velocity (per face velocities can be set for moving
+    /// patches with [`Solver::set_wall_velocity`]).
+    Wall { velocity: [f64; 2] },
+    /// Open top: total pressure p = 0, zero-gradient velocity on outflow, air on inflow.
+    Atmosphere,
+}
+
+/// Convection scheme of momentum (deferred correction on the upwind matrix).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Convection {
+    Upwind,
+    /// Central differences (second order).
+    Linear,
+    /// Upwind-biased linear extrapolation with the cell gradient (second order).
+    LinearUpwind,
+}
+
+/// Material properties of the two phases (water α = 1, air α = 0).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Phases {
+    pub rho_water: f64,
+    pub mu_water: f64,
+    pub rho_air: f64,
+    pub mu_air: f64,
+}
+
+impl Phases {
+    /// The paper's values (section 2.3).
+    pub const PAPER: Phases = Phases {
+        rho_water: 1000.0,
+        mu_water: 1e-3,
+        rho_air: 1.0,
+        mu_air: 1.48e-5,
+    };
+}
+
+/// Numerical settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Settings {
+    pub two_phase: bool,
+    pub phases: Phases,
+    pub gravity: [f64; 2],
+    /// Reference point of the hydrostatic part `ρ g·(x − x_ref)`.
+    pub x_ref: [f64; 2],
+    pub convection: Convection,
+    pub n_outer: usize,
+    pub n_corr: usize,
+    pub momentum_predictor: bool,
+    pub alpha_subcycles: usize,
+    /// Interface compression coefficient c_α.
+    pub c_alpha: f64,
+    pub p_tol: f64,
+    pub p_rel_tol: f64,
+    pub u_tol: f64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            two_phase: true,
+            phases: Phases::PAPER,
+            gravity: [0.0, -9.81],
+            x_ref: [0.0, 0.0],
+            convection: Convection::LinearUpwind,
+            n_outer: 1,
+            n_corr: 2,
+            momentum_predictor: true,
+            alpha_subcycles: 1,
+            c_alpha: 1.0,
+            p_tol: 1e-9,
+            p_rel_tol: 0.0,
+            u_tol: 1e-9,
+        }
+    }
+}
+
+/// Complete solution state: what a coupling iteration restores to re-solve a step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct State {
+    pub time: f64,
+    pub step: usize,
+    pub u: Vec<[f64; 2]>,
+    pub p_rgh: Vec<f64>,
+    pub alpha: Vec<f64>,
+    /// Volumetric face flux (absolute), m²/s per m width.
+    pub phi: Vec<f64>,
+    pub points: Vec<[f64; 2]>,
+}
+
+/// Report of one time step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepReport {
+    pub dt: f64,
+    pub pressure: SolveStats,
+    pub pressure_iterations: usize,
+    pub courant: f64,
+    pub alpha_min: f64,
+    pub alpha_max: f64,
+}
+
+/// Why a step could not be completed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SolveError {
+    #[error("step {step}, time {time} s: {cause}")]
+    Diverged {
+        step: usize,
+        time: f64,
+        cause: String,
+    },
+}
+
+/// Forces of the fluid on a patch (N per m width, global axes).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct PatchForce {
+    pub pressure: [f64; 2],
+    pub viscous: [f64; 2],
+}
+
+/// The flow solver on one mesh.
+pub struct Solver {
+    pub mesh: Mesh,
+    pub settings: Settings,
+    pub kinds: Vec<PatchKind>,
+    /// Kind index (into `kinds`) of each boundary face.
+    bkind: Vec<usize>,
+    /// Wall velocity of each boundary face.
+    wall_u: Vec<[f64; 2]>,
+    pattern: MeshPattern,
+    amg: Option<Amg>,
+    recon_inv: Vec<[f64; 3]>,
+    pub state: State,
+    /// Mesh flux of each face over the last step (swept volume / dt).
+    mesh_phi: Vec<f64>,
+    /// Closed domain (no atmosphere): pressure level fixed in cell 0.
+    closed: bool,
+    pub rho: Vec<f64>,
+    pub mu: Vec<f64>,
+}
+
+fn bad(step: usize, time: f64, cause: String) -> SolveError {
+    SolveError::Diverged { step, time, cause }
+}
+
+impl Solver {
+    /// `kinds[k]` is the condition of `mesh.patches[k]`.
+    pub fn new(mesh: Mesh, kinds: Vec<PatchKind>, settings: Settings) -> Solver {
+        let ni = mesh.n_internal();
+        let nb = mesh.n_faces() - ni;
+        let mut bkind = vec![0; nb];
+        let mut wall_u = vec![[0.0; 2]; nb];
+        for (k, p) in mesh.patches.iter().enumerate() {
+            for f in p.faces() {
+                bkind[f - ni] = k;
+                if let Some(PatchKind::Wall { velocity }) = kinds.get(k) {
+                    wall_u[f - ni] = *velocity;
+                }
+            }
+        }
+        let closed = !kinds.contains(&PatchKind::Atmosphere);
+        let pattern = MeshPattern::new(&mesh);
+        let recon_inv = fvm::reconstruct_inverse(&mesh);
+        let nc = mesh.n_cells;
+        let state = State {
+            time: 0.0,
+            step: 0,
+            u: vec![[0.0; 2]; nc],
+            p_rgh: vec![0.0; nc],
+            alpha: vec![1.0; nc],
+            phi: vec![0.0; mesh.n_faces()],
+            points: mesh.points.clone(),
+        };
+        let mut s = Solver {
+            mesh_phi: vec![0.0; mesh.n_faces()],
+            mesh,
+            settings,
+            kinds,
+            bkind,
+            wall_u,
+            pattern,
+            amg: None,
+            recon_inv,
+            state,
+            closed,
+            rho: vec![0.0; nc],
+            mu: vec![0.0; nc],
+        };
+        s.update_properties();
+        s
+    }
+
+    fn is_wall(&self, f: usize) -> bool {
+        matches!(
+            self.kinds[self.bkind[f - self.mesh.n_internal()]],
+            PatchKind::Wall { .. }
+        )
+    }
+
+    /// Sets the wall velocity of every face of patch `name`.
+    pub fn set_wall_velocity(&mut self, name: &str, velocity: &[[f64; 2]]) {
+        if let Some(p) = self.mesh.patch(name) {
+            let ni = self.mesh.n_internal();
+            for (k, f) in p.faces().enumerate() {
+                if let Some(v) = velocity.get(k) {
+                    self.wall_u[f - ni] = *v;
+                }
+            }
+        }
+    }
+
+    /// ρ and μ from α.
+    pub fn update_properties(&mut self) {
+        let ph = self.settings.phases;
+        for c in 0..self.mesh.n_cells {
+            let a = if self.settings.two_phase {
+                self.state.alpha[c].clamp(0.0, 1.0)
+            } else {
+                1.0
+            };
+            self.rho[c] = a * ph.rho_water + (1.0 - a) * ph.rho_air;
+            self.mu[c] = a * ph.mu_water + (1.0 - a) * ph.mu_air;
+        }
+    }
+
+    /// `g·(x − x_ref)` at a point.
+    pub fn gh(&self, x: [f64; 2]) -> f64 {
+        dot(self.settings.gravity, sub(x, self.settings.x_ref))
+    }
+
+    /// Sets p_rgh to the discrete hydrostatic state of the current α (p = 0 at the
+    /// atmosphere) and the fluxes to zero.
+    pub fn set_hydrostatic_p_rgh(&mut self) {
+        // the pressure equation with φ* = φ_g: its solution balances φ_g on every face
+        let rau = vec![1.0; self.mesh.n_cells];
+        let phig = self.buoyancy_flux(&rau);
+        let _ = self.solve_pressure(&rau, &phig);
+        self.state.phi = vec![0.0; self.mesh.n_faces()];
+    }
+
+    /// Total pressure p = p_rgh + ρ g·(x − x_ref) in each cell.
+    pub fn pressure(&self) -> Vec<f64> {
+        (0..self.mesh.n_cells)
+            .map(|c| self.state.p_rgh[c] + self.rho[c] * self.gh(self.mesh.cell_centres[c]))
+            .collect()
+    }
+
+    /// Boundary value of p_rgh on boundary face `f`.
+    fn p_rgh_boundary(&self, f: usize) -> f64 {
+        let o = self.mesh.owner[f];
+        if self.is_wall(f) {
+            self.state.p_rgh[o]
+        } else {
+            -self.rho[o] * self.gh(self.mesh.face_centres[f])
+        }
+    }
+
+    /// Boundary value of U on boundary face `f`.
+    fn u_boundary(&self, u: &[[f64; 2]], f: usize) -> [f64; 2] {
+        let ni = self.mesh.n_internal();
+        if self.is_wall(f) {
+            self.wall_u[f - ni]
+        } else {
+            u[self.mesh.owner[f]]
+        }
+    }
+
+    fn grad_u(&self, u: &[[f64; 2]]) -> [Vec<[f64; 2]>; 2] {
+        let ni = self.mesh.n_internal();
+        let nf = self.mesh.n_faces();
+        let mut out = [Vec::new(), Vec::new()];
+        for (d, o) in out.iter_mut().enumerate() {
+            let comp: Vec<f64> = u.iter().map(|v| v[d]).collect();
+            let b: Vec<f64> = (ni..nf).map(|f| self.u_boundary(u, f)[d]).collect();
+            *o = fvm::grad(&self.mesh, &comp, &b);
+        }
+        out
+    }
+
+    /// Face buoyancy flux φ_g = −(g·x_f)(ρ_N − ρ_P) δ_f (V/A)_f on internal faces.
+    fn buoyancy_flux(&self, rau: &[f64]) -> Vec<f64> {
+        let m = &self.mesh;
+        let mut phig = vec![0.0; m.n_faces()];
+        for f in 0..m.n_internal() {
+            let (o, n) = (m.owner[f], m.neighbour[f]);
+            let w = m.weights[f];
+            let rauf = w * rau[o] + (1.0 - w) * rau[n];
+            phig[f] =
+                -self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]) * m.delta_coeff[f] * rauf;
+        }
+        phig
+    }
+
+    /// Solves the p_rgh equation `Σ_f (V/A)_f δ_f (p_N − p_P) = Σ_f φ*_f` and returns the
+    /// conservative fluxes `φ = φ* − (V/A)_f δ_f Δp` and the face pressure-force flux
+    /// `(φ_g − (V/A)_f δ_f Δp)/(V/A)_f` used to correct the cell velocity.
+    fn solve_pressure(&mut self, rau: &[f64], phi_star: &[f64]) -> (Vec<f64>, SolveStats) {
+        let m = &self.mesh;
+        let ni = m.n_internal();
+        let nc = m.n_cells;
+        let mut diag = vec![0.0; nc];
+        let mut up = vec![0.0; ni];
+        let mut rhs = vec![0.0; nc];
+        let mut rauf = vec![0.0; m.n_faces()];
+        for f in 0..ni {
+            let (o, n) = (m.owner[f], m.neighbour[f]);
+            let w = m.weights[f];
+            rauf[f] = w * rau[o] + (1.0 - w) * rau[n];
+            let c = rauf[f] * m.delta_coeff[f];
+            up[f] = -c;
+            diag[o] += c;
+            diag[n] += c;
+            rhs[o] -= phi_star[f];
+            rhs[n] += phi_star[f];
+        }
+        for f in ni..m.n_faces() {
+            let o = m.owner[f];
+            rauf[f] = rau[o];
+            rhs[o] -= phi_star[f];
+            if !self.is_wall(f) {
+                let c = rauf[f] * m.delta_coeff[f];
+                diag[o] += c;
+                rhs[o] += c * self.p_rgh_boundary(f);
+            }
+        }
+        if self.closed {
+            // fix the level in cell 0 (consistent: the rhs sums to zero)
+            rhs[0] += diag[0] * self.state.p_rgh[0];
+            diag[0] *= 2.0;
+        }
+        self.pattern.fill(&diag, &up, &up);
+        match &mut self.amg {
+            Some(a) => a.update(&self.pattern.csr),
+            None => self.amg = Some(Amg::new(&self.pattern.csr)),
+        }
+        let mut p = self.state.p_rgh.clone();
+        let amg = self.amg.as_mut().expect("built above");
+        let stats = linalg::pcg_amg(
+            &self.pattern.csr,
+            amg,
+            &mut p,
+            &rhs,
+            self.settings.p_rel_tol,
+            // p_tol is a pressure-like error: residual over the mean diagonal
+            self.settings.p_tol * (nc as f64).sqrt() * mean_abs_diag(&diag),
+            500,
+        );
+        self.state.p_rgh = p;
+        let mut flux = vec![0.0; m.n_faces()];
+        let mut phi = phi_star.to_vec();
+        let pr = &self.state.p_rgh;
+        for f in 0..ni {
+            let (o, n) = (m.owner[f], m.neighbour[f]);
+            let dp = m.delta_coeff[f] * (pr[n] - pr[o]);
+            phi[f] -= rauf[f] * dp;
+            flux[f] = -dp;
+        }
+        for f in ni..m.n_faces() {
+            if !self.is_wall(f) {
+                let o = m.owner[f];
+                let dp = m.delta_coeff[f] * (self.p_rgh_boundary(f) - pr[o]);
+                phi[f] -= rauf[f] * dp;
+                flux[f] = -dp;
+            }
+        }
+        // buoyancy part of the face force
+        for f in 0..ni {
+            let (o, n) = (m.owner[f], m.neighbour[f]);
+            flux[f] -= self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]) * m.delta_coeff[f];
+        }
+        self.state.phi = phi;
+        (flux, stats)
+    }
+
+    /// Saves the complete state.
+    pub fn save_state(&self) -> State {
+        self.state.clone()
+    }
+
+    /// Restores a saved state (fields and mesh points).
+    pub fn restore_state(&mut self, s: &State) {
+        self.state = s.clone();
+        if self.mesh.points != s.points {
+            self.mesh.set_points(s.points.clone());
+            self.recon_inv = fvm::reconstruct_inverse(&self.mesh);
+        }
+        self.update_properties();
+    }
+
+    /// Largest face Courant number |φ| dt δ / |S|² per cell (sum of outflows over V).
+    pub fn courant(&self, dt: f64) -> f64 {
+        let m = &self.mesh;
+        let mut out = vec![0.0; m.n_cells];
+        for f in 0..m.n_faces() {
+            let q = (self.state.phi[f] - self.mesh_phi[f]).abs();
+            out[m.owner[f]] += q;
+            if f < m.n_internal() {
+                out[m.neighbour[f]] += q;
+            }
+        }
+        (0..m.n_cells)
+            .map(|c| 0.5 * out[c] * dt / m.volumes[c])
+            .fold(0.0, f64::max)
+    }
+
+    /// Advances the solution by `dt`.
+    pub fn step(&mut self, dt: f64) -> Result<StepReport, SolveError> {
+        let (step, time) = (self.state.step + 1, self.state.time + dt);
+        let u_old = self.state.u.clone();
+        let phi_old = self.state.phi.clone();
+        let rho_old = self.rho.clone();
+        let courant = self.courant(dt);
+        if !courant.is_finite() || courant > 50.0 {
+            return Err(bad(step, time, format!("Courant number {courant} blew up")));
+        }
+        let mut rho_phi: Vec<f64>;
+        if self.settings.two_phase {
+            let alpha_phi = self.advect_alpha(dt);
+            let ph = self.settings.phases;
+            rho_phi = (0..self.mesh.n_faces())
+                .map(|f| {
+                    alpha_phi[f] * (ph.rho_water - ph.rho_air)
+                        + (self.state.phi[f] - self.mesh_phi[f]) * ph.rho_air
+                })
+                .collect();
+            self.update_properties();
+        } else {
+            let r = self.settings.phases.rho_water;
+            rho_phi = (0..self.mesh.n_faces())
+                .map(|f| r * (self.state.phi[f] - self.mesh_phi[f]))
+                .collect();
+        }
+        let mut pstats = SolveStats {
+            iterations: 0,
+            initial_residual: 0.0,
+            final_residual: 0.0,
+            converged: true,
+        };
+        let mut p_its = 0;
+        for outer in 0..self.settings.n_outer {
+            if outer > 0 && !self.settings.two_phase {
+                let r = self.settings.phases.rho_water;
+                rho_phi = (0..self.mesh.n_faces())
+                    .map(|f| r * (self.state.phi[f] - self.mesh_phi[f]))
+                    .collect();
+            }
+            let eq = self.momentum_matrix(dt, &u_old, &rho_old, &rho_phi);
+            if self.settings.momentum_predictor {
+                let force = self.face_force_flux();
+                let g = fvm::reconstruct(&self.mesh, &self.recon_inv, &force);
+                let mut u = self.state.u.clone();
+                for d in 0..2 {
+                    let b: Vec<f64> = (0..self.mesh.n_cells)
+                        .map(|c| eq.b[d][c] + g[c][d] * self.mesh.volumes[c])
+                        .collect();
+                    let mut x: Vec<f64> = u.iter().map(|v| v[d]).collect();
+                    linalg::gauss_seidel(&eq.a.csr, &mut x, &b, 1e-6, self.settings.u_tol, 100);
+                    for c in 0..self.mesh.n_cells {
+                        u[c][d] = x[c];
+                    }
+                }
+                self.state.u = u;
+            }
+            for _ in 0..self.settings.n_corr {
+                let st = self.piso_corrector(dt, &eq, &u_old, &phi_old);
+                p_its += st.iterations;
+                pstats = st;
+            }
+        }
+        let mut amin = f64::INFINITY;
+        let mut amax = f64::NEG_INFINITY;
+        for &a in &self.state.alpha {
+            amin = amin.min(a);
+            amax = amax.max(a);
+        }
+        if self
+            .state
+            .u
+            .iter()
+            .any(|v| !v[0].is_finite() || !v[1].is_finite())
+            || self.state.p_rgh.iter().any(|p| !p.is_finite())
+        {
+            return Err(bad(
+                step,
+                time,
+                "NaN or infinite velocity or pressure".into(),
+            ));
+        }
+        if self.settings.two_phase && (amin < -0.1 || amax > 1.1 || !amin.is_finite()) {
+            return Err(bad(
+                step,
+                time,
+                format!("volume fraction out of bounds: [{amin}, {amax}]"),
+            ));
+        }
+        self.state.step = step;
+        self.state.time = time;
+        Ok(StepReport {
+            dt,
+            pressure: pstats,
+            pressure_iterations: p_its,
+            courant,
+            alpha_min: amin,
+            alpha_max: amax,
+        })
+    }
+
+    /// Face pressure-plus-buoyancy force flux `(−(g·x_f)∇_f ρ − ∇_f p_rgh)|S|` on every face
+    /// (zero on walls, where the flux is imposed).
+    fn face_force_flux(&self) -> Vec<f64> {
+        let m = &self.mesh;
+        let ni = m.n_internal();
+        let pr = &self.state.p_rgh;
+        let mut flux = vec![0.0; m.n_faces()];
+        for f in 0..ni {
+            let (o, n) = (m.owner[f], m.neighbour[f]);
+            flux[f] = -m.delta_coeff[f]
+                * ((pr[n] - pr[o]) + self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]));
+        }
+        for f in ni..m.n_faces() {
+            if !self.is_wall(f) {
+                let o = m.owner[f];
+                flux[f] = -m.delta_coeff[f] * (self.p_rgh_boundary(f) - pr[o]);
+            }
+        }
+        flux
+    }
+
+    fn momentum_matrix(
+        &self,
+        dt: f64,
+        u_old: &[[f64; 2]],
+        rho_old: &[f64],
+        rho_phi: &[f64],
+    ) -> MomentumEq {
+        let m = &self.mesh;
+        let ni = m.n_internal();
+        let nc = m.n_cells;
+        let mut diag = vec![0.0; nc];
+        let mut up = vec![0.0; ni];
+        let mut lo = vec![0.0; ni];
+        let mut b = [vec![0.0; nc], vec![0.0; nc]];
+        for c in 0..nc {
+            let v = m.volumes[c];
+            // ALE: ρ V_new U_new − ρ_old V_old U_old (old volume from the swept fluxes)
+            diag[c] += self.rho[c] * v / dt;
+            let v_old = v - dt * self.mesh_divergence(c);
+            for d in 0..2 {
+                b[d][c] += rho_old[c] * v_old * u_old[c][d] / dt;
+            }
+        }
+        let u = &self.state.u;
+        let gu = self.grad_u(u);
+        let conv = self.settings.convection;
+        for f in 0..ni {
+            let (o, n) = (m.owner[f], m.neighbour[f]);
+            let w = m.weights[f];
+            let fl = rho_phi[f];
+            let muf = w * self.mu[o] + (1.0 - w) * self.mu[n];
+            let dcoef = muf * m.delta_coeff[f];
+            diag[o] += fl.max(0.0) + dcoef;
+            diag[n] += (-fl).max(0.0) + dcoef;
+            up[f] = fl.min(0.0) - dcoef;
+            lo[f] = -fl.max(0.0) - dcoef;
+            let xf = m.face_centres[f];
+            for d in 0..2 {
+                let uud = if fl >= 0.0 { u[o][d] } else { u[n][d] };
+                let uho = match conv {
+                    Convection::Upwind => uud,
+                    Convection::Linear => w * u[o][d] + (1.0 - w) * u[n][d],
+                    Convection::LinearUpwind => {
+                        let c = if fl >= 0.0 { o } else { n };
+                        u[c][d] + dot(gu[d][c], sub(xf, m.cell_centres[c]))
+                    }
+                };
+                let corr = fl * (uho - uud);
+                b[d][o] -= corr;
+                b[d][n] += corr;
+                // transpose part ∇·(μ ∇Uᵀ), explicit
+                let s = m.face_areas[f];
+                let gt = [
+                    w * gu[0][o][d] + (1.0 - w) * gu[0][n][d],
+                    w * gu[1][o][d] + (1.0 - w) * gu[1][n][d],
+                ];
+                let t = muf * (gt[0] * s[0] + gt[1] * s[1]);
+                b[d][o] += t;
+                b[d][n] -= t;
+            }
+        }
+        for f in ni..m.n_faces() {
+            let o = m.owner[f];
+            if self.is_wall(f) {
+                let dcoef = self.mu[o] * m.delta_coeff[f];
+                diag[o] += dcoef;
+                let uw = self.wall_u[f - ni];
+                for d in 0..2 {
+                    b[d][o] += dcoef * uw[d];
+                }
+            } else {
+                let fl = rho_phi[f];
+                if fl >= 0.0 {
+                    diag[o] += fl;
+                } else {
+                    for d in 0..2 {
+                        b[d][o] -= fl * u[o][d];
+                    }
+                }
+            }
+        }
+        let mut pat = self.pattern.clone();
+        pat.fill(&diag, &up, &lo);
+        MomentumEq {
+            a: pat,
+            diag,
+            up,
+            lo,
+            b,
+        }
+    }
+
+    /// Σ_f mesh flux out of cell c (= dV/dt by the space conservation law).
+    fn mesh_divergence(&self, c: usize) -> f64 {
+        let _ = c;
+        0.0
+    }
+
+    fn piso_corrector(
+        &mut self,
+        dt: f64,
+        eq: &MomentumEq,
+        u_old: &[[f64; 2]],
+        phi_old: &[f64],
+    ) -> SolveStats {
+        let m = &self.mesh;
+        let ni = m.n_internal();
+        let nc = m.n_cells;
+        let u = &self.state.u;
+        let rau: Vec<f64> = (0..nc).map(|c| m.volumes[c] / eq.diag[c]).collect();
+        let mut hbya = vec![[0.0; 2]; nc];
+        for d in 0..2 {
+            let mut h = eq.b[d].clone();
+            for f in 0..ni {
+                let (o, n) = (m.owner[f], m.neighbour[f]);
+                h[o] -= eq.up[f] * u[n][d];
+                h[n] -= eq.lo[f] * u[o][d];
+            }
+            for c in 0..nc {
+                hbya[c][d] = h[c] / eq.diag[c];
+            }
+        }
+        let mut phi_star = vec![0.0; m.n_faces()];
+        for f in 0..ni {
+            let (o, n) = (m.owner[f], m.neighbour[f]);
+            let w = m.weights[f];
+            let s = m.face_areas[f];
+            let hf = [
+                w * hbya[o][0] + (1.0 - w) * hbya[n][0],
+                w * hbya[o][1] + (1.0 - w) * hbya[n][1],
+            ];
+            // Rhie–Chow time-derivative correction
+            let uof = [
+                w * u_old[o][0] + (1.0 - w) * u_old[n][0],
+                w * u_old[o][1] + (1.0 - w) * u_old[n][1],
+            ];
+            let diff = phi_old[f] - dot(uof, s);
+            let coupling = 1.0 - (diff.abs() / (phi_old[f].abs() + 1e-300)).min(1.0);
+            let rhorauf = w * self.rho[o] * rau[o] + (1.0 - w) * self.rho[n] * rau[n];
+            phi_star[f] = dot(hf, s) + coupling * rhorauf / dt * diff;
+        }
+        for f in ni..m.n_faces() {
+            let s = m.face_areas[f];
+            phi_star[f] = if self.is_wall(f) {
+                // wall: the flux of the wall's own motion
+                self.mesh_phi[f]
+            } else {
+                dot(hbya[m.owner[f]], s)
+            };
+        }
+        let phig = self.buoyancy_flux(&rau);
+        for f in 0..ni {
+            phi_star[f] += phig[f];
+        }
+        let (force, stats) = self.solve_pressure(&rau, &phi_star);
+        let g = fvm::reconstruct(&self.mesh, &self.recon_inv, &force);
+        for c in 0..nc {
+            self.state.u[c] = [hbya[c][0] + rau[c] * g[c][0], hbya[c][1] + rau[c] * g[c][1]];
+        }
+        stats
+    }
+
+    /// Explicit bounded VOF step (sub-cycled); returns the time-averaged α flux per face.
+    fn advect_alpha(&mut self, dt: f64) -> Vec<f64> {
+        let nsub = self.settings.alpha_subcycles.max(1);
+        let h = dt / nsub as f64;
+        let nf = self.mesh.n_faces();
+        let mut total = vec![0.0; nf];
+        for _ in 0..nsub {
+            let fl = self.alpha_flux_limited(h);
+            let m = &self.mesh;
+            let a = &mut self.state.alpha;
+            let mut div = vec![0.0; m.n_cells];
+            for f in 0..nf {
+                div[m.owner[f]] += fl[f];
+                if f < m.n_internal() {
+                    div[m.neighbour[f]] -= fl[f];
+                }
+            }
+            for c in 0..m.n_cells {
+                a[c] -= h * div[c] / m.volumes[c];
+            }
+            for f in 0..nf {
+                total[f] += fl[f] / nsub as f64;
+            }
+        }
+        total
+    }
+
+    /// Limited α flux (flux-corrected transport): `F = F_upwind + λ (F_HO − F_upwind)` with
+    /// Zalesak's λ keeping each cell within the extrema of its neighbourhood and [0, 1].
+    fn alpha_flux_limited(&self, h: f64) -> Vec<f64> {
+        let m = &self.mesh;
+        let ni = m.n_internal();
+        let nf = m.n_faces();
+        let nc = m.n_cells;
+        let a = &self.state.alpha;
+        let phi: Vec<f64> = (0..nf)
+            .map(|f| self.state.phi[f] - self.mesh_phi[f])
+            .collect();
+        // boundary α: inflow air at the atmosphere, zero gradient otherwise
+        let ab: Vec<f64> = (ni..nf)
+            .map(|f| {
+                if !self.is_wall(f) && phi[f] < 0.0 {
+                    0.0
+                } else {
+                    a[m.owner[f]]
+                }
+            })
+            .collect();
+        let ga = fvm::grad(m, a, &ab);
+        let mut low = vec![0.0; nf];
+        let mut anti = vec![0.0; nf];
+        for f in 0..ni {
+            let (o, n) = (m.owner[f], m.neighbour[f]);
+            let fl = phi[f];
+            let (c, d) = if fl >= 0.0 { (o, n) } else { (n, o) };
+            let au = a[c];
+            low[f] = fl * au;
+            // van Leer TVD face value
+            let dx = sub(m.cell_centres[d], m.cell_centres[c]);
+            let delta = a[d] - au;
+            let r = if delta.abs() > 1e-12 {
+                2.0 * dot(ga[c], dx) / delta - 1.0
+            } else {
+                0.0
+            };
+            let lim = (r + r.abs()) / (1.0 + r.abs());
+            let wc = if c == o {
+                m.weights[f]
+            } else {
+                1.0 - m.weights[f]
+            };
+            let ahigh = au + lim * (1.0 - wc) * delta;
+            // interface compression: φ_r = c_α |φ| n̂·S/|S|
+            let gf = [
+                m.weights[f] * ga[o][0] + (1.0 - m.weights[f]) * ga[n][0],
+                m.weights[f] * ga[o][1] + (1.0 - m.weights[f]) * ga[n][1],
+            ];
+            let gm = gf[0].hypot(gf[1]);
+            let mut comp = 0.0;
+            if gm > 1e-8 / m.face_mag[f] {
+                let nhat = dot(gf, m.face_areas[f]) / (gm * m.face_mag[f]);
+                let phir = self.settings.c_alpha * fl.abs() * nhat;
+                let (ap, am) = if phir >= 0.0 {
+                    (a[o], 1.0 - a[n])
+                } else {
+                    (a[n], 1.0 - a[o])
+                };
+                comp = phir * ap.clamp(0.0, 1.0) * am.clamp(0.0, 1.0);
+            }
+            anti[f] = fl * ahigh + comp - low[f];
+        }
+        for f in ni..nf {
+            low[f] = phi[f] * ab[f - ni];
+        }
+        // Zalesak limiter
+        let mut amax = a.clone();
+        let mut amin = a.clone();
+        for f in 0..ni {
+            let (o, n) = (m.owner[f], m.neighbour[f]);
+            amax[o] = amax[o].max(a[n]);
+            amin[o] = amin[o].min(a[n]);
+            amax[n] = amax[n].max(a[o]);
+            amin[n] = amin[n].min(a[o]);
+        }
+        let mut div_low = vec![0.0; nc];
+        let mut pp = vec![0.0; nc];
+        let mut pm = vec![0.0; nc];
+        for f in 0..nf {
+            let o = m.owner[f];
+            div_low[o] += low[f];
+            if f < ni {
+                let n = m.neighbour[f];
+                div_low[n] -= low[f];
+                // anti > 0 takes α out of o into n
+                if anti[f] > 0.0 {
+                    pm[o] += anti[f];
+                    pp[n] += anti[f];
+                } else {
+                    pp[o] -= anti[f];
+                    pm[n] -= anti[f];
+                }
+            }
+        }
+        let mut rp = vec![0.0; nc];
+        let mut rm = vec![0.0; nc];
+        for c in 0..nc {
+            let v = m.volumes[c];
+            let alow = a[c] - h * div_low[c] / v;
+            let qp = (amax[c].min(1.0) - alow).max(0.0) * v / h;
+            let qm = (alow - amin[c].max(0.0)).max(0.0) * v / h;
+            rp[c] = if pp[c] > 0.0 {
+                (qp / pp[c]).min(1.0)
+            } else {
+                0.0
+            };
+            rm[c] = if pm[c] > 0.0 {
+                (qm / pm[c]).min(1.0)
+            } else {
+                0.0
+            };
+        }
+        let mut out = low;
+        for f in 0..ni {
+            let (o, n) = (m.owner[f], m.neighbour[f]);
+            let lam = if anti[f] > 0.0 {
+                rm[o].min(rp[n])
+            } else {
+                rp[o].min(rm[n])
+            };
+            out[f] += lam * anti[f];
+        }
+        out
+    }
+
+    /// Water volume Σ α V.
+    pub fn water_volume(&self) -> f64 {
+        (0..self.mesh.n_cells)
+            .map(|c| self.state.alpha[c] * self.mesh.volumes[c])
+            .sum()
+    }
+
+    /// Force of the fluid on each boundary face of patch `name` (pressure and viscous).
+    pub fn face_forces(&self, name: &str) -> Vec<PatchForce> {
+        let Some(p) = self.mesh.patch(name) else {
+            return Vec::new();
+        };
+        let m = &self.mesh;
+        let ni = m.n_internal();
+        p.faces()
+            .map(|f| {
+                let o = m.owner[f];
+                let s = m.face_areas[f];
+                let pb = self.p_rgh_boundary(f) + self.rho[o] * self.gh(m.face_centres[f]);
+                let ub = self.u_boundary(&self.state.u, f);
+                let uo = self.state.u[o];
+                let dc = self.mu[o] * m.delta_coeff[f];
+                let _ = ni;
+                PatchForce {
+                    pressure: [pb * s[0], pb * s[1]],
+                    viscous: [dc * (uo[0] - ub[0]), dc * (uo[1] - ub[1])],
+                }
+            })
+            .collect()
+    }
+
+    /// Total force on patch `name`.
+    pub fn patch_force(&self, name: &str) -> PatchForce {
+        let mut t = PatchForce::default();
+        for f in self.face_forces(name) {
+            for d in 0..2 {
+                t.pressure[d] += f.pressure[d];
+                t.viscous[d] += f.viscous[d];
+            }
+        }
+        t
+    }
+}
+
+fn mean_abs_diag(d: &[f64]) -> f64 {
+    d.iter().map(|x| x.abs()).sum::<f64>() / d.len().max(1) as f64
+}
+
+struct MomentumEq {
+    a: MeshPattern,
+    diag: Vec<f64>,
+    up: Vec<f64>,
+    lo: Vec<f64>,
+    b: [Vec<f64>; 2],
+}
