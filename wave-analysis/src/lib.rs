@@ -1,7 +1,10 @@
 //! Wave analysis (energy, R, T, overwash, vibration amplitude) and linear hydroelastic theory
 //! (paper sections 3.1–3.3).
 
+pub mod cases;
 pub mod dispersion;
+pub mod plot;
+pub mod run;
 pub mod separation;
 pub mod signal;
 pub mod theory;
