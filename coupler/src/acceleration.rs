@@ -326,10 +326,12 @@ pub(crate) mod tests {
 
     #[test]
     fn unknown_fields_and_types_are_refused() {
-        let msg = parse("[coupling]\nacceleration = { type = \"constant\", relax = 0.5 }")
-            .unwrap_err()
-            .to_string();
-        assert!(msg.contains("relax"), "{msg}");
+        let msg = parse(
+            "[coupling]\nacceleration = { type = \"constant\", relaxation = 0.5, omega = 1 }",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(msg.contains("unknown field `omega`"), "{msg}");
         let msg = parse("[coupling]\nacceleration = { type = \"anderson\" }")
             .unwrap_err()
             .to_string();

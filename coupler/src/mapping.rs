@@ -35,7 +35,12 @@ pub const COMPONENTS: usize = 2;
 
 /// `coupling.mapping` of a case file.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+#[serde(
+    tag = "type",
+    rename_all = "kebab-case",
+    deny_unknown_fields,
+    from = "MappingToml"
+)]
 pub enum MappingConfig {
     /// `{ type = "nearest-projection" }`: each target is projected onto the nearest segment
     /// of the source boundary and the source values are interpolated linearly there. Exact
@@ -50,6 +55,24 @@ pub enum MappingConfig {
         /// the dense interpolation system costs O(n³) in the number n of source points.
         support_radius: f64,
     },
+}
+
+/// The TOML form of [`MappingConfig`]: serde ignores unknown keys beside the tag of a unit
+/// variant, so every variant has braces here.
+#[derive(Deserialize)]
+#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+enum MappingToml {
+    NearestProjection {},
+    Rbf { support_radius: f64 },
+}
+
+impl From<MappingToml> for MappingConfig {
+    fn from(m: MappingToml) -> Self {
+        match m {
+            MappingToml::NearestProjection {} => MappingConfig::NearestProjection,
+            MappingToml::Rbf { support_radius } => MappingConfig::Rbf { support_radius },
+        }
+    }
 }
 
 impl MappingConfig {
@@ -477,10 +500,19 @@ mod tests {
         );
         let rbf = read("[coupling]\nmapping = { type = \"rbf\", support_radius = 0.05 }").unwrap();
         rbf.validate().unwrap();
-        let msg = read("[coupling]\nmapping = { type = \"rbf\", radius = 0.05 }")
+        let msg =
+            read("[coupling]\nmapping = { type = \"rbf\", support_radius = 0.05, shape = 1 }")
+                .unwrap_err()
+                .to_string();
+        assert!(msg.contains("unknown field `shape`"), "{msg}");
+        let msg = read("[coupling]\nmapping = { type = \"rbf\" }")
             .unwrap_err()
             .to_string();
-        assert!(msg.contains("radius"), "{msg}");
+        assert!(msg.contains("missing field `support_radius`"), "{msg}");
+        let msg = read("[coupling]\nmapping = { type = \"nearest-projection\", radius = 1 }")
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("unknown field `radius`"), "{msg}");
         let msg = MappingConfig::Rbf {
             support_radius: 0.0,
         }

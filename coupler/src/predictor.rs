@@ -7,7 +7,12 @@ use std::collections::VecDeque;
 
 /// `coupling.predictor` of a case file, e.g. `predictor = { type = "linear" }`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+#[serde(
+    tag = "type",
+    rename_all = "kebab-case",
+    deny_unknown_fields,
+    from = "PredictorToml"
+)]
 pub enum PredictorConfig {
     /// `{ type = "none" }`: start from the last converged values.
     #[default]
@@ -17,6 +22,26 @@ pub enum PredictorConfig {
     /// `{ type = "quadratic" }`: extrapolate the last three (3 xₙ − 3 xₙ₋₁ + xₙ₋₂ for equal
     /// steps).
     Quadratic,
+}
+
+/// The TOML form of [`PredictorConfig`]: serde ignores unknown keys beside the tag of a unit
+/// variant, so every variant has braces here.
+#[derive(Deserialize)]
+#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+enum PredictorToml {
+    None {},
+    Linear {},
+    Quadratic {},
+}
+
+impl From<PredictorToml> for PredictorConfig {
+    fn from(p: PredictorToml) -> Self {
+        match p {
+            PredictorToml::None {} => PredictorConfig::None,
+            PredictorToml::Linear {} => PredictorConfig::Linear,
+            PredictorToml::Quadratic {} => PredictorConfig::Quadratic,
+        }
+    }
 }
 
 impl PredictorConfig {
@@ -134,6 +159,10 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(msg.contains("cubic"), "{msg}");
+        let msg = read("[coupling]\npredictor = { type = \"linear\", order = 2 }")
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("unknown field `order`"), "{msg}");
     }
 
     /// Each order reproduces polynomials of its degree exactly, on unequal steps.
