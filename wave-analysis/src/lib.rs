@@ -2,6 +2,7 @@
 //! (paper sections 3.1–3.3).
 
 pub mod cases;
+pub mod cli;
 pub mod dispersion;
 pub mod plot;
 pub mod run;
