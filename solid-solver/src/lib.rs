@@ -1,1 +1,32 @@
 //! St. Venant–Kirchhoff solid solver for the floating ice sheet (paper section 2.4).
+//!
+//! Total Lagrangian finite elements on a meshed rectangle: 9-node biquadratic quadrilaterals
+//! with 3x3 Gauss integration (no shear locking for the 100 x 4 ice mesh), plane strain or
+//! plane stress, implicit Newmark / generalized-α dynamics or a static load ramp, Newton with
+//! the consistent tangent and a sparse direct solver whose symbolic factorization is reused.
+//!
+//! * [`config`]: the `[solid]` case section, documented field by field.
+//! * [`mesh`], [`element`], [`sparse`]: discretization and linear algebra.
+//! * [`solver`]: [`Solid`], the participant API (interface geometry, nodal forces, save and
+//!   restore, solve a step, advance).
+//! * [`output`], [`run`]: histories, VTK, and the standalone run of a case.
+//! * [`modal`], [`verify`], [`bench`]: natural frequencies, the verification cases and the
+//!   benchmark.
+
+// Index loops over DOFs, nodes and tensor components mirror the equations they implement.
+#![allow(clippy::needless_range_loop)]
+
+pub mod bench;
+pub mod config;
+pub mod element;
+pub mod expr;
+pub mod mesh;
+pub mod modal;
+pub mod output;
+pub mod run;
+pub mod solver;
+pub mod sparse;
+pub mod verify;
+
+pub use config::SolidConfig;
+pub use solver::{Energies, InterfaceGeometry, Solid, SolidError, State, StepReport};

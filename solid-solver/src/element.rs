@@ -1,0 +1,364 @@
+//! The 9-node biquadratic quadrilateral in total Lagrangian form with St. Venant–Kirchhoff
+//! material (paper eqs. 13–17).
+//!
+//! Per Gauss point, with ∇ the gradient in the reference configuration:
+//! F = I + (∇u)^T, E = ½(FᵀF − I), S = Λ tr(E) I + 2G E, P = F S (first Piola–Kirchhoff),
+//! internal force f_a = ∫ P ∇N_a dV, strain energy W = ½Λ (tr E)² + G E:E, and the consistent
+//! tangent K_ab = ∫ (B_aᵀ D B_b + (∇N_aᵀ S ∇N_b) I) dV, with B_a the variation of E (Voigt
+//! `[E11, E22, 2E12]`) with respect to the displacement of node a and D the Voigt elasticity
+//! matrix. Quadratic shape functions represent a linearly varying bending strain exactly, so
+//! the element does not lock in bending for thin sheets (verified by the cantilever tests);
+//! the full 3x3 Gauss rule integrates its mass and stiffness without hourglass modes.
+
+/// 1D Gauss–Legendre rule with 3 points on [-1, 1]: (positions, weights).
+pub const GAUSS3: ([f64; 3], [f64; 3]) = (
+    [-0.774_596_669_241_483_4, 0.0, 0.774_596_669_241_483_4],
+    [5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0],
+);
+
+/// Quadratic Lagrange polynomials on the nodes -1, 0, 1 and their derivatives.
+pub fn lagrange(s: f64) -> ([f64; 3], [f64; 3]) {
+    (
+        [0.5 * s * (s - 1.0), 1.0 - s * s, 0.5 * s * (s + 1.0)],
+        [s - 0.5, -2.0 * s, s + 0.5],
+    )
+}
+
+/// Shape functions N_a(ξ, η) of the 9 nodes (tensor order a = 3 j + i).
+pub fn shape(xi: f64, eta: f64) -> [f64; 9] {
+    let (lx, _) = lagrange(xi);
+    let (ly, _) = lagrange(eta);
+    let mut n = [0.0; 9];
+    for j in 0..3 {
+        for i in 0..3 {
+            n[3 * j + i] = lx[i] * ly[j];
+        }
+    }
+    n
+}
+
+/// Reference-configuration gradients ∇N_a at (ξ, η) of the element with node positions `x`
+/// (tensor order), and det J of the isoparametric map X(ξ, η) = Σ N_a x_a.
+pub fn shape_gradients(xi: f64, eta: f64, x: &[[f64; 2]; 9]) -> ([[f64; 2]; 9], f64) {
+    let (lx, dx) = lagrange(xi);
+    let (ly, dy) = lagrange(eta);
+    let mut local = [[0.0; 2]; 9];
+    // J = ∂X/∂(ξ, η): j[i][k] = ∂X_i/∂ξ_k
+    let mut j = [[0.0; 2]; 2];
+    for b in 0..3 {
+        for a in 0..3 {
+            let n = 3 * b + a;
+            local[n] = [dx[a] * ly[b], lx[a] * dy[b]];
+            for i in 0..2 {
+                j[i][0] += x[n][i] * local[n][0];
+                j[i][1] += x[n][i] * local[n][1];
+            }
+        }
+    }
+    let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+    // ∇N = J^{-T} ∂N/∂ξ
+    let inv = [
+        [j[1][1] / det, -j[0][1] / det],
+        [-j[1][0] / det, j[0][0] / det],
+    ];
+    let mut g = [[0.0; 2]; 9];
+    for n in 0..9 {
+        g[n] = [
+            inv[0][0] * local[n][0] + inv[1][0] * local[n][1],
+            inv[0][1] * local[n][0] + inv[1][1] * local[n][1],
+        ];
+    }
+    (g, det)
+}
+
+/// Node positions (tensor order) of an axis-aligned h_x x h_y cell centred at the origin.
+pub fn rectangle(h: [f64; 2]) -> [[f64; 2]; 9] {
+    let mut x = [[0.0; 2]; 9];
+    for j in 0..3 {
+        for i in 0..3 {
+            x[3 * j + i] = [0.5 * h[0] * (i as f64 - 1.0), 0.5 * h[1] * (j as f64 - 1.0)];
+        }
+    }
+    x
+}
+
+/// St. Venant–Kirchhoff constants (G, Λ) of the 2D model (plane stress already folded into Λ).
+#[derive(Debug, Clone, Copy)]
+pub struct Material {
+    pub mu: f64,
+    pub lambda: f64,
+}
+
+/// Integration data of one element: ∇N_a and the weight w = det J · w_gauss per Gauss point.
+#[derive(Debug, Clone)]
+pub struct ElementGeometry {
+    pub grad: [[[f64; 2]; 9]; 9],
+    pub weight: [f64; 9],
+}
+
+impl ElementGeometry {
+    /// From the element's node positions (tensor order).
+    pub fn new(x: &[[f64; 2]; 9]) -> Self {
+        let (pts, wts) = GAUSS3;
+        let mut grad = [[[0.0; 2]; 9]; 9];
+        let mut weight = [0.0; 9];
+        for q in 0..3 {
+            for p in 0..3 {
+                let g = 3 * q + p;
+                let (gr, det) = shape_gradients(pts[p], pts[q], x);
+                grad[g] = gr;
+                weight[g] = wts[p] * wts[q] * det;
+            }
+        }
+        ElementGeometry { grad, weight }
+    }
+}
+
+/// Displacement gradient H = Σ_a u_a ⊗ ∇N_a (row i, column J); F = I + H.
+#[inline]
+pub fn displacement_gradient(grad: &[[f64; 2]; 9], ue: &[f64; 18]) -> [[f64; 2]; 2] {
+    let mut f = [[0.0, 0.0], [0.0, 0.0]];
+    for (a, g) in grad.iter().enumerate() {
+        let (ux, uy) = (ue[2 * a], ue[2 * a + 1]);
+        f[0][0] += ux * g[0];
+        f[0][1] += ux * g[1];
+        f[1][0] += uy * g[0];
+        f[1][1] += uy * g[1];
+    }
+    f
+}
+
+/// F = I + H.
+#[inline]
+pub fn deformation_gradient(h: &[[f64; 2]; 2]) -> [[f64; 2]; 2] {
+    [[1.0 + h[0][0], h[0][1]], [h[1][0], 1.0 + h[1][1]]]
+}
+
+/// Green–Lagrange strain and second Piola–Kirchhoff stress (symmetric, as [11, 22, 12]) from
+/// the displacement gradient H.
+#[inline]
+pub fn strain_stress(h: &[[f64; 2]; 2], m: Material) -> ([f64; 3], [f64; 3]) {
+    // E = ½(H + Hᵀ + HᵀH), computed from H rather than from FᵀF − I, so that small strains
+    // keep their digits (FᵀF − I cancels to ~1e-16 absolute, not small next to the bending
+    // strains of a thin sheet, and it sets the floor of the Newton residual).
+    let e = [
+        h[0][0] + 0.5 * (h[0][0] * h[0][0] + h[1][0] * h[1][0]),
+        h[1][1] + 0.5 * (h[0][1] * h[0][1] + h[1][1] * h[1][1]),
+        0.5 * (h[0][1] + h[1][0] + h[0][0] * h[0][1] + h[1][0] * h[1][1]),
+    ];
+    let tr = e[0] + e[1];
+    let s = [
+        m.lambda * tr + 2.0 * m.mu * e[0],
+        m.lambda * tr + 2.0 * m.mu * e[1],
+        2.0 * m.mu * e[2],
+    ];
+    (e, s)
+}
+
+/// Strain energy density W = ½Λ (tr E)² + G E:E.
+#[inline]
+pub fn energy_density(e: &[f64; 3], m: Material) -> f64 {
+    let tr = e[0] + e[1];
+    0.5 * m.lambda * tr * tr + m.mu * (e[0] * e[0] + e[1] * e[1] + 2.0 * e[2] * e[2])
+}
+
+/// Cauchy stress σ = F S Fᵀ / det F (as [xx, yy, xy]).
+pub fn cauchy(f: &[[f64; 2]; 2], s: &[f64; 3]) -> [f64; 3] {
+    let sm = [[s[0], s[2]], [s[2], s[1]]];
+    let mut fs = [[0.0; 2]; 2];
+    for i in 0..2 {
+        for k in 0..2 {
+            fs[i][k] = f[i][0] * sm[0][k] + f[i][1] * sm[1][k];
+        }
+    }
+    let det = f[0][0] * f[1][1] - f[0][1] * f[1][0];
+    let sig = |i: usize, j: usize| (fs[i][0] * f[j][0] + fs[i][1] * f[j][1]) / det;
+    [sig(0, 0), sig(1, 1), sig(0, 1)]
+}
+
+/// Internal force `fe` (added to) and strain energy of one element; with `ke`, also its
+/// tangent (row-major 18x18, added to).
+pub fn internal(
+    geo: &ElementGeometry,
+    m: Material,
+    ue: &[f64; 18],
+    fe: &mut [f64; 18],
+    mut ke: Option<&mut [f64; 324]>,
+) -> f64 {
+    let (l2m, l) = (m.lambda + 2.0 * m.mu, m.lambda);
+    let mut energy = 0.0;
+    for g in 0..9 {
+        let grad = &geo.grad[g];
+        let w = geo.weight[g];
+        let h = displacement_gradient(grad, ue);
+        let f = deformation_gradient(&h);
+        let (e, s) = strain_stress(&h, m);
+        energy += w * energy_density(&e, m);
+        // P = F S
+        let p = [
+            [
+                f[0][0] * s[0] + f[0][1] * s[2],
+                f[0][0] * s[2] + f[0][1] * s[1],
+            ],
+            [
+                f[1][0] * s[0] + f[1][1] * s[2],
+                f[1][0] * s[2] + f[1][1] * s[1],
+            ],
+        ];
+        for (a, dn) in grad.iter().enumerate() {
+            fe[2 * a] += w * (p[0][0] * dn[0] + p[0][1] * dn[1]);
+            fe[2 * a + 1] += w * (p[1][0] * dn[0] + p[1][1] * dn[1]);
+        }
+        let Some(k) = ke.as_deref_mut() else {
+            continue;
+        };
+        // B_a columns (one per displacement component k): δ[E11, E22, 2E12].
+        let mut b = [[[0.0; 3]; 2]; 9];
+        let mut db = [[[0.0; 3]; 2]; 9];
+        for (a, dn) in grad.iter().enumerate() {
+            for c in 0..2 {
+                let col = [
+                    f[c][0] * dn[0],
+                    f[c][1] * dn[1],
+                    f[c][0] * dn[1] + f[c][1] * dn[0],
+                ];
+                b[a][c] = col;
+                db[a][c] = [
+                    w * (l2m * col[0] + l * col[1]),
+                    w * (l * col[0] + l2m * col[1]),
+                    w * m.mu * col[2],
+                ];
+            }
+        }
+        for a in 0..9 {
+            let ga = grad[a];
+            let sa = [
+                w * (s[0] * ga[0] + s[2] * ga[1]),
+                w * (s[2] * ga[0] + s[1] * ga[1]),
+            ];
+            for bb in a..9 {
+                let gb = grad[bb];
+                let geo_term = sa[0] * gb[0] + sa[1] * gb[1];
+                for ci in 0..2 {
+                    let ba = &b[a][ci];
+                    for ck in 0..2 {
+                        let d = &db[bb][ck];
+                        let mut v = ba[0] * d[0] + ba[1] * d[1] + ba[2] * d[2];
+                        if ci == ck {
+                            v += geo_term;
+                        }
+                        k[(2 * a + ci) * 18 + 2 * bb + ck] += v;
+                    }
+                }
+            }
+        }
+    }
+    if let Some(k) = ke {
+        // Mirror the upper block triangle (the tangent of a hyperelastic solid is symmetric).
+        for a in 0..9 {
+            for bb in (a + 1)..9 {
+                for ci in 0..2 {
+                    for ck in 0..2 {
+                        k[(2 * bb + ck) * 18 + 2 * a + ci] = k[(2 * a + ci) * 18 + 2 * bb + ck];
+                    }
+                }
+            }
+        }
+    }
+    energy
+}
+
+/// Consistent mass per unit density, M_ab = ∫ N_a N_b dV (the same for both components).
+pub fn mass(x: &[[f64; 2]; 9]) -> [[f64; 9]; 9] {
+    let (pts, wts) = GAUSS3;
+    let mut m = [[0.0; 9]; 9];
+    for q in 0..3 {
+        for p in 0..3 {
+            let n = shape(pts[p], pts[q]);
+            let (_, det) = shape_gradients(pts[p], pts[q], x);
+            let w = wts[p] * wts[q] * det;
+            for a in 0..9 {
+                for b in 0..9 {
+                    m[a][b] += w * n[a] * n[b];
+                }
+            }
+        }
+    }
+    m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample_u() -> [f64; 18] {
+        let mut u = [0.0; 18];
+        for (k, v) in u.iter_mut().enumerate() {
+            *v = 0.01 * ((k as f64) * 1.7).sin();
+        }
+        u
+    }
+
+    #[test]
+    fn force_is_energy_gradient_and_tangent_is_force_gradient() {
+        let geo = ElementGeometry::new(&rectangle([0.3, 0.1]));
+        let m = Material {
+            mu: 2.0,
+            lambda: 3.0,
+        };
+        let u = sample_u();
+        let mut f = [0.0; 18];
+        let mut k = [0.0; 324];
+        internal(&geo, m, &u, &mut f, Some(&mut k));
+        let h = 1e-6;
+        for d in 0..18 {
+            let (mut up, mut um) = (u, u);
+            up[d] += h;
+            um[d] -= h;
+            let (mut fp, mut fm) = ([0.0; 18], [0.0; 18]);
+            let ep = internal(&geo, m, &up, &mut fp, None);
+            let em = internal(&geo, m, &um, &mut fm, None);
+            let fd = (ep - em) / (2.0 * h);
+            assert!(
+                (fd - f[d]).abs() < 1e-6 * (1.0 + f[d].abs()),
+                "{d}: {fd} {}",
+                f[d]
+            );
+            for r in 0..18 {
+                let kd = (fp[r] - fm[r]) / (2.0 * h);
+                let kv = k[r * 18 + d];
+                assert!(
+                    (kd - kv).abs() < 1e-5 * (1.0 + kv.abs()),
+                    "{r},{d}: {kd} {kv}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn rigid_rotation_is_stress_free_and_mass_sums_to_area() {
+        let geo = ElementGeometry::new(&rectangle([0.3, 0.1]));
+        let m = Material {
+            mu: 2.0,
+            lambda: 3.0,
+        };
+        let (c, s) = (0.6f64.cos(), 0.6f64.sin());
+        let mut u = [0.0; 18];
+        for j in 0..3 {
+            for i in 0..3 {
+                let (x, y) = (0.15 * (i as f64 - 1.0), 0.05 * (j as f64 - 1.0));
+                let a = 3 * j + i;
+                u[2 * a] = c * x - s * y - x + 0.2;
+                u[2 * a + 1] = s * x + c * y - y;
+            }
+        }
+        let mut f = [0.0; 18];
+        let e = internal(&geo, m, &u, &mut f, None);
+        assert!(
+            e.abs() < 1e-14 && f.iter().all(|v| v.abs() < 1e-13),
+            "{e} {f:?}"
+        );
+        let total: f64 = mass(&rectangle([0.3, 0.1])).iter().flatten().sum();
+        assert!((total - 0.03).abs() < 1e-14);
+    }
+}

@@ -1,0 +1,1007 @@
+//! The solid participant: assembly, Newton–Raphson, time integration, and the interface API
+//! the coupler calls.
+//!
+//! # Protocol
+//! ```text
+//! let mut s = Solid::new(cfg)?;             // mesh, pattern, mass, a_0 from the loads at t = 0
+//! let geometry = s.interface();             // nodes and segments of the interface patches
+//! loop over time windows {
+//!     let start = s.save_state();           // checkpoint
+//!     loop over coupling iterations {
+//!         s.restore_state(&start);
+//!         s.set_interface_nodal_forces(&f)?;
+//!         s.solve_step(dt)?;                // from the start-of-step state, not committed
+//!         let (d, v) = (s.interface_displacement(), s.interface_velocity());
+//!     }
+//!     s.advance();                          // commit: time += dt
+//! }
+//! ```
+//!
+//! # Time integration
+//! Chung–Hulbert generalized-α: M a_{n+1−α_m} + f_int(u_{n+1−α_f}) = f_ext(t_{n+1−α_f}), with
+//! x_{n+1−α} = (1−α) x_{n+1} + α x_n and the Newmark updates
+//! u_{n+1} = u_n + Δt v_n + Δt² ((½ − β) a_n + β a_{n+1}),
+//! v_{n+1} = v_n + Δt ((1 − γ) a_n + γ a_{n+1}).
+//! Newmark average acceleration is α_m = α_f = 0, γ = ½, β = ¼ (no numerical damping; for a
+//! linear system it conserves energy exactly). Generalized-α takes
+//! α_m = (2ρ∞ − 1)/(ρ∞ + 1), α_f = ρ∞/(ρ∞ + 1), γ = ½ − α_m + α_f, β = ¼ (1 − α_m + α_f)².
+//!
+//! Newton solves for u_{n+1} with the consistent Jacobian
+//! J = (1 − α_m)/(β Δt²) M + (1 − α_f) K_T(u_{n+1−α_f}).
+
+use crate::config::{Integrator, SolidConfig};
+use crate::element::{self, ElementGeometry, Material};
+use crate::expr::Expr;
+use crate::mesh::Mesh;
+use crate::sparse::{LinearSolver, Pattern};
+use serde::{Deserialize, Serialize};
+
+/// A failure of the solid solve.
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum SolidError {
+    /// Newton did not converge (or produced a NaN) in the step that would end at `time`.
+    #[error(
+        "Newton failed at step {step}, time {time:.6e} s: {reason} after {iterations} \
+         iterations, residual {residual:.3e} (tolerance {target:.3e})"
+    )]
+    Newton {
+        step: usize,
+        time: f64,
+        iterations: usize,
+        residual: f64,
+        target: f64,
+        reason: String,
+    },
+    /// The tangent could not be factorized (e.g. an unconstrained static problem).
+    #[error("step {step}, time {time:.6e} s: {message}")]
+    Linear {
+        step: usize,
+        time: f64,
+        message: String,
+    },
+    /// Wrong number of values passed through the interface API.
+    #[error("{what}: expected {expected} values, got {got}")]
+    Size {
+        what: &'static str,
+        expected: usize,
+        got: usize,
+    },
+}
+
+/// The complete state at the start or end of a step: enough to restart exactly.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct State {
+    /// Time (s).
+    pub time: f64,
+    /// Number of committed steps (time steps or static load steps).
+    pub step: usize,
+    /// Nodal displacement, velocity, acceleration (2 per node: x, y).
+    pub u: Vec<f64>,
+    pub v: Vec<f64>,
+    pub a: Vec<f64>,
+    /// External nodal force at `time` (needed by generalized-α and the work integral).
+    pub f_ext: Vec<f64>,
+    /// Work of the external forces since t = 0, trapezoidal in time (J per m width).
+    pub external_work: f64,
+}
+
+/// What one step did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepReport {
+    /// Linear solves done.
+    pub iterations: usize,
+    /// Residual 2-norm before each solve (and after the last, when that was the test passed)
+    /// (N per m width).
+    pub residuals: Vec<f64>,
+    /// 2-norm of each Newton update (m).
+    pub increments: Vec<f64>,
+}
+
+/// Kinetic energy ½ vᵀMv, strain energy ∫W dV, external work (J per m width).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Energies {
+    pub kinetic: f64,
+    pub strain: f64,
+    pub external_work: f64,
+}
+
+impl Energies {
+    /// Kinetic + strain − external work: constant for a conservative integrator.
+    pub fn total(&self) -> f64 {
+        self.kinetic + self.strain - self.external_work
+    }
+}
+
+/// The interface as sent in the handshake: boundary nodes of the interface patches and their
+/// edges (quadratic: end, end, mid), with outward unit normals in the reference configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InterfaceGeometry {
+    /// Reference positions of the interface nodes (m).
+    pub points: Vec<[f64; 2]>,
+    /// Per boundary edge, indices into `points`: end, end, mid (counter-clockwise ends).
+    pub segments: Vec<[u32; 3]>,
+    /// Outward unit normal of each segment.
+    pub normals: Vec<[f64; 2]>,
+    /// Index into `patches` of each segment.
+    pub patch: Vec<u32>,
+    /// Patch names.
+    pub patches: Vec<String>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Coefficients {
+    alpha_m: f64,
+    alpha_f: f64,
+    beta: f64,
+    gamma: f64,
+}
+
+impl Coefficients {
+    fn new(cfg: &SolidConfig) -> Self {
+        match cfg.integrator {
+            Integrator::Newmark => Coefficients {
+                alpha_m: 0.0,
+                alpha_f: 0.0,
+                beta: 0.25,
+                gamma: 0.5,
+            },
+            Integrator::GeneralizedAlpha => {
+                let r = cfg.rho_infinity;
+                let alpha_m = (2.0 * r - 1.0) / (r + 1.0);
+                let alpha_f = r / (r + 1.0);
+                Coefficients {
+                    alpha_m,
+                    alpha_f,
+                    gamma: 0.5 - alpha_m + alpha_f,
+                    beta: 0.25 * (1.0 - alpha_m + alpha_f).powi(2),
+                }
+            }
+        }
+    }
+}
+
+/// Gauss data of a loaded patch: per Gauss point, the three edge nodes, their weights
+/// N_k · w · |J|, and the point's reference position.
+struct EdgeQuadrature {
+    nodes: [usize; 3],
+    weights: [f64; 3],
+    position: [f64; 2],
+}
+
+struct TractionLoad {
+    x: Expr,
+    y: Expr,
+    points: Vec<EdgeQuadrature>,
+}
+
+/// A probe: the element holding it and the shape-function values there.
+#[derive(Debug, Clone)]
+pub struct ProbePoint {
+    pub name: String,
+    pub position: [f64; 2],
+    element: usize,
+    shape: [f64; 9],
+}
+
+/// The solid solver (see the module documentation for the call order).
+pub struct Solid {
+    cfg: SolidConfig,
+    mesh: Mesh,
+    material: Material,
+    geometry: Vec<ElementGeometry>,
+    pattern: Pattern,
+    mass: Vec<f64>,
+    jacobian: Vec<f64>,
+    linear: LinearSolver,
+    held: Vec<bool>,
+    body_force: Vec<f64>,
+    tractions: Vec<TractionLoad>,
+    interface_nodes: Vec<usize>,
+    interface_geometry: InterfaceGeometry,
+    interface_forces: Vec<f64>,
+    probes: Vec<ProbePoint>,
+    coeff: Coefficients,
+    state: State,
+    trial: Option<State>,
+    /// Log every step's Newton history at `info` (else `debug`).
+    pub verbose: bool,
+}
+
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+impl Solid {
+    /// Builds the solver for a configuration, which is validated here again.
+    ///
+    /// # Errors
+    /// Invalid configuration values (as [`SolidConfig::validate`]), or a mass matrix that
+    /// cannot be factorized.
+    pub fn new(cfg: SolidConfig) -> Result<Solid, Box<dyn std::error::Error + Send + Sync>> {
+        cfg.validate()?;
+        let mesh = Mesh::new(&cfg);
+        let (mu, lambda) = cfg.lame();
+        let material = Material { mu, lambda };
+        let geometry: Vec<ElementGeometry> = (0..mesh.elements.len())
+            .map(|e| ElementGeometry::new(&mesh.element_coords(e)))
+            .collect();
+        let pattern = Pattern::new(mesh.n_nodes(), &mesh.elements);
+        let ndof = pattern.n;
+
+        // Consistent mass ρ ∫ N_a N_b dV and the gravity load ρ g ∫ N_a dV.
+        let mut mass = vec![0.0; pattern.nnz()];
+        let mut body_force = vec![0.0; ndof];
+        for (e, conn) in mesh.elements.iter().enumerate() {
+            let me = element::mass(&mesh.element_coords(e));
+            let s = &pattern.scatter[e];
+            for a in 0..9 {
+                let mut row_sum = 0.0;
+                for b in 0..9 {
+                    let v = cfg.density * me[a][b];
+                    row_sum += v;
+                    for c in 0..2 {
+                        mass[s[(2 * a + c) * 18 + 2 * b + c]] += v;
+                    }
+                }
+                body_force[2 * conn[a]] += row_sum * cfg.gravity[0];
+                body_force[2 * conn[a] + 1] += row_sum * cfg.gravity[1];
+            }
+        }
+
+        // Held DOFs.
+        let mut held = vec![false; ndof];
+        for f in &cfg.fixed {
+            let comps: &[usize] = match f.components.as_str() {
+                "x" => &[0],
+                "y" => &[1],
+                _ => &[0, 1],
+            };
+            let nodes = match (&f.patch, f.point) {
+                (Some(p), _) => Mesh::patch_index(p)
+                    .map(|i| mesh.patch_nodes(i))
+                    .unwrap_or_default(),
+                (None, Some(pt)) => {
+                    let (n, d) = mesh.nearest_node(pt);
+                    if d > 1e-12 * cfg.length {
+                        tracing::info!(
+                            "fixed point [{}, {}] moved to node {n} at [{}, {}] ({d:.3e} m away)",
+                            pt[0],
+                            pt[1],
+                            mesh.nodes[n][0],
+                            mesh.nodes[n][1]
+                        );
+                    }
+                    vec![n]
+                }
+                (None, None) => Vec::new(),
+            };
+            for n in nodes {
+                for &c in comps {
+                    held[2 * n + c] = true;
+                }
+            }
+        }
+
+        let tractions = cfg
+            .traction
+            .iter()
+            .map(
+                |t| -> Result<TractionLoad, Box<dyn std::error::Error + Send + Sync>> {
+                    let patch = Mesh::patch_index(&t.patch).ok_or("unknown patch")?;
+                    Ok(TractionLoad {
+                        x: Expr::parse(&t.x)?,
+                        y: Expr::parse(&t.y)?,
+                        points: edge_quadrature(&mesh, patch),
+                    })
+                },
+            )
+            .collect::<Result<Vec<_>, _>>()?;
+
+        let (interface_nodes, interface_geometry) = interface_of(&mesh, &cfg.interface);
+        let probes = cfg
+            .probe
+            .iter()
+            .map(|p| {
+                let (element, xi) = mesh.locate(p.position);
+                ProbePoint {
+                    name: p.name.clone(),
+                    position: p.position,
+                    element,
+                    shape: element::shape(xi[0], xi[1]),
+                }
+            })
+            .collect();
+        let coeff = Coefficients::new(&cfg);
+        let n_if = interface_nodes.len();
+        let mut solid = Solid {
+            material,
+            geometry,
+            jacobian: vec![0.0; pattern.nnz()],
+            linear: LinearSolver::new(),
+            held,
+            body_force,
+            tractions,
+            interface_nodes,
+            interface_geometry,
+            interface_forces: vec![0.0; 2 * n_if],
+            probes,
+            coeff,
+            state: State {
+                time: 0.0,
+                step: 0,
+                u: vec![0.0; ndof],
+                v: vec![0.0; ndof],
+                a: vec![0.0; ndof],
+                f_ext: vec![0.0; ndof],
+                external_work: 0.0,
+            },
+            trial: None,
+            verbose: false,
+            mass,
+            pattern,
+            mesh,
+            cfg,
+        };
+        solid.state.f_ext = solid.external_force(0.0, 1.0);
+        solid.reset_acceleration()?;
+        Ok(solid)
+    }
+
+    pub fn config(&self) -> &SolidConfig {
+        &self.cfg
+    }
+
+    pub fn mesh(&self) -> &Mesh {
+        &self.mesh
+    }
+
+    pub fn probes(&self) -> &[ProbePoint] {
+        &self.probes
+    }
+
+    /// Number of unknowns (2 per node).
+    pub fn n_dofs(&self) -> usize {
+        self.pattern.n
+    }
+
+    /// Whether each DOF is held.
+    pub fn held(&self) -> &[bool] {
+        &self.held
+    }
+
+    /// The committed state.
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+
+    /// Replaces the committed state's displacement and velocity (initial conditions), and
+    /// recomputes the acceleration from the balance of forces.
+    ///
+    /// # Errors
+    /// Wrong lengths, or a mass matrix that cannot be factorized.
+    pub fn set_initial_conditions(
+        &mut self,
+        u: &[f64],
+        v: &[f64],
+    ) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+        let n = self.n_dofs();
+        for (what, x) in [("displacement", u), ("velocity", v)] {
+            if x.len() != n {
+                return Err(Box::new(SolidError::Size {
+                    what,
+                    expected: n,
+                    got: x.len(),
+                }));
+            }
+        }
+        self.state.u = u.to_vec();
+        self.state.v = v.to_vec();
+        for (d, &h) in self.held.iter().enumerate() {
+            if h {
+                self.state.u[d] = 0.0;
+                self.state.v[d] = 0.0;
+            }
+        }
+        self.reset_acceleration()
+    }
+
+    /// Sets the committed acceleration to a = M⁻¹ (f_ext − f_int(u)) with the current loads
+    /// (including the interface forces last set). Call after the first interface forces are
+    /// known when a coupled run starts in equilibrium, so that the first step starts from it.
+    ///
+    /// # Errors
+    /// A mass matrix that cannot be factorized.
+    pub fn reset_acceleration(&mut self) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+        let f_ext = self.external_force(self.state.time, 1.0);
+        let mut r = f_ext.clone();
+        let mut f_int = vec![0.0; self.n_dofs()];
+        self.assemble(&self.state.u.clone(), &mut f_int, false);
+        for (d, ri) in r.iter_mut().enumerate() {
+            *ri = if self.held[d] { 0.0 } else { *ri - f_int[d] };
+        }
+        let mut m = self.mass.clone();
+        self.pattern.apply_held(&mut m, &self.held);
+        let mut solver = LinearSolver::new();
+        solver.factorize(&self.pattern, &m)?;
+        solver.solve(&mut r)?;
+        self.state.a = r;
+        self.state.f_ext = f_ext;
+        Ok(())
+    }
+
+    /// The interface geometry (handshake).
+    pub fn interface(&self) -> &InterfaceGeometry {
+        &self.interface_geometry
+    }
+
+    /// Global node index of each interface point.
+    pub fn interface_nodes(&self) -> &[usize] {
+        &self.interface_nodes
+    }
+
+    /// Sets the nodal forces (N per m width, global axes, 2 per interface node) that act at
+    /// the end of the next step; they are added to gravity and the prescribed tractions.
+    ///
+    /// # Errors
+    /// [`SolidError::Size`] if `forces.len()` is not twice the number of interface nodes.
+    pub fn set_interface_nodal_forces(&mut self, forces: &[f64]) -> Result<(), SolidError> {
+        if forces.len() != self.interface_forces.len() {
+            return Err(SolidError::Size {
+                what: "interface nodal forces",
+                expected: self.interface_forces.len(),
+                got: forces.len(),
+            });
+        }
+        self.interface_forces.copy_from_slice(forces);
+        Ok(())
+    }
+
+    /// A copy of the complete committed state (a checkpoint).
+    pub fn save_state(&self) -> State {
+        self.state.clone()
+    }
+
+    /// Makes `state` the committed state and forgets the last solve.
+    ///
+    /// # Errors
+    /// [`SolidError::Size`] if the state belongs to another mesh.
+    pub fn restore_state(&mut self, state: &State) -> Result<(), SolidError> {
+        let n = self.n_dofs();
+        for (what, len) in [
+            ("state displacement", state.u.len()),
+            ("state velocity", state.v.len()),
+            ("state acceleration", state.a.len()),
+            ("state external force", state.f_ext.len()),
+        ] {
+            if len != n {
+                return Err(SolidError::Size {
+                    what,
+                    expected: n,
+                    got: len,
+                });
+            }
+        }
+        self.state = state.clone();
+        self.trial = None;
+        Ok(())
+    }
+
+    /// The state of the last solve (or the committed state before any).
+    pub fn solved_state(&self) -> &State {
+        self.trial.as_ref().unwrap_or(&self.state)
+    }
+
+    fn gather_interface(&self, x: &[f64]) -> Vec<f64> {
+        let mut out = Vec::with_capacity(2 * self.interface_nodes.len());
+        for &n in &self.interface_nodes {
+            out.push(x[2 * n]);
+            out.push(x[2 * n + 1]);
+        }
+        out
+    }
+
+    /// Displacement of the interface nodes after the last solve (2 per node, m).
+    pub fn interface_displacement(&self) -> Vec<f64> {
+        self.gather_interface(&self.solved_state().u)
+    }
+
+    /// Velocity of the interface nodes after the last solve (2 per node, m/s), the Newmark
+    /// velocity of the integrator.
+    pub fn interface_velocity(&self) -> Vec<f64> {
+        self.gather_interface(&self.solved_state().v)
+    }
+
+    /// Commits the last solve (time += dt). Without a solve since the last commit, nothing
+    /// happens. Returns whether a step was committed.
+    pub fn advance(&mut self) -> bool {
+        match self.trial.take() {
+            Some(s) => {
+                self.state = s;
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// External nodal force at time `t`: load factor × (gravity + tractions) + interface
+    /// forces.
+    pub fn external_force(&self, t: f64, load_factor: f64) -> Vec<f64> {
+        let mut f: Vec<f64> = self.body_force.iter().map(|v| v * load_factor).collect();
+        for load in &self.tractions {
+            for q in &load.points {
+                let [x, y] = q.position;
+                let (tx, ty) = (load.x.eval(x, y, t), load.y.eval(x, y, t));
+                for k in 0..3 {
+                    f[2 * q.nodes[k]] += load_factor * q.weights[k] * tx;
+                    f[2 * q.nodes[k] + 1] += load_factor * q.weights[k] * ty;
+                }
+            }
+        }
+        for (k, &n) in self.interface_nodes.iter().enumerate() {
+            f[2 * n] += self.interface_forces[2 * k];
+            f[2 * n + 1] += self.interface_forces[2 * k + 1];
+        }
+        f
+    }
+
+    /// Internal force f_int(u) (into `f`, overwritten) and, with `tangent`, K_T(u) into
+    /// `self.jacobian` (overwritten, no held DOFs applied). Returns the strain energy.
+    fn assemble(&mut self, u: &[f64], f: &mut [f64], tangent: bool) -> f64 {
+        f.iter_mut().for_each(|v| *v = 0.0);
+        if tangent {
+            self.jacobian.iter_mut().for_each(|v| *v = 0.0);
+        }
+        let mut energy = 0.0;
+        let mut ke = [0.0; 324];
+        for (e, conn) in self.mesh.elements.iter().enumerate() {
+            let mut ue = [0.0; 18];
+            for (a, &n) in conn.iter().enumerate() {
+                ue[2 * a] = u[2 * n];
+                ue[2 * a + 1] = u[2 * n + 1];
+            }
+            let mut fe = [0.0; 18];
+            if tangent {
+                ke.iter_mut().for_each(|v| *v = 0.0);
+            }
+            energy += element::internal(
+                &self.geometry[e],
+                self.material,
+                &ue,
+                &mut fe,
+                tangent.then_some(&mut ke),
+            );
+            for (a, &n) in conn.iter().enumerate() {
+                f[2 * n] += fe[2 * a];
+                f[2 * n + 1] += fe[2 * a + 1];
+            }
+            if tangent {
+                let s = &self.pattern.scatter[e];
+                for (k, &pos) in s.iter().enumerate() {
+                    self.jacobian[pos] += ke[k];
+                }
+            }
+        }
+        energy
+    }
+
+    /// Energies of a state.
+    pub fn energies(&mut self, state: &State) -> Energies {
+        let mut f = vec![0.0; self.n_dofs()];
+        let strain = self.assemble(&state.u, &mut f, false);
+        let mut mv = vec![0.0; self.n_dofs()];
+        self.pattern.mul(&self.mass, &state.v, &mut mv);
+        let kinetic = 0.5 * mv.iter().zip(&state.v).map(|(a, b)| a * b).sum::<f64>();
+        Energies {
+            kinetic,
+            strain,
+            external_work: state.external_work,
+        }
+    }
+
+    /// Solves one implicit time step of size `dt` from the committed state, without
+    /// committing it (call [`Solid::advance`] for that). A second call re-solves the same
+    /// step from the same start (a coupling iteration).
+    ///
+    /// # Errors
+    /// [`SolidError::Newton`] on divergence or a NaN, [`SolidError::Linear`] if the Jacobian
+    /// cannot be factorized. The committed state is untouched.
+    pub fn solve_step(&mut self, dt: f64) -> Result<StepReport, SolidError> {
+        let Coefficients {
+            alpha_m,
+            alpha_f,
+            beta,
+            gamma,
+        } = self.coeff;
+        let s0 = &self.state;
+        let t1 = s0.time + dt;
+        let step = s0.step + 1;
+        let n = self.n_dofs();
+        let f_ext1 = self.external_force(t1, 1.0);
+        let f_alpha: Vec<f64> = f_ext1
+            .iter()
+            .zip(&s0.f_ext)
+            .map(|(a, b)| (1.0 - alpha_f) * a + alpha_f * b)
+            .collect();
+        let (u0, v0, a0) = (s0.u.clone(), s0.v.clone(), s0.a.clone());
+        // Predictor: constant velocity. (Not constant acceleration: the undamped stiff modes of
+        // a thin sheet carry large, sign-alternating accelerations; extrapolating them puts
+        // centimetre errors into the guess and the membrane nonlinearity then stalls Newton.)
+        let mut u1: Vec<f64> = (0..n).map(|d| u0[d] + dt * v0[d]).collect();
+        for (d, &h) in self.held.iter().enumerate() {
+            if h {
+                u1[d] = u0[d];
+            }
+        }
+        let accel = |u1: &[f64], out: &mut [f64]| {
+            for d in 0..n {
+                out[d] =
+                    (u1[d] - u0[d] - dt * v0[d]) / (beta * dt * dt) - (0.5 - beta) / beta * a0[d];
+            }
+        };
+        let c_mass = (1.0 - alpha_m) / (beta * dt * dt);
+        let mut a1 = vec![0.0; n];
+        let mut am = vec![0.0; n];
+        let mut m_am = vec![0.0; n];
+        let mut u_alpha = vec![0.0; n];
+        let mut f_int = vec![0.0; n];
+        let mut r = vec![0.0; n];
+        let mut residuals = Vec::new();
+        let mut increments = Vec::new();
+        let tol = self.cfg.newton_tolerance;
+        let max_it = self.cfg.newton_max_iterations;
+        let mut iterations = 0;
+        loop {
+            accel(&u1, &mut a1);
+            for d in 0..n {
+                am[d] = (1.0 - alpha_m) * a1[d] + alpha_m * a0[d];
+                u_alpha[d] = (1.0 - alpha_f) * u1[d] + alpha_f * u0[d];
+            }
+            self.pattern.mul(&self.mass, &am, &mut m_am);
+            let want_tangent = true;
+            self.assemble(&u_alpha, &mut f_int, want_tangent);
+            for d in 0..n {
+                r[d] = if self.held[d] {
+                    0.0
+                } else {
+                    m_am[d] + f_int[d] - f_alpha[d]
+                };
+            }
+            let res = norm(&r);
+            let scale = norm(&m_am) + norm(&f_int) + norm(&f_alpha);
+            let target = tol * scale;
+            residuals.push(res);
+            let fail = |reason: &str, iterations: usize| SolidError::Newton {
+                step,
+                time: t1,
+                iterations,
+                residual: res,
+                target,
+                reason: reason.into(),
+            };
+            if !res.is_finite() {
+                return Err(fail("residual is not a number", iterations));
+            }
+            if res <= target || scale == 0.0 {
+                break;
+            }
+            if iterations >= max_it {
+                return Err(fail("no convergence", iterations));
+            }
+            // J = c_mass M + (1 − α_f) K_T
+            for (j, m) in self.jacobian.iter_mut().zip(&self.mass) {
+                *j = c_mass * m + (1.0 - alpha_f) * *j;
+            }
+            self.pattern.apply_held(&mut self.jacobian, &self.held);
+            let lin_err = |e: crate::sparse::FactorError| SolidError::Linear {
+                step,
+                time: t1,
+                message: e.to_string(),
+            };
+            self.linear
+                .factorize(&self.pattern, &self.jacobian)
+                .map_err(lin_err)?;
+            self.linear.solve(&mut r).map_err(lin_err)?;
+            for d in 0..n {
+                u1[d] -= r[d];
+            }
+            iterations += 1;
+            let inc = norm(&r);
+            increments.push(inc);
+            let moved: f64 = u1
+                .iter()
+                .zip(&u0)
+                .map(|(a, b)| (a - b).powi(2))
+                .sum::<f64>();
+            if inc <= tol * moved.sqrt() {
+                // The residual of a thin sheet has a round-off floor (stiff membrane next to
+                // soft bending); an update this small means the iterate is converged.
+                accel(&u1, &mut a1);
+                break;
+            }
+        }
+        let v1: Vec<f64> = (0..n)
+            .map(|d| v0[d] + dt * ((1.0 - gamma) * a0[d] + gamma * a1[d]))
+            .collect();
+        let work: f64 = (0..n)
+            .map(|d| 0.5 * (self.state.f_ext[d] + f_ext1[d]) * (u1[d] - u0[d]))
+            .sum();
+        self.log_newton(step, t1, &residuals, &increments);
+        self.trial = Some(State {
+            time: t1,
+            step,
+            external_work: self.state.external_work + work,
+            u: u1,
+            v: v1,
+            a: a1,
+            f_ext: f_ext1,
+        });
+        Ok(StepReport {
+            iterations,
+            residuals,
+            increments,
+        })
+    }
+
+    fn log_newton(&self, step: usize, time: f64, residuals: &[f64], increments: &[f64]) {
+        let fmt = |v: &[f64]| {
+            v.iter()
+                .map(|r| format!("{r:.3e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let (r, i) = (fmt(residuals), fmt(increments));
+        if self.verbose {
+            tracing::info!(step, time, "Newton residuals [{r}] increments [{i}]");
+        } else {
+            tracing::debug!(step, time, "Newton residuals [{r}] increments [{i}]");
+        }
+    }
+
+    /// One static load step: solves f_int(u) = λ (gravity + tractions at t = 0) + interface
+    /// forces from the committed displacement, and commits it (velocity and acceleration stay
+    /// zero; `time` is set to λ).
+    ///
+    /// # Errors
+    /// As [`Solid::solve_step`]; the committed state is untouched on failure.
+    pub fn static_step(&mut self, load_factor: f64) -> Result<StepReport, SolidError> {
+        let n = self.n_dofs();
+        let step = self.state.step + 1;
+        let f_ext = self.external_force(0.0, load_factor);
+        let mut u = self.state.u.clone();
+        let mut f_int = vec![0.0; n];
+        let mut r = vec![0.0; n];
+        let mut residuals = Vec::new();
+        let mut increments = Vec::new();
+        let mut iterations = 0;
+        let tol = self.cfg.newton_tolerance;
+        let u_start = self.state.u.clone();
+        loop {
+            self.assemble(&u, &mut f_int, true);
+            for d in 0..n {
+                r[d] = if self.held[d] {
+                    0.0
+                } else {
+                    f_int[d] - f_ext[d]
+                };
+            }
+            let res = norm(&r);
+            let scale = norm(&f_int) + norm(&f_ext);
+            let target = tol * scale;
+            residuals.push(res);
+            if self.verbose {
+                tracing::info!(
+                    step,
+                    load_factor,
+                    iteration = iterations,
+                    "residual {res:.3e}"
+                );
+            }
+            let fail = |reason: &str| SolidError::Newton {
+                step,
+                time: load_factor,
+                iterations,
+                residual: res,
+                target,
+                reason: reason.into(),
+            };
+            if !res.is_finite() {
+                return Err(fail("residual is not a number"));
+            }
+            if res <= target || scale == 0.0 {
+                break;
+            }
+            if iterations >= self.cfg.newton_max_iterations {
+                return Err(fail("no convergence"));
+            }
+            self.pattern.apply_held(&mut self.jacobian, &self.held);
+            let lin_err = |e: crate::sparse::FactorError| SolidError::Linear {
+                step,
+                time: load_factor,
+                message: format!("{e} (is the body held against rigid motion?)"),
+            };
+            self.linear
+                .factorize(&self.pattern, &self.jacobian)
+                .map_err(lin_err)?;
+            self.linear.solve(&mut r).map_err(lin_err)?;
+            for d in 0..n {
+                u[d] -= r[d];
+            }
+            iterations += 1;
+            let inc = norm(&r);
+            increments.push(inc);
+            let moved: f64 = u
+                .iter()
+                .zip(&u_start)
+                .map(|(a, b)| (a - b).powi(2))
+                .sum::<f64>();
+            if self.verbose {
+                tracing::info!(
+                    step,
+                    load_factor,
+                    iteration = iterations,
+                    "increment {inc:.3e}"
+                );
+            }
+            if inc <= tol * moved.sqrt() {
+                break;
+            }
+        }
+        let work: f64 = (0..n)
+            .map(|d| 0.5 * (self.state.f_ext[d] + f_ext[d]) * (u[d] - self.state.u[d]))
+            .sum();
+        self.state = State {
+            time: load_factor,
+            step,
+            external_work: self.state.external_work + work,
+            v: vec![0.0; n],
+            a: vec![0.0; n],
+            u,
+            f_ext,
+        };
+        self.trial = None;
+        Ok(StepReport {
+            iterations,
+            residuals,
+            increments,
+        })
+    }
+
+    /// Displacement and velocity of each probe in a state: `[ux, uy, vx, vy]`.
+    pub fn probe_values(&self, state: &State) -> Vec<[f64; 4]> {
+        self.probes
+            .iter()
+            .map(|p| {
+                let conn = &self.mesh.elements[p.element];
+                let mut out = [0.0; 4];
+                for (a, &n) in conn.iter().enumerate() {
+                    let w = p.shape[a];
+                    out[0] += w * state.u[2 * n];
+                    out[1] += w * state.u[2 * n + 1];
+                    out[2] += w * state.v[2 * n];
+                    out[3] += w * state.v[2 * n + 1];
+                }
+                out
+            })
+            .collect()
+    }
+
+    /// Cauchy stress [xx, yy, xy] at the nodes (averaged over the elements sharing a node).
+    pub fn nodal_stress(&self, u: &[f64]) -> Vec<[f64; 3]> {
+        let mut sum = vec![[0.0; 3]; self.mesh.n_nodes()];
+        let mut count = vec![0u32; self.mesh.n_nodes()];
+        for (e, conn) in self.mesh.elements.iter().enumerate() {
+            let mut ue = [0.0; 18];
+            for (a, &n) in conn.iter().enumerate() {
+                ue[2 * a] = u[2 * n];
+                ue[2 * a + 1] = u[2 * n + 1];
+            }
+            let x = self.mesh.element_coords(e);
+            for j in 0..3 {
+                for i in 0..3 {
+                    let (xi, eta) = (i as f64 - 1.0, j as f64 - 1.0);
+                    let (g, _) = element::shape_gradients(xi, eta, &x);
+                    let h = element::displacement_gradient(&g, &ue);
+                    let f = element::deformation_gradient(&h);
+                    let (_, s) = element::strain_stress(&h, self.material);
+                    let sig = element::cauchy(&f, &s);
+                    let n = conn[3 * j + i];
+                    for k in 0..3 {
+                        sum[n][k] += sig[k];
+                    }
+                    count[n] += 1;
+                }
+            }
+        }
+        for (s, &c) in sum.iter_mut().zip(&count) {
+            for v in s.iter_mut() {
+                *v /= c.max(1) as f64;
+            }
+        }
+        sum
+    }
+
+    /// The mass matrix values on the pattern (no held DOFs applied).
+    pub fn mass_values(&self) -> &[f64] {
+        &self.mass
+    }
+
+    /// The tangent stiffness K_T(u) on the pattern (no held DOFs applied).
+    pub fn stiffness_values(&mut self, u: &[f64]) -> Vec<f64> {
+        let mut f = vec![0.0; self.n_dofs()];
+        self.assemble(u, &mut f, true);
+        self.jacobian.clone()
+    }
+
+    /// The pattern of the global matrices.
+    pub fn pattern(&self) -> &Pattern {
+        &self.pattern
+    }
+}
+
+/// Gauss points (3 per quadratic edge) of a patch with the nodal weights N_k w |J|.
+fn edge_quadrature(mesh: &Mesh, patch: usize) -> Vec<EdgeQuadrature> {
+    let (pts, wts) = element::GAUSS3;
+    let mut out = Vec::new();
+    for edge in &mesh.patches[patch] {
+        let [n0, n1, nm] = edge.nodes;
+        let xe = [mesh.nodes[n0], mesh.nodes[nm], mesh.nodes[n1]];
+        for (s, w) in pts.iter().zip(wts) {
+            // lagrange() orders the nodes at s = -1, 0, 1: end0, mid, end1.
+            let (l, dl) = element::lagrange(*s);
+            let mut position = [0.0; 2];
+            let mut tangent = [0.0; 2];
+            for k in 0..3 {
+                for i in 0..2 {
+                    position[i] += l[k] * xe[k][i];
+                    tangent[i] += dl[k] * xe[k][i];
+                }
+            }
+            let jac = (tangent[0].powi(2) + tangent[1].powi(2)).sqrt();
+            let shape = [l[0], l[2], l[1]];
+            out.push(EdgeQuadrature {
+                nodes: [n0, n1, nm],
+                weights: shape.map(|v| v * w * jac),
+                position,
+            });
+        }
+    }
+    out
+}
+
+/// Interface nodes (each once, in patch order then counter-clockwise) and the geometry.
+fn interface_of(mesh: &Mesh, patches: &[String]) -> (Vec<usize>, InterfaceGeometry) {
+    let mut nodes: Vec<usize> = Vec::new();
+    let mut index = std::collections::HashMap::new();
+    let mut geo = InterfaceGeometry {
+        points: Vec::new(),
+        segments: Vec::new(),
+        normals: Vec::new(),
+        patch: Vec::new(),
+        patches: Vec::new(),
+    };
+    for name in patches {
+        let Some(p) = Mesh::patch_index(name) else {
+            continue;
+        };
+        if geo.patches.contains(name) {
+            continue;
+        }
+        let pi = geo.patches.len() as u32;
+        geo.patches.push(name.clone());
+        for edge in &mesh.patches[p] {
+            let mut seg = [0u32; 3];
+            for (k, &n) in edge.nodes.iter().enumerate() {
+                let i = *index.entry(n).or_insert_with(|| {
+                    nodes.push(n);
+                    nodes.len() - 1
+                });
+                seg[k] = i as u32;
+            }
+            geo.segments.push(seg);
+            geo.normals.push(edge.normal);
+            geo.patch.push(pi);
+        }
+    }
+    geo.points = nodes.iter().map(|&n| mesh.nodes[n]).collect();
+    (nodes, geo)
+}

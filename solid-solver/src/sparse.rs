@@ -1,0 +1,260 @@
+//! The tangent's sparsity pattern (fixed for the whole run) and the direct solver that reuses
+//! one symbolic factorization for every Newton iteration.
+//!
+//! The pattern is the node-to-node adjacency of the elements, expanded to 2x2 DOF blocks and
+//! stored column-compressed (CSC, rows sorted). Each element keeps the 18x18 positions of its
+//! entries in the value array, so assembly is a scatter-add with no search. Held DOFs keep
+//! their entries in the pattern (so the pattern never changes) but get a zero row and column
+//! and a unit diagonal.
+
+use faer::linalg::solvers::Solve;
+use faer::sparse::linalg::solvers::{Llt, Lu, SymbolicLlt, SymbolicLu};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{MatMut, Side};
+
+/// Column-compressed pattern of the global matrix.
+#[derive(Debug, Clone)]
+pub struct Pattern {
+    pub n: usize,
+    pub col_ptr: Vec<usize>,
+    pub row_idx: Vec<usize>,
+    /// Per element, the value index of entry (r, c) of its 18x18 matrix at `r * 18 + c`.
+    pub scatter: Vec<[usize; 324]>,
+    /// Value index of each diagonal entry.
+    pub diag: Vec<usize>,
+}
+
+impl Pattern {
+    /// Builds the pattern of `elements` (9 nodes each) over `n_nodes` nodes, 2 DOFs per node.
+    pub fn new(n_nodes: usize, elements: &[[usize; 9]]) -> Pattern {
+        let mut adj: Vec<Vec<usize>> = vec![Vec::new(); n_nodes];
+        for e in elements {
+            for &a in e {
+                adj[a].extend_from_slice(e);
+            }
+        }
+        for row in &mut adj {
+            row.sort_unstable();
+            row.dedup();
+        }
+        let n = 2 * n_nodes;
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        let mut row_idx = Vec::new();
+        col_ptr.push(0);
+        for node_adj in &adj {
+            for _c in 0..2 {
+                for &b in node_adj {
+                    row_idx.push(2 * b);
+                    row_idx.push(2 * b + 1);
+                }
+                col_ptr.push(row_idx.len());
+            }
+        }
+        let find = |row: usize, col: usize| -> usize {
+            let (s, e) = (col_ptr[col], col_ptr[col + 1]);
+            s + row_idx[s..e].partition_point(|&r| r < row)
+        };
+        let scatter = elements
+            .iter()
+            .map(|e| {
+                let mut s = [0usize; 324];
+                for (ra, &na) in e.iter().enumerate() {
+                    for (cb, &nb) in e.iter().enumerate() {
+                        for ci in 0..2 {
+                            for ck in 0..2 {
+                                s[(2 * ra + ci) * 18 + 2 * cb + ck] =
+                                    find(2 * na + ci, 2 * nb + ck);
+                            }
+                        }
+                    }
+                }
+                s
+            })
+            .collect();
+        let diag = (0..n).map(|d| find(d, d)).collect();
+        Pattern {
+            n,
+            col_ptr,
+            row_idx,
+            scatter,
+            diag,
+        }
+    }
+
+    pub fn nnz(&self) -> usize {
+        self.row_idx.len()
+    }
+
+    /// y = A x for values `val` on this pattern.
+    pub fn mul(&self, val: &[f64], x: &[f64], y: &mut [f64]) {
+        y.iter_mut().for_each(|v| *v = 0.0);
+        for c in 0..self.n {
+            let xc = x[c];
+            for k in self.col_ptr[c]..self.col_ptr[c + 1] {
+                y[self.row_idx[k]] += val[k] * xc;
+            }
+        }
+    }
+
+    /// Zeroes the rows and columns of the held DOFs and puts 1 on their diagonal.
+    pub fn apply_held(&self, val: &mut [f64], held: &[bool]) {
+        for c in 0..self.n {
+            for k in self.col_ptr[c]..self.col_ptr[c + 1] {
+                if held[c] || held[self.row_idx[k]] {
+                    val[k] = 0.0;
+                }
+            }
+        }
+        for (d, &h) in held.iter().enumerate() {
+            if h {
+                val[self.diag[d]] = 1.0;
+            }
+        }
+    }
+
+    fn symbolic(&self) -> SymbolicSparseColMatRef<'_, usize> {
+        SymbolicSparseColMatRef::new_checked(self.n, self.n, &self.col_ptr, None, &self.row_idx)
+    }
+}
+
+/// The linear system could not be factorized.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("sparse factorization failed: {0}")]
+pub struct FactorError(pub String);
+
+enum Factor {
+    Llt(Llt<usize, f64>),
+    Lu(Box<Lu<usize, f64>>),
+}
+
+/// Sparse direct solver of a symmetric system on a fixed pattern.
+///
+/// Tries Cholesky (LLᵀ, half the work of LU) and falls back to LU for the rest of the run
+/// the first time the matrix is not positive definite (a compressed, buckling sheet in a
+/// static ramp). The symbolic analysis (fill-reducing ordering, elimination tree) is done once
+/// per kind and reused for every numeric factorization.
+pub struct LinearSolver {
+    llt: Option<SymbolicLlt<usize>>,
+    lu: Option<SymbolicLu<usize>>,
+    factor: Option<Factor>,
+    use_lu: bool,
+}
+
+impl LinearSolver {
+    pub fn new() -> Self {
+        LinearSolver {
+            llt: None,
+            lu: None,
+            factor: None,
+            use_lu: false,
+        }
+    }
+
+    /// Factorizes the matrix with values `val` on `pattern`.
+    pub fn factorize(&mut self, pattern: &Pattern, val: &[f64]) -> Result<(), FactorError> {
+        let err = |e: &dyn std::fmt::Debug| FactorError(format!("{e:?}"));
+        let sym = pattern.symbolic();
+        let mat = SparseColMatRef::new(sym, val);
+        if !self.use_lu {
+            if self.llt.is_none() {
+                self.llt = Some(SymbolicLlt::try_new(sym, Side::Lower).map_err(|e| err(&e))?);
+            }
+            if let Some(s) = &self.llt {
+                match Llt::try_new_with_symbolic(s.clone(), mat, Side::Lower) {
+                    Ok(f) => {
+                        self.factor = Some(Factor::Llt(f));
+                        return Ok(());
+                    }
+                    Err(e) => {
+                        tracing::debug!("Cholesky failed ({e:?}); switching to LU");
+                        self.use_lu = true;
+                    }
+                }
+            }
+        }
+        if self.lu.is_none() {
+            self.lu = Some(SymbolicLu::try_new(sym).map_err(|e| err(&e))?);
+        }
+        let Some(s) = &self.lu else {
+            return Err(FactorError("no symbolic LU".into()));
+        };
+        let f = Lu::try_new_with_symbolic(s.clone(), mat).map_err(|e| err(&e))?;
+        self.factor = Some(Factor::Lu(Box::new(f)));
+        Ok(())
+    }
+
+    /// Solves A x = b in place with the last factorization.
+    pub fn solve(&self, b: &mut [f64]) -> Result<(), FactorError> {
+        let n = b.len();
+        let rhs = MatMut::from_column_major_slice_mut(b, n, 1);
+        match &self.factor {
+            Some(Factor::Llt(f)) => f.solve_in_place(rhs),
+            Some(Factor::Lu(f)) => f.solve_in_place(rhs),
+            None => return Err(FactorError("solve before factorize".into())),
+        }
+        Ok(())
+    }
+
+    /// Whether the solver has fallen back to LU.
+    pub fn uses_lu(&self) -> bool {
+        self.use_lu
+    }
+}
+
+impl Default for LinearSolver {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn solves_a_laplacian_on_the_pattern_with_held_dofs() {
+        let elements = vec![[0, 1, 2, 3, 4, 5, 6, 7, 8]];
+        let p = Pattern::new(9, &elements);
+        assert_eq!(p.nnz(), 18 * 18);
+        let mut val = vec![0.0; p.nnz()];
+        // A = 4 I - (neighbours in the DOF chain), symmetric positive definite.
+        for c in 0..p.n {
+            for k in p.col_ptr[c]..p.col_ptr[c + 1] {
+                let r = p.row_idx[k];
+                val[k] = if r == c {
+                    4.0
+                } else if r.abs_diff(c) == 1 {
+                    -1.0
+                } else {
+                    0.0
+                };
+            }
+        }
+        let mut held = vec![false; 18];
+        held[0] = true;
+        p.apply_held(&mut val, &held);
+        let x: Vec<f64> = (0..18)
+            .map(|i| if i == 0 { 0.0 } else { i as f64 })
+            .collect();
+        let mut b = vec![0.0; 18];
+        p.mul(&val, &x, &mut b);
+        let mut s = LinearSolver::new();
+        s.factorize(&p, &val).unwrap();
+        s.solve(&mut b).unwrap();
+        for (u, v) in b.iter().zip(&x) {
+            assert!((u - v).abs() < 1e-12);
+        }
+        assert!(!s.uses_lu());
+        // An indefinite matrix goes to LU.
+        for v in val.iter_mut() {
+            *v = -*v;
+        }
+        p.mul(&val, &x, &mut b);
+        s.factorize(&p, &val).unwrap();
+        s.solve(&mut b).unwrap();
+        assert!(s.uses_lu());
+        for (u, v) in b.iter().zip(&x) {
+            assert!((u - v).abs() < 1e-12);
+        }
+    }
+}

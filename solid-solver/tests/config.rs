@@ -1,0 +1,153 @@
+//! `[solid]` input errors: each names the field, the value and what is allowed; none panics.
+
+use ipc_schema::case::section;
+use solid_solver::SolidConfig;
+use std::path::Path;
+
+const BASE: &str = r#"
+[fluid]
+anything = 1
+[solid]
+length = 1.0
+thickness = 0.01
+cells = [10, 2]
+density = 905.0
+youngs_modulus = 1.6e9
+poisson_ratio = 0.4
+"#;
+
+fn error_of(extra: &str, replace: Option<(&str, &str)>) -> String {
+    let mut text = BASE.to_string();
+    if let Some((a, b)) = replace {
+        text = text.replace(a, b);
+    }
+    text.push_str(extra);
+    let path = Path::new("cases/x/case.toml");
+    match section::<SolidConfig>(&text, "solid", path) {
+        Err(e) => e.to_string(),
+        Ok(None) => "no section".into(),
+        Ok(Some(cfg)) => match cfg.validate() {
+            Err(e) => e.in_file(path).to_string(),
+            Ok(()) => "valid".into(),
+        },
+    }
+}
+
+#[test]
+fn base_case_is_valid() {
+    assert_eq!(error_of("", None), "valid");
+}
+
+#[test]
+fn value_errors_name_field_value_and_range() {
+    let cases = [
+        (
+            ("thickness = 0.01", "thickness = -0.01"),
+            "cases/x/case.toml: invalid value solid.thickness = -0.01: must be a finite number > 0",
+        ),
+        (
+            ("density = 905.0", "density = 0.0"),
+            "cases/x/case.toml: invalid value solid.density = 0: must be a finite number > 0",
+        ),
+        (
+            ("youngs_modulus = 1.6e9", "youngs_modulus = -5.0"),
+            "cases/x/case.toml: invalid value solid.youngs_modulus = -5: must be a finite number > 0",
+        ),
+        (
+            ("poisson_ratio = 0.4", "poisson_ratio = 0.5"),
+            "cases/x/case.toml: invalid value solid.poisson_ratio = 0.5: must lie in (-1, 0.5)",
+        ),
+        (
+            ("poisson_ratio = 0.4", "poisson_ratio = -1.0"),
+            "cases/x/case.toml: invalid value solid.poisson_ratio = -1: must lie in (-1, 0.5)",
+        ),
+        (
+            ("cells = [10, 2]", "cells = [10, 0]"),
+            "cases/x/case.toml: invalid value solid.cells[1] = 0: must be at least 1 (and at most 100000)",
+        ),
+    ];
+    for ((a, b), want) in cases {
+        assert_eq!(error_of("", Some((a, b))), want);
+    }
+}
+
+#[test]
+fn constrained_point_outside_the_body() {
+    let msg = error_of(
+        "[[solid.fixed]]\npoint = [1.5, 0.0]\ncomponents = \"x\"\n",
+        None,
+    );
+    assert_eq!(
+        msg,
+        "cases/x/case.toml: invalid value solid.fixed[0].point = [1.5, 0]: lies outside the body \
+         x in [0, 1], y in [0, 0.01]"
+    );
+    let msg = error_of("[[solid.fixed]]\npatch = \"middle\"\n", None);
+    assert_eq!(
+        msg,
+        "cases/x/case.toml: invalid value solid.fixed[0].patch = \"middle\": must be one of \
+         \"bottom\", \"right\", \"top\", \"left\""
+    );
+    let msg = error_of("[[solid.fixed]]\ncomponents = \"z\"\n", None);
+    assert!(
+        msg.contains("solid.fixed[0] = neither patch nor point"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn unknown_and_missing_fields_and_bad_expressions() {
+    let msg = error_of("thicknes = 3\n", None);
+    assert!(
+        msg.contains("cases/x/case.toml") && msg.contains("thicknes"),
+        "{msg}"
+    );
+    assert!(msg.contains("line 11"), "{msg}");
+    let msg = error_of("", Some(("density = 905.0\n", "")));
+    assert!(msg.contains("missing field `density`"), "{msg}");
+    let msg = error_of(
+        "[[solid.traction]]\npatch = \"top\"\ny = \"-9.81*rho\"\n",
+        None,
+    );
+    assert!(
+        msg.starts_with(
+            "cases/x/case.toml: invalid value solid.traction[0].y = \"-9.81*rho\": unknown name \
+             'rho' at character 7"
+        ),
+        "{msg}"
+    );
+    let msg = error_of("integrator = \"euler\"\n", None);
+    assert!(msg.contains("unknown variant `euler`"), "{msg}");
+}
+
+#[test]
+fn cut_circle_must_cross_the_left_end() {
+    let msg = error_of(
+        "cut_circle = { centre = [0.0, 0.005], radius = 0.001 }\n",
+        None,
+    );
+    assert_eq!(
+        msg,
+        "cases/x/case.toml: invalid value solid.cut_circle = { centre = [0, 0.005], radius = \
+         0.001 }: the disc must span the whole thickness of the rectangle"
+    );
+    let msg = error_of(
+        "cut_circle = { centre = [0.0, 0.005], radius = 0.1 }\n[[solid.probe]]\nname = \"p\"\n\
+         position = [0.05, 0.005]\n",
+        None,
+    );
+    assert!(
+        msg.contains("solid.probe[0].position = [0.05, 0.005]: lies outside the body"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn missing_case_file_is_an_error_not_a_panic() {
+    let e = solid_solver::run::read_case(Path::new("/nonexistent/case")).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("cannot read case file /nonexistent/case/case.toml"),
+        "{e}"
+    );
+}
