@@ -317,6 +317,9 @@ pub fn analyse(
     Ok(())
 }
 
+/// (case number, R, T, energy error, modes) of one verified case.
+type CaseSummary = (f64, f64, f64, f64, f64);
+
 /// `wave-analysis verify --out PATH`: for case01..case19 of Table 1, R, T, energy_error,
 /// wavelength_open (reference: Table 1's stated λ), wavelength_plate, modes; for case19
 /// W_A..W_E. Convergence histories go to `<out stem>_convergence.csv`, figures beside.
@@ -327,7 +330,7 @@ pub fn verify(out: &Path, quick: bool) -> Result<(), String> {
     let stem = out.with_extension("");
     let fig_dir = PathBuf::from(format!("{}_figures", stem.display()));
     let mut conv = String::from("case,N,R,T\n");
-    let mut summary: Vec<(f64, f64, f64, f64, f64)> = Vec::new();
+    let mut summary: Vec<CaseSummary> = Vec::new();
     for c in table1() {
         let p = c.problem();
         let conv_result = solve(&p, None, quick)?;
@@ -406,7 +409,7 @@ pub fn verify(out: &Path, quick: bool) -> Result<(), String> {
         ));
     }
     std::fs::write(format!("{}_convergence.csv", stem.display()), conv).map_err(io)?;
-    let pts = |f: &dyn Fn(&(f64, f64, f64, f64, f64)) -> f64| -> Vec<(f64, f64)> {
+    let pts = |f: &dyn Fn(&CaseSummary) -> f64| -> Vec<(f64, f64)> {
         summary.iter().map(|s| (s.0, f(s))).collect()
     };
     let mut f = Figure::new(
