@@ -609,8 +609,9 @@ mod tests {
     }
 
     /// Total force and moment conserved to 1e-12 relative: straight boundary (both methods,
-    /// face centres on the source line) and curved boundary (fluid face centres on the chords
-    /// of a finer, shifted discretisation of the arc; force for both methods, moment for RBF).
+    /// face centres on the source line); curved boundary with the fluid faces the chords of a
+    /// finer, shifted discretisation of the arc (force for both methods, moment for RBF);
+    /// curved boundary with the fluid faces subdividing the solid's chords (both, both).
     #[test]
     fn force_and_moment_are_conserved() {
         for method in &METHODS {
@@ -631,6 +632,22 @@ mod tests {
                 // face centres lie off the source chords: moment error O(h²), but small
                 assert!(e.moment < 1e-2, "{method:?} arc: {e:?}");
             }
+            // the same arc, the target faces an uneven subdivision of the source chords:
+            // face centres on the source polyline, so nearest projection keeps the moment too
+            let mut tgt = Vec::new();
+            for s in &sseg {
+                let (a, b) = (src[s[0] as usize], src[s[1] as usize]);
+                for t in [0.0, 0.3, 0.45, 0.8] {
+                    tgt.push([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]);
+                }
+            }
+            tgt.push(src[src.len() - 1]);
+            let tseg: Vec<[u32; 2]> = (1..tgt.len() as u32).map(|i| [i - 1, i]).collect();
+            let e = conservation_errors(method, &src, &sseg, &tgt, &tseg).unwrap();
+            assert!(
+                e.force < 1e-12 && e.moment < 1e-12,
+                "{method:?} subdivided arc: {e:?}"
+            );
         }
     }
 
@@ -648,6 +665,19 @@ mod tests {
                 (1.9..=2.1).contains(p),
                 "observed orders {orders:?}, errors {errors:?}"
             );
+        }
+    }
+
+    /// The RBF (fixed support radius 0.5 on a unit-radius arc) converges at least as fast:
+    /// orders 2.35, 2.42, 2.46 observed when written.
+    #[test]
+    fn rbf_converges_at_least_second_order() {
+        let rbf = MappingConfig::Rbf {
+            support_radius: 0.5,
+        };
+        let (orders, errors) = mapping_order(&rbf, &[32, 64, 128]);
+        for p in &orders {
+            assert!(*p >= 1.9, "observed orders {orders:?}, errors {errors:?}");
         }
     }
 
