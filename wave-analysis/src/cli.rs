@@ -485,6 +485,27 @@ mod tests {
     }
 
     #[test]
+    fn analyse_several_runs_writes_summary_plots() {
+        let root = std::env::temp_dir().join(format!("wave-cli-{}", std::process::id()));
+        let runs = [root.join("ice"), root.join("ice2")];
+        crate::run::tests::write_run(&runs[0], 0.0075, 0.01, true);
+        crate::run::tests::write_run(&runs[1], 0.005, 0.011, true);
+        crate::run::tests::write_run(&root.join("no-ice"), 0.0, 0.0, false);
+        let out = root.join("summary");
+        analyse(&runs, None, None, Some(out.clone())).unwrap();
+        for f in [
+            "rt_vs_lambda.png",
+            "rt_vs_lambda.csv",
+            "overwash_vs_height.png",
+            "runs.csv",
+        ] {
+            assert!(out.join(f).exists(), "{f}");
+        }
+        assert!(runs[1].join("analysis/summary.json").exists());
+        std::fs::remove_dir_all(root).unwrap();
+    }
+
+    #[test]
     fn quick_verify_writes_every_entry() {
         let dir = std::env::temp_dir().join(format!("wave-verify-{}", std::process::id()));
         let out = dir.join("theory.json");

@@ -521,7 +521,7 @@ pub fn analyse_run(
 
     let problem = cfg.plate_problem();
     let solution = match &problem {
-        Some(p) => match p.solve_converged(1e-7, 512) {
+        Some(p) => match p.solve_converged(1e-6, 256) {
             Ok(c) => Some(c.solution),
             Err(e) => {
                 warnings.push(format!("linear theory failed: {e}"));
@@ -754,7 +754,7 @@ pub fn theory_curves(p: &PlateProblem, lo: f64, hi: f64, n: usize) -> (Curve, Cu
             period: 2.0 * std::f64::consts::PI / omega,
             ..*p
         };
-        if let Ok(c) = q.solve_converged(1e-6, 256) {
+        if let Ok(c) = q.solve_converged(1e-5, 128) {
             r.push((ratio, c.solution.r));
             t.push((ratio, c.solution.t));
         }
@@ -763,7 +763,7 @@ pub fn theory_curves(p: &PlateProblem, lo: f64, hi: f64, n: usize) -> (Curve, Cu
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use std::f64::consts::PI;
 
@@ -786,7 +786,7 @@ ice_points = { A = 0.1, C = 0.5, E = 0.9 }
 
     /// Writes a synthetic run: incident wave a_i, reflected a_r upstream of the ice,
     /// transmitted a_t downstream, switched on as each front passes; ice points oscillating.
-    fn write_run(dir: &Path, a_r: f64, a_t: f64, with_ice: bool) {
+    pub(crate) fn write_run(dir: &Path, a_r: f64, a_t: f64, with_ice: bool) {
         std::fs::create_dir_all(dir).unwrap();
         let (period, depth, a_i) = (0.8, 0.9, 0.0125);
         let omega = 2.0 * PI / period;

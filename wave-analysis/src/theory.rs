@@ -360,6 +360,18 @@ mod tests {
     }
 
     #[test]
+    fn symmetric_plate_reflection_and_transmission_are_in_quadrature() {
+        // A lossless scatterer symmetric about x = L/2 has R₀ T₀* + R₀* T₀ = 0 (with R₀ at
+        // x = 0 and T₀ at x = L): a check on the phases, not implied by |R₀|² + |T₀|² = 1.
+        for period in [0.6, 0.7, 1.0, 1.4] {
+            let p = PlateProblem { period, ..case19() };
+            let s = p.solve(32).unwrap();
+            let q = (s.r0 * s.t0.conj()).re;
+            assert!(q.abs() < 1e-10, "T={period}: {q}");
+        }
+    }
+
+    #[test]
     fn converges_in_modes() {
         let c = case19().solve_converged(1e-6, 256).unwrap();
         assert!(c.change < 1e-6, "{:?}", c.history);
