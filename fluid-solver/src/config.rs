@@ -20,6 +20,31 @@
 //! t_end = 3.0             # end time in T = t sqrt(2g/a) (-), > 0; default 3
 //! ```
 //!
+//! ```toml
+//! [fluid.tank]            # numerical wave tank, optionally with the floating ice sheet
+//! length = 12.0           # tank length (m), > 0; required
+//! height = 1.5            # tank height (m), > depth; required
+//! depth = 0.9             # still-water depth h (m), > 0; required
+//! dx = 0.01               # cell size along x (m), > 0; required
+//! dy_surface = 0.00167    # cell height in the free-surface band (m), > 0; required
+//! band_half_height = 0.03 # half-height of the uniform band around y = h (m), > 0; default 0.03
+//! cells_below = 40        # cells below the band, graded towards it (-), >= 1; default 40
+//! cells_above = 30        # cells above the band, graded away from it (-), >= 1; default 30
+//! grading = 10.0          # largest / smallest cell in the graded parts (-), >= 1; default 10
+//! dt = 0.0005             # fixed time step (s), > 0; default 0.0005
+//! max_courant = 0.5       # optional: adaptive step for this largest Courant number (-), > 0;
+//!                         # absent: the fixed step dt
+//! end_time = 10.0         # simulated time (s), > 0; default 10
+//! [fluid.tank.ice]        # optional: the ice sheet as a hole at its equilibrium draft
+//! x0 = 5.0                # x of the leading edge (m); the sheet must lie inside the tank
+//! length = 1.0            # L (m), > 0
+//! thickness = 0.01        # t (m), > 0, must leave water under the sheet
+//! density = 905.0         # rho_ice (kg/m3), 0 < rho_ice < rho_water; draft = rho_ice t / rho_water
+//! barriers = false        # thin edge barriers rising above the ice; default false
+//! barrier_thickness = 0.005 # along x (m), > 0; default 0.005
+//! barrier_height = 0.02   # above the ice top (m), > 0; default 0.02
+//! ```
+//!
 //! Exactly one of the subsections is given.
 
 use ipc_schema::case::{CaseError, require};
@@ -33,6 +58,207 @@ pub struct FluidSection {
     pub cavity: Option<CavityConfig>,
     /// Dam break.
     pub dam_break: Option<DamBreakConfig>,
+    /// Wave tank.
+    pub tank: Option<TankConfig>,
+}
+
+/// `[fluid.tank]`.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TankConfig {
+    /// Tank length (m).
+    pub length: f64,
+    /// Tank height (m).
+    pub height: f64,
+    /// Still-water depth h (m).
+    pub depth: f64,
+    /// Cell size along x (m).
+    pub dx: f64,
+    /// Cell height in the free-surface band (m).
+    pub dy_surface: f64,
+    /// Half-height of the band around y = h (m), default 0.03.
+    #[serde(default = "d_band")]
+    pub band_half_height: f64,
+    /// Cells below the band (-), default 40.
+    #[serde(default = "d_below")]
+    pub cells_below: usize,
+    /// Cells above the band (-), default 30.
+    #[serde(default = "d_above")]
+    pub cells_above: usize,
+    /// Grading of the parts outside the band (-), default 10.
+    #[serde(default = "d_grading")]
+    pub grading: f64,
+    /// Fixed time step (s), default 0.0005.
+    #[serde(default = "d_tank_dt")]
+    pub dt: f64,
+    /// Adaptive step for this Courant number (-); `None`: fixed step.
+    pub max_courant: Option<f64>,
+    /// Simulated time (s), default 10.
+    #[serde(default = "d_end")]
+    pub end_time: f64,
+    /// The ice sheet.
+    pub ice: Option<IceConfig>,
+}
+
+/// `[fluid.tank.ice]`.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct IceConfig {
+    /// Leading-edge x (m).
+    pub x0: f64,
+    /// Length L (m).
+    pub length: f64,
+    /// Thickness t (m).
+    pub thickness: f64,
+    /// Ice density (kg/m³).
+    pub density: f64,
+    /// Edge barriers on, default false.
+    #[serde(default)]
+    pub barriers: bool,
+    /// Barrier thickness (m), default 0.005.
+    #[serde(default = "d_bt")]
+    pub barrier_thickness: f64,
+    /// Barrier height above the ice top (m), default 0.02.
+    #[serde(default = "d_bhh")]
+    pub barrier_height: f64,
+}
+
+fn d_band() -> f64 {
+    0.03
+}
+fn d_below() -> usize {
+    40
+}
+fn d_above() -> usize {
+    30
+}
+fn d_grading() -> f64 {
+    10.0
+}
+fn d_tank_dt() -> f64 {
+    0.0005
+}
+fn d_end() -> f64 {
+    10.0
+}
+fn d_bt() -> f64 {
+    0.005
+}
+fn d_bhh() -> f64 {
+    0.02
+}
+
+/// Water density used for the equilibrium draft (paper section 2.3).
+pub const RHO_WATER: f64 = 1000.0;
+
+impl TankConfig {
+    pub fn validate(&self) -> Result<(), CaseError> {
+        let pos = |v: f64, f: &str| require(v.is_finite() && v > 0.0, f, v, "must be > 0");
+        pos(self.length, "fluid.tank.length")?;
+        pos(self.depth, "fluid.tank.depth")?;
+        require(
+            self.height.is_finite() && self.height > self.depth,
+            "fluid.tank.height",
+            self.height,
+            "must exceed fluid.tank.depth",
+        )?;
+        pos(self.dx, "fluid.tank.dx")?;
+        pos(self.dy_surface, "fluid.tank.dy_surface")?;
+        pos(self.band_half_height, "fluid.tank.band_half_height")?;
+        require(
+            self.depth - self.band_half_height > 0.0
+                && self.depth + self.band_half_height < self.height,
+            "fluid.tank.band_half_height",
+            self.band_half_height,
+            "the band around y = depth must lie inside the tank",
+        )?;
+        require(
+            self.cells_below >= 1,
+            "fluid.tank.cells_below",
+            self.cells_below,
+            "must be >= 1",
+        )?;
+        require(
+            self.cells_above >= 1,
+            "fluid.tank.cells_above",
+            self.cells_above,
+            "must be >= 1",
+        )?;
+        require(
+            self.grading.is_finite() && self.grading >= 1.0,
+            "fluid.tank.grading",
+            self.grading,
+            "must be >= 1",
+        )?;
+        pos(self.dt, "fluid.tank.dt")?;
+        if let Some(co) = self.max_courant {
+            pos(co, "fluid.tank.max_courant")?;
+        }
+        pos(self.end_time, "fluid.tank.end_time")?;
+        if let Some(ice) = &self.ice {
+            ice.validate(self)?;
+        }
+        Ok(())
+    }
+}
+
+impl IceConfig {
+    /// Equilibrium draft ρ_ice t / ρ_water (m).
+    pub fn draft(&self) -> f64 {
+        self.density * self.thickness / RHO_WATER
+    }
+
+    pub fn validate(&self, tank: &TankConfig) -> Result<(), CaseError> {
+        let pos = |v: f64, f: &str| require(v.is_finite() && v > 0.0, f, v, "must be > 0");
+        pos(self.length, "fluid.tank.ice.length")?;
+        pos(self.thickness, "fluid.tank.ice.thickness")?;
+        require(
+            self.density.is_finite() && self.density > 0.0 && self.density < RHO_WATER,
+            "fluid.tank.ice.density",
+            self.density,
+            "must be in (0, 1000) kg/m3 for the sheet to float",
+        )?;
+        require(
+            self.x0.is_finite() && self.x0 > 0.0 && self.x0 + self.length < tank.length,
+            "fluid.tank.ice.x0",
+            self.x0,
+            &format!(
+                "the sheet [x0, x0 + length] must lie inside the tank (0, {})",
+                tank.length
+            ),
+        )?;
+        let bottom = tank.depth - self.draft();
+        require(
+            bottom > 0.0,
+            "fluid.tank.ice.thickness",
+            self.thickness,
+            "the sheet touches the tank bottom at its equilibrium draft",
+        )?;
+        require(
+            bottom > tank.depth - tank.band_half_height
+                && bottom + self.thickness < tank.depth + tank.band_half_height,
+            "fluid.tank.ice.thickness",
+            self.thickness,
+            "the sheet must lie inside the free-surface band (raise fluid.tank.band_half_height)",
+        )?;
+        if self.barriers {
+            pos(self.barrier_thickness, "fluid.tank.ice.barrier_thickness")?;
+            pos(self.barrier_height, "fluid.tank.ice.barrier_height")?;
+            require(
+                2.0 * self.barrier_thickness < self.length,
+                "fluid.tank.ice.barrier_thickness",
+                self.barrier_thickness,
+                "two barriers must fit on the sheet",
+            )?;
+            require(
+                bottom + self.thickness + self.barrier_height < tank.height,
+                "fluid.tank.ice.barrier_height",
+                self.barrier_height,
+                "the barriers must end below the tank top",
+            )?;
+        }
+        Ok(())
+    }
 }
 
 /// `[fluid.cavity]`.
@@ -133,18 +359,23 @@ impl Default for DamBreakConfig {
 
 impl FluidSection {
     pub fn validate(&self) -> Result<(), CaseError> {
-        let n = self.cavity.is_some() as usize + self.dam_break.is_some() as usize;
+        let n = self.cavity.is_some() as usize
+            + self.dam_break.is_some() as usize
+            + self.tank.is_some() as usize;
         require(
             n == 1,
             "fluid",
             format!("{n} case subsections"),
-            "exactly one of [fluid.cavity], [fluid.dam_break] must be given",
+            "exactly one of [fluid.cavity], [fluid.dam_break], [fluid.tank] must be given",
         )?;
         if let Some(c) = &self.cavity {
             c.validate()?;
         }
         if let Some(d) = &self.dam_break {
             d.validate()?;
+        }
+        if let Some(t) = &self.tank {
+            t.validate()?;
         }
         Ok(())
     }
@@ -263,6 +494,30 @@ mod tests {
             e.contains("fluid.dam_break.max_courant = 0: must be > 0"),
             "{e}"
         );
+        let tank = "[fluid.tank]\nlength = 12.0\nheight = 1.5\ndepth = 0.9\ndx = 0.01\n\
+                    dy_surface = 0.002\n";
+        parse(tank).unwrap();
+        let e = parse(&tank.replace("depth = 0.9", "depth = -0.9"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("fluid.tank.depth = -0.9: must be > 0"), "{e}");
+        let ice = "[fluid.tank.ice]\nx0 = 11.5\nlength = 1.0\nthickness = 0.01\ndensity = 905.0\n";
+        let e = parse(&format!("{tank}{ice}")).unwrap_err().to_string();
+        assert!(e.contains("fluid.tank.ice.x0 = 11.5: the sheet"), "{e}");
+        let e = parse(&format!(
+            "{tank}{}",
+            ice.replace("11.5", "5.0").replace("0.01\n", "2.0\n")
+        ))
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("fluid.tank.ice.thickness = 2: the sheet touches"),
+            "{e}"
+        );
+        let e = parse(&format!("{tank}max_courant = 0.0\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("fluid.tank.max_courant = 0: must be > 0"), "{e}");
         let e = parse("[fluid]\n").unwrap_err().to_string();
         assert!(e.contains("exactly one"), "{e}");
     }

@@ -6,8 +6,10 @@
 pub mod blockmesh;
 pub mod cavity;
 pub mod config;
+pub mod dam_break;
 pub mod fvm;
 pub mod linalg;
 pub mod mesh;
 pub mod solver;
+pub mod tank;
 pub mod verify;

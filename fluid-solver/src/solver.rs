@@ -74,6 +74,8 @@ pub struct Settings {
     pub alpha_subcycles: usize,
     /// Interface compression coefficient c_α.
     pub c_alpha: f64,
+    /// Pressure solver tolerance as a velocity (m/s): RMS continuity error of a cell over
+    /// the mean face area.
     pub p_tol: f64,
     pub p_rel_tol: f64,
     pub u_tol: f64,
@@ -160,6 +162,7 @@ pub struct Solver {
     closed: bool,
     pub rho: Vec<f64>,
     pub mu: Vec<f64>,
+    mean_face: f64,
 }
 
 fn bad(step: usize, time: f64, cause: String) -> SolveError {
@@ -208,7 +211,9 @@ impl Solver {
             closed,
             rho: vec![0.0; nc],
             mu: vec![0.0; nc],
+            mean_face: 0.0,
         };
+        s.mean_face = s.mesh.face_mag.iter().sum::<f64>() / s.mesh.n_faces().max(1) as f64;
         s.update_properties();
         s
     }
@@ -364,8 +369,8 @@ impl Solver {
             &mut p,
             &rhs,
             self.settings.p_rel_tol,
-            // p_tol is a pressure-like error: residual over the mean diagonal
-            self.settings.p_tol * (nc as f64).sqrt() * mean_abs_diag(&diag),
+            // p_tol is a velocity: the RMS continuity error per cell over a mean face area
+            self.settings.p_tol * (nc as f64).sqrt() * self.mean_face,
             500,
         );
         self.state.p_rgh = p;
@@ -909,14 +914,20 @@ impl Solver {
     }
 }
 
-fn mean_abs_diag(d: &[f64]) -> f64 {
-    d.iter().map(|x| x.abs()).sum::<f64>() / d.len().max(1) as f64
-}
-
 struct MomentumEq {
     a: MeshPattern,
     diag: Vec<f64>,
     up: Vec<f64>,
     lo: Vec<f64>,
     b: [Vec<f64>; 2],
+}
+
+impl Solver {
+    /// Time step for a largest Courant number `max_co`, growing by at most 20% per step and
+    /// never above `dt_max`.
+    pub fn adaptive_dt(&self, dt_prev: f64, max_co: f64, dt_max: f64) -> f64 {
+        let co1 = self.courant(1.0);
+        let target = if co1 > 0.0 { max_co / co1 } else { dt_max };
+        target.min(1.2 * dt_prev).min(dt_max)
+    }
 }

@@ -3,6 +3,8 @@
 
 use crate::cavity::{self, CavityRun};
 use crate::config;
+use crate::dam_break;
+use crate::tank;
 use ipc_schema::report::{Entry, VerifyReport};
 use std::path::{Path, PathBuf};
 
@@ -73,6 +75,100 @@ pub fn cavity_entries(
     Ok(())
 }
 
+/// The dam-break entries: the front at Martin & Moyce's times T ≤ 3.
+pub fn dam_break_entries(
+    cfg: &config::DamBreakConfig,
+    report: &mut VerifyReport,
+) -> Result<(), RunError> {
+    let t0 = std::time::Instant::now();
+    let r = dam_break::run(cfg).map_err(|e| e.to_string())?;
+    tracing::info!(
+        steps = r.steps,
+        alpha_min = r.alpha_min,
+        alpha_max = r.alpha_max,
+        volume_drift = r.volume_drift,
+        wall_s = t0.elapsed().as_secs_f64(),
+        "dam break done"
+    );
+    let push = |rep: &mut VerifyReport, e: Entry| rep.push(e).map_err(|e| e.to_string());
+    let data = dam_break::reference();
+    let (shift, worst) = dam_break::best_shift(&r.history, &data, cfg.t_end);
+    tracing::info!(
+        time_shift = shift,
+        worst_relative_deviation = worst,
+        "dam break: simulated front compared at T - time_shift (experiment's time origin lags)"
+    );
+    push(
+        report,
+        Entry::new("dam_break", "time_shift", shift, None, "-"),
+    )?;
+    for (t, z) in data {
+        if t <= cfg.t_end + 1e-9 {
+            let v = dam_break::z_at(&r.history, (t - shift).max(0.0));
+            push(
+                report,
+                Entry::new("dam_break", format!("front_at_T={t}"), v, Some(z), "-"),
+            )?;
+            let raw = dam_break::z_at(&r.history, t);
+            let q = format!("front_unshifted_at_T={t}");
+            push(report, Entry::new("dam_break", q, raw, Some(z), "-"))?;
+        }
+    }
+    push(
+        report,
+        Entry::new("dam_break", "volume_drift", r.volume_drift, None, "-"),
+    )?;
+    push(
+        report,
+        Entry::new("dam_break", "alpha_min", r.alpha_min, None, "-"),
+    )?;
+    push(
+        report,
+        Entry::new("dam_break", "alpha_max", r.alpha_max, None, "-"),
+    )?;
+    Ok(())
+}
+
+/// The still-water entries (tank with the floating ice, no waves).
+pub fn still_water_entries(
+    cfg: &config::TankConfig,
+    report: &mut VerifyReport,
+) -> Result<(), RunError> {
+    let t0 = std::time::Instant::now();
+    let r = tank::still_water(cfg).map_err(|e| e.to_string())?;
+    tracing::info!(
+        cells = r.cells,
+        steps = r.steps,
+        wall_s = t0.elapsed().as_secs_f64(),
+        exact_buoyancy_balance = r.buoyancy_balance_exact,
+        "still water done"
+    );
+    let c = "still_water";
+    let push = |rep: &mut VerifyReport, e: Entry| rep.push(e).map_err(|e| e.to_string());
+    push(report, Entry::new(c, "max_speed", r.max_speed, None, "m/s"))?;
+    push(
+        report,
+        Entry::new(c, "volume_drift", r.volume_drift, None, "-"),
+    )?;
+    push(report, Entry::new(c, "alpha_min", r.alpha_min, None, "-"))?;
+    push(report, Entry::new(c, "alpha_max", r.alpha_max, None, "-"))?;
+    if cfg.ice.is_some() {
+        // reference: the exact two-phase hydrostatic value, the air's buoyancy on the
+        // freeboard rho_air (t - d) / (rho_ice t), not a published number
+        push(
+            report,
+            Entry::new(
+                c,
+                "buoyancy_balance",
+                r.buoyancy_balance,
+                Some(r.buoyancy_balance_exact),
+                "-",
+            ),
+        )?;
+    }
+    Ok(())
+}
+
 /// Runs every verification case under `cases` (folders `cavity`, ...).
 pub fn run_all(out: &Path, quick: bool, cases: &Path) -> Result<(), RunError> {
     let mut report =
@@ -99,6 +195,28 @@ pub fn run_all(out: &Path, quick: bool, cases: &Path) -> Result<(), RunError> {
             failures.push(format!("{re}: {e}"));
         }
     }
+    let path = case_file(&cases.join("dam_break"));
+    match config::read(&path).map_err(|e| e.to_string())?.dam_break {
+        Some(d) => {
+            if let Err(e) = dam_break_entries(&d, &mut report) {
+                tracing::error!("dam_break: {e}");
+                failures.push(format!("dam_break: {e}"));
+            }
+        }
+        None => return Err(format!("{}: expected [fluid.dam_break]", path.display())),
+    }
+    if !quick {
+        let path = case_file(&cases.join("still_water"));
+        match config::read(&path).map_err(|e| e.to_string())?.tank {
+            Some(t) => {
+                if let Err(e) = still_water_entries(&t, &mut report) {
+                    tracing::error!("still_water: {e}");
+                    failures.push(format!("still_water: {e}"));
+                }
+            }
+            None => return Err(format!("{}: expected [fluid.tank]", path.display())),
+        }
+    }
     if failures.is_empty() {
         Ok(())
     } else {
@@ -114,6 +232,12 @@ pub fn run_case(case: &Path) -> Result<(), RunError> {
     let mut report = VerifyReport::create(&out).map_err(|e| e.to_string())?;
     if let Some(c) = &sec.cavity {
         cavity_entries(c, &mut report)?;
+    }
+    if let Some(d) = &sec.dam_break {
+        dam_break_entries(d, &mut report)?;
+    }
+    if let Some(t) = &sec.tank {
+        still_water_entries(t, &mut report)?;
     }
     for e in report.entries() {
         println!(

@@ -1,0 +1,223 @@
+//! The numerical wave tank (paper section 2.1): bottom `seabed`, end walls `inlet` and
+//! `outlet`, `atmosphere` on top, and the ice sheet as a body-fitted hole at its
+//! equilibrium draft with patches `top`, `bottom`, `left`, `right` (and `barrier_left`,
+//! `barrier_right`).
+
+use crate::blockmesh::{self, IceGeometry, TankGeometry};
+use crate::config::TankConfig;
+use crate::solver::{Convection, PatchKind, Settings, SolveError, Solver};
+
+/// Names of the ice patches (the fluid–solid interface).
+pub const ICE_PATCHES: [&str; 6] = [
+    "top",
+    "bottom",
+    "left",
+    "right",
+    "barrier_left",
+    "barrier_right",
+];
+
+/// Block-mesher geometry of a tank case.
+pub fn geometry(cfg: &TankConfig) -> TankGeometry {
+    TankGeometry {
+        length: cfg.length,
+        height: cfg.height,
+        depth: cfg.depth,
+        dx: cfg.dx,
+        dy_surface: cfg.dy_surface,
+        band_half_height: cfg.band_half_height,
+        cells_below: cfg.cells_below,
+        cells_above: cfg.cells_above,
+        grading: cfg.grading,
+        ice: cfg.ice.as_ref().map(|i| IceGeometry {
+            x0: i.x0,
+            length: i.length,
+            thickness: i.thickness,
+            draft: i.draft(),
+            barriers: i
+                .barriers
+                .then_some((i.barrier_thickness, i.barrier_height)),
+        }),
+    }
+}
+
+/// Volume fraction of water below the level `eta` in each cell (cells are rectangles of
+/// the block mesh: exact).
+pub fn alpha_below(s: &Solver, eta: impl Fn(f64) -> f64) -> Vec<f64> {
+    let m = &s.mesh;
+    let mut lo = vec![[f64::INFINITY; 2]; m.n_cells];
+    let mut hi = vec![[f64::NEG_INFINITY; 2]; m.n_cells];
+    for f in 0..m.n_faces() {
+        let mut upd = |c: usize| {
+            for &p in &m.faces[f] {
+                let x = m.points[p];
+                for d in 0..2 {
+                    lo[c][d] = lo[c][d].min(x[d]);
+                    hi[c][d] = hi[c][d].max(x[d]);
+                }
+            }
+        };
+        upd(m.owner[f]);
+        if f < m.n_internal() {
+            upd(m.neighbour[f]);
+        }
+    }
+    (0..m.n_cells)
+        .map(|c| {
+            let e = eta(m.cell_centres[c][0]);
+            ((e - lo[c][1]) / (hi[c][1] - lo[c][1])).clamp(0.0, 1.0)
+        })
+        .collect()
+}
+
+/// Builds the tank solver with still water at y = depth.
+pub fn solver(cfg: &TankConfig) -> Solver {
+    let mesh = blockmesh::tank(&geometry(cfg));
+    let kinds = mesh
+        .patches
+        .iter()
+        .map(|p| {
+            if p.name == "atmosphere" {
+                PatchKind::Atmosphere
+            } else {
+                PatchKind::Wall { velocity: [0.0; 2] }
+            }
+        })
+        .collect();
+    let settings = Settings {
+        convection: Convection::LinearUpwind,
+        n_corr: 3,
+        alpha_subcycles: 1,
+        // hydrostatic part measured from the still-water level
+        x_ref: [0.0, cfg.depth],
+        p_tol: 1e-13,
+        ..Settings::default()
+    };
+    let mut s = Solver::new(mesh, kinds, settings);
+    s.state.alpha = alpha_below(&s, |_| cfg.depth);
+    s.update_properties();
+    s.set_hydrostatic_p_rgh();
+    s
+}
+
+/// Still-water results.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StillWaterResult {
+    pub max_speed: f64,
+    pub volume_drift: f64,
+    pub alpha_min: f64,
+    pub alpha_max: f64,
+    /// Vertical fluid force on the ice patches over ρ_ice g L t, minus one.
+    pub buoyancy_balance: f64,
+    /// The same from the exact hydrostatic two-phase state: the air column adds
+    /// ρ_air (t − d) / (ρ_ice t).
+    pub buoyancy_balance_exact: f64,
+    pub steps: usize,
+    pub cells: usize,
+}
+
+/// Vertical force of the fluid on the ice patches (pressure + viscous).
+pub fn ice_vertical_force(s: &Solver) -> f64 {
+    ICE_PATCHES
+        .iter()
+        .map(|p| {
+            let f = s.patch_force(p);
+            f.pressure[1] + f.viscous[1]
+        })
+        .sum()
+}
+
+/// Runs still water for `cfg.end_time` (no waves).
+pub fn still_water(cfg: &TankConfig) -> Result<StillWaterResult, SolveError> {
+    let mut s = solver(cfg);
+    let v0 = s.water_volume();
+    let (mut amin, mut amax, mut umax) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
+    let mut steps = 0;
+    while s.state.time < cfg.end_time - 1e-9 {
+        let dt = cfg.dt.min(cfg.end_time - s.state.time);
+        let r = s.step(dt)?;
+        steps += 1;
+        amin = amin.min(r.alpha_min);
+        amax = amax.max(r.alpha_max);
+        let speed = s
+            .state
+            .u
+            .iter()
+            .map(|u| u[0].hypot(u[1]))
+            .fold(0.0, f64::max);
+        umax = umax.max(speed);
+        if steps % 200 == 0 {
+            tracing::info!(
+                time = s.state.time,
+                max_speed = umax,
+                p_iters = r.pressure_iterations,
+                "still water"
+            );
+        }
+    }
+    let (bb, exact) = match &cfg.ice {
+        Some(ice) => {
+            let w = ice.density * 9.81 * ice.length * ice.thickness;
+            let rho_air = s.settings.phases.rho_air;
+            (
+                ice_vertical_force(&s) / w - 1.0,
+                rho_air * (ice.thickness - ice.draft()) / (ice.density * ice.thickness),
+            )
+        }
+        None => (f64::NAN, f64::NAN),
+    };
+    Ok(StillWaterResult {
+        max_speed: umax,
+        volume_drift: (s.water_volume() - v0) / v0,
+        alpha_min: amin,
+        alpha_max: amax,
+        buoyancy_balance: bb,
+        buoyancy_balance_exact: exact,
+        steps,
+        cells: s.mesh.n_cells,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::IceConfig;
+
+    fn small() -> TankConfig {
+        TankConfig {
+            length: 2.0,
+            height: 0.5,
+            depth: 0.3,
+            dx: 0.04,
+            dy_surface: 0.004,
+            band_half_height: 0.02,
+            cells_below: 8,
+            cells_above: 6,
+            grading: 4.0,
+            dt: 0.01,
+            max_courant: None,
+            end_time: 0.5,
+            ice: Some(IceConfig {
+                x0: 0.6,
+                length: 0.8,
+                thickness: 0.01,
+                density: 905.0,
+                barriers: false,
+                barrier_thickness: 0.005,
+                barrier_height: 0.02,
+            }),
+        }
+    }
+
+    #[test]
+    fn still_water_with_floating_ice_stays_still() {
+        let r = still_water(&small()).unwrap();
+        assert!(r.max_speed < 1e-9, "{r:?}");
+        assert!(r.volume_drift.abs() < 1e-12, "{r:?}");
+        assert!(r.alpha_min >= -1e-9 && r.alpha_max <= 1.0 + 1e-9, "{r:?}");
+        assert!(
+            (r.buoyancy_balance - r.buoyancy_balance_exact).abs() < 1e-8,
+            "{r:?}"
+        );
+    }
+}
