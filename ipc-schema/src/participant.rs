@@ -44,7 +44,7 @@ use crate::messages::{
     encode_versioned, peek_version,
 };
 use crate::transport::{
-    BytesReceiver, BytesSender, COUPLER_NODE, DataReceiver, DataSender, LIVENESS_POLL, Link,
+    BytesReceiver, BytesSender, COUPLER_NODE, DataReceiver, DataSender, LIVENESS_POLL, Link, Open,
     PeerState, PeerWatch, Received, Svc, TransportError, check_alive,
 };
 use iceoryx2::prelude::*;
@@ -178,9 +178,9 @@ fn drive<P: Participant + ?Sized>(
     let r = role.as_str();
 
     // Receivers first: they must exist before the coupler sends anything.
-    let welcome_rx = BytesReceiver::open(&node, &link.service_name(r, "welcome"))?;
-    let commands = DataReceiver::open(&node, &link.service_name(r, "command"))?;
-    let replies = DataSender::open(&node, &link.service_name(r, "reply"), n_out)?;
+    let welcome_rx = BytesReceiver::open(&node, &link.service_name(r, "welcome"), Open::OrCreate)?;
+    let commands = DataReceiver::open(&node, &link.service_name(r, "command"), Open::OrCreate)?;
+    let replies = DataSender::open(&node, &link.service_name(r, "reply"), n_out, Open::OrCreate)?;
     let hello = Hello {
         role,
         name: p.name(),
@@ -189,7 +189,12 @@ fn drive<P: Participant + ?Sized>(
     };
     let hello_bytes =
         encode_versioned(options.schema_version, &hello).map_err(TransportError::Protocol)?;
-    let hello_tx = BytesSender::open(&node, &link.service_name(r, "hello"), hello_bytes.len())?;
+    let hello_tx = BytesSender::open(
+        &node,
+        &link.service_name(r, "hello"),
+        hello_bytes.len(),
+        Open::OrCreate,
+    )?;
     let mut coupler = PeerWatch::new(COUPLER_NODE);
     tracing::info!(
         "{} ({r}): {} interface points, {} segments; waiting for the coupler of run {}",
@@ -306,6 +311,8 @@ fn drive<P: Participant + ?Sized>(
                     Status::Failed
                 };
                 reply(&h, status, 0, &mut |_| {})?;
+                // Our ports must outlive the coupler's read of that reply.
+                linger(&mut coupler, &config, Duration::from_secs(1));
                 if let Err(e) = fin {
                     return Err(TransportError::Participant(format!("finalize failed: {e}")));
                 }
@@ -320,6 +327,15 @@ fn drive<P: Participant + ?Sized>(
             Ok(()) => reply(&h, Status::Ok, 0, &mut |_| {})?,
             Err(e) => {
                 reply(&h, Status::Failed, 0, &mut |_| {})?;
+                // Answer the coupler's stop (abort) so it reads our failure, not our death.
+                if let Ok(s) =
+                    commands.receive(&mut coupler, &config, Duration::from_secs(2), "the stop")
+                {
+                    let h = *s.user_header();
+                    drop(s);
+                    let _ = reply(&h, Status::Ok, 0, &mut |_| {});
+                    linger(&mut coupler, &config, Duration::from_secs(1));
+                }
                 return Err(TransportError::Participant(format!(
                     "{} failed in step {}, iteration {}: {e}",
                     cmd.as_str(),
@@ -328,6 +344,15 @@ fn drive<P: Participant + ?Sized>(
                 )));
             }
         }
+    }
+}
+
+/// Waits (at most `limit`) until the coupler's node is gone, so that samples we sent last
+/// are not removed with our ports before it has read them.
+fn linger(coupler: &mut PeerWatch, config: &Config, limit: Duration) {
+    let t = Instant::now();
+    while t.elapsed() < limit && coupler.check(config).is_ok_and(|s| s == PeerState::Alive) {
+        std::thread::sleep(Duration::from_millis(10));
     }
 }
 
@@ -349,6 +374,9 @@ pub struct ParticipantLink {
     hello: Hello,
     commands: DataSender,
     replies: DataReceiver,
+    /// Kept for the link's lifetime: a sample vanishes with its publisher, so the welcome
+    /// must not be dropped before the participant has read it.
+    _welcome: BytesSender,
     watch: PeerWatch,
     config: Config,
     sequence: u32,
@@ -370,24 +398,39 @@ impl ParticipantLink {
     ) -> Result<ParticipantLink, TransportError> {
         let r = role.as_str();
         let config = node.config().clone();
-        let hello_rx = BytesReceiver::open(node, &link.service_name(r, "hello"))?;
-        let replies = DataReceiver::open(node, &link.service_name(r, "reply"))?;
-        let welcome_tx = BytesSender::open(node, &link.service_name(r, "welcome"), 4096)?;
         let mut watch = PeerWatch::new(r);
         let start = Instant::now();
+        let timed_out = || TransportError::Timeout {
+            what: format!("the {r} participant to connect"),
+            secs: startup_timeout.as_secs_f64(),
+        };
+        // The participant creates its channels, the hello last; we only open them.
+        let hello_rx = loop {
+            match BytesReceiver::open(node, &link.service_name(r, "hello"), Open::Existing) {
+                Ok(rx) => break rx,
+                Err(e) if start.elapsed() > startup_timeout => {
+                    tracing::debug!("{e}");
+                    return Err(timed_out());
+                }
+                Err(_) => {
+                    check_alive(&mut watch, &config, "its handshake")?;
+                    std::thread::sleep(Duration::from_millis(10));
+                }
+            }
+        };
         let bytes = loop {
             if let Some(b) = hello_rx.try_receive()? {
                 break b;
             }
             check_alive(&mut watch, &config, "its handshake")?;
             if start.elapsed() > startup_timeout {
-                return Err(TransportError::Timeout {
-                    what: format!("the {r} participant to connect"),
-                    secs: startup_timeout.as_secs_f64(),
-                });
+                return Err(timed_out());
             }
             std::thread::sleep(Duration::from_millis(10));
         };
+        let replies = DataReceiver::open(node, &link.service_name(r, "reply"), Open::Existing)?;
+        let welcome_tx =
+            BytesSender::open(node, &link.service_name(r, "welcome"), 4096, Open::Existing)?;
         let refuse = |e: TransportError| -> TransportError {
             let welcome = Welcome {
                 accepted: false,
@@ -431,13 +474,21 @@ impl ParticipantLink {
         }
         let input_len = role.input_len(&hello.geometry);
         let output_len = role.output_len(&hello.geometry);
-        let commands = DataSender::open(node, &link.service_name(r, "command"), input_len)?;
+        let commands = DataSender::open(
+            node,
+            &link.service_name(r, "command"),
+            input_len,
+            Open::Existing,
+        )?;
         let welcome = Welcome {
             accepted: true,
             message: String::new(),
         };
-        welcome_tx
+        let delivered = welcome_tx
             .send(&encode_versioned(SCHEMA_VERSION, &welcome).map_err(TransportError::Protocol)?)?;
+        if delivered == 0 {
+            tracing::warn!("{r}: the welcome reached no subscriber");
+        }
         tracing::info!(
             "{r}: {} (pid {}) connected, {} points, {} segments",
             hello.name,
@@ -450,6 +501,7 @@ impl ParticipantLink {
             hello,
             commands,
             replies,
+            _welcome: welcome_tx,
             watch,
             config,
             sequence: 0,
@@ -582,7 +634,11 @@ impl ParticipantLink {
     ) -> Result<(), TransportError> {
         let status = if abort { Status::Abort } else { Status::Ok };
         let seq = self.send(Command::Stop, window, status, |_| {})?;
-        self.wait_reply(seq, wait).map(|_| ())
+        match self.wait_reply(seq, wait) {
+            // It may exit as soon as it has answered, taking the answer with it.
+            Ok(_) | Err(TransportError::PeerDied { .. }) => Ok(()),
+            Err(e) => Err(e),
+        }
     }
 
     /// Whether the participant's node is still alive (for a last check before giving up).

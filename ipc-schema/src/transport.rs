@@ -298,6 +298,19 @@ impl PeerWatch {
     }
 }
 
+/// Who creates a service. Each service of a run has exactly one creator, the participant
+/// (it creates all four of its channels before its first hello); the coupler only opens
+/// them. Two processes racing in `open_or_create` on one service were seen to end up with a
+/// subscriber that never received what was delivered, so that race is avoided by design.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Open {
+    /// Participant side: open an existing service (leftovers of a killed run with the same
+    /// id are cleaned up by iceoryx2 on open) or create it.
+    OrCreate,
+    /// Coupler side: the service must exist.
+    Existing,
+}
+
 type DataService = publish_subscribe::PortFactory<Svc, [f64], StepHeader>;
 type BytesService = publish_subscribe::PortFactory<Svc, [u8], ()>;
 type EventService = event::PortFactory<Svc>;
@@ -309,7 +322,11 @@ fn service_name(name: &str) -> Result<ServiceName, TransportError> {
 /// One command or reply channel: `[f64]` samples with a [`StepHeader`], one publisher, one
 /// subscriber, no history (the receiver always exists before the first send), and an event
 /// service of the same name so the receiver can sleep until a sample arrives.
-fn open_data(node: &Node<Svc>, name: &str) -> Result<(DataService, EventService), TransportError> {
+fn open_data(
+    node: &Node<Svc>,
+    name: &str,
+    mode: Open,
+) -> Result<(DataService, EventService), TransportError> {
     let sn = service_name(name)?;
     let data = node
         .service_builder(&sn)
@@ -320,30 +337,37 @@ fn open_data(node: &Node<Svc>, name: &str) -> Result<(DataService, EventService)
         .history_size(0)
         .subscriber_max_buffer_size(2)
         .subscriber_max_borrowed_samples(1)
-        .enable_safe_overflow(false)
-        .open_or_create()
-        .map_err(ipc(name))?;
+        .enable_safe_overflow(false);
+    let data = match mode {
+        Open::OrCreate => data.open_or_create().map_err(ipc(name))?,
+        Open::Existing => data.open().map_err(ipc(name))?,
+    };
     let events = node
         .service_builder(&sn)
         .event()
         .max_notifiers(1)
-        .max_listeners(1)
-        .open_or_create()
-        .map_err(ipc(name))?;
+        .max_listeners(1);
+    let events = match mode {
+        Open::OrCreate => events.open_or_create().map_err(ipc(name))?,
+        Open::Existing => events.open().map_err(ipc(name))?,
+    };
     Ok((data, events))
 }
 
 /// One start-up channel of `[u8]` (hello, welcome).
-fn open_bytes(node: &Node<Svc>, name: &str) -> Result<BytesService, TransportError> {
-    node.service_builder(&service_name(name)?)
+fn open_bytes(node: &Node<Svc>, name: &str, mode: Open) -> Result<BytesService, TransportError> {
+    let b = node
+        .service_builder(&service_name(name)?)
         .publish_subscribe::<[u8]>()
         .max_publishers(1)
         .max_subscribers(1)
         .history_size(0)
         .subscriber_max_buffer_size(2)
-        .subscriber_max_borrowed_samples(1)
-        .open_or_create()
-        .map_err(ipc(name))
+        .subscriber_max_borrowed_samples(1);
+    match mode {
+        Open::OrCreate => b.open_or_create().map_err(ipc(name)),
+        Open::Existing => b.open().map_err(ipc(name)),
+    }
 }
 
 /// Sending end of a command or reply channel.
@@ -360,8 +384,13 @@ pub type Received = Sample<Svc, [f64], StepHeader>;
 
 impl DataSender {
     /// `max_len`: the largest payload ever sent (fixed at start: the interface does not change).
-    pub fn open(node: &Node<Svc>, name: &str, max_len: usize) -> Result<Self, TransportError> {
-        let (data, events) = open_data(node, name)?;
+    pub fn open(
+        node: &Node<Svc>,
+        name: &str,
+        max_len: usize,
+        mode: Open,
+    ) -> Result<Self, TransportError> {
+        let (data, events) = open_data(node, name, mode)?;
         let max_len = max_len.max(1);
         let publisher = data
             .publisher_builder()
@@ -406,8 +435,8 @@ pub struct DataReceiver {
 }
 
 impl DataReceiver {
-    pub fn open(node: &Node<Svc>, name: &str) -> Result<Self, TransportError> {
-        let (data, events) = open_data(node, name)?;
+    pub fn open(node: &Node<Svc>, name: &str, mode: Open) -> Result<Self, TransportError> {
+        let (data, events) = open_data(node, name, mode)?;
         let subscriber = data.subscriber_builder().create().map_err(ipc(name))?;
         let listener = events.listener_builder().create().map_err(ipc(name))?;
         Ok(DataReceiver {
@@ -478,9 +507,14 @@ pub struct BytesSender {
 }
 
 impl BytesSender {
-    pub fn open(node: &Node<Svc>, name: &str, max_len: usize) -> Result<Self, TransportError> {
+    pub fn open(
+        node: &Node<Svc>,
+        name: &str,
+        max_len: usize,
+        mode: Open,
+    ) -> Result<Self, TransportError> {
         let max_len = max_len.max(1);
-        let publisher = open_bytes(node, name)?
+        let publisher = open_bytes(node, name, mode)?
             .publisher_builder()
             .initial_max_slice_len(max_len)
             .allocation_strategy(AllocationStrategy::Static)
@@ -489,7 +523,8 @@ impl BytesSender {
         Ok(BytesSender { publisher, max_len })
     }
 
-    pub fn send(&self, bytes: &[u8]) -> Result<(), TransportError> {
+    /// Publishes `bytes`; the number of subscribers it was delivered to.
+    pub fn send(&self, bytes: &[u8]) -> Result<usize, TransportError> {
         if bytes.len() > self.max_len {
             return Err(TransportError::Protocol(format!(
                 "start-up message of {} bytes exceeds the channel's {}",
@@ -501,8 +536,7 @@ impl BytesSender {
             .publisher
             .loan_slice_uninit(bytes.len())
             .map_err(ipc("loan"))?;
-        sample.write_from_slice(bytes).send().map_err(ipc("send"))?;
-        Ok(())
+        sample.write_from_slice(bytes).send().map_err(ipc("send"))
     }
 }
 
@@ -512,8 +546,8 @@ pub struct BytesReceiver {
 }
 
 impl BytesReceiver {
-    pub fn open(node: &Node<Svc>, name: &str) -> Result<Self, TransportError> {
-        let subscriber = open_bytes(node, name)?
+    pub fn open(node: &Node<Svc>, name: &str, mode: Open) -> Result<Self, TransportError> {
+        let subscriber = open_bytes(node, name, mode)?
             .subscriber_builder()
             .create()
             .map_err(ipc(name))?;

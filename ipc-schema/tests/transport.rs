@@ -7,18 +7,11 @@ use ipc_schema::{
 };
 use std::time::Duration;
 
-/// A fresh run per test; its resources are removed on drop. The tests of this file run one
-/// at a time: a real run has one node per process, and several domains in one process are
-/// not what is being tested here.
-struct Run(Link, #[allow(dead_code)] std::sync::MutexGuard<'static, ()>);
+/// A fresh run per test; its resources are removed on drop.
+struct Run(Link);
 impl Run {
     fn new(tag: &str) -> Self {
-        static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
-        let guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-        Run(
-            Link::new(&format!("t{}-{tag}", std::process::id())).unwrap(),
-            guard,
-        )
+        Run(Link::new(&format!("t{}-{tag}", std::process::id())).unwrap())
     }
 }
 impl Drop for Run {

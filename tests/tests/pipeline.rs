@@ -1,0 +1,288 @@
+//! The three-process pipeline with the dummy participants: coupler + dummy-fluid +
+//! dummy-solid as separate processes over iceoryx2, each test in its own run (domain).
+
+use fsi_tests::{Proc, TestRun, random_ms, wait_all};
+use std::time::Duration;
+
+/// Rows of a CSV file as maps of column name to value.
+fn csv(path: &std::path::Path) -> Vec<std::collections::HashMap<String, String>> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let head: Vec<String> = lines
+        .next()
+        .unwrap_or("")
+        .split(',')
+        .map(String::from)
+        .collect();
+    lines
+        .map(|l| {
+            head.iter()
+                .cloned()
+                .zip(l.split(',').map(String::from))
+                .collect()
+        })
+        .collect()
+}
+
+/// ∫ d_y dx over the sheet from the dummy solid's final state (trapezoidal weights). Its
+/// exact value is 2 L P sin(2π t/T) / (π (k + c)); nodal values themselves oscillate by a few
+/// per cent because a conservative mapping onto a spring bed with no stiffness between
+/// nodes passes the face-to-node load splitting straight into the displacement.
+fn displaced_area(out: &std::path::Path) -> f64 {
+    let rows = csv(&out.join("dummy_solid.csv"));
+    let x: Vec<f64> = rows.iter().map(|r| r["x"].parse().unwrap()).collect();
+    let d: Vec<f64> = rows.iter().map(|r| r["d_y"].parse().unwrap()).collect();
+    (1..x.len())
+        .map(|i| 0.5 * (d[i] + d[i - 1]) * (x[i] - x[i - 1]))
+        .sum()
+}
+
+fn logs(procs: &[&Proc]) -> String {
+    procs
+        .iter()
+        .map(|p| format!("--- {}\n{}", p.name, p.log_text()))
+        .collect()
+}
+
+/// Runs a normal coupled run to the end and checks it; returns the mean iterations.
+fn normal_run(run: &TestRun, acceleration: &str) -> f64 {
+    // end_time 0.25 s = a quarter period: the forcing is at its maximum at the end.
+    let case = run.write_case(
+        &format!("end_time = 0.25\nacceleration = {acceleration}"),
+        "",
+    );
+    let [mut coupler, mut fluid, mut solid] = run.spawn_three(&case, &[], &[]);
+    let (st, _) = wait_all(
+        &mut [&mut coupler, &mut fluid, &mut solid],
+        Duration::from_secs(30),
+    );
+    let all = logs(&[&coupler, &fluid, &solid]);
+    assert!(
+        st.iter().all(|s| s.is_some_and(|s| s.success())),
+        "{st:?}\n{all}"
+    );
+    let out = run.dir.join("out");
+    let steps = csv(&out.join("coupling_steps.csv"));
+    assert_eq!(steps.len(), 25);
+    assert!(
+        steps.iter().all(|r| r["converged"] == "1"),
+        "a window did not converge"
+    );
+    let iterations = csv(&out.join("coupling_iterations.csv"));
+    let total: usize = steps
+        .iter()
+        .map(|r| r["iterations"].parse::<usize>().unwrap())
+        .sum();
+    assert_eq!(iterations.len(), total);
+    let area = displaced_area(&out);
+    let exact = 2.0 / std::f64::consts::PI * 10.0 / 300.0;
+    assert!(
+        (area - exact).abs() < 1e-2 * exact,
+        "displaced area {area} vs {exact}"
+    );
+    total as f64 / steps.len() as f64
+}
+
+#[test]
+fn coupled_run_converges_every_window_and_iqn_beats_aitken() {
+    let run = TestRun::new("ok");
+    let iqn = normal_run(
+        &run,
+        "{ type = \"iqn-ils\", initial_relaxation = 0.3, reuse = 4 }",
+    );
+    let run = TestRun::new("oka");
+    let aitken = normal_run(&run, "{ type = \"aitken\", initial_relaxation = 0.3 }");
+    eprintln!("mean coupling iterations per window: IQN-ILS {iqn:.2}, Aitken {aitken:.2}");
+    assert!(iqn < aitken, "IQN-ILS {iqn} vs Aitken {aitken}");
+}
+
+/// Starts a slow run (5 ms per solve, far longer than the test), kills one process at a
+/// random moment, and checks the others end within 5 s, non-zero, naming the dead one.
+fn kill_one(victim: usize) {
+    let run = TestRun::new(["kc", "kf", "ks"][victim]);
+    let case = run.write_case("end_time = 100.0", "delay_ms = 5");
+    let mut procs = run.spawn_three(&case, &[], &[]);
+    let at = random_ms(300, 1500);
+    std::thread::sleep(at);
+    for p in procs.iter_mut() {
+        assert!(
+            p.poll().is_none(),
+            "{} ended before the kill:\n{}",
+            p.name,
+            p.log_text()
+        );
+    }
+    procs[victim].kill();
+    let [coupler, fluid, solid] = &mut procs;
+    let (st, took) = wait_all(&mut [coupler, fluid, solid], Duration::from_secs(5));
+    let all = logs(&[&procs[0], &procs[1], &procs[2]]);
+    assert!(
+        st.iter().all(Option::is_some),
+        "still running 5 s after the kill at {at:?}:\n{all}"
+    );
+    for (i, s) in st.iter().enumerate() {
+        assert!(
+            !s.unwrap().success(),
+            "{} exited 0 after the kill:\n{all}",
+            procs[i].name
+        );
+    }
+    let expected = [
+        "coupler died",
+        "fluid (dummy-fluid, pid",
+        "solid (dummy-solid, pid",
+    ][victim];
+    let reporter = if victim == 0 { &procs[1] } else { &procs[0] };
+    let text = reporter.log_text();
+    assert!(
+        text.contains(expected) && text.contains("died"),
+        "{}: {text}",
+        reporter.name
+    );
+    eprintln!(
+        "killed {} at {at:?}; the run ended {took:?} later",
+        procs[victim].name
+    );
+}
+
+#[test]
+fn killed_coupler_ends_the_run() {
+    kill_one(0);
+}
+
+#[test]
+fn killed_fluid_ends_the_run() {
+    kill_one(1);
+}
+
+#[test]
+fn killed_solid_ends_the_run() {
+    kill_one(2);
+}
+
+#[test]
+fn version_mismatch_is_refused() {
+    let run = TestRun::new("vm");
+    let case = run.write_case("end_time = 0.1", "");
+    let theirs = (ipc_schema::SCHEMA_VERSION + 1).to_string();
+    let [mut coupler, mut fluid, mut solid] =
+        run.spawn_three(&case, &[], &["--schema-version", &theirs]);
+    let (st, _) = wait_all(
+        &mut [&mut coupler, &mut fluid, &mut solid],
+        Duration::from_secs(10),
+    );
+    let all = logs(&[&coupler, &fluid, &solid]);
+    assert!(
+        st.iter().all(|s| s.is_some_and(|s| !s.success())),
+        "{st:?}\n{all}"
+    );
+    let ours = ipc_schema::SCHEMA_VERSION;
+    for p in [&coupler, &solid] {
+        let text = p.log_text();
+        assert!(
+            text.contains(&format!("ipc-schema version {theirs}"))
+                && text.contains(&format!("version {ours}")),
+            "{}: {text}",
+            p.name
+        );
+    }
+}
+
+#[test]
+fn failing_participant_is_named() {
+    let run = TestRun::new("fail");
+    let case = run.write_case("end_time = 0.1", "");
+    let [mut coupler, mut fluid, mut solid] = run.spawn_three(&case, &["--fail-at-step", "3"], &[]);
+    let (st, _) = wait_all(
+        &mut [&mut coupler, &mut fluid, &mut solid],
+        Duration::from_secs(10),
+    );
+    let all = logs(&[&coupler, &fluid, &solid]);
+    assert!(
+        st.iter().all(|s| s.is_some_and(|s| !s.success())),
+        "{st:?}\n{all}"
+    );
+    let text = coupler.log_text();
+    assert!(
+        text.contains("fluid (dummy-fluid, pid") && text.contains("failed in step 3"),
+        "{text}"
+    );
+    assert!(
+        fluid.log_text().contains("deliberate failure at step 3"),
+        "{all}"
+    );
+}
+
+#[test]
+fn two_concurrent_runs_do_not_interfere() {
+    let (a, b) = (TestRun::new("ca"), TestRun::new("cb"));
+    // Different forcing so that a mixed-up exchange would show in the results.
+    let case_a = a.write_case("end_time = 0.25", "pressure = 10.0\ndelay_ms = 1");
+    let case_b = b.write_case("end_time = 0.25", "pressure = -20.0\ndelay_ms = 1");
+    let [mut c1, mut f1, mut s1] = a.spawn_three(&case_a, &[], &[]);
+    let [mut c2, mut f2, mut s2] = b.spawn_three(&case_b, &[], &[]);
+    let (st, _) = wait_all(
+        &mut [&mut c1, &mut f1, &mut s1, &mut c2, &mut f2, &mut s2],
+        Duration::from_secs(30),
+    );
+    let all = logs(&[&c1, &f1, &s1, &c2, &f2, &s2]);
+    assert!(
+        st.iter().all(|s| s.is_some_and(|s| s.success())),
+        "{st:?}\n{all}"
+    );
+    for (run, p) in [(&a, 10.0), (&b, -20.0)] {
+        let area = displaced_area(&run.dir.join("out"));
+        let exact = 2.0 / std::f64::consts::PI * p / 300.0;
+        assert!(
+            (area - exact).abs() < 1e-2 * exact.abs(),
+            "run {}: {area} vs {exact}",
+            run.id()
+        );
+    }
+}
+
+#[test]
+fn leftovers_of_a_killed_run_do_not_block_the_next() {
+    let id = format!("t{}-left", std::process::id());
+    {
+        // A run killed -9 all at once leaves its shared memory and node files behind.
+        let run = TestRun::with_id(&id);
+        let case = run.write_case("end_time = 100.0", "delay_ms = 2");
+        let mut procs = run.spawn_three(&case, &[], &[]);
+        std::thread::sleep(Duration::from_millis(600));
+        for p in procs.iter_mut() {
+            assert!(
+                p.poll().is_none(),
+                "{} ended early:\n{}",
+                p.name,
+                p.log_text()
+            );
+            p.kill();
+        }
+        std::mem::forget(run); // keep its leftovers: no cleanup on drop
+    }
+    let leftovers = std::fs::read_dir("/dev/shm")
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .starts_with(&format!("fsi_{id}_"))
+        })
+        .count();
+    eprintln!("{leftovers} shared-memory files left by the killed run");
+    // The same run id again (the worst case: same prefix, same service names).
+    let run = TestRun::with_id(&id);
+    let case = run.write_case("end_time = 0.1", "");
+    let [mut coupler, mut fluid, mut solid] = run.spawn_three(&case, &[], &[]);
+    let (st, _) = wait_all(
+        &mut [&mut coupler, &mut fluid, &mut solid],
+        Duration::from_secs(20),
+    );
+    let all = logs(&[&coupler, &fluid, &solid]);
+    assert!(
+        st.iter().all(|s| s.is_some_and(|s| s.success())),
+        "{st:?}\n{all}"
+    );
+}
