@@ -331,6 +331,91 @@ impl PlateProblem {
     }
 }
 
+/// Long-wave (shallow-water) limit of the same problem, solved directly as an ODE system:
+/// an independent check of [`PlateProblem::solve`] for k h ≪ 1.
+///
+/// With φ(x) independent of depth, mass conservation gives the surface velocity
+/// −iω w = −h φ″ and the plate obeys D w⁗ + (ρ_w g − m ω²) w = iωρ_w φ, so under the plate
+/// φ = Σ_j c_j e^{i p_j x} over the six roots of (D p⁴ + ρ_w g − m ω²) h p² = ρ_w ω²
+/// (a cubic in p²), and in open water k² g h = ω². φ and φ′ are continuous at both edges
+/// and w″ = w‴ = 0 there. Returns (R, T) = (|R₀|², |T₀|²).
+pub fn shallow_water_rt(fg: &FlexuralGravity, length: f64) -> Result<(f64, f64), TheoryError> {
+    let (omega, h, g) = (fg.omega, fg.depth, fg.g);
+    let i = Complex64::i();
+    let k = omega / (g * h).sqrt();
+    let a = fg.rho_w * g - fg.mass * omega * omega;
+    // s³ + (a/D) s − ρ ω²/(D h) = 0, s = p²: roots by Durand–Kerner.
+    let (c1, c0) = (
+        a / fg.rigidity,
+        -fg.rho_w * omega * omega / (fg.rigidity * h),
+    );
+    let poly = |z: Complex64| (z * z + c1) * z + c0;
+    let seed = Complex64::from_polar(1.0, 0.4);
+    let scale = c1.abs().sqrt().max(c0.abs().cbrt()).max(1e-12);
+    let mut s: Vec<Complex64> = (0..3).map(|j| seed.powi(j) * scale).collect();
+    for _ in 0..500 {
+        for j in 0..3 {
+            let mut den = Complex64::new(1.0, 0.0);
+            for l in 0..3 {
+                if l != j {
+                    den *= s[j] - s[l];
+                }
+            }
+            let step = poly(s[j]) / den;
+            s[j] -= step;
+        }
+    }
+    // Roots p = √s with Im p ≥ 0 (e^{ipx} decays to the right); −p give the other three.
+    let p: Vec<Complex64> = s
+        .iter()
+        .map(|sj| {
+            let r = sj.sqrt();
+            if r.im < 0.0 || (r.im == 0.0 && r.re < 0.0) {
+                -r
+            } else {
+                r
+            }
+        })
+        .collect();
+    // Unknowns: R, T, c⁺_j (of e^{i p_j x}), c⁻_j (of e^{−i p_j (x − L)}).
+    let mut m = DMatrix::<Complex64>::zeros(8, 8);
+    let mut rhs = DVector::<Complex64>::zeros(8);
+    let e: Vec<Complex64> = p.iter().map(|pj| (i * pj * length).exp()).collect();
+    let one = Complex64::new(1.0, 0.0);
+    // x = 0: 1 + R = Σ (c⁺ + c⁻ E);  k (1 − R) = Σ p (c⁺ − c⁻ E).
+    m[(0, 0)] = -one;
+    rhs[0] = one;
+    m[(1, 0)] = one * k;
+    rhs[1] = one * k;
+    // x = L: T = Σ (c⁺ E + c⁻);  k T = Σ p (c⁺ E − c⁻).
+    m[(2, 1)] = -one;
+    m[(3, 1)] = -one * k;
+    for j in 0..3 {
+        let (pj, ej) = (p[j], e[j]);
+        m[(0, 2 + j)] = one;
+        m[(0, 5 + j)] = ej;
+        m[(1, 2 + j)] = pj;
+        m[(1, 5 + j)] = -pj * ej;
+        m[(2, 2 + j)] = ej;
+        m[(2, 5 + j)] = one;
+        m[(3, 2 + j)] = pj * ej;
+        m[(3, 5 + j)] = -pj;
+        // w ∝ Σ p² (c⁺ e^{ipx} + c⁻ e^{−ip(x−L)}): w″ ∝ Σ p⁴ (c⁺ + c⁻ E) and
+        // w‴ ∝ Σ p⁵ (c⁺ − c⁻ E) at x = 0, with E on the other terms at x = L.
+        let (p4, p5) = ((pj / k).powi(4), (pj / k).powi(5));
+        m[(4, 2 + j)] = p4;
+        m[(4, 5 + j)] = p4 * ej;
+        m[(5, 2 + j)] = p5;
+        m[(5, 5 + j)] = -p5 * ej;
+        m[(6, 2 + j)] = p4 * ej;
+        m[(6, 5 + j)] = p4;
+        m[(7, 2 + j)] = p5 * ej;
+        m[(7, 5 + j)] = -p5;
+    }
+    let x = m.lu().solve(&rhs).ok_or(TheoryError::Singular(0))?;
+    Ok((x[0].norm_sqr(), x[1].norm_sqr()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -369,6 +454,47 @@ mod tests {
             let q = (s.r0 * s.t0.conj()).re;
             assert!(q.abs() < 1e-10, "T={period}: {q}");
         }
+    }
+
+    #[test]
+    fn agrees_with_the_shallow_water_limit() {
+        // Long waves on shallow water under a plate whose roots all have |p| h ≪ 1 (D p⁴ ~
+        // ρ_w g at p ~ k): the full theory must approach the depth-averaged one, with an
+        // O((kh)²) gap, while R is far from 0.
+        let mut gaps = Vec::new();
+        for (h, period, e, length) in [(0.02, 10.0, 5e9, 4.0), (0.01, 20.0, 5e10, 6.0)] {
+            let p = PlateProblem {
+                plate: Plate {
+                    youngs_modulus: e,
+                    poisson: 0.3,
+                    density: 910.0,
+                    thickness: 0.05,
+                },
+                length,
+                depth: h,
+                period,
+                rho_w: 1000.0,
+                g: 9.81,
+            };
+            let fg = p.fg();
+            let full = p.solve(64).unwrap();
+            let (r, t) = shallow_water_rt(&fg, p.length).unwrap();
+            let kh = full.k_open * h;
+            println!(
+                "h={h} kh={kh:.4}: R full {} shallow {r}, T full {} shallow {t}",
+                full.r, full.t
+            );
+            assert!((r + t - 1.0).abs() < 1e-9, "shallow R + T = {}", r + t);
+            assert!(r > 0.05, "R = {r}: not a useful check");
+            assert!(
+                (full.r - r).abs() < 2e-3 * r,
+                "h={h}: full R={} shallow R={r} (kh={kh})",
+                full.r
+            );
+            gaps.push((full.r - r).abs() / r);
+        }
+        // kh falls 2.8-fold: the relative gap (5e-4, then 5e-5) must fall like (kh)².
+        assert!(gaps[1] < gaps[0] / 4.0, "{gaps:?}");
     }
 
     #[test]
