@@ -3,8 +3,11 @@
 //! Each coupling iteration k evaluates the fixed-point map x̃ᵏ = S(F(xᵏ)) (fluid, then
 //! solid) and asks the acceleration for the next input xᵏ⁺¹ from xᵏ and x̃ᵏ. The residual is
 //! rᵏ = x̃ᵏ − xᵏ. All three methods return affine combinations of past x and x̃ with weights
-//! that sum to one, so they may be applied to the stacked (displacement, velocity) vector
-//! without breaking the consistency of velocity with the solid's time integrator.
+//! that sum to one, so they may be applied to the stacked (displacement, velocity) vector:
+//! a pair consistent with the solid's time integrator stays consistent. An inconsistent first
+//! iterate (the predictor's) is damped by (1 − ω) per relaxation step and removed by the first
+//! quasi-Newton update (test `velocity_consistency_of_the_updates`; see
+//! [`crate::convergence::velocity_part`]).
 //!
 //! * [`ConstantRelaxation`]: xᵏ⁺¹ = xᵏ + ω rᵏ.
 //! * [`Aitken`]: the same with a dynamic factor (paper eq. 18–19).

@@ -31,6 +31,10 @@ use std::collections::VecDeque;
 /// this update and the QR is recomputed. Older, near-dependent information is thus dropped in
 /// favour of newer. At most as many columns as the interface vector has entries are used.
 ///
+/// The converged coupling iteration of a window adds no column (no update is asked for it);
+/// adding its pair was tried on the multi-window model problem and cost iterations
+/// (9.75 instead of 8.8 per window).
+///
 /// For a linear map x̃ = A x + b in n dimensions the residual of the next iterate is
 /// A (rᵏ + V α): once V spans ℝⁿ (n columns, after n + 1 evaluations) the (n + 1)-th update
 /// is the fixed point.
