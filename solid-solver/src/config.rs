@@ -186,8 +186,10 @@ pub struct SolidConfig {
     #[serde(default = "default_load_steps")]
     pub load_steps: usize,
     /// Newton stops when the residual norm is below `newton_tolerance` times the norm of the
-    /// forces in balance (internal + inertial + external), or when an update is below
-    /// `newton_tolerance` times the displacement change of the step. Default 1e-9, in (0, 1).
+    /// forces in balance (internal + inertial + external), or when the displacement error
+    /// left after an update (estimated from the update and the observed contraction rate) is
+    /// below `newton_tolerance` times the displacement change of the step. Default 1e-8, in
+    /// (0, 1).
     #[serde(default = "default_newton_tol")]
     pub newton_tolerance: f64,
     /// Newton iterations per step before the step is declared diverged, >= 1. Default 25.
@@ -236,7 +238,7 @@ fn default_load_steps() -> usize {
     10
 }
 fn default_newton_tol() -> f64 {
-    1e-9
+    1e-8
 }
 fn default_newton_max() -> usize {
     25

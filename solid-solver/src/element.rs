@@ -115,7 +115,7 @@ impl ElementGeometry {
 }
 
 /// Displacement gradient H = Σ_a u_a ⊗ ∇N_a (row i, column J); F = I + H.
-#[inline]
+#[inline(always)]
 pub fn displacement_gradient(grad: &[[f64; 2]; 9], ue: &[f64; 18]) -> [[f64; 2]; 2] {
     let mut f = [[0.0, 0.0], [0.0, 0.0]];
     for (a, g) in grad.iter().enumerate() {
@@ -129,14 +129,14 @@ pub fn displacement_gradient(grad: &[[f64; 2]; 9], ue: &[f64; 18]) -> [[f64; 2];
 }
 
 /// F = I + H.
-#[inline]
+#[inline(always)]
 pub fn deformation_gradient(h: &[[f64; 2]; 2]) -> [[f64; 2]; 2] {
     [[1.0 + h[0][0], h[0][1]], [h[1][0], 1.0 + h[1][1]]]
 }
 
 /// Green–Lagrange strain and second Piola–Kirchhoff stress (symmetric, as [11, 22, 12]) from
 /// the displacement gradient H.
-#[inline]
+#[inline(always)]
 pub fn strain_stress(h: &[[f64; 2]; 2], m: Material) -> ([f64; 3], [f64; 3]) {
     // E = ½(H + Hᵀ + HᵀH), computed from H rather than from FᵀF − I, so that small strains
     // keep their digits (FᵀF − I cancels to ~1e-16 absolute, not small next to the bending
@@ -156,7 +156,7 @@ pub fn strain_stress(h: &[[f64; 2]; 2], m: Material) -> ([f64; 3], [f64; 3]) {
 }
 
 /// Strain energy density W = ½Λ (tr E)² + G E:E.
-#[inline]
+#[inline(always)]
 pub fn energy_density(e: &[f64; 3], m: Material) -> f64 {
     let tr = e[0] + e[1];
     0.5 * m.lambda * tr * tr + m.mu * (e[0] * e[0] + e[1] * e[1] + 2.0 * e[2] * e[2])
@@ -179,6 +179,39 @@ pub fn cauchy(f: &[[f64; 2]; 2], s: &[f64; 3]) -> [f64; 3] {
 /// Internal force `fe` (added to) and strain energy of one element; with `ke`, also its
 /// tangent (row-major 18x18, added to).
 pub fn internal(
+    geo: &ElementGeometry,
+    m: Material,
+    ue: &[f64; 18],
+    fe: &mut [f64; 18],
+    ke: Option<&mut [f64; 324]>,
+) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU supports the features `internal_avx2` is compiled for.
+            return unsafe { internal_avx2(geo, m, ue, fe, ke) };
+        }
+    }
+    internal_kernel(geo, m, ue, fe, ke)
+}
+
+/// [`internal`] compiled for AVX2 + FMA (the tangent loops vectorize 4 wide): the element
+/// kernel is the largest cost of a time step of the ice mesh.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn internal_avx2(
+    geo: &ElementGeometry,
+    m: Material,
+    ue: &[f64; 18],
+    fe: &mut [f64; 18],
+    ke: Option<&mut [f64; 324]>,
+) -> f64 {
+    internal_kernel(geo, m, ue, fe, ke)
+}
+
+#[inline(always)]
+fn internal_kernel(
     geo: &ElementGeometry,
     m: Material,
     ue: &[f64; 18],
@@ -212,24 +245,30 @@ pub fn internal(
         let Some(k) = ke.as_deref_mut() else {
             continue;
         };
-        // B_a columns (one per displacement component k): δ[E11, E22, 2E12].
-        let mut b = [[[0.0; 3]; 2]; 9];
-        let mut db = [[[0.0; 3]; 2]; 9];
+        // B (Voigt rows E11, E22, 2E12; columns the 18 element DOFs) and D B, times w.
+        let mut b = [[0.0; 18]; 3];
         for (a, dn) in grad.iter().enumerate() {
             for c in 0..2 {
-                let col = [
-                    f[c][0] * dn[0],
-                    f[c][1] * dn[1],
-                    f[c][0] * dn[1] + f[c][1] * dn[0],
-                ];
-                b[a][c] = col;
-                db[a][c] = [
-                    w * (l2m * col[0] + l * col[1]),
-                    w * (l * col[0] + l2m * col[1]),
-                    w * m.mu * col[2],
-                ];
+                b[0][2 * a + c] = f[c][0] * dn[0];
+                b[1][2 * a + c] = f[c][1] * dn[1];
+                b[2][2 * a + c] = f[c][0] * dn[1] + f[c][1] * dn[0];
             }
         }
+        let mut db = [[0.0; 18]; 3];
+        for c in 0..18 {
+            db[0][c] = w * (l2m * b[0][c] + l * b[1][c]);
+            db[1][c] = w * (l * b[0][c] + l2m * b[1][c]);
+            db[2][c] = w * m.mu * b[2][c];
+        }
+        // Material part Bᵀ D B, upper triangle (c >= r) only; contiguous rows.
+        for r in 0..18 {
+            let (b0, b1, b2) = (b[0][r], b[1][r], b[2][r]);
+            let row = &mut k[r * 18..r * 18 + 18];
+            for c in r..18 {
+                row[c] += b0 * db[0][c] + b1 * db[1][c] + b2 * db[2][c];
+            }
+        }
+        // Geometric part (∇N_aᵀ S ∇N_b) I, upper triangle.
         for a in 0..9 {
             let ga = grad[a];
             let sa = [
@@ -237,31 +276,17 @@ pub fn internal(
                 w * (s[2] * ga[0] + s[1] * ga[1]),
             ];
             for bb in a..9 {
-                let gb = grad[bb];
-                let geo_term = sa[0] * gb[0] + sa[1] * gb[1];
-                for ci in 0..2 {
-                    let ba = &b[a][ci];
-                    for ck in 0..2 {
-                        let d = &db[bb][ck];
-                        let mut v = ba[0] * d[0] + ba[1] * d[1] + ba[2] * d[2];
-                        if ci == ck {
-                            v += geo_term;
-                        }
-                        k[(2 * a + ci) * 18 + 2 * bb + ck] += v;
-                    }
-                }
+                let v = sa[0] * grad[bb][0] + sa[1] * grad[bb][1];
+                k[(2 * a) * 18 + 2 * bb] += v;
+                k[(2 * a + 1) * 18 + 2 * bb + 1] += v;
             }
         }
     }
     if let Some(k) = ke {
-        // Mirror the upper block triangle (the tangent of a hyperelastic solid is symmetric).
-        for a in 0..9 {
-            for bb in (a + 1)..9 {
-                for ci in 0..2 {
-                    for ck in 0..2 {
-                        k[(2 * bb + ck) * 18 + 2 * a + ci] = k[(2 * a + ci) * 18 + 2 * bb + ck];
-                    }
-                }
+        // The tangent of a hyperelastic solid is symmetric: mirror the upper triangle.
+        for r in 1..18 {
+            for c in 0..r {
+                k[r * 18 + c] = k[c * 18 + r];
             }
         }
     }

@@ -194,6 +194,7 @@ pub struct Solid {
     jacobian: Vec<f64>,
     linear: LinearSolver,
     held: Vec<bool>,
+    held_entries: Vec<usize>,
     body_force: Vec<f64>,
     tractions: Vec<TractionLoad>,
     interface_nodes: Vec<usize>,
@@ -318,6 +319,7 @@ impl Solid {
             geometry,
             jacobian: vec![0.0; pattern.nnz()],
             linear: LinearSolver::new(),
+            held_entries: pattern.held_entries(&held),
             held,
             body_force,
             tractions,
@@ -691,7 +693,8 @@ impl Solid {
             for (j, m) in self.jacobian.iter_mut().zip(&self.mass) {
                 *j = c_mass * m + (1.0 - alpha_f) * *j;
             }
-            self.pattern.apply_held(&mut self.jacobian, &self.held);
+            self.pattern
+                .apply_held_at(&mut self.jacobian, &self.held_entries, &self.held);
             let lin_err = |e: crate::sparse::FactorError| SolidError::Linear {
                 step,
                 time: t1,
@@ -712,7 +715,7 @@ impl Solid {
                 .zip(&u0)
                 .map(|(a, b)| (a - b).powi(2))
                 .sum::<f64>();
-            if inc <= tol * moved.sqrt() {
+            if remaining_error(&increments) <= tol * moved.sqrt() {
                 // The residual of a thin sheet has a round-off floor (stiff membrane next to
                 // soft bending); an update this small means the iterate is converged.
                 accel(&u1, &mut a1);
@@ -813,7 +816,8 @@ impl Solid {
             if iterations >= self.cfg.newton_max_iterations {
                 return Err(fail("no convergence"));
             }
-            self.pattern.apply_held(&mut self.jacobian, &self.held);
+            self.pattern
+                .apply_held_at(&mut self.jacobian, &self.held_entries, &self.held);
             let lin_err = |e: crate::sparse::FactorError| SolidError::Linear {
                 step,
                 time: load_factor,
@@ -842,7 +846,7 @@ impl Solid {
                     "increment {inc:.3e}"
                 );
             }
-            if inc <= tol * moved.sqrt() {
+            if remaining_error(&increments) <= tol * moved.sqrt() {
                 break;
             }
         }
@@ -935,6 +939,17 @@ impl Solid {
     /// The pattern of the global matrices.
     pub fn pattern(&self) -> &Pattern {
         &self.pattern
+    }
+}
+
+/// Estimated displacement error left after the last Newton update: |δu_k| · min(1, q) with
+/// the observed contraction q = |δu_k|/|δu_{k−1}| (for quadratic convergence the true error,
+/// ≈ |δu_k| q², is smaller still).
+fn remaining_error(increments: &[f64]) -> f64 {
+    match increments {
+        [] => f64::INFINITY,
+        [only] => *only,
+        [.., prev, last] => last * (last / prev).min(1.0),
     }
 }
 

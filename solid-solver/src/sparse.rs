@@ -7,10 +7,16 @@
 //! their entries in the pattern (so the pattern never changes) but get a zero row and column
 //! and a unit diagonal.
 
+use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::{Llt, Lu, SymbolicLlt, SymbolicLu};
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
-use faer::{MatMut, Side};
+use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::linalg::cholesky::{
+    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
+    factorize_symbolic_cholesky,
+};
+use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par, Side};
 
 /// Column-compressed pattern of the global matrix.
 #[derive(Debug, Clone)]
@@ -22,6 +28,8 @@ pub struct Pattern {
     pub scatter: Vec<[usize; 324]>,
     /// Value index of each diagonal entry.
     pub diag: Vec<usize>,
+    /// The same structure as faer's owned symbolic matrix (checked once, here).
+    sym: SymbolicSparseColMat<usize>,
 }
 
 impl Pattern {
@@ -72,13 +80,27 @@ impl Pattern {
             })
             .collect();
         let diag = (0..n).map(|d| find(d, d)).collect();
+        let sym = SymbolicSparseColMat::new_checked(n, n, col_ptr.clone(), None, row_idx.clone());
         Pattern {
             n,
             col_ptr,
             row_idx,
             scatter,
             diag,
+            sym,
         }
+    }
+
+    /// max |row − column| over the entries.
+    pub fn half_bandwidth(&self) -> usize {
+        (0..self.n)
+            .flat_map(|c| {
+                self.row_idx[self.col_ptr[c]..self.col_ptr[c + 1]]
+                    .iter()
+                    .map(move |&r| r.abs_diff(c))
+            })
+            .max()
+            .unwrap_or(0)
     }
 
     pub fn nnz(&self) -> usize {
@@ -92,6 +114,31 @@ impl Pattern {
             let xc = x[c];
             for k in self.col_ptr[c]..self.col_ptr[c + 1] {
                 y[self.row_idx[k]] += val[k] * xc;
+            }
+        }
+    }
+
+    /// Value indices of the entries in the rows or columns of held DOFs.
+    pub fn held_entries(&self, held: &[bool]) -> Vec<usize> {
+        let mut out = Vec::new();
+        for c in 0..self.n {
+            for k in self.col_ptr[c]..self.col_ptr[c + 1] {
+                if held[c] || held[self.row_idx[k]] {
+                    out.push(k);
+                }
+            }
+        }
+        out
+    }
+
+    /// [`Pattern::apply_held`] with the entries from [`Pattern::held_entries`] (no search).
+    pub fn apply_held_at(&self, val: &mut [f64], entries: &[usize], held: &[bool]) {
+        for &k in entries {
+            val[k] = 0.0;
+        }
+        for (d, &h) in held.iter().enumerate() {
+            if h {
+                val[self.diag[d]] = 1.0;
             }
         }
     }
@@ -113,7 +160,7 @@ impl Pattern {
     }
 
     fn symbolic(&self) -> SymbolicSparseColMatRef<'_, usize> {
-        SymbolicSparseColMatRef::new_checked(self.n, self.n, &self.col_ptr, None, &self.row_idx)
+        self.sym.as_ref()
     }
 }
 
@@ -122,8 +169,76 @@ impl Pattern {
 #[error("sparse factorization failed: {0}")]
 pub struct FactorError(pub String);
 
+/// Cholesky with the symbolic analysis, the factor's storage and the work space kept from one
+/// factorization to the next (no allocation per Newton iteration).
+struct Cholesky {
+    symbolic: SymbolicCholesky<usize>,
+    values: Vec<f64>,
+    work: MemBuffer,
+    solve_work: MemBuffer,
+}
+
+impl Cholesky {
+    fn new(pattern: &Pattern) -> Result<Self, FactorError> {
+        let sym = pattern.symbolic();
+        let params = CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
+            ..Default::default()
+        };
+        // The mesh numbers nodes across the short direction first, which makes the matrix
+        // banded; a narrow band is factorized in its own order (no fill-reducing permutation,
+        // whose cost per factorization is then saved), a wide one with AMD.
+        let ordering = if pattern.half_bandwidth() <= 96 {
+            SymmetricOrdering::Identity
+        } else {
+            SymmetricOrdering::Amd
+        };
+        let symbolic = factorize_symbolic_cholesky(sym, Side::Lower, ordering, params)
+            .map_err(|e| FactorError(format!("{e:?}")))?;
+        let values = vec![0.0; symbolic.len_val()];
+        let work = MemBuffer::try_new(
+            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+        )
+        .map_err(|e| FactorError(format!("{e:?}")))?;
+        let solve_work = MemBuffer::try_new(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq))
+            .map_err(|e| FactorError(format!("{e:?}")))?;
+        Ok(Cholesky {
+            symbolic,
+            values,
+            work,
+            solve_work,
+        })
+    }
+
+    fn factorize(&mut self, pattern: &Pattern, val: &[f64]) -> bool {
+        let mat = SparseColMatRef::new(pattern.symbolic(), val);
+        self.symbolic
+            .factorize_numeric_llt::<f64>(
+                &mut self.values,
+                mat,
+                Side::Lower,
+                Default::default(),
+                Par::Seq,
+                MemStack::new(&mut self.work),
+                Default::default(),
+            )
+            .is_ok()
+    }
+
+    fn solve(&mut self, b: &mut [f64]) {
+        let n = b.len();
+        let rhs = MatMut::from_column_major_slice_mut(b, n, 1);
+        LltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
+            Conj::No,
+            rhs,
+            Par::Seq,
+            MemStack::new(&mut self.solve_work),
+        );
+    }
+}
+
 enum Factor {
-    Llt(Llt<usize, f64>),
+    Llt,
     Lu(Box<Lu<usize, f64>>),
 }
 
@@ -134,7 +249,7 @@ enum Factor {
 /// static ramp). The symbolic analysis (fill-reducing ordering, elimination tree) is done once
 /// per kind and reused for every numeric factorization.
 pub struct LinearSolver {
-    llt: Option<SymbolicLlt<usize>>,
+    llt: Option<Cholesky>,
     lu: Option<SymbolicLu<usize>>,
     factor: Option<Factor>,
     use_lu: bool,
@@ -157,19 +272,16 @@ impl LinearSolver {
         let mat = SparseColMatRef::new(sym, val);
         if !self.use_lu {
             if self.llt.is_none() {
-                self.llt = Some(SymbolicLlt::try_new(sym, Side::Lower).map_err(|e| err(&e))?);
+                self.llt = Some(Cholesky::new(pattern)?);
             }
-            if let Some(s) = &self.llt {
-                match Llt::try_new_with_symbolic(s.clone(), mat, Side::Lower) {
-                    Ok(f) => {
-                        self.factor = Some(Factor::Llt(f));
-                        return Ok(());
-                    }
-                    Err(e) => {
-                        tracing::debug!("Cholesky failed ({e:?}); switching to LU");
-                        self.use_lu = true;
-                    }
+            if let Some(c) = &mut self.llt {
+                if c.factorize(pattern, val) {
+                    self.factor = Some(Factor::Llt);
+                    return Ok(());
                 }
+                tracing::debug!("Cholesky failed (not positive definite); switching to LU");
+                self.use_lu = true;
+                self.factor = None;
             }
         }
         if self.lu.is_none() {
@@ -184,13 +296,14 @@ impl LinearSolver {
     }
 
     /// Solves A x = b in place with the last factorization.
-    pub fn solve(&self, b: &mut [f64]) -> Result<(), FactorError> {
-        let n = b.len();
-        let rhs = MatMut::from_column_major_slice_mut(b, n, 1);
-        match &self.factor {
-            Some(Factor::Llt(f)) => f.solve_in_place(rhs),
-            Some(Factor::Lu(f)) => f.solve_in_place(rhs),
-            None => return Err(FactorError("solve before factorize".into())),
+    pub fn solve(&mut self, b: &mut [f64]) -> Result<(), FactorError> {
+        match (&self.factor, &mut self.llt) {
+            (Some(Factor::Llt), Some(c)) => c.solve(b),
+            (Some(Factor::Lu(f)), _) => {
+                let n = b.len();
+                f.solve_in_place(MatMut::from_column_major_slice_mut(b, n, 1));
+            }
+            _ => return Err(FactorError("solve before factorize".into())),
         }
         Ok(())
     }
