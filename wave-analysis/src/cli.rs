@@ -277,12 +277,13 @@ pub fn analyse(
         println!("  wrote {}", dest.display());
         results.push(r);
     }
-    if runs.len() > 1 {
-        let out = out.unwrap_or_else(|| {
-            runs[0]
+    if !runs.is_empty() {
+        let out = out.unwrap_or_else(|| match runs {
+            [one] => one.join("analysis"),
+            _ => runs[0]
                 .parent()
                 .unwrap_or(Path::new("."))
-                .join("analysis-summary")
+                .join("analysis-summary"),
         });
         summary_plots(&results, &configs, &out)?;
         crate::signal::write_csv(
@@ -331,6 +332,11 @@ pub fn verify(out: &Path, quick: bool) -> Result<(), String> {
     let fig_dir = PathBuf::from(format!("{}_figures", stem.display()));
     let mut conv = String::from("case,N,R,T\n");
     let mut summary: Vec<CaseSummary> = Vec::new();
+    let mut conv_fig = Figure::new(
+        "Mode convergence: change of R between N/2 and N",
+        "log10 N (evanescent modes)",
+        "log10 |R(N) - R(N/2)| (–)",
+    );
     for c in table1() {
         let p = c.problem();
         let conv_result = solve(&p, None, quick)?;
@@ -338,6 +344,21 @@ pub fn verify(out: &Path, quick: bool) -> Result<(), String> {
         let name = c.name();
         for (n, r, t) in &conv_result.history {
             conv.push_str(&format!("{name},{n},{r},{t}\n"));
+        }
+        if [1, 10, 19].contains(&c.number) {
+            let h = &conv_result.history;
+            conv_fig = conv_fig.with(Series::new(
+                &name,
+                h.windows(2)
+                    .map(|w| {
+                        (
+                            (w[1].0 as f64).log10(),
+                            (w[1].1 - w[0].1).abs().max(1e-16).log10(),
+                        )
+                    })
+                    .collect(),
+                Style::LinePoints,
+            ));
         }
         println!(
             "{name}: R = {:.8}, T = {:.8}, |R+T-1| = {:.1e}, λ_open = {:.5} m (Table 1: {} m), λ_plate = {:.5} m, N = {} (last change {:.1e})",
@@ -409,6 +430,7 @@ pub fn verify(out: &Path, quick: bool) -> Result<(), String> {
         ));
     }
     std::fs::write(format!("{}_convergence.csv", stem.display()), conv).map_err(io)?;
+    conv_fig.save(&fig_dir.join("modes_convergence.png"))?;
     let pts = |f: &dyn Fn(&CaseSummary) -> f64| -> Vec<(f64, f64)> {
         summary.iter().map(|s| (s.0, f(s))).collect()
     };

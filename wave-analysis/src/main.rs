@@ -62,7 +62,8 @@ enum Cmd {
     /// Analyse finished run folders (gauges.csv, ice_points.csv, overwash.csv,
     /// analysis.toml; see the library documentation of `wave_analysis::run`).
     Analyse {
-        /// Run folders; with more than one, also R, T vs λ/L and overwash vs H plots.
+        /// Run folders; results go to <run>/analysis/, and R, T vs λ/L and overwash vs H
+        /// over all the runs to --out.
         #[arg(required = true)]
         runs: Vec<PathBuf>,
         /// Analysis configuration instead of <run>/analysis.toml.
@@ -71,7 +72,8 @@ enum Cmd {
         /// Where E_incident comes from (default: the configuration's `incident`, else run).
         #[arg(long, value_enum)]
         incident: Option<Incident>,
-        /// Folder for the summary plots of several runs (default: <first run>/../analysis-summary).
+        /// Folder for the plots over all runs (default: <run>/analysis for one run,
+        /// <first run>/../analysis-summary for several).
         #[arg(long)]
         out: Option<PathBuf>,
     },
