@@ -1,7 +1,11 @@
-//! `solid-solver`: standalone runs, verification and benchmark of the St. Venant–Kirchhoff
-//! solid (paper section 2.4).
+//! `solid-solver`: standalone runs, verification, benchmark, and the solid participant of a
+//! coupled run (paper section 2.4).
 use clap::{Parser, Subcommand};
-use std::path::PathBuf;
+use ipc_schema::participant::{self, Participant, Window};
+use ipc_schema::{InterfaceGeometry, Role};
+use solid_solver::output::Output;
+use solid_solver::{Solid, State};
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// St. Venant-Kirchhoff total-Lagrangian solid solver for the floating ice sheet.
@@ -33,6 +37,15 @@ enum Cmd {
         /// Folder of the case files (holds verify/csm1, verify/csm3).
         #[arg(long)]
         cases: Option<PathBuf>,
+    },
+    /// Take part in a coupled run as the solid (started by `fsi run`, which sets the run id).
+    #[command(alias = "participate")]
+    Couple {
+        /// Case folder holding case.toml (its [solid] section).
+        case_dir: PathBuf,
+        /// Run folder: points.csv, energy.csv, solid_*.vtu, solid.pvd.
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Time one implicit step of the 100 x 4 ice mesh and write a JSON object.
     Bench {
@@ -90,6 +103,12 @@ fn run(cli: Cli) -> Result<(), BoxError> {
                 );
             }
         }
+        Cmd::Couple { case_dir, out } => {
+            let cfg = solid_solver::run::read_case(&case_dir)?;
+            let link = ipc_schema::Link::from_env()?;
+            let mut p = SolidParticipant::new(cfg, &out)?;
+            participant::run(&mut p, &link)?;
+        }
         Cmd::Bench { out, warmup, steps } => {
             let r = solid_solver::bench::run(warmup, steps)?;
             println!(
@@ -116,5 +135,132 @@ fn main() -> ExitCode {
             eprintln!("solid-solver: error: {e}");
             ExitCode::FAILURE
         }
+    }
+}
+
+/// The solid as a coupled-run participant: input = nodal forces at the interface nodes
+/// (2 per node), output = `[d | v]` at the interface nodes (2 + 2 per node).
+///
+/// The first time window starts in equilibrium with its interface forces: its start-of-step
+/// acceleration is recomputed from them (a sheet floating at rest does not start by falling).
+struct SolidParticipant {
+    solid: Solid,
+    geometry: InterfaceGeometry,
+    checkpoint: State,
+    output: Output,
+    vtk_interval: f64,
+    next_vtk: f64,
+}
+
+impl SolidParticipant {
+    fn new(cfg: solid_solver::SolidConfig, out: &Path) -> Result<Self, BoxError> {
+        let vtk_interval = cfg.vtk_interval;
+        let solid = Solid::new(cfg)?;
+        let g = solid.interface();
+        let geometry = InterfaceGeometry {
+            points: g.points.clone(),
+            segments: g.segments.iter().map(|s| s.to_vec()).collect(),
+            normals: g.normals.clone(),
+            segment_patch: g.patch.clone(),
+            patches: g.patches.clone(),
+        };
+        geometry.validate()?;
+        let output = Output::create(out, &solid)?;
+        Ok(SolidParticipant {
+            checkpoint: solid.save_state(),
+            solid,
+            geometry,
+            output,
+            vtk_interval,
+            next_vtk: vtk_interval,
+        })
+    }
+
+    fn write_interface(&self, out: &mut [f64]) {
+        let d = self.solid.interface_displacement();
+        let v = self.solid.interface_velocity();
+        let n = d.len();
+        out[..n].copy_from_slice(&d);
+        out[n..2 * n].copy_from_slice(&v);
+    }
+}
+
+impl Participant for SolidParticipant {
+    fn role(&self) -> Role {
+        Role::Solid
+    }
+    fn name(&self) -> String {
+        "solid-solver".into()
+    }
+    fn interface(&self) -> InterfaceGeometry {
+        self.geometry.clone()
+    }
+    fn initialize(&mut self, window: &Window, output: &mut [f64]) -> Result<(), BoxError> {
+        tracing::info!(
+            nodes = self.solid.mesh().n_nodes(),
+            dofs = self.solid.n_dofs(),
+            interface_points = self.geometry.points.len(),
+            dt = window.dt,
+            "solid participant ready"
+        );
+        let s = self.solid.save_state();
+        self.output.history(&mut self.solid, &s)?;
+        self.output.vtk(&self.solid, &s)?;
+        self.write_interface(output);
+        Ok(())
+    }
+    fn write_checkpoint(&mut self, _window: &Window) -> Result<(), BoxError> {
+        self.checkpoint = self.solid.save_state();
+        Ok(())
+    }
+    fn restore_checkpoint(&mut self, _window: &Window) -> Result<(), BoxError> {
+        self.solid.restore_state(&self.checkpoint)?;
+        Ok(())
+    }
+    fn solve(
+        &mut self,
+        window: &Window,
+        input: &[f64],
+        output: &mut [f64],
+    ) -> Result<(), BoxError> {
+        let t = self.solid.state().time;
+        if (t - window.time).abs() > 1e-9 * window.dt.max(1e-300) {
+            tracing::warn!(
+                "solid time {t} differs from the window start {}",
+                window.time
+            );
+        }
+        self.solid.set_interface_nodal_forces(input)?;
+        if window.step == 0 {
+            self.solid.reset_acceleration()?;
+        }
+        let rep = self.solid.solve_step(window.dt)?;
+        tracing::debug!(
+            step = window.step,
+            iteration = window.iteration,
+            newton = rep.iterations,
+            "solid solve"
+        );
+        self.write_interface(output);
+        Ok(())
+    }
+    fn advance(&mut self, _window: &Window) -> Result<(), BoxError> {
+        if !self.solid.advance() {
+            return Err("advance without a solved time window".into());
+        }
+        let s = self.solid.save_state();
+        self.output.history(&mut self.solid, &s)?;
+        if self.vtk_interval > 0.0 && s.time >= self.next_vtk * (1.0 - 1e-9) {
+            self.output.vtk(&self.solid, &s)?;
+            while self.next_vtk <= s.time * (1.0 + 1e-9) {
+                self.next_vtk += self.vtk_interval;
+            }
+        }
+        Ok(())
+    }
+    fn finalize(&mut self) -> Result<(), BoxError> {
+        let s = self.solid.save_state();
+        self.output.vtk(&self.solid, &s)?;
+        Ok(())
     }
 }
