@@ -1,1 +1,589 @@
-//! Supervision of the three participant processes started by `fsi run`.
+//! Supervision of the three processes of a coupled run (`fsi run [CASE]`).
+//!
+//! * creates `results/<case>/<run-id>/`, copies the case folder into `case/` there, and
+//!   starts fluid, solid and coupler (the executables the case names) with `FSI_RUN_ID` set;
+//! * writes each one's stdout and stderr to `<name>.log`, echoes them prefixed `[name]`, and
+//!   turns the coupler's `progress ...` lines into a status line (simulated time, dt,
+//!   coupling iterations, estimated time left);
+//! * stops everything on Ctrl-C / SIGTERM or as soon as one process fails, and names the one
+//!   that failed;
+//! * leaves no orphan: every child is in its own process group (a Ctrl-C at the terminal
+//!   reaches only the supervisor, which then tears down in order), gets `SIGKILL` when the
+//!   supervisor dies (`PR_SET_PDEATHSIG`), and is killed and reaped on drop;
+//! * removes the run's shared memory at the end.
+
+use crate::config::{CouplingConfig, expand_args, resolve_executable};
+use ipc_schema::Link;
+use std::io::{BufRead, IsTerminal, Write};
+use std::os::unix::process::{CommandExt, ExitStatusExt};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicI32, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// Why `fsi run` failed; the text is the user's last line.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Case(#[from] ipc_schema::case::CaseError),
+    #[error("{0}")]
+    Setup(String),
+    #[error("{who} failed: {reason}")]
+    Failed { who: String, reason: String },
+    #[error("interrupted by {0}; all processes stopped")]
+    Interrupted(&'static str),
+}
+
+/// Last signal received (0 = none), set by the handler.
+static SIGNAL: AtomicI32 = AtomicI32::new(0);
+
+extern "C" fn on_signal(sig: libc::c_int) {
+    SIGNAL.store(sig, Ordering::SeqCst);
+}
+
+fn install_signal_handlers() {
+    let handler = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
+    // SAFETY: the handler only stores into an atomic, which is async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, handler);
+        libc::signal(libc::SIGTERM, handler);
+        libc::signal(libc::SIGHUP, handler);
+    }
+}
+
+/// One supervised child.
+struct Supervised {
+    name: &'static str,
+    child: Child,
+    status: Option<ExitStatus>,
+    /// Its last line containing "error", for the final message.
+    last_error: Arc<Mutex<Option<String>>>,
+    /// We sent it a signal (so its death by signal is not its fault).
+    stopped_by_us: bool,
+    readers: Vec<std::thread::JoinHandle<()>>,
+}
+
+impl Supervised {
+    fn poll(&mut self) -> Option<ExitStatus> {
+        if self.status.is_none() {
+            self.status = self.child.try_wait().ok().flatten();
+        }
+        self.status
+    }
+
+    fn signal(&mut self, sig: libc::c_int) {
+        if self.poll().is_none() {
+            self.stopped_by_us = true;
+            // SAFETY: plain kill(2) on our own child's pid (not yet reaped, so not reused).
+            unsafe {
+                libc::kill(self.child.id() as libc::pid_t, sig);
+            }
+        }
+    }
+
+    fn pid(&self) -> u32 {
+        self.child.id()
+    }
+}
+
+impl Drop for Supervised {
+    fn drop(&mut self) {
+        if self.poll().is_none() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+        for r in self.readers.drain(..) {
+            let _ = r.join();
+        }
+    }
+}
+
+fn describe(status: ExitStatus) -> String {
+    match (status.code(), status.signal()) {
+        (Some(c), _) => format!("exit status {c}"),
+        (None, Some(9)) => "killed by SIGKILL (signal 9)".into(),
+        (None, Some(s)) => format!("killed by signal {s}"),
+        _ => status.to_string(),
+    }
+}
+
+/// The status line shown while the run goes on.
+#[derive(Debug, Default, Clone)]
+struct Progress {
+    line: Option<String>,
+}
+
+/// Parses a coupler progress line (`progress time=.. end=.. dt=.. step=.. windows=..
+/// iterations=.. converged=.. elapsed=.. remaining=..`) into the status text.
+pub fn format_progress(line: &str) -> Option<String> {
+    let rest = line.strip_prefix("progress ")?;
+    let get = |key: &str| {
+        rest.split_whitespace()
+            .find_map(|kv| kv.strip_prefix(key)?.strip_prefix('='))
+    };
+    let num = |key: &str| get(key).and_then(|v| v.parse::<f64>().ok());
+    let (t, end, remaining) = (num("time")?, num("end")?, num("remaining")?);
+    Some(format!(
+        "t = {t:.4} / {end:.4} s ({:.0} %)  dt = {}  window {}/{}  coupling iterations {}{}  about {} left",
+        100.0 * t / end.max(f64::MIN_POSITIVE),
+        get("dt")?,
+        get("step")?,
+        get("windows")?,
+        get("iterations")?,
+        if get("converged") == Some("0") {
+            " (not converged)"
+        } else {
+            ""
+        },
+        human(remaining)
+    ))
+}
+
+fn human(secs: f64) -> String {
+    if !secs.is_finite() {
+        return "?".into();
+    }
+    let s = secs.round() as u64;
+    if s >= 3600 {
+        format!("{}h{:02}m", s / 3600, (s % 3600) / 60)
+    } else if s >= 60 {
+        format!("{}m{:02}s", s / 60, s % 60)
+    } else {
+        format!("{s}s")
+    }
+}
+
+/// Where output goes: log files, the terminal, the status line.
+struct Console {
+    tty: bool,
+    progress: Mutex<(Progress, Instant)>,
+}
+
+impl Console {
+    fn line(&self, name: &str, text: &str) {
+        let mut err = std::io::stderr().lock();
+        if self.tty {
+            let _ = write!(err, "\r\x1b[2K");
+        }
+        let _ = writeln!(err, "[{name}] {text}");
+        if self.tty
+            && let Ok(p) = self.progress.lock()
+            && let Some(l) = &p.0.line
+        {
+            let _ = write!(err, "{l}");
+        }
+        let _ = err.flush();
+    }
+
+    fn progress(&self, status: String) {
+        let Ok(mut p) = self.progress.lock() else {
+            return;
+        };
+        let mut err = std::io::stderr().lock();
+        if self.tty {
+            let _ = write!(err, "\r\x1b[2K{status}");
+        } else if p.1.elapsed() >= Duration::from_secs(5) {
+            // Not a terminal: one status line every few seconds.
+            let _ = writeln!(err, "[fsi] {status}");
+            p.1 = Instant::now();
+        }
+        let _ = err.flush();
+        p.0.line = Some(status);
+    }
+
+    fn finish(&self) {
+        if self.tty {
+            let _ = writeln!(std::io::stderr());
+        }
+    }
+}
+
+/// Copies the regular files and folders of `from` into `to` (the case as run).
+fn copy_dir(from: &Path, to: &Path) -> std::io::Result<()> {
+    std::fs::create_dir_all(to)?;
+    for e in std::fs::read_dir(from)? {
+        let e = e?;
+        let ty = e.file_type()?;
+        let target = to.join(e.file_name());
+        if ty.is_dir() {
+            copy_dir(&e.path(), &target)?;
+        } else if ty.is_file() {
+            std::fs::copy(e.path(), target)?;
+        }
+    }
+    Ok(())
+}
+
+/// `results/<case>/<run-id>/`: the case's path below `cases/` when it is there
+/// (`cases/test/dummy` → `test/dummy`), else its folder name.
+pub fn run_folder(results: &Path, case_dir: &Path, run_id: &str) -> PathBuf {
+    let canon = case_dir
+        .canonicalize()
+        .unwrap_or_else(|_| case_dir.to_path_buf());
+    let comps: Vec<String> = canon
+        .components()
+        .map(|c| c.as_os_str().to_string_lossy().to_string())
+        .collect();
+    let name = match comps.iter().rposition(|c| c == "cases") {
+        Some(i) if i + 1 < comps.len() => comps[i + 1..].join("/"),
+        _ => comps.last().cloned().unwrap_or_else(|| "case".into()),
+    };
+    results.join(name).join(run_id)
+}
+
+/// Options of [`run`].
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Case folder (holding case.toml).
+    pub case_dir: PathBuf,
+    /// Results root (`results`).
+    pub results: PathBuf,
+    /// Folder of the executables named by bare names (the folder of `fsi`).
+    pub exe_dir: PathBuf,
+}
+
+/// Runs one coupled case under supervision; returns the run folder.
+pub fn run(options: &RunOptions) -> Result<PathBuf, RunError> {
+    let case_dir = &options.case_dir;
+    let case_file = case_dir.join("case.toml");
+    let config = CouplingConfig::read(&case_file)?;
+    let run_id = Link::new_run_id();
+    let link = Link::new(&run_id).map_err(|e| RunError::Setup(e.to_string()))?;
+    let run_dir = run_folder(&options.results, case_dir, &run_id);
+    let case_copy = run_dir.join("case");
+    copy_dir(case_dir, &case_copy).map_err(|e| {
+        RunError::Setup(format!(
+            "cannot copy the case into {}: {e}",
+            case_copy.display()
+        ))
+    })?;
+    install_signal_handlers();
+    let console = Arc::new(Console {
+        tty: std::io::stderr().is_terminal(),
+        progress: Mutex::new((Progress::default(), Instant::now())),
+    });
+    eprintln!(
+        "[fsi] run {run_id}: {} -> {}",
+        case_dir.display(),
+        run_dir.display()
+    );
+
+    let fluid_exe = resolve_executable(&config.fluid, &options.exe_dir, case_dir);
+    let solid_exe = resolve_executable(&config.solid, &options.exe_dir, case_dir);
+    let coupler_exe = options.exe_dir.join("coupler");
+    let coupler_args: Vec<String> = vec![
+        "run".into(),
+        case_copy.display().to_string(),
+        "--out".into(),
+        run_dir.display().to_string(),
+    ];
+    let plan = [
+        (
+            "fluid",
+            fluid_exe,
+            expand_args(&config.fluid_args, &case_copy, &run_dir),
+        ),
+        (
+            "solid",
+            solid_exe,
+            expand_args(&config.solid_args, &case_copy, &run_dir),
+        ),
+        ("coupler", coupler_exe, coupler_args),
+    ];
+    let mut procs: Vec<Supervised> = Vec::new();
+    for (name, exe, args) in plan {
+        match spawn(name, &exe, &args, &run_id, &run_dir, &console) {
+            Ok(p) => procs.push(p),
+            Err(e) => {
+                drop(procs);
+                link.remove_resources();
+                return Err(RunError::Setup(e));
+            }
+        }
+    }
+    let pids: serde_json::Map<String, serde_json::Value> = procs
+        .iter()
+        .map(|p| (p.name.to_string(), p.pid().into()))
+        .collect();
+    let _ = ipc_schema::report::write_json(&run_dir.join("processes.json"), &pids);
+
+    let outcome = watch(&mut procs);
+    console.finish();
+    // Reap everything and let the log readers drain before the summary.
+    let statuses: Vec<(&str, Option<ExitStatus>, bool, Option<String>)> = procs
+        .iter_mut()
+        .map(|p| {
+            let s = p.poll();
+            let e = p.last_error.lock().ok().and_then(|e| e.clone());
+            (p.name, s, p.stopped_by_us, e)
+        })
+        .collect();
+    drop(procs);
+    link.remove_resources();
+    match outcome {
+        Outcome::Success => {
+            eprintln!(
+                "[fsi] run {run_id} finished; results in {}",
+                run_dir.display()
+            );
+            Ok(run_dir)
+        }
+        Outcome::Interrupted(sig) => Err(RunError::Interrupted(sig)),
+        Outcome::Failed => Err(blame(&statuses)),
+    }
+}
+
+enum Outcome {
+    Success,
+    Failed,
+    Interrupted(&'static str),
+}
+
+/// Who is to blame: a process killed by a signal we did not send; else a participant that
+/// failed by itself (not merely stopped because of another); else the coupler.
+fn blame(statuses: &[(&str, Option<ExitStatus>, bool, Option<String>)]) -> RunError {
+    let failed = |s: &Option<ExitStatus>| s.is_some_and(|s| !s.success());
+    let by_signal = statuses
+        .iter()
+        .find(|(_, s, ours, _)| !ours && s.is_some_and(|s| s.signal().is_some()));
+    let own_failure = statuses.iter().find(|(name, s, ours, e)| {
+        *name != "coupler"
+            && !ours
+            && failed(s)
+            && !e
+                .as_deref()
+                .is_some_and(|e| e.contains("coupler died") || e.contains("stopped by the coupler"))
+    });
+    let coupler = statuses
+        .iter()
+        .find(|(name, s, _, _)| *name == "coupler" && failed(s));
+    let pick = by_signal
+        .or(own_failure)
+        .or(coupler)
+        .or(statuses.iter().find(|(_, s, _, _)| failed(s)));
+    match pick {
+        Some((name, s, _, e)) => RunError::Failed {
+            who: name.to_string(),
+            reason: match (s, e) {
+                (Some(s), Some(e)) if s.signal().is_none() => format!("{}: {e}", describe(*s)),
+                (Some(s), _) => describe(*s),
+                (None, _) => "did not exit".into(),
+            },
+        },
+        None => RunError::Failed {
+            who: "a participant".into(),
+            reason: "exited early".into(),
+        },
+    }
+}
+
+/// Polls the children until all are done, one fails, or a signal comes; then tears down.
+fn watch(procs: &mut [Supervised]) -> Outcome {
+    loop {
+        let sig = SIGNAL.load(Ordering::SeqCst);
+        if sig != 0 {
+            teardown(procs, Duration::from_millis(0));
+            return Outcome::Interrupted(match sig {
+                libc::SIGINT => "Ctrl-C (SIGINT)",
+                libc::SIGTERM => "SIGTERM",
+                _ => "a signal",
+            });
+        }
+        let mut all_done = true;
+        for p in procs.iter_mut() {
+            match p.poll() {
+                Some(s) if !s.success() => {
+                    // The others notice within a fraction of a second (dead-peer checks);
+                    // give them that before signals.
+                    teardown(procs, Duration::from_secs(3));
+                    return Outcome::Failed;
+                }
+                Some(_) => {}
+                None => all_done = false,
+            }
+        }
+        if all_done {
+            return Outcome::Success;
+        }
+        // The coupler finished cleanly: the participants follow at once.
+        if procs
+            .iter_mut()
+            .any(|p| p.name == "coupler" && p.poll().is_some())
+        {
+            let t = Instant::now();
+            while t.elapsed() < Duration::from_secs(10)
+                && procs.iter_mut().any(|p| p.poll().is_none())
+            {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            if procs.iter_mut().any(|p| p.poll().is_none()) {
+                teardown(procs, Duration::from_millis(0));
+                return Outcome::Failed;
+            }
+            if procs
+                .iter_mut()
+                .all(|p| p.poll().is_some_and(|s| s.success()))
+            {
+                return Outcome::Success;
+            }
+            return Outcome::Failed;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// Waits up to `grace` for the others to exit by themselves, then SIGTERM, 1 s, SIGKILL.
+fn teardown(procs: &mut [Supervised], grace: Duration) {
+    let wait = |procs: &mut [Supervised], d: Duration| {
+        let t = Instant::now();
+        while t.elapsed() < d && procs.iter_mut().any(|p| p.poll().is_none()) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    };
+    wait(procs, grace);
+    for p in procs.iter_mut() {
+        p.signal(libc::SIGTERM);
+    }
+    wait(procs, Duration::from_secs(1));
+    for p in procs.iter_mut() {
+        if p.poll().is_none() {
+            p.stopped_by_us = true;
+            let _ = p.child.kill();
+            p.status = p.child.wait().ok();
+        }
+    }
+}
+
+fn spawn(
+    name: &'static str,
+    exe: &Path,
+    args: &[String],
+    run_id: &str,
+    run_dir: &Path,
+    console: &Arc<Console>,
+) -> Result<Supervised, String> {
+    if !exe.is_file() {
+        return Err(format!(
+            "the {name} executable {} does not exist (build it, or fix coupling.{name} in the case)",
+            exe.display()
+        ));
+    }
+    let log_path = run_dir.join(format!("{name}.log"));
+    let log = std::fs::File::create(&log_path)
+        .map_err(|e| format!("cannot create {}: {e}", log_path.display()))?;
+    let log = Arc::new(Mutex::new(std::io::BufWriter::new(log)));
+    let mut cmd = Command::new(exe);
+    cmd.args(args)
+        .env(ipc_schema::transport::ENV_RUN_ID, run_id)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        // No colour codes in the log files.
+        .env("NO_COLOR", "1");
+    // SAFETY: only async-signal-safe calls between fork and exec.
+    unsafe {
+        cmd.pre_exec(|| {
+            // Own process group: a terminal Ctrl-C reaches the supervisor only.
+            libc::setpgid(0, 0);
+            // Killed when the supervisor dies, whatever the cause.
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+            Ok(())
+        });
+    }
+    let mut child = cmd
+        .spawn()
+        .map_err(|e| format!("cannot start {name} ({}): {e}", exe.display()))?;
+    let last_error = Arc::new(Mutex::new(None));
+    let mut readers = Vec::new();
+    let pipes: Vec<Box<dyn std::io::Read + Send>> = [
+        child
+            .stdout
+            .take()
+            .map(|s| Box::new(s) as Box<dyn std::io::Read + Send>),
+        child
+            .stderr
+            .take()
+            .map(|s| Box::new(s) as Box<dyn std::io::Read + Send>),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    for pipe in pipes {
+        let (log, console, last_error) = (log.clone(), console.clone(), last_error.clone());
+        readers.push(std::thread::spawn(move || {
+            for line in std::io::BufReader::new(pipe).lines() {
+                let Ok(line) = line else { break };
+                if let Ok(mut f) = log.lock() {
+                    let _ = writeln!(f, "{line}");
+                    let _ = f.flush();
+                }
+                if let Some(status) = format_progress(&line) {
+                    console.progress(status);
+                    continue;
+                }
+                if (line.contains("ERROR")
+                    || line.starts_with("error")
+                    || line.contains(": error:"))
+                    && let Ok(mut e) = last_error.lock()
+                {
+                    *e = Some(strip_log_prefix(&line).to_string());
+                }
+                console.line(name, &line);
+            }
+        }));
+    }
+    Ok(Supervised {
+        name,
+        child,
+        status: None,
+        last_error,
+        stopped_by_us: false,
+        readers,
+    })
+}
+
+/// The message of a log line without timestamp and level.
+fn strip_log_prefix(line: &str) -> &str {
+    for marker in ["ERROR ", "error: "] {
+        if let Some(i) = line.find(marker) {
+            return line[i + marker.len()..].trim();
+        }
+    }
+    line.trim()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn progress_line_is_shown_readably() {
+        let s = format_progress(
+            "progress time=0.120000 end=0.500000 dt=0.01 step=12 windows=50 iterations=5 converged=1 elapsed=1.5 remaining=75.2",
+        )
+        .unwrap();
+        assert_eq!(
+            s,
+            "t = 0.1200 / 0.5000 s (24 %)  dt = 0.01  window 12/50  coupling iterations 5  about 1m15s left"
+        );
+        assert!(format_progress("INFO something").is_none());
+    }
+
+    #[test]
+    fn run_folder_keeps_the_path_below_cases() {
+        let f = run_folder(Path::new("results"), Path::new("/x/cases/test/dummy"), "r1");
+        assert_eq!(f, PathBuf::from("results/test/dummy/r1"));
+        let f = run_folder(Path::new("results"), Path::new("/tmp/mycase"), "r1");
+        assert_eq!(f, PathBuf::from("results/mycase/r1"));
+    }
+
+    #[test]
+    fn error_text_loses_its_log_prefix() {
+        assert_eq!(
+            strip_log_prefix("2026-12-13T09:00:00Z ERROR fluid died (x)"),
+            "fluid died (x)"
+        );
+        assert_eq!(strip_log_prefix("error: bad case"), "bad case");
+    }
+}

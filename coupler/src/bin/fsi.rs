@@ -25,6 +25,12 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
+    /// Run a coupled case as three processes (fluid, solid, coupler) under supervision;
+    /// results in <results>/<case>/<run-id>/.
+    Run {
+        /// Case folder holding case.toml (default: the built-in demo, cases/demo).
+        case: Option<PathBuf>,
+    },
     /// Run the verification cases of one area and write results/verify/<area>.json.
     Verify {
         /// One of: solid, fluid, coupling, theory.
@@ -121,10 +127,43 @@ fn delegate(
     }
 }
 
+/// `fsi run [CASE]`.
+fn run(case: Option<&std::path::Path>, results: &std::path::Path) -> Result<ExitCode, String> {
+    let case_dir = case
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("cases/demo"));
+    let case_dir = if case_dir.is_file() {
+        case_dir.parent().map(PathBuf::from).unwrap_or_default()
+    } else {
+        case_dir
+    };
+    if !case_dir.join("case.toml").is_file() {
+        return Err(format!("{} holds no case.toml", case_dir.display()));
+    }
+    let exe_dir = sibling("fsi")?
+        .parent()
+        .map(PathBuf::from)
+        .ok_or("cannot locate the folder of the fsi executable")?;
+    let options = coupler::supervisor::RunOptions {
+        case_dir,
+        results: results.to_path_buf(),
+        exe_dir,
+    };
+    match coupler::supervisor::run(&options) {
+        Ok(_) => Ok(ExitCode::SUCCESS),
+        Err(e @ coupler::supervisor::RunError::Interrupted(_)) => {
+            eprintln!("fsi: {e}");
+            Ok(ExitCode::from(130))
+        }
+        Err(e) => Err(e.to_string()),
+    }
+}
+
 fn main() -> ExitCode {
     ipc_schema::logging::init();
     let cli = Cli::parse();
     let result = match &cli.command {
+        Cmd::Run { case } => run(case.as_deref(), &cli.results),
         Cmd::Verify { area, args } => delegate("verify", area, args, &cli.results),
         Cmd::Bench { area, args } => delegate("bench", area, args, &cli.results),
         Cmd::Analyse { args } => pass_through("wave-analysis", "analyse", args),
