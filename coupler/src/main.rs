@@ -47,6 +47,12 @@ enum Cmd {
         #[arg(long, default_value_t = 5000)]
         samples: usize,
     },
+    /// The echo participant of `bench` (started by it in a separate process).
+    #[command(hide = true)]
+    BenchEcho {
+        #[arg(long)]
+        points: usize,
+    },
 }
 
 type BoxError = Box<dyn std::error::Error>;
@@ -112,22 +118,27 @@ fn verify(out: &Path) -> Result<(), BoxError> {
 }
 
 fn bench(out: &Path, samples: usize) -> Result<(), BoxError> {
-    let r = time_loop::bench_round_trip(1000, samples)?;
-    tracing::info!(
-        "round trip (header + {} values out, {} back): median {:.1} µs, p90 {:.1} µs, min {:.1} µs",
-        r.values_out,
-        r.values_back,
-        r.median_us,
-        r.p90_us,
-        r.min_us
-    );
+    let exe = std::env::current_exe()?;
+    let p = time_loop::bench_round_trip(1000, samples, time_loop::EchoIn::Process(exe))?;
+    let t = time_loop::bench_round_trip(1000, samples, time_loop::EchoIn::Thread)?;
+    for (what, r) in [("separate process", &p), ("thread of the coupler", &t)] {
+        tracing::info!(
+            "round trip to a {what} (header + {} values out, {} back): median {:.1} µs, p90 {:.1} µs, min {:.1} µs",
+            r.values_out,
+            r.values_back,
+            r.median_us,
+            r.p90_us,
+            r.min_us
+        );
+    }
     let json = serde_json::json!({
-        "round_trip_us_median": r.median_us,
-        "round_trip_us_p90": r.p90_us,
-        "round_trip_us_min": r.min_us,
-        "round_trip_samples": r.samples,
-        "round_trip_values_out": r.values_out,
-        "round_trip_values_back": r.values_back,
+        "round_trip_us_median": p.median_us,
+        "round_trip_us_p90": p.p90_us,
+        "round_trip_us_min": p.min_us,
+        "round_trip_samples": p.samples,
+        "round_trip_values_out": p.values_out,
+        "round_trip_values_back": p.values_back,
+        "round_trip_in_process_us_median": t.median_us,
     });
     write_json(out, &json)?;
     Ok(())
@@ -140,6 +151,9 @@ fn main() -> ExitCode {
         Cmd::Run { case, out, run_id } => run(&case, &out, run_id),
         Cmd::Verify { out, quick: _ } => verify(&out),
         Cmd::Bench { out, samples } => bench(&out, samples),
+        Cmd::BenchEcho { points } => Link::from_env()
+            .and_then(|link| time_loop::run_bench_echo(points, &link))
+            .map_err(Into::into),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -495,23 +495,62 @@ impl ipc_schema::Participant for EchoFluid {
     }
 }
 
+/// Runs the echo participant of [`bench_round_trip`] in this process (the hidden
+/// `coupler bench-echo` subcommand).
+pub fn run_bench_echo(points: usize, link: &Link) -> Result<(), TransportError> {
+    ipc_schema::participant::run(&mut EchoFluid { points }, link)
+}
+
+/// Where the echo participant of [`bench_round_trip`] runs.
+pub enum EchoIn {
+    /// A thread of this process (own node and ports).
+    Thread,
+    /// A separate process: this executable, started as `<exe> bench-echo --points N`.
+    Process(PathBuf),
+}
+
 /// Median round trip of one solve-iteration exchange without a solve: header plus the
 /// displacement and velocity of `points` fluid points (4 values each) to a participant, and
-/// `points` face forces (2 values each) back. The participant runs the real driver in a
-/// thread of this process with its own node; the exchange goes through shared memory and
-/// the event services exactly as between processes.
-pub fn bench_round_trip(points: usize, samples: usize) -> Result<RoundTrip, CouplerError> {
-    let link = Link::new(&format!("bench-{}", std::process::id()))?;
-    struct Cleanup(Link);
+/// `points` face forces (2 values each) back, through shared memory and the event services,
+/// with the participant running the real driver.
+pub fn bench_round_trip(
+    points: usize,
+    samples: usize,
+    echo: EchoIn,
+) -> Result<RoundTrip, CouplerError> {
+    let tag = match echo {
+        EchoIn::Thread => "t",
+        EchoIn::Process(_) => "p",
+    };
+    let link = Link::new(&format!("bench-{}-{tag}", std::process::id()))?;
+    struct Cleanup(Link, Option<std::process::Child>);
     impl Drop for Cleanup {
         fn drop(&mut self) {
+            if let Some(c) = &mut self.1 {
+                let _ = c.kill();
+                let _ = c.wait();
+            }
             self.0.remove_resources();
         }
     }
-    let _cleanup = Cleanup(link.clone());
-    let participant = {
-        let link = link.clone();
-        std::thread::spawn(move || ipc_schema::participant::run(&mut EchoFluid { points }, &link))
+    let mut cleanup = Cleanup(link.clone(), None);
+    let participant = match echo {
+        EchoIn::Thread => {
+            let link = link.clone();
+            Some(std::thread::spawn(move || run_bench_echo(points, &link)))
+        }
+        EchoIn::Process(exe) => {
+            let child = std::process::Command::new(&exe)
+                .args(["bench-echo", "--points", &points.to_string()])
+                .env(ipc_schema::transport::ENV_RUN_ID, link.run_id())
+                .stdin(std::process::Stdio::null())
+                .spawn()
+                .map_err(|e| {
+                    TransportError::Participant(format!("cannot start {}: {e}", exe.display()))
+                })?;
+            cleanup.1 = Some(child);
+            None
+        }
     };
     let node = link.create_node(ipc_schema::transport::COUPLER_NODE)?;
     let mut fluid = ParticipantLink::accept(
@@ -547,9 +586,18 @@ pub fn bench_round_trip(points: usize, samples: usize) -> Result<RoundTrip, Coup
     std::hint::black_box(sink);
     let (values_out, values_back) = (fluid.input_len(), fluid.output_len());
     fluid.stop(&w, false, Duration::from_secs(5))?;
-    participant
-        .join()
-        .map_err(|_| TransportError::Protocol("bench participant panicked".into()))??;
+    if let Some(p) = participant {
+        p.join()
+            .map_err(|_| TransportError::Protocol("bench participant panicked".into()))??;
+    }
+    if let Some(mut c) = cleanup.1.take() {
+        let t = Instant::now();
+        while t.elapsed() < Duration::from_secs(5) && c.try_wait().ok().flatten().is_none() {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let _ = c.kill();
+        let _ = c.wait();
+    }
     times.sort_by(f64::total_cmp);
     let q = |f: f64| {
         times
