@@ -3,13 +3,17 @@
 // Numerical kernels index several arrays by the same cell or face number.
 #![allow(clippy::needless_range_loop)]
 
+pub mod api;
 pub mod blockmesh;
 pub mod cavity;
 pub mod config;
 pub mod dam_break;
+pub mod forced_heave;
 pub mod fvm;
 pub mod linalg;
 pub mod mesh;
+pub mod motion;
+pub mod moving_mesh;
 pub mod solver;
 pub mod tank;
 pub mod verify;

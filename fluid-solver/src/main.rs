@@ -21,6 +21,10 @@ enum Cmd {
         /// Only the short cases (long ones are skipped and get no entry).
         #[arg(long)]
         quick: bool,
+        /// Only these cases (comma-separated: cavity_re100, cavity_re1000, dam_break,
+        /// still_water, moving_mesh_gcl, forced_heave).
+        #[arg(long)]
+        only: Option<String>,
         /// Folder of the verification cases.
         #[arg(long, default_value = "cases/verify")]
         cases: PathBuf,
@@ -36,7 +40,12 @@ fn main() -> ExitCode {
     ipc_schema::logging::init();
     let cli = Cli::parse();
     let r = match cli.command {
-        Cmd::Verify { out, quick, cases } => verify::run_all(&out, quick, &cases),
+        Cmd::Verify {
+            out,
+            quick,
+            cases,
+            only,
+        } => verify::run_all(&out, quick, &cases, only.as_deref()),
         Cmd::Run { case } => verify::run_case(&case),
     };
     match r {

@@ -163,6 +163,10 @@ pub struct Solver {
     pub rho: Vec<f64>,
     pub mu: Vec<f64>,
     mean_face: f64,
+    /// Cell volumes at the start of the step (before the mesh moved).
+    v_old: Vec<f64>,
+    /// The mesh was moved for the coming step.
+    moved: bool,
 }
 
 fn bad(step: usize, time: f64, cause: String) -> SolveError {
@@ -212,7 +216,10 @@ impl Solver {
             rho: vec![0.0; nc],
             mu: vec![0.0; nc],
             mean_face: 0.0,
+            v_old: Vec::new(),
+            moved: false,
         };
+        s.v_old = s.mesh.volumes.clone();
         s.mean_face = s.mesh.face_mag.iter().sum::<f64>() / s.mesh.n_faces().max(1) as f64;
         s.update_properties();
         s
@@ -402,12 +409,15 @@ impl Solver {
 
     /// Saves the complete state.
     pub fn save_state(&self) -> State {
-        self.state.clone()
+        let mut st = self.state.clone();
+        st.points.clone_from(&self.mesh.points);
+        st
     }
 
     /// Restores a saved state (fields and mesh points).
     pub fn restore_state(&mut self, s: &State) {
         self.state = s.clone();
+        self.moved = false;
         if self.mesh.points != s.points {
             self.mesh.set_points(s.points.clone());
             self.recon_inv = fvm::reconstruct_inverse(&self.mesh);
@@ -434,6 +444,17 @@ impl Solver {
     /// Advances the solution by `dt`.
     pub fn step(&mut self, dt: f64) -> Result<StepReport, SolveError> {
         let (step, time) = (self.state.step + 1, self.state.time + dt);
+        if !self.moved {
+            self.mesh_phi.iter_mut().for_each(|v| *v = 0.0);
+            self.v_old.clone_from(&self.mesh.volumes);
+        }
+        self.moved = false;
+        // walls carry their own motion: no flow through them relative to the mesh
+        for f in self.mesh.n_internal()..self.mesh.n_faces() {
+            if self.is_wall(f) {
+                self.state.phi[f] = self.mesh_phi[f];
+            }
+        }
         let u_old = self.state.u.clone();
         let phi_old = self.state.phi.clone();
         let rho_old = self.rho.clone();
@@ -572,7 +593,7 @@ impl Solver {
             let v = m.volumes[c];
             // ALE: ρ V_new U_new − ρ_old V_old U_old (old volume from the swept fluxes)
             diag[c] += self.rho[c] * v / dt;
-            let v_old = v - dt * self.mesh_divergence(c);
+            let v_old = self.v_old[c];
             for d in 0..2 {
                 b[d][c] += rho_old[c] * v_old * u_old[c][d] / dt;
             }
@@ -646,10 +667,33 @@ impl Solver {
         }
     }
 
-    /// Σ_f mesh flux out of cell c (= dV/dt by the space conservation law).
-    fn mesh_divergence(&self, c: usize) -> f64 {
-        let _ = c;
-        0.0
+    /// Moves the mesh points to `new_points` for the coming step of length `dt`. The mesh
+    /// flux of each face is its swept area over dt, the signed area of the quadrilateral
+    /// (a₀, a₁, b₁, b₀), so that `V_new − V_old = Σ_f swept_f` holds to round-off (space
+    /// conservation law).
+    pub fn move_points(&mut self, new_points: Vec<[f64; 2]>, dt: f64) {
+        let m = &self.mesh;
+        let mut mphi = vec![0.0; m.n_faces()];
+        for f in 0..m.n_faces() {
+            let [a, b] = m.faces[f];
+            let q = [m.points[a], new_points[a], new_points[b], m.points[b]];
+            let mut area = 0.0;
+            for k in 0..4 {
+                let (p, r) = (q[k], q[(k + 1) % 4]);
+                area += p[0] * r[1] - r[0] * p[1];
+            }
+            mphi[f] = 0.5 * area / dt;
+        }
+        self.v_old = self.mesh.volumes.clone();
+        self.mesh.set_points(new_points);
+        self.recon_inv = fvm::reconstruct_inverse(&self.mesh);
+        self.mesh_phi = mphi;
+        self.moved = true;
+    }
+
+    /// Mesh flux of each face in the last step (m²/s per m width).
+    pub fn mesh_flux(&self) -> &[f64] {
+        &self.mesh_phi
     }
 
     fn piso_corrector(
@@ -722,8 +766,15 @@ impl Solver {
         let h = dt / nsub as f64;
         let nf = self.mesh.n_faces();
         let mut total = vec![0.0; nf];
-        for _ in 0..nsub {
-            let fl = self.alpha_flux_limited(h);
+        for k in 0..nsub {
+            // volumes change linearly over the step (constant mesh flux)
+            let vol = |c: usize, j: usize| {
+                let r = j as f64 / nsub as f64;
+                (1.0 - r) * self.v_old[c] + r * self.mesh.volumes[c]
+            };
+            let v0: Vec<f64> = (0..self.mesh.n_cells).map(|c| vol(c, k)).collect();
+            let v1: Vec<f64> = (0..self.mesh.n_cells).map(|c| vol(c, k + 1)).collect();
+            let fl = self.alpha_flux_limited(h, &v0, &v1);
             let m = &self.mesh;
             let a = &mut self.state.alpha;
             let mut div = vec![0.0; m.n_cells];
@@ -734,7 +785,7 @@ impl Solver {
                 }
             }
             for c in 0..m.n_cells {
-                a[c] -= h * div[c] / m.volumes[c];
+                a[c] = (a[c] * v0[c] - h * div[c]) / v1[c];
             }
             for f in 0..nf {
                 total[f] += fl[f] / nsub as f64;
@@ -745,7 +796,7 @@ impl Solver {
 
     /// Limited α flux (flux-corrected transport): `F = F_upwind + λ (F_HO − F_upwind)` with
     /// Zalesak's λ keeping each cell within the extrema of its neighbourhood and [0, 1].
-    fn alpha_flux_limited(&self, h: f64) -> Vec<f64> {
+    fn alpha_flux_limited(&self, h: f64, v0: &[f64], v1: &[f64]) -> Vec<f64> {
         let m = &self.mesh;
         let ni = m.n_internal();
         let nf = m.n_faces();
@@ -842,8 +893,8 @@ impl Solver {
         let mut rp = vec![0.0; nc];
         let mut rm = vec![0.0; nc];
         for c in 0..nc {
-            let v = m.volumes[c];
-            let alow = a[c] - h * div_low[c] / v;
+            let v = v1[c];
+            let alow = (a[c] * v0[c] - h * div_low[c]) / v;
             let qp = (amax[c].min(1.0) - alow).max(0.0) * v / h;
             let qm = (alow - amin[c].max(0.0)).max(0.0) * v / h;
             rp[c] = if pp[c] > 0.0 {

@@ -178,6 +178,50 @@ pub fn still_water(cfg: &TankConfig) -> Result<StillWaterResult, SolveError> {
     })
 }
 
+/// Free-surface elevation above the still-water level at `x`: α integrated over the column
+/// of cells whose x-range holds `x`, minus the depth (m).
+pub fn gauge_elevation(s: &Solver, x: f64, depth: f64) -> f64 {
+    let m = &s.mesh;
+    let mut lo = vec![f64::INFINITY; m.n_cells];
+    let mut hi = vec![f64::NEG_INFINITY; m.n_cells];
+    for f in 0..m.n_faces() {
+        for &p in &m.faces[f] {
+            let px = m.points[p][0];
+            for c in [Some(m.owner[f]), m.neighbour.get(f).copied()]
+                .into_iter()
+                .flatten()
+            {
+                lo[c] = lo[c].min(px);
+                hi[c] = hi[c].max(px);
+            }
+        }
+    }
+    let mut col = 0.0;
+    for c in 0..m.n_cells {
+        if lo[c] <= x && x < hi[c] {
+            col += s.state.alpha[c] * m.volumes[c] / (hi[c] - lo[c]);
+        }
+    }
+    col - depth
+}
+
+/// Amplitude of the harmonic of angular frequency `omega` in samples (t, y), least squares
+/// on `y = a cos ωt + b sin ωt + c`.
+pub fn harmonic_amplitude(samples: &[(f64, f64)], omega: f64) -> f64 {
+    // normal equations of the 3-parameter fit
+    let mut m = nalgebra::Matrix3::<f64>::zeros();
+    let mut r = nalgebra::Vector3::<f64>::zeros();
+    for &(t, y) in samples {
+        let v = nalgebra::Vector3::new((omega * t).cos(), (omega * t).sin(), 1.0);
+        m += v * v.transpose();
+        r += v * y;
+    }
+    match m.lu().solve(&r) {
+        Some(x) => x[0].hypot(x[1]),
+        None => f64::NAN,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -5,6 +5,7 @@ use crate::cavity::{self, CavityRun};
 use crate::config;
 use crate::dam_break;
 use crate::tank;
+use crate::{forced_heave, moving_mesh};
 use ipc_schema::report::{Entry, VerifyReport};
 use std::path::{Path, PathBuf};
 
@@ -169,8 +170,86 @@ pub fn still_water_entries(
     Ok(())
 }
 
+/// The space-conservation entries (closed box of water on an oscillating mesh).
+pub fn gcl_entries(report: &mut VerifyReport) -> Result<(), RunError> {
+    let r = moving_mesh::run(32, 2, 40).map_err(|e| e.to_string())?;
+    tracing::info!(
+        steps = r.steps,
+        max_scl_error = r.max_scl_error,
+        "moving mesh done"
+    );
+    let c = "moving_mesh_gcl";
+    let push = |rep: &mut VerifyReport, e: Entry| rep.push(e).map_err(|e| e.to_string());
+    push(report, Entry::new(c, "max_speed", r.max_speed, None, "m/s"))?;
+    push(
+        report,
+        Entry::new(c, "alpha_change", r.alpha_change, None, "-"),
+    )?;
+    push(
+        report,
+        Entry::new(c, "max_scl_error", r.max_scl_error, None, "-"),
+    )?;
+    Ok(())
+}
+
+/// The forced-heave entries: heave amplitude 2 mm, period 1 s, 6 periods, last 2 analysed.
+pub fn forced_heave_entries(
+    cfg: &config::TankConfig,
+    report: &mut VerifyReport,
+) -> Result<(), RunError> {
+    let run = forced_heave::HeaveRun {
+        tank: cfg.clone(),
+        amplitude: 0.002,
+        period: 1.0,
+        periods: cfg.end_time.round().max(2.0) as usize,
+        fit_periods: 2,
+        gauge_distance: 1.5,
+        radius: 0.3,
+    };
+    let t0 = std::time::Instant::now();
+    let r = forced_heave::run(&run).map_err(|e| e.to_string())?;
+    tracing::info!(
+        steps = r.steps,
+        wave_left = r.wave_left,
+        wave_right = r.wave_right,
+        volume_drift = r.volume_drift,
+        wall_s = t0.elapsed().as_secs_f64(),
+        "forced heave done"
+    );
+    let c = "forced_heave";
+    let push = |rep: &mut VerifyReport, e: Entry| rep.push(e).map_err(|e| e.to_string());
+    push(
+        report,
+        Entry::new(
+            c,
+            "force_amplitude",
+            r.force_amplitude,
+            Some(r.hydrostatic),
+            "N/m",
+        ),
+    )?;
+    push(
+        report,
+        Entry::new(c, "radiated_asymmetry", r.radiated_asymmetry, None, "-"),
+    )?;
+    push(
+        report,
+        Entry::new(c, "wave_amplitude_left", r.wave_left, None, "m"),
+    )?;
+    push(
+        report,
+        Entry::new(c, "wave_amplitude_right", r.wave_right, None, "m"),
+    )?;
+    push(
+        report,
+        Entry::new(c, "volume_drift", r.volume_drift, None, "-"),
+    )?;
+    Ok(())
+}
+
 /// Runs every verification case under `cases` (folders `cavity`, ...).
-pub fn run_all(out: &Path, quick: bool, cases: &Path) -> Result<(), RunError> {
+pub fn run_all(out: &Path, quick: bool, cases: &Path, only: Option<&str>) -> Result<(), RunError> {
+    let want = |name: &str| only.is_none_or(|o| o.split(',').any(|x| x == name));
     let mut report =
         VerifyReport::create(out).map_err(|e| format!("cannot write {}: {e}", out.display()))?;
     let mut failures = Vec::new();
@@ -183,7 +262,7 @@ pub fn run_all(out: &Path, quick: bool, cases: &Path) -> Result<(), RunError> {
         ));
     };
     for re in [100.0, 1000.0] {
-        if quick && re > 100.0 {
+        if (quick && re > 100.0) || !want(&format!("cavity_re{re}")) {
             continue;
         }
         let c = config::CavityConfig {
@@ -196,22 +275,41 @@ pub fn run_all(out: &Path, quick: bool, cases: &Path) -> Result<(), RunError> {
         }
     }
     let path = case_file(&cases.join("dam_break"));
-    match config::read(&path).map_err(|e| e.to_string())?.dam_break {
-        Some(d) => {
-            if let Err(e) = dam_break_entries(&d, &mut report) {
-                tracing::error!("dam_break: {e}");
-                failures.push(format!("dam_break: {e}"));
+    if want("dam_break") {
+        match config::read(&path).map_err(|e| e.to_string())?.dam_break {
+            Some(d) => {
+                if let Err(e) = dam_break_entries(&d, &mut report) {
+                    tracing::error!("dam_break: {e}");
+                    failures.push(format!("dam_break: {e}"));
+                }
             }
+            None => return Err(format!("{}: expected [fluid.dam_break]", path.display())),
         }
-        None => return Err(format!("{}: expected [fluid.dam_break]", path.display())),
     }
-    if !quick {
+    if !quick && want("still_water") {
         let path = case_file(&cases.join("still_water"));
         match config::read(&path).map_err(|e| e.to_string())?.tank {
             Some(t) => {
                 if let Err(e) = still_water_entries(&t, &mut report) {
                     tracing::error!("still_water: {e}");
                     failures.push(format!("still_water: {e}"));
+                }
+            }
+            None => return Err(format!("{}: expected [fluid.tank]", path.display())),
+        }
+    }
+    if want("moving_mesh_gcl")
+        && let Err(e) = gcl_entries(&mut report)
+    {
+        failures.push(format!("moving_mesh_gcl: {e}"));
+    }
+    if !quick && want("forced_heave") {
+        let path = case_file(&cases.join("forced_heave"));
+        match config::read(&path).map_err(|e| e.to_string())?.tank {
+            Some(t) => {
+                if let Err(e) = forced_heave_entries(&t, &mut report) {
+                    tracing::error!("forced_heave: {e}");
+                    failures.push(format!("forced_heave: {e}"));
                 }
             }
             None => return Err(format!("{}: expected [fluid.tank]", path.display())),

@@ -1,0 +1,263 @@
+//! The fluid participant's library API (interfaces.md): the ice patches' points receive
+//! displacement and velocity, the interface faces return forces.
+//!
+//! A coupling iteration is `set_interface_motion(d, v)` then `solve_step(dt)`, which always
+//! starts from the saved start-of-step state; `advance()` commits the step.
+
+use crate::motion::MeshMotion;
+use crate::solver::{SolveError, Solver, State, StepReport};
+use serde::Serialize;
+
+/// Interface geometry for the handshake (reference configuration).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct InterfaceGeometry {
+    /// Reference positions of the interface points (m).
+    pub points: Vec<[f64; 2]>,
+    /// Point indices of each interface face.
+    pub segments: Vec<[u32; 2]>,
+    /// Unit normal of each face, out of the fluid (into the ice).
+    pub normals: Vec<[f64; 2]>,
+    /// Patch index of each face into `patches`.
+    pub patch: Vec<u32>,
+    pub patches: Vec<String>,
+}
+
+/// One interface face in the current configuration.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FaceTraction {
+    pub centre: [f64; 2],
+    /// Area vector (m² per m width), out of the fluid.
+    pub area: [f64; 2],
+    /// Force per area on the ice, pressure + viscous (Pa).
+    pub traction: [f64; 2],
+    /// Pressure part of the traction (Pa).
+    pub pressure_traction: [f64; 2],
+}
+
+/// Wrong input to the API.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ApiError {
+    #[error("{what}: expected {expected} values (2 per interface point), got {got}")]
+    Length {
+        what: &'static str,
+        expected: usize,
+        got: usize,
+    },
+    #[error("{what}: non-finite value at index {index}")]
+    NotFinite { what: &'static str, index: usize },
+    #[error(transparent)]
+    Solve(#[from] SolveError),
+}
+
+/// The fluid solver with a moving, body-fitted interface.
+pub struct FluidParticipant {
+    pub solver: Solver,
+    motion: MeshMotion,
+    patches: Vec<String>,
+    /// Mesh face index of each interface face.
+    faces: Vec<usize>,
+    /// Interface point of each face end.
+    segments: Vec<[u32; 2]>,
+    start: State,
+    disp: Vec<[f64; 2]>,
+    vel: Vec<[f64; 2]>,
+    last: Option<StepReport>,
+}
+
+impl FluidParticipant {
+    /// `patches`: the interface patch names present in the mesh (others are skipped);
+    /// `radius`: the mesh-motion radius (m), smaller than the distance from the interface to
+    /// any other boundary.
+    pub fn new(solver: Solver, patches: &[&str], radius: f64) -> FluidParticipant {
+        let m = &solver.mesh;
+        let names: Vec<String> = patches
+            .iter()
+            .filter(|p| m.patch(p).is_some())
+            .map(|p| p.to_string())
+            .collect();
+        let mut point_id = vec![u32::MAX; m.points.len()];
+        let mut iface = Vec::new();
+        let mut faces = Vec::new();
+        let mut segments = Vec::new();
+        for n in &names {
+            if let Some(p) = m.patch(n) {
+                for f in p.faces() {
+                    let mut seg = [0u32; 2];
+                    for (k, &pt) in m.faces[f].iter().enumerate() {
+                        if point_id[pt] == u32::MAX {
+                            point_id[pt] = iface.len() as u32;
+                            iface.push(pt);
+                        }
+                        seg[k] = point_id[pt];
+                    }
+                    faces.push(f);
+                    segments.push(seg);
+                }
+            }
+        }
+        // points on the other boundaries stay fixed
+        let mut fixed = vec![false; m.points.len()];
+        for p in &m.patches {
+            if !names.contains(&p.name) {
+                for f in p.faces() {
+                    for &pt in &m.faces[f] {
+                        fixed[pt] = true;
+                    }
+                }
+            }
+        }
+        let motion = MeshMotion::new(m.points.clone(), iface.clone(), &fixed, radius);
+        let n = iface.len();
+        let start = solver.save_state();
+        FluidParticipant {
+            solver,
+            motion,
+            patches: names,
+            faces,
+            segments,
+            start,
+            disp: vec![[0.0; 2]; n],
+            vel: vec![[0.0; 2]; n],
+            last: None,
+        }
+    }
+
+    /// Interface geometry in the reference configuration.
+    pub fn interface(&self) -> InterfaceGeometry {
+        let m = &self.solver.mesh;
+        let points = self
+            .motion
+            .interface
+            .iter()
+            .map(|&p| self.motion.reference[p])
+            .collect();
+        let mut normals = Vec::new();
+        let mut patch = Vec::new();
+        for &f in &self.faces {
+            let [a, b] = m.faces[f];
+            let (pa, pb) = (self.motion.reference[a], self.motion.reference[b]);
+            let s = [pb[1] - pa[1], -(pb[0] - pa[0])];
+            let l = s[0].hypot(s[1]);
+            normals.push([s[0] / l, s[1] / l]);
+            let k = m
+                .patch_of_face(f)
+                .and_then(|k| self.patches.iter().position(|n| *n == m.patches[k].name))
+                .unwrap_or(0);
+            patch.push(k as u32);
+        }
+        InterfaceGeometry {
+            points,
+            segments: self.segments.clone(),
+            normals,
+            patch,
+            patches: self.patches.clone(),
+        }
+    }
+
+    pub fn n_points(&self) -> usize {
+        self.motion.interface.len()
+    }
+
+    /// Displacement (from the reference) and velocity of the interface points, 2 per point.
+    pub fn set_interface_motion(&mut self, d: &[f64], v: &[f64]) -> Result<(), ApiError> {
+        let n = 2 * self.n_points();
+        for (what, x) in [("displacement", d), ("velocity", v)] {
+            if x.len() != n {
+                return Err(ApiError::Length {
+                    what,
+                    expected: n,
+                    got: x.len(),
+                });
+            }
+            if let Some(index) = x.iter().position(|a| !a.is_finite()) {
+                return Err(ApiError::NotFinite { what, index });
+            }
+        }
+        self.disp = d.chunks(2).map(|c| [c[0], c[1]]).collect();
+        self.vel = v.chunks(2).map(|c| [c[0], c[1]]).collect();
+        Ok(())
+    }
+
+    /// Solves one step from the start-of-step state with the current interface motion
+    /// (not committed).
+    pub fn solve_step(&mut self, dt: f64) -> Result<StepReport, ApiError> {
+        self.solver.restore_state(&self.start);
+        let pts = self.motion.points(&self.disp);
+        self.solver.move_points(pts, dt);
+        // the interface faces move as walls with the mean velocity of their two points
+        for name in self.patches.clone() {
+            let Some(p) = self.solver.mesh.patch(&name).cloned() else {
+                continue;
+            };
+            let vels: Vec<[f64; 2]> = p
+                .faces()
+                .map(|f| {
+                    let k = self.faces.iter().position(|&g| g == f).unwrap_or(0);
+                    let [a, b] = self.segments[k];
+                    let (va, vb) = (self.vel[a as usize], self.vel[b as usize]);
+                    [0.5 * (va[0] + vb[0]), 0.5 * (va[1] + vb[1])]
+                })
+                .collect();
+            self.solver.set_wall_velocity(&name, &vels);
+        }
+        let r = self.solver.step(dt)?;
+        self.last = Some(r);
+        Ok(r)
+    }
+
+    /// Force of the fluid on each interface face (pressure + viscous, N per m width, global
+    /// axes, current configuration), 2 per face.
+    pub fn interface_forces(&self) -> Vec<f64> {
+        self.interface_tractions()
+            .iter()
+            .zip(&self.faces)
+            .flat_map(|(t, &f)| {
+                let a = self.solver.mesh.face_mag[f];
+                [t.traction[0] * a, t.traction[1] * a]
+            })
+            .collect()
+    }
+
+    /// Centre, area vector and traction of each interface face.
+    pub fn interface_tractions(&self) -> Vec<FaceTraction> {
+        let m = &self.solver.mesh;
+        let mut out = Vec::with_capacity(self.faces.len());
+        for name in &self.patches {
+            let forces = self.solver.face_forces(name);
+            if let Some(p) = m.patch(name) {
+                for (f, pf) in p.faces().zip(forces) {
+                    let a = m.face_mag[f];
+                    out.push(FaceTraction {
+                        centre: m.face_centres[f],
+                        area: m.face_areas[f],
+                        traction: [
+                            (pf.pressure[0] + pf.viscous[0]) / a,
+                            (pf.pressure[1] + pf.viscous[1]) / a,
+                        ],
+                        pressure_traction: [pf.pressure[0] / a, pf.pressure[1] / a],
+                    });
+                }
+            }
+        }
+        out
+    }
+
+    /// Commits the solved step.
+    pub fn advance(&mut self) {
+        self.start = self.solver.save_state();
+    }
+
+    /// Complete state (fields, old fields, mesh points) at the start of the step.
+    pub fn save_state(&self) -> State {
+        self.start.clone()
+    }
+
+    pub fn restore_state(&mut self, s: &State) {
+        self.start = s.clone();
+        self.solver.restore_state(s);
+    }
+
+    pub fn last_report(&self) -> Option<StepReport> {
+        self.last
+    }
+}

@@ -1,0 +1,158 @@
+//! Forced heave: the ice sheet moved rigidly, `y = A (1 − cos ωt)`, in still water. The vertical
+//! force amplitude is compared with the hydrostatic restoring force ρ g L A, and the waves
+//! radiated to both sides (gauges at equal distances from the sheet) must be equal.
+
+use crate::api::FluidParticipant;
+use crate::config::TankConfig;
+use crate::solver::SolveError;
+use crate::tank;
+
+/// Forced-heave settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeaveRun {
+    pub tank: TankConfig,
+    /// Heave amplitude A (m).
+    pub amplitude: f64,
+    /// Period (s).
+    pub period: f64,
+    /// Number of periods simulated; the last `fit_periods` are analysed.
+    pub periods: usize,
+    pub fit_periods: usize,
+    /// Gauge distance from each end of the sheet (m).
+    pub gauge_distance: f64,
+    /// Mesh-motion radius (m).
+    pub radius: f64,
+}
+
+/// Results.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeaveResult {
+    pub force_amplitude: f64,
+    /// ρ_w g L A.
+    pub hydrostatic: f64,
+    pub wave_left: f64,
+    pub wave_right: f64,
+    /// |a_left − a_right| / mean.
+    pub radiated_asymmetry: f64,
+    pub volume_drift: f64,
+    pub steps: usize,
+}
+
+pub fn run(cfg: &HeaveRun) -> Result<HeaveResult, SolveError> {
+    let ice = cfg.tank.ice.clone().unwrap_or(crate::config::IceConfig {
+        x0: 0.4 * cfg.tank.length,
+        length: 1.0,
+        thickness: 0.01,
+        density: 905.0,
+        barriers: false,
+        barrier_thickness: 0.005,
+        barrier_height: 0.02,
+    });
+    let mut tcfg = cfg.tank.clone();
+    tcfg.ice = Some(ice.clone());
+    let s = tank::solver(&tcfg);
+    let v0 = s.water_volume();
+    let mut p = FluidParticipant::new(s, &tank::ICE_PATCHES, cfg.radius);
+    let n = p.n_points();
+    let omega = 2.0 * std::f64::consts::PI / cfg.period;
+    let dt = tcfg.dt;
+    let steps = (cfg.periods as f64 * cfg.period / dt).round() as usize;
+    let t_fit = (cfg.periods - cfg.fit_periods) as f64 * cfg.period;
+    let xl = ice.x0 - cfg.gauge_distance;
+    let xr = ice.x0 + ice.length + cfg.gauge_distance;
+    let (mut force, mut gl, mut gr) = (Vec::new(), Vec::new(), Vec::new());
+    for k in 0..steps {
+        let t = (k + 1) as f64 * dt;
+        // y = A (1 − cos ωt): starts at rest, so the start excites little sloshing
+        let y = cfg.amplitude * (1.0 - (omega * t).cos());
+        let vy = cfg.amplitude * omega * (omega * t).sin();
+        let d: Vec<f64> = (0..n).flat_map(|_| [0.0, y]).collect();
+        let v: Vec<f64> = (0..n).flat_map(|_| [0.0, vy]).collect();
+        p.set_interface_motion(&d, &v)
+            .map_err(|e| SolveError::Diverged {
+                step: k + 1,
+                time: t,
+                cause: e.to_string(),
+            })?;
+        p.solve_step(dt).map_err(|e| match e {
+            crate::api::ApiError::Solve(s) => s,
+            other => SolveError::Diverged {
+                step: k + 1,
+                time: t,
+                cause: other.to_string(),
+            },
+        })?;
+        p.advance();
+        if t >= t_fit - 1e-12 {
+            force.push((t, tank::ice_vertical_force(&p.solver)));
+            gl.push((t, tank::gauge_elevation(&p.solver, xl, tcfg.depth)));
+            gr.push((t, tank::gauge_elevation(&p.solver, xr, tcfg.depth)));
+        }
+        if (k + 1) % 200 == 0 {
+            tracing::info!(time = t, "forced heave");
+        }
+    }
+    let fa = tank::harmonic_amplitude(&force, omega);
+    let (al, ar) = (
+        tank::harmonic_amplitude(&gl, omega),
+        tank::harmonic_amplitude(&gr, omega),
+    );
+    Ok(HeaveResult {
+        force_amplitude: fa,
+        hydrostatic: 1000.0 * 9.81 * ice.length * cfg.amplitude,
+        wave_left: al,
+        wave_right: ar,
+        radiated_asymmetry: (al - ar).abs() / (0.5 * (al + ar)),
+        volume_drift: (p.solver.water_volume() - v0) / v0,
+        steps,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn small_heave_is_symmetric_and_near_hydrostatic() {
+        let tank = TankConfig {
+            length: 4.0,
+            height: 0.5,
+            depth: 0.3,
+            dx: 0.05,
+            dy_surface: 0.004,
+            band_half_height: 0.02,
+            cells_below: 8,
+            cells_above: 6,
+            grading: 4.0,
+            dt: 0.05,
+            max_courant: None,
+            end_time: 1.0,
+            ice: Some(crate::config::IceConfig {
+                x0: 1.5,
+                length: 1.0,
+                thickness: 0.01,
+                density: 905.0,
+                barriers: false,
+                barrier_thickness: 0.005,
+                barrier_height: 0.02,
+            }),
+        };
+        let r = run(&HeaveRun {
+            tank,
+            amplitude: 0.001,
+            // far slower than the tank's first sloshing mode (about 4.7 s): quasi-static
+            period: 20.0,
+            periods: 1,
+            fit_periods: 1,
+            gauge_distance: 0.5,
+            radius: 0.15,
+        })
+        .unwrap();
+        assert!(r.volume_drift.abs() < 1e-10, "{r:?}");
+        assert!(r.radiated_asymmetry < 0.05, "{r:?}");
+        // quasi-static in a closed tank: the displaced water raises the whole free surface by
+        // A L / (L_tank - L), so F = rho g L A L_tank / (L_tank - L) = 4/3 of the open-water value
+        let ratio = r.force_amplitude / r.hydrostatic;
+        assert!((ratio / (4.0 / 3.0) - 1.0).abs() < 0.08, "{ratio} {r:?}");
+    }
+}
