@@ -142,8 +142,12 @@ impl Figure {
             .label_style(("sans-serif", 16))
             .axis_desc_style(("sans-serif", 18))
             .draw()?;
+        let mut colour_index = 0usize;
         for (i, s) in self.series.iter().enumerate() {
-            let color = COLORS[i % COLORS.len()];
+            if i > 0 && !s.label.is_empty() {
+                colour_index += 1;
+            }
+            let color = COLORS[colour_index % COLORS.len()];
             let pts: Vec<(f64, f64)> = s
                 .points
                 .iter()
@@ -164,9 +168,12 @@ impl Figure {
                     chart.draw_series(pts.iter().map(|&p| Circle::new(p, 5, color.filled())))?
                 }
             };
-            legend.label(s.label.clone()).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-            });
+            // A series without a label continues the previous one (same colour, no legend).
+            if !s.label.is_empty() {
+                legend.label(s.label.clone()).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+            }
             if s.style == Style::LinePoints {
                 chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))?;
             }

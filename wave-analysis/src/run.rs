@@ -640,7 +640,23 @@ fn write_run_outputs(
             "free-surface elevation η (m)",
         )
         .with(Series::new("simulation", sim, Style::Line))
-        .with(Series::new("target H/2 (in window)", target, Style::Dashed));
+        .with(Series::new("target H/2 (in window)", target, Style::Dashed))
+        .with(Series::new(
+            "analysis window",
+            vec![
+                (window.t0, -g.half_peak_to_peak * 1.1),
+                (window.t0, g.half_peak_to_peak * 1.1),
+            ],
+            Style::Line,
+        ))
+        .with(Series::new(
+            "",
+            vec![
+                (window.t1(), -g.half_peak_to_peak * 1.1),
+                (window.t1(), g.half_peak_to_peak * 1.1),
+            ],
+            Style::Line,
+        ));
         if let Err(e) = f.save(&out.join(format!("gauge_{}.png", g.name))) {
             plot_errors.push(e);
         }
