@@ -362,6 +362,13 @@ impl SolidConfig {
                 "must be at least 1 (and at most 100000)",
             )?;
         }
+        let total = self.cells[0].saturating_mul(self.cells[1]);
+        require(
+            total <= 250_000,
+            "solid.cells",
+            format!("[{}, {}]", self.cells[0], self.cells[1]),
+            "at most 250000 cells in all (a direct solver on a 2D sheet)",
+        )?;
         for (i, &g) in self.grading.iter().enumerate() {
             positive(&format!("solid.grading[{i}]"), g)?;
         }

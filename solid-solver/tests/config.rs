@@ -66,7 +66,12 @@ fn value_errors_name_field_value_and_range() {
             "cases/x/case.toml: invalid value solid.cells[1] = 0: must be at least 1 (and at most 100000)",
         ),
     ];
-    for ((a, b), want) in cases {
+    let too_many = (
+        ("cells = [10, 2]", "cells = [100000, 100000]"),
+        "cases/x/case.toml: invalid value solid.cells = [100000, 100000]: at most 250000 cells in \
+         all (a direct solver on a 2D sheet)",
+    );
+    for ((a, b), want) in cases.into_iter().chain([too_many]) {
         assert_eq!(error_of("", Some((a, b))), want);
     }
 }
