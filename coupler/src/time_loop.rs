@@ -220,10 +220,12 @@ fn run_inner(
     // Initialize: the solid's reply is the initial interface state x(0).
     let mut x: Vec<f64> = parts
         .solid
-        .request(Command::Initialize, window, |_| {})?
+        .request_watching(Command::Initialize, window, |_| {}, &mut parts.fluid)?
         .payload()
         .to_vec();
-    parts.fluid.request(Command::Initialize, window, |_| {})?;
+    parts
+        .fluid
+        .request_watching(Command::Initialize, window, |_| {}, &mut parts.solid)?;
     predictor.push_converged(0.0, &x);
 
     let windows = config.windows();
@@ -244,12 +246,12 @@ fn run_inner(
         let w0 = Instant::now();
         parts
             .fluid
-            .request(Command::WriteCheckpoint, window, |_| {})?;
+            .request_watching(Command::WriteCheckpoint, window, |_| {}, &mut parts.solid)?;
         step_wall.fluid += w0.elapsed().as_secs_f64();
         let w0 = Instant::now();
         parts
             .solid
-            .request(Command::WriteCheckpoint, window, |_| {})?;
+            .request_watching(Command::WriteCheckpoint, window, |_| {}, &mut parts.fluid)?;
         step_wall.solid += w0.elapsed().as_secs_f64();
         if let Some(p) = predictor.predict(time + config.dt) {
             x = p;
@@ -262,10 +264,14 @@ fn run_inner(
             let mut it = WallTimes::default();
             if k > 0 {
                 let w0 = Instant::now();
-                parts.fluid.request(Command::Restore, window, |_| {})?;
+                parts
+                    .fluid
+                    .request_watching(Command::Restore, window, |_| {}, &mut parts.solid)?;
                 it.fluid += w0.elapsed().as_secs_f64();
                 let w0 = Instant::now();
-                parts.solid.request(Command::Restore, window, |_| {})?;
+                parts
+                    .solid
+                    .request_watching(Command::Restore, window, |_| {}, &mut parts.fluid)?;
                 it.solid += w0.elapsed().as_secs_f64();
             }
             // 1–2: x -> fluid points, written straight into the fluid's shared-memory sample.
@@ -291,7 +297,11 @@ fn run_inner(
             it.numerics += map_time;
             it.transport += t0.elapsed().as_secs_f64() - map_time;
             let t0 = Instant::now();
-            let reply = parts.fluid.wait_reply(seq, parts.fluid.timeout)?;
+            let reply = parts.fluid.wait_reply_watching(
+                seq,
+                parts.fluid.timeout,
+                Some(&mut parts.solid),
+            )?;
             let t1 = Instant::now();
             it.fluid += (t1 - t0).as_secs_f64();
             face_forces.copy_from_slice(reply.payload());
@@ -315,7 +325,11 @@ fn run_inner(
             it.numerics += map_time;
             it.transport += t0.elapsed().as_secs_f64() - map_time;
             let t0 = Instant::now();
-            let reply = parts.solid.wait_reply(seq, parts.solid.timeout)?;
+            let reply = parts.solid.wait_reply_watching(
+                seq,
+                parts.solid.timeout,
+                Some(&mut parts.fluid),
+            )?;
             let t1 = Instant::now();
             it.solid += (t1 - t0).as_secs_f64();
             x_tilde.copy_from_slice(reply.payload());
@@ -379,10 +393,14 @@ fn run_inner(
         // The window's result is the solid's answer to the last forces.
         x.copy_from_slice(&x_tilde);
         let w0 = Instant::now();
-        parts.fluid.request(Command::Advance, window, |_| {})?;
+        parts
+            .fluid
+            .request_watching(Command::Advance, window, |_| {}, &mut parts.solid)?;
         step_wall.fluid += w0.elapsed().as_secs_f64();
         let w0 = Instant::now();
-        parts.solid.request(Command::Advance, window, |_| {})?;
+        parts
+            .solid
+            .request_watching(Command::Advance, window, |_| {}, &mut parts.fluid)?;
         step_wall.solid += w0.elapsed().as_secs_f64();
         predictor.push_converged(time + config.dt, &x);
 

@@ -128,6 +128,9 @@ pub struct DriverOptions {
     pub schema_version: u32,
     /// How long to wait for the coupler to answer the handshake.
     pub startup_timeout: Duration,
+    /// End the process (exit status 1) when the coupler dies while a callback runs: a long
+    /// solve cannot be interrupted otherwise, and its result has nowhere to go.
+    pub exit_if_coupler_dies_in_callback: bool,
 }
 
 impl Default for DriverOptions {
@@ -135,6 +138,7 @@ impl Default for DriverOptions {
         DriverOptions {
             schema_version: SCHEMA_VERSION,
             startup_timeout: Duration::from_secs(60),
+            exit_if_coupler_dies_in_callback: true,
         }
     }
 }
@@ -257,6 +261,11 @@ fn drive<P: Participant + ?Sized>(
         fill(sample.payload_mut());
         replies.send(sample)
     };
+    let watchdog = Watchdog::start(
+        &config,
+        &format!("{} ({r})", hello.name),
+        options.exit_if_coupler_dies_in_callback,
+    );
     loop {
         let sample: Received =
             commands.receive(&mut coupler, &config, link.timeout, "the next command")?;
@@ -281,11 +290,13 @@ fn drive<P: Participant + ?Sized>(
                 }
                 // The output is written straight into the loaned shared-memory sample.
                 let mut out = replies.loan(h, n_out)?;
+                watchdog.busy(true);
                 let res = if cmd == Command::Initialize {
                     p.initialize(&w, out.payload_mut())
                 } else {
                     p.solve(&w, sample.payload(), out.payload_mut())
                 };
+                watchdog.busy(false);
                 drop(sample);
                 match res {
                     Ok(()) => {
@@ -299,12 +310,12 @@ fn drive<P: Participant + ?Sized>(
                     }
                 }
             }
-            Command::WriteCheckpoint => p.write_checkpoint(&w),
-            Command::Restore => p.restore_checkpoint(&w),
-            Command::Advance => p.advance(&w),
+            Command::WriteCheckpoint => watchdog.during(|| p.write_checkpoint(&w)),
+            Command::Restore => watchdog.during(|| p.restore_checkpoint(&w)),
+            Command::Advance => watchdog.during(|| p.advance(&w)),
             Command::Stop => {
                 drop(sample);
-                let fin = p.finalize();
+                let fin = watchdog.during(|| p.finalize());
                 let status = if fin.is_ok() {
                     Status::Ok
                 } else {
@@ -344,6 +355,54 @@ fn drive<P: Participant + ?Sized>(
                 )));
             }
         }
+    }
+}
+
+/// Watches the coupler from a thread while a participant callback runs.
+struct Watchdog {
+    busy: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    done: std::sync::Arc<std::sync::atomic::AtomicBool>,
+}
+
+impl Watchdog {
+    fn start(config: &Config, who: &str, armed: bool) -> Watchdog {
+        use std::sync::Arc;
+        use std::sync::atomic::{AtomicBool, Ordering};
+        let busy = Arc::new(AtomicBool::new(false));
+        let done = Arc::new(AtomicBool::new(!armed));
+        if armed {
+            let (b, d, config, who) = (busy.clone(), done.clone(), config.clone(), who.to_string());
+            std::thread::spawn(move || {
+                let mut coupler = PeerWatch::new(COUPLER_NODE);
+                while !d.load(Ordering::SeqCst) {
+                    std::thread::sleep(LIVENESS_POLL);
+                    let state = coupler.check(&config);
+                    if b.load(Ordering::SeqCst) && matches!(state, Ok(PeerState::Gone)) {
+                        tracing::error!("{who}: coupler died during a callback; exiting");
+                        eprintln!("error: {who}: coupler died during a callback");
+                        std::process::exit(1);
+                    }
+                }
+            });
+        }
+        Watchdog { busy, done }
+    }
+
+    fn busy(&self, on: bool) {
+        self.busy.store(on, std::sync::atomic::Ordering::SeqCst);
+    }
+
+    fn during<T>(&self, f: impl FnOnce() -> T) -> T {
+        self.busy(true);
+        let r = f();
+        self.busy(false);
+        r
+    }
+}
+
+impl Drop for Watchdog {
+    fn drop(&mut self) {
+        self.done.store(true, std::sync::atomic::Ordering::SeqCst);
     }
 }
 
@@ -496,6 +555,7 @@ impl ParticipantLink {
             hello.geometry.points.len(),
             hello.geometry.segments.len()
         );
+        watch.set_label(format!("{r} ({}, pid {})", hello.name, hello.pid));
         Ok(ParticipantLink {
             role,
             hello,
@@ -573,39 +633,55 @@ impl ParticipantLink {
         sequence: u32,
         timeout: Duration,
     ) -> Result<Reply, TransportError> {
-        let what = format!("the reply of {}", self.describe());
+        self.wait_reply_watching(sequence, timeout, None)
+    }
+
+    /// [`ParticipantLink::wait_reply`] that also ends when `also` (the other participant)
+    /// dies, so a long solve of one does not hide the death of the other.
+    pub fn wait_reply_watching(
+        &mut self,
+        sequence: u32,
+        timeout: Duration,
+        also: Option<&mut ParticipantLink>,
+    ) -> Result<Reply, TransportError> {
+        let me = self.describe();
+        let (role, output_len) = (self.role, self.output_len);
+        let what = format!("the reply of {me}");
+        let mut peers: Vec<&mut PeerWatch> = vec![&mut self.watch];
+        if let Some(o) = also {
+            peers.push(&mut o.watch);
+        }
         loop {
             let sample = self
                 .replies
-                .receive(&mut self.watch, &self.config, timeout, &what)
+                .receive_watching(&mut peers, &self.config, timeout, &what)
                 .map_err(|e| match e {
-                    TransportError::PeerDied { .. } => TransportError::PeerDied {
-                        peer: self.describe(),
-                        during: "while the coupler waited for its reply".into(),
+                    TransportError::PeerDied { peer, .. } => TransportError::PeerDied {
+                        peer,
+                        during: "while the coupler waited for a reply".into(),
                     },
                     e => e,
                 })?;
             let h = *sample.user_header();
             if h.sequence != sequence {
-                tracing::warn!("{}: discarding stale reply {}", self.role, h.sequence);
+                tracing::warn!("{role}: discarding stale reply {}", h.sequence);
                 continue;
             }
             if h.status() != Some(Status::Ok) {
                 return Err(TransportError::PeerFailed {
-                    who: self.describe(),
+                    who: me.clone(),
                     step: h.step,
                     iteration: h.iteration,
                     command: h.command().map(Command::as_str).unwrap_or("?").into(),
                 });
             }
             let expected = match h.command() {
-                Some(Command::SolveIteration | Command::Initialize) => self.output_len,
+                Some(Command::SolveIteration | Command::Initialize) => output_len,
                 _ => 0,
             };
             if sample.payload().len() != expected {
                 return Err(TransportError::Protocol(format!(
-                    "{} replied with {} values, expected {expected}",
-                    self.describe(),
+                    "{me} replied with {} values, expected {expected}",
                     sample.payload().len()
                 )));
             }
@@ -622,6 +698,18 @@ impl ParticipantLink {
     ) -> Result<Reply, TransportError> {
         let seq = self.send(command, window, Status::Ok, fill)?;
         self.wait_reply(seq, self.timeout)
+    }
+
+    /// [`ParticipantLink::request`] that also watches the other participant.
+    pub fn request_watching(
+        &mut self,
+        command: Command,
+        window: &Window,
+        fill: impl FnOnce(&mut [f64]),
+        also: &mut ParticipantLink,
+    ) -> Result<Reply, TransportError> {
+        let seq = self.send(command, window, Status::Ok, fill)?;
+        self.wait_reply_watching(seq, self.timeout, Some(also))
     }
 
     /// Tells the participant to stop (`abort`: because the run failed) and waits at most

@@ -245,6 +245,7 @@ pub enum PeerState {
 #[derive(Debug)]
 pub struct PeerWatch {
     name: String,
+    label: String,
     id: Option<u128>,
 }
 
@@ -252,12 +253,23 @@ impl PeerWatch {
     pub fn new(name: &str) -> Self {
         PeerWatch {
             name: name.to_string(),
+            label: name.to_string(),
             id: None,
         }
     }
 
+    /// The node name followed.
     pub fn name(&self) -> &str {
         &self.name
+    }
+
+    /// How the peer is called in messages (default: its node name).
+    pub fn label(&self) -> &str {
+        &self.label
+    }
+
+    pub fn set_label(&mut self, label: String) {
+        self.label = label;
     }
 
     /// Looks at the domain's node list now.
@@ -459,6 +471,18 @@ impl DataReceiver {
         timeout: Duration,
         what: &str,
     ) -> Result<Received, TransportError> {
+        self.receive_watching(&mut [peer], config, timeout, what)
+    }
+
+    /// [`DataReceiver::receive`] that checks several peers (the sender and others whose
+    /// death should end the wait too).
+    pub fn receive_watching(
+        &self,
+        peers: &mut [&mut PeerWatch],
+        config: &Config,
+        timeout: Duration,
+        what: &str,
+    ) -> Result<Received, TransportError> {
         let start = Instant::now();
         let mut last_check = start;
         loop {
@@ -468,7 +492,9 @@ impl DataReceiver {
             let now = Instant::now();
             if now.duration_since(last_check) >= LIVENESS_POLL {
                 last_check = now;
-                check_alive(peer, config, what)?;
+                for peer in peers.iter_mut() {
+                    check_alive(peer, config, what)?;
+                }
             }
             if now.duration_since(start) >= timeout {
                 return Err(TransportError::Timeout {
@@ -493,7 +519,7 @@ pub(crate) fn check_alive(
 ) -> Result<(), TransportError> {
     if peer.check(config)? == PeerState::Gone {
         return Err(TransportError::PeerDied {
-            peer: peer.name().to_string(),
+            peer: peer.label().to_string(),
             during: format!("while waiting for {what}"),
         });
     }

@@ -286,3 +286,31 @@ fn leftovers_of_a_killed_run_do_not_block_the_next() {
         "{st:?}\n{all}"
     );
 }
+
+/// With 1.5 s solves a kill almost always lands inside a solve: the coupler must notice the
+/// death of the participant it is *not* waiting for, and a participant stuck in a solve
+/// must notice a dead coupler (driver watchdog), both well within 5 s.
+#[test]
+fn death_during_a_long_solve_ends_the_run() {
+    let (a, b) = (TestRun::new("lc"), TestRun::new("ls"));
+    let case_a = a.write_case("end_time = 100.0", "delay_ms = 1500");
+    let case_b = b.write_case("end_time = 100.0", "delay_ms = 1500");
+    let mut pa = a.spawn_three(&case_a, &[], &[]);
+    let mut pb = b.spawn_three(&case_b, &[], &[]);
+    std::thread::sleep(Duration::from_millis(500) + random_ms(0, 1000));
+    pa[0].kill(); // coupler of run a
+    pb[2].kill(); // solid of run b, while the coupler waits for the fluid's solve
+    let [c1, f1, s1] = &mut pa;
+    let [c2, f2, s2] = &mut pb;
+    let (st, took) = wait_all(&mut [c1, f1, s1, c2, f2, s2], Duration::from_secs(5));
+    let all = logs(&[&pa[0], &pa[1], &pa[2], &pb[0], &pb[1], &pb[2]]);
+    assert!(
+        st.iter().all(|s| s.is_some_and(|s| !s.success())),
+        "{st:?} after {took:?}\n{all}"
+    );
+    assert!(
+        pb[0].log_text().contains("solid (dummy-solid, pid"),
+        "{all}"
+    );
+    eprintln!("both runs ended {took:?} after the kills");
+}
