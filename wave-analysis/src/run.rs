@@ -462,20 +462,28 @@ pub fn analyse_run(
     let wavelength = 2.0 * std::f64::consts::PI / k;
 
     let source = incident.or(cfg.incident).unwrap_or(IncidentSource::Run);
+    let has_ice = cfg.ice.is_some();
+    let target_energy = 0.5 * (cfg.height / 2.0).powi(2);
     let (e_front, e_rear, incident_source) = match source {
-        IncidentSource::Target => {
-            let e = 0.5 * (cfg.height / 2.0).powi(2);
-            (e, e, format!("target wave, E = (H/2)^2/2 = {e:.6e} m^2"))
+        IncidentSource::Target => (
+            Some(target_energy),
+            Some(target_energy),
+            format!("target wave, E = (H/2)^2/2 = {target_energy:.6e} m^2"),
+        ),
+        // A run without ice is itself the incident wave: no companion needed.
+        IncidentSource::Run if !has_ice => (None, None, "not needed: run without ice".into()),
+        IncidentSource::Run => {
+            let (f, r, what) = companion_energies(run, &cfg, window.periods)?;
+            (Some(f), Some(r), what)
         }
-        IncidentSource::Run => companion_energies(run, &cfg, window.periods)?,
     };
     let front = gauges.get(&cfg.front_gauge).map(|g| g.0.energy);
     let rear = gauges.get(&cfg.rear_gauge).map(|g| g.0.energy);
-    let has_ice = cfg.ice.is_some();
     let r = front
+        .zip(e_front)
         .filter(|_| has_ice)
-        .map(|e| (e - e_front).abs() / e_front);
-    let t = rear.filter(|_| has_ice).map(|e| e / e_rear);
+        .map(|(e, ei)| (e - ei).abs() / ei);
+    let t = rear.zip(e_rear).filter(|_| has_ice).map(|(e, ei)| e / ei);
 
     let (mut r_sep, mut inc_amp) = (None, None);
     if cfg.separation_gauges.len() >= 2 {
@@ -568,8 +576,8 @@ pub fn analyse_run(
         window_reason: window.reason.clone(),
         gauges: gauges.values().map(|g| g.0.clone()).collect(),
         incident_source,
-        e_incident_front: Some(e_front),
-        e_incident_rear: Some(e_rear),
+        e_incident_front: e_front,
+        e_incident_rear: e_rear,
         r,
         t,
         r_separated: r_sep,
@@ -915,6 +923,27 @@ ice_points = { A = 0.1, C = 0.5, E = 0.9 }
             .unwrap_err()
             .to_string();
         assert!(e.contains("unknown field `ramp_tme`"), "{e}");
+    }
+
+    #[test]
+    fn run_without_ice_needs_no_companion() {
+        let root = std::env::temp_dir().join(format!("wave-run-noice-{}", std::process::id()));
+        let run = root.join("no-ice");
+        write_run(&run, 0.0, 0.0, false);
+        let cfg = CONFIG
+            .lines()
+            .filter(|l| !l.starts_with("ice"))
+            .collect::<Vec<_>>()
+            .join("\n");
+        std::fs::write(run.join("analysis.toml"), cfg).unwrap();
+        let r = analyse_run(&run, None, &run.join("analysis"), None).unwrap();
+        assert!(r.r.is_none() && r.t.is_none());
+        // The separation sees a pure incident wave of amplitude H/2.
+        assert!(r.r_separated.unwrap() < 1e-6, "{r:?}");
+        assert!((r.incident_amplitude_separated.unwrap() - 0.0125).abs() < 1e-5);
+        let front = r.gauges.iter().find(|g| g.name == "front").unwrap();
+        assert!((front.energy - 0.5 * 0.0125f64.powi(2)).abs() < 1e-4 * front.energy);
+        std::fs::remove_dir_all(root).unwrap();
     }
 
     #[test]
