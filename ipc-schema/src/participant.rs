@@ -17,6 +17,19 @@
 //! number. A participant whose call fails replies with [`Status::Failed`], logs the reason and
 //! returns the error, so its executable exits non-zero.
 //!
+//! # Plugging in a solver
+//!
+//! `fsi run` starts each participant as `<exe> couple <case-folder> --out <run-folder>`
+//! (the arguments are configurable per case, `coupling.fluid_args` / `coupling.solid_args`)
+//! with the run id in the environment variable `FSI_RUN_ID`. The executable reads its own
+//! case sections, builds its [`Participant`] and calls [`run`] with `Link::from_env()?`; on
+//! `Err` it exits non-zero. The coupler needs no change for another solid: the case names
+//! the executable (`coupling.solid = "beam-solver"`).
+//!
+//! Liveness: the driver waits for commands with short waits and checks between them that
+//! the coupler is alive; while a callback runs, a watchdog thread ends the process (exit
+//! status 1) if the coupler dies, since a long solve could not return in time otherwise.
+//!
 //! A minimal participant (a spring "solid"):
 //!
 //! ```no_run

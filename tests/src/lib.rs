@@ -146,16 +146,34 @@ impl TestRun {
         self.link.run_id()
     }
 
-    /// Writes `<dir>/case/case.toml` for the dummies: `[coupling]` with the given extra lines
-    /// (which override nothing: give only keys not set here) and `[dummy]` likewise.
+    /// Writes `<dir>/case/case.toml` for the dummies: `[coupling]` with the given lines on top
+    /// of defaults (a key given replaces the default), and `[dummy]` with the given lines.
     pub fn write_case(&self, coupling: &str, dummy: &str) -> PathBuf {
         let case = self.dir.join("case");
         std::fs::create_dir_all(&case).expect("case folder");
-        let text = format!(
-            "[coupling]\ndt = 0.01\ntolerance = 1e-8\nmax_iterations = 30\nnon_converged_fatal = true\n\
-             predictor = {{ type = \"linear\" }}\nfluid = \"dummy-fluid\"\nsolid = \"dummy-solid\"\n{coupling}\n\
-             [dummy]\n{dummy}\n"
-        );
+        let defaults = [
+            "dt = 0.01",
+            "tolerance = 1e-8",
+            "max_iterations = 30",
+            "non_converged_fatal = true",
+            "predictor = { type = \"linear\" }",
+            "fluid = \"dummy-fluid\"",
+            "solid = \"dummy-solid\"",
+        ];
+        let given = |key: &str| {
+            coupling
+                .lines()
+                .any(|l| l.trim_start().starts_with(&format!("{key} ")))
+        };
+        let mut text = String::from("[coupling]\n");
+        for d in defaults {
+            let key = d.split(' ').next().unwrap_or("");
+            if !given(key) {
+                text += d;
+                text += "\n";
+            }
+        }
+        text += &format!("{coupling}\n[dummy]\n{dummy}\n");
         std::fs::write(case.join("case.toml"), text).expect("case file");
         case
     }

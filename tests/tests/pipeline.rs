@@ -314,3 +314,46 @@ fn death_during_a_long_solve_ends_the_run() {
     );
     eprintln!("both runs ended {took:?} after the kills");
 }
+
+/// Windows that do not converge within `max_iterations` are counted and reported, and stop
+/// the run only when `non_converged_fatal = true`.
+#[test]
+fn non_converged_windows_are_counted_or_fatal() {
+    let (a, b) = (TestRun::new("nc"), TestRun::new("ncf"));
+    // Constant relaxation 0.3 on a map with factor c/k = 2 contracts by 0.1 per iteration:
+    // 3 iterations cannot reach 1e-8.
+    let slow = "end_time = 0.05\nacceleration = { type = \"constant\", relaxation = 0.3 }\nmax_iterations = 3";
+    let case_a = a.write_case(&format!("{slow}\nnon_converged_fatal = false"), "");
+    let case_b = b.write_case(slow, "");
+    let mut pa = a.spawn_three(&case_a, &[], &[]);
+    let mut pb = b.spawn_three(&case_b, &[], &[]);
+    let [c1, f1, s1] = &mut pa;
+    let [c2, f2, s2] = &mut pb;
+    let (st, _) = wait_all(&mut [c1, f1, s1, c2, f2, s2], Duration::from_secs(20));
+    let all = logs(&[&pa[0], &pa[1], &pa[2], &pb[0], &pb[1], &pb[2]]);
+    assert!(
+        st[..3].iter().all(|s| s.is_some_and(|s| s.success())),
+        "{st:?}\n{all}"
+    );
+    assert!(
+        st[3..].iter().all(|s| s.is_some_and(|s| !s.success())),
+        "{st:?}\n{all}"
+    );
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(a.dir.join("out/coupling_summary.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(summary["non_converged_windows"], 5, "{summary}");
+    assert!(
+        pa[0]
+            .log_text()
+            .contains("not converged after 3 iterations"),
+        "{all}"
+    );
+    let text = pb[0].log_text();
+    assert!(
+        text.contains("time window 0 (t = 0.000000 s) did not converge in 3 iterations")
+            && text.contains("non_converged_fatal = true"),
+        "{text}"
+    );
+}
