@@ -24,6 +24,11 @@ pub struct BenchResult {
     pub step_ms_median: f64,
     pub step_ms_min: f64,
     pub step_ms_max: f64,
+    /// CPU time of the thread per step (ms): the step's own cost, whatever else runs on the
+    /// machine (wall time includes waiting for a core).
+    pub step_cpu_ms_median: f64,
+    pub step_cpu_ms_min: f64,
+    pub step_cpu_ms_max: f64,
     /// Mean Newton iterations (linear solves) per timed step.
     pub newton_iterations: f64,
     pub newton_iterations_max: usize,
@@ -75,21 +80,18 @@ pub fn run(
         .step_by(2)
         .fold(0.0f64, |m, v| m.max(v.abs()));
     let mut ms = Vec::with_capacity(steps);
+    let mut cpu = Vec::with_capacity(steps);
     let mut its = Vec::with_capacity(steps);
     for _ in 0..steps {
-        let t0 = Instant::now();
+        let (t0, c0) = (Instant::now(), thread_cpu_seconds());
         let rep = solid.solve_step(dt)?;
         solid.advance();
         ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        cpu.push((thread_cpu_seconds() - c0) * 1e3);
         its.push(rep.iterations);
     }
-    let mut sorted = ms.clone();
-    sorted.sort_by(f64::total_cmp);
-    let median = if sorted.is_empty() {
-        f64::NAN
-    } else {
-        sorted[sorted.len() / 2]
-    };
+    let (median, min, max) = stats(&ms);
+    let (cpu_median, cpu_min, cpu_max) = stats(&cpu);
     Ok(BenchResult {
         case: "ice sheet 1 m x 0.01 m, wave pressure".into(),
         cells,
@@ -97,10 +99,37 @@ pub fn run(
         time_step: dt,
         timed_steps: steps,
         step_ms_median: median,
-        step_ms_min: sorted.first().copied().unwrap_or(f64::NAN),
-        step_ms_max: sorted.last().copied().unwrap_or(f64::NAN),
+        step_ms_min: min,
+        step_ms_max: max,
+        step_cpu_ms_median: cpu_median,
+        step_cpu_ms_min: cpu_min,
+        step_cpu_ms_max: cpu_max,
         newton_iterations: its.iter().sum::<usize>() as f64 / its.len().max(1) as f64,
         newton_iterations_max: its.iter().copied().max().unwrap_or(0),
         start_max_uy,
     })
+}
+
+/// (median, min, max); NaN for no samples.
+fn stats(v: &[f64]) -> (f64, f64, f64) {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    match (s.first(), s.last()) {
+        (Some(&lo), Some(&hi)) => (s[s.len() / 2], lo, hi),
+        _ => (f64::NAN, f64::NAN, f64::NAN),
+    }
+}
+
+/// CPU time consumed by the calling thread (s).
+fn thread_cpu_seconds() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; the clock id is a constant of the platform.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if rc != 0 {
+        return f64::NAN;
+    }
+    ts.tv_sec as f64 + 1e-9 * ts.tv_nsec as f64
 }

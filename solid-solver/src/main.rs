@@ -112,12 +112,14 @@ fn run(cli: Cli) -> Result<(), BoxError> {
         Cmd::Bench { out, warmup, steps } => {
             let r = solid_solver::bench::run(warmup, steps)?;
             println!(
-                "solid bench: {} DOFs, step_ms median {:.3} (min {:.3}, max {:.3}), Newton \
-                 iterations {:.2} per step (max {})",
+                "solid bench: {} DOFs, step_ms median {:.3} (min {:.3}, max {:.3}), CPU per step \
+                 median {:.3} ms (min {:.3}), Newton iterations {:.2} per step (max {})",
                 r.dofs,
                 r.step_ms_median,
                 r.step_ms_min,
                 r.step_ms_max,
+                r.step_cpu_ms_median,
+                r.step_cpu_ms_min,
                 r.newton_iterations,
                 r.newton_iterations_max
             );

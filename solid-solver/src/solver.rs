@@ -191,6 +191,8 @@ pub struct Solid {
     geometry: Vec<ElementGeometry>,
     pattern: Pattern,
     mass: Vec<f64>,
+    /// ρ ∫ N_a N_b dV per element (the global mass is these, times the 2x2 identity).
+    element_mass: Vec<[[f64; 9]; 9]>,
     jacobian: Vec<f64>,
     linear: LinearSolver,
     held: Vec<bool>,
@@ -232,13 +234,16 @@ impl Solid {
         // Consistent mass ρ ∫ N_a N_b dV and the gravity load ρ g ∫ N_a dV.
         let mut mass = vec![0.0; pattern.nnz()];
         let mut body_force = vec![0.0; ndof];
+        let mut element_mass = Vec::with_capacity(mesh.elements.len());
         for (e, conn) in mesh.elements.iter().enumerate() {
-            let me = element::mass(&mesh.element_coords(e));
+            let mut me = element::mass(&mesh.element_coords(e));
+            me.iter_mut().flatten().for_each(|v| *v *= cfg.density);
+            element_mass.push(me);
             let s = &pattern.scatter[e];
             for a in 0..9 {
                 let mut row_sum = 0.0;
                 for b in 0..9 {
-                    let v = cfg.density * me[a][b];
+                    let v = me[a][b];
                     row_sum += v;
                     for c in 0..2 {
                         mass[s[(2 * a + c) * 18 + 2 * b + c]] += v;
@@ -340,6 +345,7 @@ impl Solid {
             trial: None,
             verbose: false,
             mass,
+            element_mass,
             pattern,
             mesh,
             cfg,
@@ -417,7 +423,7 @@ impl Solid {
         let f_ext = self.external_force(self.state.time, 1.0);
         let mut r = f_ext.clone();
         let mut f_int = vec![0.0; self.n_dofs()];
-        self.assemble(&self.state.u.clone(), &mut f_int, false);
+        self.assemble(&self.state.u.clone(), &mut f_int, None);
         for (d, ri) in r.iter_mut().enumerate() {
             *ri = if self.held[d] { 0.0 } else { *ri - f_int[d] };
         }
@@ -546,11 +552,12 @@ impl Solid {
         f
     }
 
-    /// Internal force f_int(u) (into `f`, overwritten) and, with `tangent`, K_T(u) into
-    /// `self.jacobian` (overwritten, no held DOFs applied). Returns the strain energy.
-    fn assemble(&mut self, u: &[f64], f: &mut [f64], tangent: bool) -> f64 {
+    /// Internal force f_int(u) (into `f`, overwritten) and, with `jacobian = Some((c_m, c_k))`,
+    /// the matrix c_m M + c_k K_T(u) into `self.jacobian` (overwritten, no held DOFs
+    /// applied), summed element by element. Returns the strain energy.
+    fn assemble(&mut self, u: &[f64], f: &mut [f64], jacobian: Option<(f64, f64)>) -> f64 {
         f.iter_mut().for_each(|v| *v = 0.0);
-        if tangent {
+        if jacobian.is_some() {
             self.jacobian.iter_mut().for_each(|v| *v = 0.0);
         }
         let mut energy = 0.0;
@@ -562,7 +569,7 @@ impl Solid {
                 ue[2 * a + 1] = u[2 * n + 1];
             }
             let mut fe = [0.0; 18];
-            if tangent {
+            if jacobian.is_some() {
                 ke.iter_mut().for_each(|v| *v = 0.0);
             }
             energy += element::internal(
@@ -570,13 +577,24 @@ impl Solid {
                 self.material,
                 &ue,
                 &mut fe,
-                tangent.then_some(&mut ke),
+                jacobian.is_some().then_some(&mut ke),
             );
             for (a, &n) in conn.iter().enumerate() {
                 f[2 * n] += fe[2 * a];
                 f[2 * n + 1] += fe[2 * a + 1];
             }
-            if tangent {
+            if let Some((c_m, c_k)) = jacobian {
+                let me = &self.element_mass[e];
+                for a in 0..9 {
+                    for b in 0..9 {
+                        let m = c_m * me[a][b];
+                        ke[(2 * a) * 18 + 2 * b] = c_k * ke[(2 * a) * 18 + 2 * b] + m;
+                        ke[(2 * a) * 18 + 2 * b + 1] *= c_k;
+                        ke[(2 * a + 1) * 18 + 2 * b] *= c_k;
+                        ke[(2 * a + 1) * 18 + 2 * b + 1] =
+                            c_k * ke[(2 * a + 1) * 18 + 2 * b + 1] + m;
+                    }
+                }
                 let s = &self.pattern.scatter[e];
                 for (k, &pos) in s.iter().enumerate() {
                     self.jacobian[pos] += ke[k];
@@ -586,12 +604,29 @@ impl Solid {
         energy
     }
 
+    /// y = M x, element by element (a quarter of the work of the global product, since the
+    /// global mass has no x–y coupling).
+    fn mass_mul(&self, x: &[f64], y: &mut [f64]) {
+        y.iter_mut().for_each(|v| *v = 0.0);
+        for (conn, me) in self.mesh.elements.iter().zip(&self.element_mass) {
+            for (a, &na) in conn.iter().enumerate() {
+                let (mut sx, mut sy) = (0.0, 0.0);
+                for (b, &nb) in conn.iter().enumerate() {
+                    sx += me[a][b] * x[2 * nb];
+                    sy += me[a][b] * x[2 * nb + 1];
+                }
+                y[2 * na] += sx;
+                y[2 * na + 1] += sy;
+            }
+        }
+    }
+
     /// Energies of a state.
     pub fn energies(&mut self, state: &State) -> Energies {
         let mut f = vec![0.0; self.n_dofs()];
-        let strain = self.assemble(&state.u, &mut f, false);
+        let strain = self.assemble(&state.u, &mut f, None);
         let mut mv = vec![0.0; self.n_dofs()];
-        self.pattern.mul(&self.mass, &state.v, &mut mv);
+        self.mass_mul(&state.v, &mut mv);
         let kinetic = 0.5 * mv.iter().zip(&state.v).map(|(a, b)| a * b).sum::<f64>();
         Energies {
             kinetic,
@@ -658,9 +693,9 @@ impl Solid {
                 am[d] = (1.0 - alpha_m) * a1[d] + alpha_m * a0[d];
                 u_alpha[d] = (1.0 - alpha_f) * u1[d] + alpha_f * u0[d];
             }
-            self.pattern.mul(&self.mass, &am, &mut m_am);
-            let want_tangent = true;
-            self.assemble(&u_alpha, &mut f_int, want_tangent);
+            self.mass_mul(&am, &mut m_am);
+            // Jacobian J = (1 − α_m)/(β Δt²) M + (1 − α_f) K_T, assembled with f_int.
+            self.assemble(&u_alpha, &mut f_int, Some((c_mass, 1.0 - alpha_f)));
             for d in 0..n {
                 r[d] = if self.held[d] {
                     0.0
@@ -688,10 +723,6 @@ impl Solid {
             }
             if iterations >= max_it {
                 return Err(fail("no convergence", iterations));
-            }
-            // J = c_mass M + (1 − α_f) K_T
-            for (j, m) in self.jacobian.iter_mut().zip(&self.mass) {
-                *j = c_mass * m + (1.0 - alpha_f) * *j;
             }
             self.pattern
                 .apply_held_at(&mut self.jacobian, &self.held_entries, &self.held);
@@ -779,7 +810,7 @@ impl Solid {
         let tol = self.cfg.newton_tolerance;
         let u_start = self.state.u.clone();
         loop {
-            self.assemble(&u, &mut f_int, true);
+            self.assemble(&u, &mut f_int, Some((0.0, 1.0)));
             for d in 0..n {
                 r[d] = if self.held[d] {
                     0.0
@@ -932,7 +963,7 @@ impl Solid {
     /// The tangent stiffness K_T(u) on the pattern (no held DOFs applied).
     pub fn stiffness_values(&mut self, u: &[f64]) -> Vec<f64> {
         let mut f = vec![0.0; self.n_dofs()];
-        self.assemble(u, &mut f, true);
+        self.assemble(u, &mut f, Some((0.0, 1.0)));
         self.jacobian.clone()
     }
 
