@@ -186,6 +186,21 @@ impl TestRun {
         fluid_extra: &[&str],
         solid_extra: &[&str],
     ) -> [Proc; 3] {
+        self.spawn_with(
+            case,
+            ("dummy-fluid", fluid_extra),
+            ("dummy-solid", solid_extra),
+        )
+    }
+
+    /// Starts coupler and the named fluid and solid executables (with extra arguments) on
+    /// `case`, writing into `<dir>/out`.
+    pub fn spawn_with(
+        &self,
+        case: &std::path::Path,
+        fluid: (&str, &[&str]),
+        solid: (&str, &[&str]),
+    ) -> [Proc; 3] {
         let out = self.dir.join("out");
         let (c, o) = (case.to_str().expect("utf-8"), out.to_str().expect("utf-8"));
         let bin = bin_dir();
@@ -194,8 +209,8 @@ impl TestRun {
             args.extend_from_slice(extra);
             Proc::spawn(name, &bin.join(name), &args, self.id(), &self.dir)
         };
-        let fluid = participant("dummy-fluid", fluid_extra);
-        let solid = participant("dummy-solid", solid_extra);
+        let fluid = participant(fluid.0, fluid.1);
+        let solid = participant(solid.0, solid.1);
         let coupler = Proc::spawn(
             "coupler",
             &bin.join("coupler"),

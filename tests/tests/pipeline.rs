@@ -357,3 +357,41 @@ fn non_converged_windows_are_counted_or_fatal() {
         "{text}"
     );
 }
+
+/// The real solid-solver in the pipeline, against the dummy pressure "fluid"
+/// (`cases/test/solid-dummy`): every window converges and the sheet's bottom mid-point
+/// rises by a few mm at t = T/4, between the bending-shared estimate P/(c + D π⁴/L⁴) = 2.0 mm
+/// and the bed-only bound P/c = 5.1 mm.
+#[test]
+fn real_solid_with_the_dummy_fluid() {
+    let run = TestRun::new("rs");
+    let case = fsi_tests::repo_root().join("cases/test/solid-dummy");
+    let [mut coupler, mut fluid, mut solid] =
+        run.spawn_with(&case, ("dummy-fluid", &[]), ("solid-solver", &[]));
+    let (st, _) = wait_all(
+        &mut [&mut coupler, &mut fluid, &mut solid],
+        Duration::from_secs(60),
+    );
+    let all = logs(&[&coupler, &fluid, &solid]);
+    assert!(
+        st.iter().all(|s| s.is_some_and(|s| s.success())),
+        "{st:?}\n{all}"
+    );
+    let out = run.dir.join("out");
+    let steps = csv(&out.join("coupling_steps.csv"));
+    assert_eq!(steps.len(), 50);
+    assert!(
+        steps.iter().all(|r| r["converged"] == "1"),
+        "a window did not converge"
+    );
+    let points = csv(&out.join("points.csv"));
+    let quarter = points
+        .iter()
+        .find(|r| (r["time"].parse::<f64>().unwrap() - 0.25).abs() < 1e-9)
+        .expect("row at t = 0.25");
+    let uy: f64 = quarter["mid_uy"].parse().unwrap();
+    assert!(
+        (2.0e-3..5.1e-3).contains(&uy),
+        "mid-point rise {uy} m at t = T/4"
+    );
+}
