@@ -37,6 +37,24 @@ fn displaced_area(out: &std::path::Path) -> f64 {
         .sum()
 }
 
+/// Waits (at most 20 s) until `p`'s log contains `text`.
+fn wait_for_log(p: &Proc, text: &str) {
+    let t = std::time::Instant::now();
+    while t.elapsed() < Duration::from_secs(20) {
+        if p.log_text().contains(text) {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    panic!("{} never logged {text:?}:\n{}", p.name, p.log_text());
+}
+
+/// Both participants connected: from here on a kill is a kill "mid-run".
+fn wait_connected(procs: &[Proc; 3]) {
+    wait_for_log(&procs[1], "accepted by the coupler");
+    wait_for_log(&procs[2], "accepted by the coupler");
+}
+
 fn logs(procs: &[&Proc]) -> String {
     procs
         .iter()
@@ -97,12 +115,14 @@ fn coupled_run_converges_every_window_and_iqn_beats_aitken() {
 }
 
 /// Starts a slow run (5 ms per solve, far longer than the test), kills one process at a
-/// random moment, and checks the others end within 5 s, non-zero, naming the dead one.
+/// random moment after both participants have connected, and checks the others end within
+/// 5 s, non-zero, naming the dead one.
 fn kill_one(victim: usize) {
     let run = TestRun::new(["kc", "kf", "ks"][victim]);
     let case = run.write_case("end_time = 100.0", "delay_ms = 5");
     let mut procs = run.spawn_three(&case, &[], &[]);
-    let at = random_ms(300, 1500);
+    wait_connected(&procs);
+    let at = random_ms(0, 1200);
     std::thread::sleep(at);
     for p in procs.iter_mut() {
         assert!(
@@ -249,7 +269,8 @@ fn leftovers_of_a_killed_run_do_not_block_the_next() {
         let run = TestRun::with_id(&id);
         let case = run.write_case("end_time = 100.0", "delay_ms = 2");
         let mut procs = run.spawn_three(&case, &[], &[]);
-        std::thread::sleep(Duration::from_millis(600));
+        wait_connected(&procs);
+        std::thread::sleep(Duration::from_millis(300));
         for p in procs.iter_mut() {
             assert!(
                 p.poll().is_none(),
@@ -297,7 +318,9 @@ fn death_during_a_long_solve_ends_the_run() {
     let case_b = b.write_case("end_time = 100.0", "delay_ms = 1500");
     let mut pa = a.spawn_three(&case_a, &[], &[]);
     let mut pb = b.spawn_three(&case_b, &[], &[]);
-    std::thread::sleep(Duration::from_millis(500) + random_ms(0, 1000));
+    wait_connected(&pa);
+    wait_connected(&pb);
+    std::thread::sleep(random_ms(0, 1500));
     pa[0].kill(); // coupler of run a
     pb[2].kill(); // solid of run b, while the coupler waits for the fluid's solve
     let [c1, f1, s1] = &mut pa;
