@@ -380,9 +380,11 @@ impl FlexuralGravity {
     }
 
     /// The two complex roots with Im k > 0 (the pair ±a + i b; returned as [a + i b, −a + i b]
-    /// with a > 0). Found by Newton from the deep-water quintic D k⁵ + (ρ_w g − m ω²) k −
-    /// ρ_w ω² = 0, followed in depth from deep water (where tanh k h = 1 to rounding) down to
-    /// the actual depth. Requires D > 0.
+    /// with a > 0). Requires D > 0. Newton on the full relation starts from the deep-water
+    /// quintic D k⁵ + (ρ_w g − m ω²) k − ρ_w ω² = 0 when its root has Re(k) h ≥ 3, from the
+    /// shallow-water cubic in k², (D k⁴ + ρ_w g − m ω²) h k² = ρ_w ω², when its root has
+    /// |k| h ≤ 0.3, and otherwise follows the deep-water root in depth, in steps that shrink
+    /// whenever the root moves by more than a tenth of itself in one step.
     pub fn complex_pair(&self) -> Result<[Complex64; 2], DispersionError> {
         self.validate()?;
         if self.rigidity <= 0.0 {
@@ -396,38 +398,93 @@ impl FlexuralGravity {
             what: "flexural-gravity complex root",
             detail,
         };
+        // The relation is even in k and real on the real axis, so −conj(k) is a root with k:
+        // the mirror root −a + ib is as good as a + ib. Accept only a root off both axes.
+        let accept = |k: Complex64| {
+            let k = Complex64::new(k.re.abs(), k.im);
+            (k.re > 1e-6 * k.norm() && k.im > 1e-6 * k.norm() && self.residual(k).norm() < 1e-9)
+                .then_some(k)
+        };
+        let newton = |fg: &FlexuralGravity, k: Complex64| {
+            newton_complex(|k| fg.residual_and_derivative(k), k, 1e-13, 100)
+        };
+        let a = self.restoring();
+        let h = self.depth;
         // Deep-water quintic in the scaled variable z = k ℓ, ℓ = (D/a)^{1/4}:
         // z⁵ + z − s = 0, s = ρ_w ω² ℓ / a.
-        let a = self.restoring();
         let ell = (self.rigidity / a).powf(0.25);
         let s = self.rho_w * self.omega * self.omega * ell / a;
         let quintic = |z: Complex64| (z.powi(5) + z - s, 5.0 * z.powi(4) + 1.0);
         let z = quintic_upper_root(s).ok_or_else(|| fail(format!("quintic z⁵ + z = {s}")))?;
-        let z = newton_complex(quintic, z, 1e-14, 50).unwrap_or(z);
-        // Continue in depth: start where Re(k) h ≥ 20.
-        let mut k = z / ell;
-        let h_target = self.depth;
-        let h_start = (20.0 / k.re).max(h_target);
-        let steps = if h_start > h_target {
-            ((h_start / h_target).ln() / 0.05).ceil() as usize
-        } else {
-            0
+        let k_deep = newton_complex(quintic, z, 1e-14, 50).unwrap_or(z) / ell;
+        if k_deep.re * h >= 3.0
+            && let Some(k) = newton(self, k_deep).and_then(accept)
+        {
+            return Ok([k, Complex64::new(-k.re, k.im)]);
+        }
+        // Shallow-water cubic in q = k² ℓ²: q³ + q − σ = 0, σ = ρ_w ω² ℓ² / (a h).
+        let shallow_guess = |depth: f64| {
+            let sigma = self.rho_w * self.omega * self.omega * ell * ell / (a * depth);
+            cubic_upper_root(sigma).map(|q| q.sqrt() / ell)
         };
-        let mut this = *self;
-        for i in 0..=steps {
-            let frac = if steps == 0 {
-                1.0
-            } else {
-                i as f64 / steps as f64
-            };
-            this.depth = h_start * (h_target / h_start).powf(frac);
-            k = newton_complex(|k| this.residual_and_derivative(k), k, 1e-13, 100)
-                .ok_or_else(|| fail(format!("continuation at depth {} m", this.depth)))?;
+        if let Some(k_shallow) = shallow_guess(h)
+            && k_shallow.norm() * h <= 0.3
+            && let Some(k) = newton(self, k_shallow).and_then(accept)
+        {
+            return Ok([k, Complex64::new(-k.re, k.im)]);
         }
-        if !(k.re > 0.0 && k.im > 0.0) {
-            return Err(fail(format!("continuation ended at {k}")));
+        // Follow a root in log-depth from `from` to the actual depth.
+        let follow = |from: f64, mut k: Complex64| -> Option<Complex64> {
+            let (mut log_h, log_target) = (from.ln(), h.ln());
+            let dir = if log_target < log_h { -1.0 } else { 1.0 };
+            let mut step = 0.05;
+            let mut this = *self;
+            while (log_target - log_h) * dir > 0.0 {
+                let next = if dir < 0.0 {
+                    (log_h - step).max(log_target)
+                } else {
+                    (log_h + step).min(log_target)
+                };
+                this.depth = next.exp();
+                match newton(&this, k) {
+                    Some(kn) if (kn - k).norm() <= 0.1 * k.norm() => {
+                        k = Complex64::new(kn.re.abs(), kn.im);
+                        log_h = next;
+                        step = (step * 1.5).min(0.05);
+                    }
+                    _ => {
+                        step *= 0.5;
+                        if step < 1e-7 {
+                            return None;
+                        }
+                    }
+                }
+            }
+            accept(k)
+        };
+        // From deep water, where Re(k) h = 20 ...
+        if let Some(k) = follow((20.0 / k_deep.re).max(h), k_deep) {
+            return Ok([k, Complex64::new(-k.re, k.im)]);
         }
-        Ok([k, Complex64::new(-k.re, k.im)])
+        // ... or from shallow water, where |k| h ≤ 0.1.
+        let mut h_s = h;
+        for _ in 0..60 {
+            match shallow_guess(h_s) {
+                Some(k) if k.norm() * h_s > 0.1 => h_s *= 0.5,
+                _ => break,
+            }
+        }
+        let mut shallow = *self;
+        shallow.depth = h_s;
+        if let Some(k) = shallow_guess(h_s)
+            .and_then(|k| newton(&shallow, k))
+            .and_then(|k| follow(h_s, k))
+        {
+            return Ok([k, Complex64::new(-k.re, k.im)]);
+        }
+        Err(fail(format!(
+            "no complex root with Re k > 0, Im k > 0 found from deep ({k_deep}) or shallow water (the pair may lie on the imaginary axis for this heavy plate)"
+        )))
     }
 
     /// The first `n` imaginary roots k = i κ_m (κ_m > 0, 1/m):
@@ -475,6 +532,15 @@ fn quintic_upper_root(s: f64) -> Option<Complex64> {
     z.into_iter()
         .filter(|z| z.re > 0.0 && z.im > 1e-9 * z.norm() && p(*z).norm() < 1e-8 * (1.0 + s))
         .max_by(|a, b| a.im.total_cmp(&b.im))
+}
+
+/// The root of q³ + q − σ = 0 (σ > 0) with Im q > 0, in closed form: the cubic has one
+/// real root r > 0 and the pair (−r ± i √(3r² + 4))/2.
+fn cubic_upper_root(sigma: f64) -> Option<Complex64> {
+    // Real root by Cardano (depressed cubic with p = 1, q = −σ: discriminant > 0).
+    let d = (sigma * sigma / 4.0 + 1.0 / 27.0).sqrt();
+    let r = (sigma / 2.0 + d).cbrt() + (sigma / 2.0 - d).cbrt();
+    (r.is_finite() && r > 0.0).then(|| Complex64::new(-r / 2.0, (3.0 * r * r + 4.0).sqrt() / 2.0))
 }
 
 /// Newton's method for a complex function with damping (step halved while |f| grows).

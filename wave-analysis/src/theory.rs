@@ -498,6 +498,51 @@ mod tests {
     }
 
     #[test]
+    fn robust_over_a_wide_parameter_range() {
+        // Stiffness over five decades, thickness, depth from very shallow to deep, periods
+        // from short to long: every solvable case conserves energy.
+        let mut solved = 0;
+        for e in [1e6, 1e8, 1e10, 1e11] {
+            for t in [0.002, 0.02, 0.2] {
+                for h in [0.05, 0.3, 3.0, 50.0] {
+                    for period in [0.4, 1.0, 3.0, 12.0] {
+                        let p = PlateProblem {
+                            plate: Plate {
+                                youngs_modulus: e,
+                                poisson: 0.3,
+                                density: 910.0,
+                                thickness: t,
+                            },
+                            length: 1.0,
+                            depth: h,
+                            period,
+                            rho_w: 1000.0,
+                            g: 9.81,
+                        };
+                        match p.solve(16) {
+                            Ok(s) => {
+                                assert!(
+                                    s.energy_error() < 1e-8,
+                                    "E={e} t={t} h={h} T={period}: R={} T={}",
+                                    s.r,
+                                    s.t
+                                );
+                                solved += 1;
+                            }
+                            Err(TheoryError::Dispersion(DispersionError::BadParameter {
+                                name: "mass",
+                                ..
+                            })) => {}
+                            Err(err) => panic!("E={e} t={t} h={h} T={period}: {err}"),
+                        }
+                    }
+                }
+            }
+        }
+        assert!(solved > 150, "{solved}");
+    }
+
+    #[test]
     fn converges_in_modes() {
         let c = case19().solve_converged(1e-6, 256).unwrap();
         assert!(c.change < 1e-6, "{:?}", c.history);
