@@ -43,6 +43,7 @@ pub struct BenchResult {
 pub fn run(
     warmup: usize,
     steps: usize,
+    tangent: crate::config::Tangent,
 ) -> Result<BenchResult, Box<dyn std::error::Error + Send + Sync>> {
     let (e, nu, rho) = ICE;
     let cells = [100, 4];
@@ -50,6 +51,7 @@ pub fn run(
     let g = 9.81;
     cfg.gravity = [0.0, -g];
     cfg.time_step = 5e-4;
+    cfg.tangent = tangent;
     cfg.fixed.push(Fixed {
         patch: None,
         point: Some([0.5 * SHEET.0, 0.0]),

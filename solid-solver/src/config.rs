@@ -66,6 +66,19 @@ pub enum Integrator {
     GeneralizedAlpha,
 }
 
+/// When the Newton Jacobian of a time step is rebuilt.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Tangent {
+    /// Full Newton–Raphson: consistent tangent assembled and factorized every iteration
+    /// (quadratic convergence).
+    EveryIteration,
+    /// Modified Newton within a step: the consistent tangent of the first iteration is kept
+    /// while the updates contract by 100x or more per iteration, else rebuilt. Saves one
+    /// tangent assembly and factorization per step when a step moves little (small Δt).
+    FirstIteration,
+}
+
 /// A disc cut out of the rectangle's left end (centre in m, radius in m).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -192,6 +205,10 @@ pub struct SolidConfig {
     /// (0, 1).
     #[serde(default = "default_newton_tol")]
     pub newton_tolerance: f64,
+    /// `"every_iteration"` (default, full Newton) or `"first_iteration"` (dynamic steps keep
+    /// the first iteration's factorized Jacobian while it converges fast; see [`Tangent`]).
+    #[serde(default = "default_tangent")]
+    pub tangent: Tangent,
     /// Newton iterations per step before the step is declared diverged, >= 1. Default 25.
     #[serde(default = "default_newton_max")]
     pub newton_max_iterations: usize,
@@ -239,6 +256,9 @@ fn default_load_steps() -> usize {
 }
 fn default_newton_tol() -> f64 {
     1e-8
+}
+fn default_tangent() -> Tangent {
+    Tangent::EveryIteration
 }
 fn default_newton_max() -> usize {
     25
@@ -295,6 +315,7 @@ impl SolidConfig {
             end_time: default_end_time(),
             load_steps: default_load_steps(),
             newton_tolerance: default_newton_tol(),
+            tangent: default_tangent(),
             newton_max_iterations: default_newton_max(),
             vtk_interval: 0.0,
             interface: default_interface(),

@@ -110,20 +110,37 @@ fn run(cli: Cli) -> Result<(), BoxError> {
             participant::run(&mut p, &link)?;
         }
         Cmd::Bench { out, warmup, steps } => {
-            let r = solid_solver::bench::run(warmup, steps)?;
-            println!(
-                "solid bench: {} DOFs, step_ms median {:.3} (min {:.3}, max {:.3}), CPU per step \
-                 median {:.3} ms (min {:.3}), Newton iterations {:.2} per step (max {})",
-                r.dofs,
-                r.step_ms_median,
-                r.step_ms_min,
-                r.step_ms_max,
-                r.step_cpu_ms_median,
-                r.step_cpu_ms_min,
-                r.newton_iterations,
-                r.newton_iterations_max
-            );
-            ipc_schema::report::write_json(&out, &r)?;
+            use solid_solver::config::Tangent;
+            // Full Newton (the default), then the modified-Newton option.
+            let full = solid_solver::bench::run(warmup, steps, Tangent::EveryIteration)?;
+            let modified = solid_solver::bench::run(warmup, steps, Tangent::FirstIteration)?;
+            for (what, r) in [("every_iteration", &full), ("first_iteration", &modified)] {
+                println!(
+                    "solid bench (tangent = {what}): {} DOFs, step_ms median {:.3} (min {:.3}, \
+                     max {:.3}), CPU per step median {:.3} ms (min {:.3}), Newton iterations \
+                     {:.2} per step (max {})",
+                    r.dofs,
+                    r.step_ms_median,
+                    r.step_ms_min,
+                    r.step_ms_max,
+                    r.step_cpu_ms_median,
+                    r.step_cpu_ms_min,
+                    r.newton_iterations,
+                    r.newton_iterations_max
+                );
+            }
+            let mut json = serde_json::to_value(&full)?;
+            if let Some(obj) = json.as_object_mut() {
+                obj.insert(
+                    "tangent".into(),
+                    "every_iteration (full Newton, the default)".into(),
+                );
+                obj.insert(
+                    "tangent_first_iteration".into(),
+                    serde_json::to_value(&modified)?,
+                );
+            }
+            ipc_schema::report::write_json(&out, &json)?;
         }
     }
     Ok(())

@@ -29,7 +29,7 @@
 //! Newton solves for u_{n+1} with the consistent Jacobian
 //! J = (1 − α_m)/(β Δt²) M + (1 − α_f) K_T(u_{n+1−α_f}).
 
-use crate::config::{Integrator, SolidConfig};
+use crate::config::{Integrator, SolidConfig, Tangent};
 use crate::element::{self, ElementGeometry, Material};
 use crate::expr::Expr;
 use crate::mesh::Mesh;
@@ -694,8 +694,17 @@ impl Solid {
                 u_alpha[d] = (1.0 - alpha_f) * u1[d] + alpha_f * u0[d];
             }
             self.mass_mul(&am, &mut m_am);
-            // Jacobian J = (1 − α_m)/(β Δt²) M + (1 − α_f) K_T, assembled with f_int.
-            self.assemble(&u_alpha, &mut f_int, Some((c_mass, 1.0 - alpha_f)));
+            // Jacobian J = (1 − α_m)/(β Δt²) M + (1 − α_f) K_T, assembled with f_int; with
+            // `tangent = "first_iteration"` it is kept after the first iteration unless the
+            // updates contract by less than 100x (then refreshed).
+            let refresh = match self.cfg.tangent {
+                Tangent::EveryIteration => true,
+                Tangent::FirstIteration => {
+                    iterations == 0 || matches!(increments[..], [.., p, l] if l > 1e-2 * p)
+                }
+            };
+            let jac = refresh.then_some((c_mass, 1.0 - alpha_f));
+            self.assemble(&u_alpha, &mut f_int, jac);
             for d in 0..n {
                 r[d] = if self.held[d] {
                     0.0
@@ -724,16 +733,18 @@ impl Solid {
             if iterations >= max_it {
                 return Err(fail("no convergence", iterations));
             }
-            self.pattern
-                .apply_held_at(&mut self.jacobian, &self.held_entries, &self.held);
             let lin_err = |e: crate::sparse::FactorError| SolidError::Linear {
                 step,
                 time: t1,
                 message: e.to_string(),
             };
-            self.linear
-                .factorize(&self.pattern, &self.jacobian)
-                .map_err(lin_err)?;
+            if refresh {
+                self.pattern
+                    .apply_held_at(&mut self.jacobian, &self.held_entries, &self.held);
+                self.linear
+                    .factorize(&self.pattern, &self.jacobian)
+                    .map_err(lin_err)?;
+            }
             self.linear.solve(&mut r).map_err(lin_err)?;
             for d in 0..n {
                 u1[d] -= r[d];

@@ -192,3 +192,36 @@ fn standalone_static_run_of_the_csm1_case_writes_outputs() {
     );
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn modified_newton_option_reaches_the_same_steps() {
+    use solid_solver::config::Tangent;
+    let run = |tangent: Tangent| {
+        let mut cfg = strip();
+        cfg.tangent = tangent;
+        cfg.gravity = [0.0, -9.81];
+        let mut s = Solid::new(cfg).unwrap();
+        let mut its = Vec::new();
+        for _ in 0..50 {
+            its.push(s.solve_step(0.002).unwrap().iterations);
+            s.advance();
+        }
+        (s.state().u.clone(), its)
+    };
+    let (full, its_full) = run(Tangent::EveryIteration);
+    let (modified, its_mod) = run(Tangent::FirstIteration);
+    let scale = full.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    for (a, b) in full.iter().zip(&modified) {
+        assert!((a - b).abs() <= 1e-6 * scale, "{a} {b}");
+    }
+    // Full Newton converges in 2-3 iterations per step here; the kept tangent costs at most one
+    // more.
+    assert!(
+        its_full.iter().all(|&n| (1..=3).contains(&n)),
+        "{its_full:?}"
+    );
+    assert!(
+        its_mod.iter().zip(&its_full).all(|(m, f)| m <= &(f + 1)),
+        "{its_mod:?}"
+    );
+}
