@@ -361,7 +361,7 @@ pub fn verify(out: &Path, quick: bool) -> Result<(), String> {
             ));
         }
         println!(
-            "{name}: R = {:.8}, T = {:.8}, |R+T-1| = {:.1e}, λ_open = {:.5} m (Table 1: {} m), λ_plate = {:.5} m, N = {} (last change {:.1e})",
+            "{name}: R = {:.8}, T = {:.8}, |R+T-1| = {:.1e}, λ_open = {:.5} m (Table 1: {} m), λ_plate = {:.5} m, N = {} (last change {:.1e}; R, T converge like N^-2, so the truncation error is about a third of it)",
             s.r,
             s.t,
             s.energy_error(),
@@ -446,9 +446,13 @@ pub fn verify(out: &Path, quick: bool) -> Result<(), String> {
     Figure::new(
         "Energy error |R + T − 1|",
         "Table 1 case (–)",
-        "|R + T − 1| (–)",
+        "log10 |R + T − 1| (–)",
     )
-    .with(Series::new("energy error", pts(&|s| s.3), Style::Points))
+    .with(Series::new(
+        "energy error",
+        pts(&|s| s.3.max(1e-17).log10()),
+        Style::Points,
+    ))
     .save(&fig_dir.join("cases_energy_error.png"))?;
     // R, T vs λ/L for the ice and depth of cases 1–9 (the paper's Fig. 9 dashed lines).
     let c1 = paper_case(1)?;
