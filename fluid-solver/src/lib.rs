@@ -17,3 +17,5 @@ pub mod moving_mesh;
 pub mod solver;
 pub mod tank;
 pub mod verify;
+pub mod wave_tank;
+pub mod waves;

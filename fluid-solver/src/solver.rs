@@ -77,8 +77,14 @@ pub struct Settings {
     /// Pressure solver tolerance as a velocity (m/s): RMS continuity error of a cell over
     /// the mean face area.
     pub p_tol: f64,
+    /// Relative tolerance of the pressure solves before the last corrector of a step.
     pub p_rel_tol: f64,
+    /// Relative tolerance of the last pressure solve of a step (p_tol applies too).
+    pub p_final_rel_tol: f64,
     pub u_tol: f64,
+    /// Second-order backward (BDF2) time derivative of momentum on a static mesh (Euler on
+    /// the first step and while the mesh moves).
+    pub bdf2: bool,
 }
 
 impl Default for Settings {
@@ -95,8 +101,10 @@ impl Default for Settings {
             alpha_subcycles: 1,
             c_alpha: 1.0,
             p_tol: 1e-9,
-            p_rel_tol: 0.0,
+            p_rel_tol: 0.01,
+            p_final_rel_tol: 1e-6,
             u_tol: 1e-9,
+            bdf2: false,
         }
     }
 }
@@ -112,6 +120,14 @@ pub struct State {
     /// Volumetric face flux (absolute), m²/s per m width.
     pub phi: Vec<f64>,
     pub points: Vec<[f64; 2]>,
+    /// Velocity and volume fraction one step back (second-order backward time scheme).
+    #[serde(default)]
+    pub u_prev: Vec<[f64; 2]>,
+    #[serde(default)]
+    pub alpha_prev: Vec<f64>,
+    /// Length of the previous step (0: no history yet).
+    #[serde(default)]
+    pub dt_prev: f64,
 }
 
 /// Report of one time step.
@@ -120,6 +136,8 @@ pub struct StepReport {
     pub dt: f64,
     pub pressure: SolveStats,
     pub pressure_iterations: usize,
+    /// Gauss–Seidel sweeps of the momentum predictor (both components).
+    pub momentum_iterations: usize,
     pub courant: f64,
     pub alpha_min: f64,
     pub alpha_max: f64,
@@ -167,6 +185,8 @@ pub struct Solver {
     v_old: Vec<f64>,
     /// The mesh was moved for the coming step.
     moved: bool,
+    /// Relative tolerance of the current pressure solve.
+    p_rel: f64,
 }
 
 fn bad(step: usize, time: f64, cause: String) -> SolveError {
@@ -200,6 +220,9 @@ impl Solver {
             alpha: vec![1.0; nc],
             phi: vec![0.0; mesh.n_faces()],
             points: mesh.points.clone(),
+            u_prev: Vec::new(),
+            alpha_prev: Vec::new(),
+            dt_prev: 0.0,
         };
         let mut s = Solver {
             mesh_phi: vec![0.0; mesh.n_faces()],
@@ -218,6 +241,7 @@ impl Solver {
             mean_face: 0.0,
             v_old: Vec::new(),
             moved: false,
+            p_rel: 0.0,
         };
         s.v_old = s.mesh.volumes.clone();
         s.mean_face = s.mesh.face_mag.iter().sum::<f64>() / s.mesh.n_faces().max(1) as f64;
@@ -375,7 +399,7 @@ impl Solver {
             amg,
             &mut p,
             &rhs,
-            self.settings.p_rel_tol,
+            self.p_rel,
             // p_tol is a velocity: the RMS continuity error per cell over a mean face area
             self.settings.p_tol * (nc as f64).sqrt() * self.mean_face,
             500,
@@ -455,9 +479,41 @@ impl Solver {
                 self.state.phi[f] = self.mesh_phi[f];
             }
         }
+        let moved = self.mesh_phi.iter().any(|v| *v != 0.0);
         let u_old = self.state.u.clone();
+        let alpha_old = self.state.alpha.clone();
         let phi_old = self.state.phi.clone();
         let rho_old = self.rho.clone();
+        // time derivative (a0 φⁿ⁺¹ + a1 φⁿ + a2 φⁿ⁻¹) / dt, variable-step BDF2 or Euler
+        let history = self.settings.bdf2
+            && !moved
+            && self.state.dt_prev > 0.0
+            && self.state.u_prev.len() == u_old.len()
+            && self.state.alpha_prev.len() == u_old.len();
+        let coef = if history {
+            let w = dt / self.state.dt_prev;
+            [(1.0 + 2.0 * w) / (1.0 + w), -(1.0 + w), w * w / (1.0 + w)]
+        } else {
+            [1.0, -1.0, 0.0]
+        };
+        let ph = self.settings.phases;
+        let prev: Option<(Vec<[f64; 2]>, Vec<f64>)> = history.then(|| {
+            let rp = self
+                .state
+                .alpha_prev
+                .iter()
+                .map(|&a| {
+                    let a = if self.settings.two_phase {
+                        a.clamp(0.0, 1.0)
+                    } else {
+                        1.0
+                    };
+                    a * ph.rho_water + (1.0 - a) * ph.rho_air
+                })
+                .collect();
+            (self.state.u_prev.clone(), rp)
+        });
+        let ddt = TimeTerms { coef, prev };
         let courant = self.courant(dt);
         if !courant.is_finite() || courant > 50.0 {
             return Err(bad(step, time, format!("Courant number {courant} blew up")));
@@ -486,6 +542,7 @@ impl Solver {
             converged: true,
         };
         let mut p_its = 0;
+        let mut u_its = 0;
         for outer in 0..self.settings.n_outer {
             if outer > 0 && !self.settings.two_phase {
                 let r = self.settings.phases.rho_water;
@@ -493,7 +550,7 @@ impl Solver {
                     .map(|f| r * (self.state.phi[f] - self.mesh_phi[f]))
                     .collect();
             }
-            let eq = self.momentum_matrix(dt, &u_old, &rho_old, &rho_phi);
+            let eq = self.momentum_matrix(dt, &ddt, &u_old, &rho_old, &rho_phi);
             if self.settings.momentum_predictor {
                 let force = self.face_force_flux();
                 let g = fvm::reconstruct(&self.mesh, &self.recon_inv, &force);
@@ -503,15 +560,23 @@ impl Solver {
                         .map(|c| eq.b[d][c] + g[c][d] * self.mesh.volumes[c])
                         .collect();
                     let mut x: Vec<f64> = u.iter().map(|v| v[d]).collect();
-                    linalg::gauss_seidel(&eq.a.csr, &mut x, &b, 1e-6, self.settings.u_tol, 100);
+                    let st =
+                        linalg::gauss_seidel(&eq.a.csr, &mut x, &b, 1e-4, self.settings.u_tol, 50);
+                    u_its += st.iterations;
                     for c in 0..self.mesh.n_cells {
                         u[c][d] = x[c];
                     }
                 }
                 self.state.u = u;
             }
-            for _ in 0..self.settings.n_corr {
-                let st = self.piso_corrector(dt, &eq, &u_old, &phi_old);
+            for corr in 0..self.settings.n_corr {
+                let last = outer + 1 == self.settings.n_outer && corr + 1 == self.settings.n_corr;
+                self.p_rel = if last {
+                    self.settings.p_final_rel_tol
+                } else {
+                    self.settings.p_rel_tol
+                };
+                let st = self.piso_corrector(dt / -ddt.coef[1], &eq, &u_old, &phi_old);
                 p_its += st.iterations;
                 pstats = st;
             }
@@ -544,10 +609,14 @@ impl Solver {
         }
         self.state.step = step;
         self.state.time = time;
+        self.state.u_prev = u_old;
+        self.state.alpha_prev = alpha_old;
+        self.state.dt_prev = dt;
         Ok(StepReport {
             dt,
             pressure: pstats,
             pressure_iterations: p_its,
+            momentum_iterations: u_its,
             courant,
             alpha_min: amin,
             alpha_max: amax,
@@ -578,6 +647,7 @@ impl Solver {
     fn momentum_matrix(
         &self,
         dt: f64,
+        ddt: &TimeTerms,
         u_old: &[[f64; 2]],
         rho_old: &[f64],
         rho_phi: &[f64],
@@ -592,10 +662,16 @@ impl Solver {
         for c in 0..nc {
             let v = m.volumes[c];
             // ALE: ρ V_new U_new − ρ_old V_old U_old (old volume from the swept fluxes)
-            diag[c] += self.rho[c] * v / dt;
+            let [a0, a1, a2] = ddt.coef;
+            diag[c] += a0 * self.rho[c] * v / dt;
             let v_old = self.v_old[c];
             for d in 0..2 {
-                b[d][c] += rho_old[c] * v_old * u_old[c][d] / dt;
+                b[d][c] -= a1 * rho_old[c] * v_old * u_old[c][d] / dt;
+            }
+            if let Some((u_prev, rho_prev)) = &ddt.prev {
+                for d in 0..2 {
+                    b[d][c] -= a2 * rho_prev[c] * v * u_prev[c][d] / dt;
+                }
             }
         }
         let u = &self.state.u;
@@ -696,6 +772,8 @@ impl Solver {
         &self.mesh_phi
     }
 
+    /// One pressure correction; `dt` is the step over the weight of φⁿ in the time
+    /// derivative (dt for Euler, dt / (1 + ω) for BDF2), used by the Rhie–Chow time term.
     fn piso_corrector(
         &mut self,
         dt: f64,
@@ -963,6 +1041,12 @@ impl Solver {
         }
         t
     }
+}
+
+/// Time-derivative coefficients and the state one step back.
+struct TimeTerms {
+    coef: [f64; 3],
+    prev: Option<(Vec<[f64; 2]>, Vec<f64>)>,
 }
 
 struct MomentumEq {

@@ -5,7 +5,7 @@ use crate::cavity::{self, CavityRun};
 use crate::config;
 use crate::dam_break;
 use crate::tank;
-use crate::{forced_heave, moving_mesh};
+use crate::{forced_heave, moving_mesh, wave_tank, waves};
 use ipc_schema::report::{Entry, VerifyReport};
 use std::path::{Path, PathBuf};
 
@@ -247,19 +247,77 @@ pub fn forced_heave_entries(
     Ok(())
 }
 
+/// Reads `[fluid.tank]` and `[waves]` of a case file, validated together.
+pub fn read_wave_case(path: &Path) -> Result<(config::TankConfig, waves::WavesConfig), RunError> {
+    let sec = config::read(path).map_err(|e| e.to_string())?;
+    let tank = sec
+        .tank
+        .ok_or_else(|| format!("{}: expected [fluid.tank]", path.display()))?;
+    let text = ipc_schema::case::read(path).map_err(|e| e.to_string())?;
+    let w: waves::WavesConfig =
+        ipc_schema::case::required_section(&text, "waves", path).map_err(|e| e.to_string())?;
+    let ice = tank.ice.as_ref().map(|i| (i.x0, i.x0 + i.length));
+    w.validate(tank.length, ice)
+        .map_err(|e| e.in_file(path).to_string())?;
+    Ok((tank, w))
+}
+
+/// The wave-tank entries of one case: gauge heights, wavelength, reflection.
+pub fn tank_entries(
+    name: &str,
+    path: &Path,
+    out_dir: &Path,
+    report: &mut VerifyReport,
+) -> Result<(), RunError> {
+    let (tank, w) = read_wave_case(path)?;
+    let wave = waves::StokesWave::new(w.height, w.period, tank.depth, w.theory == "stokes2", 0.0);
+    let gauges = wave_tank::verification_gauges(&w, wave.wavelength());
+    let csv = out_dir.join(format!("fluid_{name}_gauges.csv"));
+    let t0 = std::time::Instant::now();
+    let rec = wave_tank::run(&tank, &w, &gauges, Some(&csv)).map_err(|e| e.to_string())?;
+    let t_fit = tank.end_time - 4.0 * w.period;
+    let c = wave_tank::analyse(&rec, wave.omega, wave.k, t_fit);
+    tracing::info!(
+        case = name, wall_s = t0.elapsed().as_secs_f64(), gauges = %csv.display(),
+        analysed_from = t_fit, "wave tank done"
+    );
+    let push = |rep: &mut VerifyReport, e: Entry| rep.push(e).map_err(|e| e.to_string());
+    push(
+        report,
+        Entry::new(name, "H_gauge1", c.h_gauge1, Some(w.height), "m"),
+    )?;
+    push(
+        report,
+        Entry::new(name, "H_gauge2", c.h_gauge2, Some(w.height), "m"),
+    )?;
+    push(
+        report,
+        Entry::new(
+            name,
+            "wavelength",
+            c.wavelength,
+            Some(c.wavelength_theory),
+            "m",
+        ),
+    )?;
+    push(
+        report,
+        Entry::new(name, "reflection", c.reflection, None, "-"),
+    )?;
+    Ok(())
+}
+
 /// Runs every verification case under `cases` (folders `cavity`, ...).
 pub fn run_all(out: &Path, quick: bool, cases: &Path, only: Option<&str>) -> Result<(), RunError> {
     let want = |name: &str| only.is_none_or(|o| o.split(',').any(|x| x == name));
     let mut report =
         VerifyReport::create(out).map_err(|e| format!("cannot write {}: {e}", out.display()))?;
     let mut failures = Vec::new();
-    let path = case_file(&cases.join("cavity"));
-    let sec = config::read(&path).map_err(|e| e.to_string())?;
-    let Some(cav) = sec.cavity else {
-        return Err(format!(
-            "{}: expected a [fluid.cavity] section",
-            path.display()
-        ));
+    let cavity = || -> Result<config::CavityConfig, RunError> {
+        let path = case_file(&cases.join("cavity"));
+        let sec = config::read(&path).map_err(|e| e.to_string())?;
+        sec.cavity
+            .ok_or_else(|| format!("{}: expected a [fluid.cavity] section", path.display()))
     };
     for re in [100.0, 1000.0] {
         if (quick && re > 100.0) || !want(&format!("cavity_re{re}")) {
@@ -267,7 +325,7 @@ pub fn run_all(out: &Path, quick: bool, cases: &Path, only: Option<&str>) -> Res
         }
         let c = config::CavityConfig {
             reynolds: re,
-            ..cav.clone()
+            ..cavity()?
         };
         if let Err(e) = cavity_entries(&c, &mut report) {
             tracing::error!("{re}: {e}");
@@ -296,6 +354,17 @@ pub fn run_all(out: &Path, quick: bool, cases: &Path, only: Option<&str>) -> Res
                 }
             }
             None => return Err(format!("{}: expected [fluid.tank]", path.display())),
+        }
+    }
+    for name in ["tank_case01", "tank_case19"] {
+        if quick || !want(name) {
+            continue;
+        }
+        let path = case_file(&cases.join(name));
+        let dir = out.parent().unwrap_or(Path::new("."));
+        if let Err(e) = tank_entries(name, &path, dir, &mut report) {
+            tracing::error!("{name}: {e}");
+            failures.push(format!("{name}: {e}"));
         }
     }
     if want("moving_mesh_gcl")

@@ -1,0 +1,344 @@
+//! Wave tank runs: relaxation-zone waves, wave gauges as CSV, and the tank verification
+//! (wave height at two gauges, wavelength, reflection from the absorption zone).
+
+use crate::config::TankConfig;
+use crate::solver::{SolveError, Solver};
+use crate::tank;
+use crate::waves::{Relaxation, WavesConfig};
+use serde::Deserialize;
+use std::io::Write;
+use std::path::Path;
+
+/// A wave gauge: elevation from α integrated over the column at `x`.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Gauge {
+    /// Name (CSV column).
+    pub name: String,
+    /// Position along the tank (m).
+    pub x: f64,
+}
+
+/// `[probes]` of the case file.
+///
+/// ```toml
+/// [probes]
+/// gauges = [{ name = "gauge1", x = 3.0 }, { name = "gauge2", x = 8.0 }]
+/// ```
+#[derive(Debug, Clone, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct ProbesConfig {
+    /// Wave gauges; default none.
+    #[serde(default)]
+    pub gauges: Vec<Gauge>,
+}
+
+/// Gauge time series.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GaugeRecord {
+    pub names: Vec<String>,
+    pub x: Vec<f64>,
+    pub time: Vec<f64>,
+    /// `eta[k][g]` at time k, gauge g (m above the still-water level).
+    pub eta: Vec<Vec<f64>>,
+}
+
+impl GaugeRecord {
+    fn write_header(&self, w: &mut impl Write) -> std::io::Result<()> {
+        writeln!(w, "time,{}", self.names.join(","))
+    }
+
+    fn write_row(&self, w: &mut impl Write, k: usize) -> std::io::Result<()> {
+        let row: Vec<String> = self.eta[k].iter().map(|e| format!("{e:.9e}")).collect();
+        writeln!(w, "{:.9e},{}", self.time[k], row.join(","))
+    }
+
+    /// Samples (t, η) of gauge `g` with t ≥ t0.
+    pub fn series(&self, g: usize, t0: f64) -> Vec<(f64, f64)> {
+        self.time
+            .iter()
+            .zip(&self.eta)
+            .filter(|(t, _)| **t >= t0)
+            .map(|(t, e)| (*t, e[g]))
+            .collect()
+    }
+}
+
+/// Precomputed gauge columns: (cell, α-to-height factor V / Δx) per gauge.
+struct Columns(Vec<Vec<(usize, f64)>>);
+
+impl Columns {
+    fn new(s: &Solver, xs: &[f64]) -> Columns {
+        let m = &s.mesh;
+        let mut lo = vec![f64::INFINITY; m.n_cells];
+        let mut hi = vec![f64::NEG_INFINITY; m.n_cells];
+        for f in 0..m.n_faces() {
+            for &p in &m.faces[f] {
+                let px = m.points[p][0];
+                for c in [Some(m.owner[f]), m.neighbour.get(f).copied()]
+                    .into_iter()
+                    .flatten()
+                {
+                    lo[c] = lo[c].min(px);
+                    hi[c] = hi[c].max(px);
+                }
+            }
+        }
+        Columns(
+            xs.iter()
+                .map(|&x| {
+                    (0..m.n_cells)
+                        .filter(|&c| lo[c] <= x && x < hi[c])
+                        .map(|c| (c, m.volumes[c] / (hi[c] - lo[c])))
+                        .collect()
+                })
+                .collect(),
+        )
+    }
+
+    fn eta(&self, s: &Solver, depth: f64) -> Vec<f64> {
+        self.0
+            .iter()
+            .map(|col| col.iter().map(|&(c, f)| s.state.alpha[c] * f).sum::<f64>() - depth)
+            .collect()
+    }
+}
+
+/// Runs the tank with waves until `cfg.end_time`, recording the gauges every step and
+/// writing them to `csv` (header `time,<gauge names>`) as they come.
+pub fn run(
+    cfg: &TankConfig,
+    waves: &WavesConfig,
+    gauges: &[Gauge],
+    csv: Option<&Path>,
+) -> Result<GaugeRecord, SolveError> {
+    let mut s = tank::solver(cfg);
+    s.settings.bdf2 = true;
+    let relax = Relaxation::new(&s, waves, cfg.depth);
+    let xs: Vec<f64> = gauges.iter().map(|g| g.x).collect();
+    let cols = Columns::new(&s, &xs);
+    let mut rec = GaugeRecord {
+        names: gauges.iter().map(|g| g.name.clone()).collect(),
+        x: xs,
+        time: vec![0.0],
+        eta: vec![cols.eta(&s, cfg.depth)],
+    };
+    let io = |e: std::io::Error| SolveError::Diverged {
+        step: 0,
+        time: 0.0,
+        cause: format!("cannot write the gauge file: {e}"),
+    };
+    let mut file = match csv {
+        Some(p) => {
+            if let Some(d) = p.parent() {
+                std::fs::create_dir_all(d).map_err(io)?;
+            }
+            let mut f = std::io::BufWriter::new(std::fs::File::create(p).map_err(io)?);
+            rec.write_header(&mut f).map_err(io)?;
+            rec.write_row(&mut f, 0).map_err(io)?;
+            Some(f)
+        }
+        None => None,
+    };
+    let dx_min = cfg.dy_surface.min(cfg.dx);
+    let mut dt = cfg.dt;
+    let mut steps = 0;
+    let t0 = std::time::Instant::now();
+    let mut p_its = 0usize;
+    let mut u_its = 0usize;
+    while s.state.time < cfg.end_time - 1e-9 {
+        if let Some(co) = cfg.max_courant {
+            // the wave's own velocity bounds the first steps
+            let vmax = std::f64::consts::PI * waves.height / waves.period;
+            dt = s.adaptive_dt(dt, co, co * dx_min / vmax);
+        }
+        dt = dt.min(cfg.end_time - s.state.time);
+        let r = s.step(dt);
+        let r = match r {
+            Ok(r) => r,
+            Err(e) => {
+                if let Some(f) = file.as_mut() {
+                    let _ = f.flush();
+                }
+                return Err(e);
+            }
+        };
+        p_its += r.pressure_iterations;
+        u_its += r.momentum_iterations;
+        let t_now = s.state.time;
+        relax.apply(&mut s, t_now);
+        steps += 1;
+        rec.time.push(s.state.time);
+        rec.eta.push(cols.eta(&s, cfg.depth));
+        if let Some(f) = file.as_mut() {
+            rec.write_row(f, rec.time.len() - 1).map_err(io)?;
+        }
+        if steps % 250 == 0 {
+            tracing::info!(
+                time = s.state.time,
+                dt,
+                courant = r.courant,
+                p_iters_mean = p_its as f64 / steps as f64,
+                u_sweeps_mean = u_its as f64 / steps as f64,
+                wall_s = t0.elapsed().as_secs_f64(),
+                "wave tank"
+            );
+        }
+    }
+    if let Some(mut f) = file {
+        f.flush().map_err(io)?;
+    }
+    Ok(rec)
+}
+
+/// First-harmonic complex amplitude Z = a + i b of `η ≈ a cos ωt + b sin ωt + c`.
+pub fn complex_amplitude(samples: &[(f64, f64)], omega: f64) -> (f64, f64) {
+    let mut m = nalgebra::Matrix3::<f64>::zeros();
+    let mut r = nalgebra::Vector3::<f64>::zeros();
+    for &(t, y) in samples {
+        let v = nalgebra::Vector3::new((omega * t).cos(), (omega * t).sin(), 1.0);
+        m += v * v.transpose();
+        r += v * y;
+    }
+    match m.lu().solve(&r) {
+        Some(x) => (x[0], x[1]),
+        None => (f64::NAN, f64::NAN),
+    }
+}
+
+/// Tank verification figures.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TankCheck {
+    pub h_gauge1: f64,
+    pub h_gauge2: f64,
+    pub wavelength: f64,
+    pub wavelength_theory: f64,
+    pub reflection: f64,
+}
+
+/// Analyses the record: gauges 0 and 1 are gauge1 and gauge2, gauges 2.. an array with
+/// spacing below λ/2 between them (for the phase slope and the incident/reflected split,
+/// least squares on Z(x) = a_I e^{ikx} + a_R e^{−ikx}).
+pub fn analyse(rec: &GaugeRecord, omega: f64, k_theory: f64, t0: f64) -> TankCheck {
+    let z: Vec<(f64, f64)> = (0..rec.names.len())
+        .map(|g| complex_amplitude(&rec.series(g, t0), omega))
+        .collect();
+    let h = |g: usize| 2.0 * z[g].0.hypot(z[g].1);
+    // phase slope over the array: η ~ cos(kx − ωt) → Z = A e^{ikx}, arg Z grows with k x
+    let arr: Vec<usize> = (2..rec.names.len()).collect();
+    let mut ph: Vec<(f64, f64)> = Vec::new();
+    let mut last = 0.0;
+    for (j, &g) in arr.iter().enumerate() {
+        let mut p = z[g].1.atan2(z[g].0);
+        if j > 0 {
+            while p - last > std::f64::consts::PI {
+                p -= 2.0 * std::f64::consts::PI;
+            }
+            while p - last < -std::f64::consts::PI {
+                p += 2.0 * std::f64::consts::PI;
+            }
+        }
+        last = p;
+        ph.push((rec.x[g], p));
+    }
+    let n = ph.len() as f64;
+    let (sx, sy) = ph.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+    let (mx, my) = (sx / n, sy / n);
+    let (mut sxy, mut sxx) = (0.0, 0.0);
+    for p in &ph {
+        sxy += (p.0 - mx) * (p.1 - my);
+        sxx += (p.0 - mx) * (p.0 - mx);
+    }
+    let k_meas = sxy / sxx;
+    // incident / reflected split with the theoretical k
+    let mut a = nalgebra::DMatrix::<f64>::zeros(2 * arr.len(), 4);
+    let mut b = nalgebra::DVector::<f64>::zeros(2 * arr.len());
+    for (j, &g) in arr.iter().enumerate() {
+        let (c, s) = ((k_theory * rec.x[g]).cos(), (k_theory * rec.x[g]).sin());
+        // (aI_re + i aI_im)(c + i s) + (aR_re + i aR_im)(c − i s)
+        a[(2 * j, 0)] = c;
+        a[(2 * j, 1)] = -s;
+        a[(2 * j, 2)] = c;
+        a[(2 * j, 3)] = s;
+        a[(2 * j + 1, 0)] = s;
+        a[(2 * j + 1, 1)] = c;
+        a[(2 * j + 1, 2)] = -s;
+        a[(2 * j + 1, 3)] = c;
+        b[2 * j] = z[g].0;
+        b[2 * j + 1] = z[g].1;
+    }
+    let ata = a.transpose() * &a;
+    let atb = a.transpose() * &b;
+    let sol = ata.lu().solve(&atb);
+    let reflection = sol
+        .map(|x| x[2].hypot(x[3]) / x[0].hypot(x[1]))
+        .unwrap_or(f64::NAN);
+    TankCheck {
+        h_gauge1: h(0),
+        h_gauge2: h(1),
+        wavelength: 2.0 * std::f64::consts::PI / k_meas,
+        wavelength_theory: 2.0 * std::f64::consts::PI / k_theory,
+        reflection,
+    }
+}
+
+/// Gauges of the verification: gauge1 1 m after the generation zone, gauge2 1 m before the
+/// absorption zone, and an array λ/4 apart from gauge1 to gauge2 (phase slope over several
+/// wavelengths, and the incident/reflected separation).
+pub fn verification_gauges(waves: &WavesConfig, wavelength: f64) -> Vec<Gauge> {
+    let g1 = waves.generation_zone[1] + 1.0;
+    let g2 = waves.absorption_zone[0] - 1.0;
+    let mut g = vec![
+        Gauge {
+            name: "gauge1".into(),
+            x: g1,
+        },
+        Gauge {
+            name: "gauge2".into(),
+            x: g2,
+        },
+    ];
+    let n = ((g2 - g1) / (0.25 * wavelength)).floor() as usize;
+    for j in 0..=n {
+        g.push(Gauge {
+            name: format!("array{j}"),
+            x: g1 + j as f64 * 0.25 * wavelength,
+        });
+    }
+    g
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn analysis_recovers_incident_and_reflected_waves() {
+        let (k, w) = (2.0 * std::f64::consts::PI, 7.85);
+        let xs: Vec<f64> = [3.0, 8.0]
+            .into_iter()
+            .chain((0..8).map(|j| 8.0 - (7 - j) as f64 / 8.0))
+            .collect();
+        let mut rec = GaugeRecord {
+            names: (0..xs.len()).map(|j| format!("g{j}")).collect(),
+            x: xs.clone(),
+            time: Vec::new(),
+            eta: Vec::new(),
+        };
+        for n in 0..2000 {
+            let t = n as f64 * 0.002;
+            rec.time.push(t);
+            rec.eta.push(
+                xs.iter()
+                    .map(|&x| {
+                        0.0125 * (k * x - w * t).cos() + 0.0005 * (-k * x - w * t + 0.3).cos()
+                    })
+                    .collect(),
+            );
+        }
+        let c = analyse(&rec, w, k, 0.0);
+        assert!((c.reflection - 0.04).abs() < 1e-6, "{c:?}");
+        assert!((c.wavelength - 1.0).abs() < 0.02, "{c:?}");
+        assert!((c.h_gauge1 / 0.025 - 1.0).abs() < 0.05, "{c:?}");
+    }
+}

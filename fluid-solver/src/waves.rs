@@ -1,0 +1,305 @@
+//! Relaxation-zone wave generation and absorption (waves2Foam, paper eq. 1–5).
+//!
+//! In a zone, after each step, `φ = w φ_computed + (1 − w) φ_target` for U and α, with
+//! `w(σ) = 1 − (exp(σ^3.5) − 1)/(e − 1)`, σ = 0 at the zone's edge towards the computed
+//! domain and σ = 1 at the tank end. Generation target: Stokes waves (first or second order)
+//! with a ramp `r(t) = ½(1 − cos(π t / t_ramp))`; absorption target: still water.
+//!
+//! Linear Stokes (z = y − h from the still-water level, θ = kx − ωt):
+//! `η = H/2 cos θ`, `u = (πH/T) cosh k(z+h)/sinh kh cos θ`, `v = (πH/T) sinh k(z+h)/sinh kh sin θ`,
+//! `ω² = g k tanh kh` (solved by Newton in `wave_analysis::dispersion`).
+//! Second order adds `(πH²/8λ) cosh kh (2 + cosh 2kh)/sinh³kh cos 2θ` to η and
+//! `(3/16) ω k H² cosh 2k(z+h)/sinh⁴kh (cos 2θ, sin 2θ)` to U (Dean & Dalrymple 1991).
+
+use crate::solver::Solver;
+use ipc_schema::case::{CaseError, require};
+use serde::Deserialize;
+
+/// `[waves]` of the case file.
+///
+/// ```toml
+/// [waves]
+/// theory = "stokes1"            # "stokes1" or "stokes2"; default "stokes1"
+/// height = 0.025                # H (m), > 0
+/// period = 0.8                  # T (s), > 0
+/// ramp_time = 1.6               # ramp-up time (s), >= 0; default 2 T
+/// generation_zone = [0.0, 2.0]  # x range (m), starting at the tank's left end
+/// absorption_zone = [9.0, 12.0] # x range (m), ending at the tank's right end
+/// ```
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct WavesConfig {
+    /// Wave theory, default "stokes1".
+    #[serde(default = "d_theory")]
+    pub theory: String,
+    /// Wave height H (m).
+    pub height: f64,
+    /// Wave period T (s).
+    pub period: f64,
+    /// Ramp-up time (s), default 2 T.
+    pub ramp_time: Option<f64>,
+    /// Generation zone [x0, x1] (m).
+    pub generation_zone: [f64; 2],
+    /// Absorption zone [x0, x1] (m).
+    pub absorption_zone: [f64; 2],
+}
+
+fn d_theory() -> String {
+    "stokes1".into()
+}
+
+impl WavesConfig {
+    /// Checks the values against the tank (length, depth) and the ice extent, if any.
+    pub fn validate(&self, length: f64, ice: Option<(f64, f64)>) -> Result<(), CaseError> {
+        require(
+            self.theory == "stokes1" || self.theory == "stokes2",
+            "waves.theory",
+            &self.theory,
+            "must be \"stokes1\" or \"stokes2\"",
+        )?;
+        let pos = |v: f64, f: &str| require(v.is_finite() && v > 0.0, f, v, "must be > 0");
+        pos(self.height, "waves.height")?;
+        pos(self.period, "waves.period")?;
+        if let Some(r) = self.ramp_time {
+            require(
+                r.is_finite() && r >= 0.0,
+                "waves.ramp_time",
+                r,
+                "must be >= 0",
+            )?;
+        }
+        let [g0, g1] = self.generation_zone;
+        let [a0, a1] = self.absorption_zone;
+        let show = |z: [f64; 2]| format!("[{}, {}]", z[0], z[1]);
+        require(
+            g0.abs() < 1e-12 && g1 > g0 && g1 < length,
+            "waves.generation_zone",
+            show(self.generation_zone),
+            &format!("must be [0, x1] with 0 < x1 < tank length {length}"),
+        )?;
+        require(
+            (a1 - length).abs() < 1e-9 && a0 < a1 && a0 > g1,
+            "waves.absorption_zone",
+            show(self.absorption_zone),
+            &format!("must be [x0, {length}] with x0 after the generation zone's end {g1}"),
+        )?;
+        if let Some((i0, i1)) = ice {
+            require(
+                i0 > g1,
+                "waves.generation_zone",
+                show(self.generation_zone),
+                &format!("overlaps the ice sheet starting at x = {i0}"),
+            )?;
+            require(
+                i1 < a0,
+                "waves.absorption_zone",
+                show(self.absorption_zone),
+                &format!("overlaps the ice sheet ending at x = {i1}"),
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// A regular Stokes wave.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StokesWave {
+    pub height: f64,
+    pub period: f64,
+    pub depth: f64,
+    pub omega: f64,
+    pub k: f64,
+    pub second_order: bool,
+    pub ramp_time: f64,
+}
+
+impl StokesWave {
+    pub fn new(height: f64, period: f64, depth: f64, second_order: bool, ramp_time: f64) -> Self {
+        let omega = 2.0 * std::f64::consts::PI / period;
+        let k = wave_analysis::dispersion::open_water_wavenumber(omega, depth, 9.81);
+        StokesWave {
+            height,
+            period,
+            depth,
+            omega,
+            k,
+            second_order,
+            ramp_time,
+        }
+    }
+
+    pub fn wavelength(&self) -> f64 {
+        2.0 * std::f64::consts::PI / self.k
+    }
+
+    fn ramp(&self, t: f64) -> f64 {
+        if t >= self.ramp_time {
+            1.0
+        } else {
+            0.5 * (1.0 - (std::f64::consts::PI * t / self.ramp_time).cos())
+        }
+    }
+
+    /// Free-surface elevation above the still-water level.
+    pub fn eta(&self, x: f64, t: f64) -> f64 {
+        let th = self.k * x - self.omega * t;
+        let (kh, h) = (self.k * self.depth, self.height);
+        let mut e = 0.5 * h * th.cos();
+        if self.second_order {
+            let lam = self.wavelength();
+            e += std::f64::consts::PI * h * h / (8.0 * lam) * kh.cosh() * (2.0 + (2.0 * kh).cosh())
+                / kh.sinh().powi(3)
+                * (2.0 * th).cos();
+        }
+        self.ramp(t) * e
+    }
+
+    /// Velocity at (x, y), y from the bottom (evaluated at most at the surface).
+    pub fn velocity(&self, x: f64, y: f64, t: f64) -> [f64; 2] {
+        let th = self.k * x - self.omega * t;
+        let (k, h, w) = (self.k, self.depth, self.omega);
+        let zh = y.min(self.depth + self.eta(x, t)).max(0.0);
+        let a = std::f64::consts::PI * self.height / self.period / (k * h).sinh();
+        let mut u = [
+            a * (k * zh).cosh() * th.cos(),
+            a * (k * zh).sinh() * th.sin(),
+        ];
+        if self.second_order {
+            let b = 3.0 / 16.0 * w * k * self.height * self.height / (k * h).sinh().powi(4);
+            u[0] += b * (2.0 * k * zh).cosh() * (2.0 * th).cos();
+            u[1] += b * (2.0 * k * zh).sinh() * (2.0 * th).sin();
+        }
+        let r = self.ramp(t);
+        [r * u[0], r * u[1]]
+    }
+}
+
+/// waves2Foam weight `w(σ) = 1 − (exp(σ^3.5) − 1)/(e − 1)`.
+pub fn weight(sigma: f64) -> f64 {
+    let s = sigma.clamp(0.0, 1.0);
+    1.0 - ((s.powf(3.5)).exp() - 1.0) / (std::f64::consts::E - 1.0)
+}
+
+/// Relaxation zones of a tank.
+#[derive(Debug, Clone)]
+pub struct Relaxation {
+    pub wave: StokesWave,
+    /// (cell, weight, is generation zone) of every cell in a zone.
+    cells: Vec<(usize, f64, bool)>,
+    /// y range of each zone cell (rectangular cells of the block mesh).
+    yrange: Vec<[f64; 2]>,
+}
+
+impl Relaxation {
+    pub fn new(s: &Solver, cfg: &WavesConfig, depth: f64) -> Relaxation {
+        let ramp = cfg.ramp_time.unwrap_or(2.0 * cfg.period);
+        let wave = StokesWave::new(cfg.height, cfg.period, depth, cfg.theory == "stokes2", ramp);
+        let m = &s.mesh;
+        let [g0, g1] = cfg.generation_zone;
+        let [a0, a1] = cfg.absorption_zone;
+        let mut lo = vec![f64::INFINITY; m.n_cells];
+        let mut hi = vec![f64::NEG_INFINITY; m.n_cells];
+        for f in 0..m.n_faces() {
+            for &p in &m.faces[f] {
+                let y = m.points[p][1];
+                for c in [Some(m.owner[f]), m.neighbour.get(f).copied()]
+                    .into_iter()
+                    .flatten()
+                {
+                    lo[c] = lo[c].min(y);
+                    hi[c] = hi[c].max(y);
+                }
+            }
+        }
+        let mut cells = Vec::new();
+        let mut yrange = Vec::new();
+        for c in 0..m.n_cells {
+            let x = m.cell_centres[c][0];
+            let zone = if x < g1 {
+                Some(((g1 - x) / (g1 - g0), true))
+            } else if x > a0 {
+                Some(((x - a0) / (a1 - a0), false))
+            } else {
+                None
+            };
+            if let Some((sigma, generating)) = zone {
+                cells.push((c, weight(sigma), generating));
+                yrange.push([lo[c], hi[c]]);
+            }
+        }
+        Relaxation {
+            wave,
+            cells,
+            yrange,
+        }
+    }
+
+    /// Relaxes U and α towards their targets at time t.
+    pub fn apply(&self, s: &mut Solver, t: f64) {
+        let depth = self.wave.depth;
+        for (k, &(c, w, generating)) in self.cells.iter().enumerate() {
+            let x = s.mesh.cell_centres[c];
+            let [y0, y1] = self.yrange[k];
+            let (level, vel) = if generating {
+                let eta = depth + self.wave.eta(x[0], t);
+                (eta, self.wave.velocity(x[0], x[1].min(eta), t))
+            } else {
+                (depth, [0.0, 0.0])
+            };
+            let a_t = ((level - y0) / (y1 - y0)).clamp(0.0, 1.0);
+            let u_t = [a_t * vel[0], a_t * vel[1]];
+            let a = &mut s.state.alpha[c];
+            *a = w * *a + (1.0 - w) * a_t;
+            let u = &mut s.state.u[c];
+            u[0] = w * u[0] + (1.0 - w) * u_t[0];
+            u[1] = w * u[1] + (1.0 - w) * u_t[1];
+        }
+        s.update_properties();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn weight_ends_and_dispersion() {
+        assert!((weight(0.0) - 1.0).abs() < 1e-15);
+        assert!(weight(1.0).abs() < 1e-15);
+        assert!(weight(0.5) > 0.5);
+        let w = StokesWave::new(0.025, 0.8, 0.9, false, 0.0);
+        // ω² = g k tanh(k h)
+        let r = w.omega * w.omega - 9.81 * w.k * (w.k * 0.9).tanh();
+        assert!(r.abs() < 1e-10);
+        assert!((w.wavelength() - 1.0).abs() < 0.01, "{}", w.wavelength());
+        // linear velocity at the surface crest: πH/T coth kh
+        let u = w.velocity(0.0, 0.9, 0.0);
+        let c = std::f64::consts::PI * 0.025 / 0.8 / (w.k * 0.9).tanh();
+        assert!((u[0] - c).abs() < 1e-12 && u[1].abs() < 1e-12);
+    }
+
+    #[test]
+    fn zones_are_validated() {
+        let mut c = WavesConfig {
+            theory: "stokes1".into(),
+            height: 0.025,
+            period: 0.8,
+            ramp_time: None,
+            generation_zone: [0.0, 2.0],
+            absorption_zone: [9.0, 12.0],
+        };
+        c.validate(12.0, Some((5.0, 6.0))).unwrap();
+        let e = c.validate(12.0, Some((1.5, 2.5))).unwrap_err().to_string();
+        assert!(
+            e.contains("waves.generation_zone = [0, 2]: overlaps the ice"),
+            "{e}"
+        );
+        c.absorption_zone = [9.0, 11.0];
+        let e = c.validate(12.0, None).unwrap_err().to_string();
+        assert!(e.contains("waves.absorption_zone = [9, 11]"), "{e}");
+        c.absorption_zone = [9.0, 12.0];
+        c.theory = "airy".into();
+        let e = c.validate(12.0, None).unwrap_err().to_string();
+        assert!(e.contains("waves.theory = airy"), "{e}");
+    }
+}
