@@ -563,6 +563,19 @@ mod tests {
             t_last = s.t;
             assert!(s.energy_error() < 1e-8);
         }
+        // The vanishing plate follows the incident wave: W(x) = e^{i k₀ x} per unit amplitude.
+        let mut fg = p.fg();
+        fg.rigidity *= 1e-6;
+        fg.mass *= 1e-6;
+        // Within a few ℓ = (D/ρ_w g)^{1/4} (1.7 mm here) of a free edge the plate cannot bend,
+        // which changes W there by O(k ℓ) ≈ 0.014: converged in N, it is physics, not error.
+        let s = p.solve_with(&fg, 20).unwrap();
+        for x in [0.0, 0.25, 0.5, 0.75, 1.0] {
+            let w = s.displacement(x);
+            let expect = Complex64::from_polar(1.0, s.k_open * x);
+            let tol = if x == 0.0 || x == 1.0 { 1e-2 } else { 1e-3 };
+            assert!((w - expect).norm() < tol, "x={x}: W={w}, expected {expect}");
+        }
         // R falls like (D, m)²: 1.3e-9 at a millionth of the ice's stiffness and mass.
         assert!(
             last < 1e-8 && (t_last - 1.0).abs() < 1e-8,
