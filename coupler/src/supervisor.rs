@@ -248,6 +248,9 @@ pub fn run(options: &RunOptions) -> Result<PathBuf, RunError> {
     let case_dir = &options.case_dir;
     let case_file = case_dir.join("case.toml");
     let config = CouplingConfig::read(&case_file)?;
+    for id in ipc_schema::transport::remove_stale_runs(Duration::from_secs(60)) {
+        eprintln!("[fsi] removed the shared memory left by killed run {id}");
+    }
     let run_id = Link::new_run_id();
     let link = Link::new(&run_id).map_err(|e| RunError::Setup(e.to_string()))?;
     let run_dir = run_folder(&options.results, case_dir, &run_id);

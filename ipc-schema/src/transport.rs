@@ -216,6 +216,51 @@ impl Link {
     }
 }
 
+impl Link {
+    /// Whether no process of this run is alive any more (every node dead or gone).
+    pub fn is_stale(&self) -> Result<bool, TransportError> {
+        let mut alive = false;
+        Node::<Svc>::list(&self.config()?, |state| {
+            if matches!(state, NodeState::Alive(_)) {
+                alive = true;
+                return CallbackProgression::Stop;
+            }
+            CallbackProgression::Continue
+        })
+        .map_err(ipc("node list"))?;
+        Ok(!alive)
+    }
+}
+
+/// Removes the resources of earlier runs on this machine that no process uses any more
+/// (killed runs whose supervisor could not clean up), if their folder is older than
+/// `min_age` (a run being started has no live node for a moment). Returns their run ids.
+pub fn remove_stale_runs(min_age: Duration) -> Vec<String> {
+    let mut removed = Vec::new();
+    let base = std::env::temp_dir().join("fsi-iox2");
+    for e in std::fs::read_dir(&base).into_iter().flatten().flatten() {
+        let old_enough = e
+            .metadata()
+            .and_then(|m| m.modified())
+            .ok()
+            .and_then(|t| t.elapsed().ok())
+            .is_some_and(|age| age >= min_age);
+        let Ok(link) = Link::new(&e.file_name().to_string_lossy()) else {
+            continue;
+        };
+        let stale = link.is_stale();
+        tracing::debug!(
+            "run {}: old enough {old_enough}, stale {stale:?}",
+            link.run_id()
+        );
+        if old_enough && stale.unwrap_or(false) {
+            link.remove_resources();
+            removed.push(link.run_id().to_string());
+        }
+    }
+    removed
+}
+
 /// Days since 1970-01-01 to (year, month, day), proleptic Gregorian (H. Hinnant's algorithm).
 fn civil_from_days(z: i64) -> (i64, u32, u32) {
     let z = z + 719_468;

@@ -271,6 +271,7 @@ fn leftovers_of_a_killed_run_do_not_block_the_next() {
         let mut procs = run.spawn_three(&case, &[], &[]);
         wait_connected(&procs);
         std::thread::sleep(Duration::from_millis(300));
+        assert!(!run.link.is_stale().unwrap(), "a live run is not stale");
         for p in procs.iter_mut() {
             assert!(
                 p.poll().is_none(),
@@ -280,6 +281,7 @@ fn leftovers_of_a_killed_run_do_not_block_the_next() {
             );
             p.kill();
         }
+        assert!(run.link.is_stale().unwrap(), "a killed run is stale");
         std::mem::forget(run); // keep its leftovers: no cleanup on drop
     }
     let leftovers = std::fs::read_dir("/dev/shm")

@@ -172,4 +172,11 @@ fn killed_supervisor_leaves_no_orphans() {
     std::thread::sleep(random_ms(200, 800));
     fsi.kill();
     assert!(all_gone(&pids, Duration::from_secs(5)), "orphans: {pids:?}");
+    // Nobody cleaned up after the killed supervisor: its run is stale now (the next
+    // `fsi run` removes such runs); remove it here.
+    let folder = run_folder(&run).expect("run folder");
+    let id = folder.file_name().unwrap().to_string_lossy().to_string();
+    let link = ipc_schema::Link::new(&id).unwrap();
+    assert!(link.is_stale().unwrap());
+    link.remove_resources();
 }
