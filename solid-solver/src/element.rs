@@ -4,11 +4,11 @@
 //! Per Gauss point, with ∇ the gradient in the reference configuration:
 //! F = I + (∇u)^T, E = ½(FᵀF − I), S = Λ tr(E) I + 2G E, P = F S (first Piola–Kirchhoff),
 //! internal force f_a = ∫ P ∇N_a dV, strain energy W = ½Λ (tr E)² + G E:E, and the consistent
-//! tangent K_ab = ∫ (B_aᵀ D B_b + (∇N_aᵀ S ∇N_b) I) dV, with B_a the variation of E (Voigt
-//! `[E11, E22, 2E12]`) with respect to the displacement of node a and D the Voigt elasticity
-//! matrix. Quadratic shape functions represent a linearly varying bending strain exactly, so
-//! the element does not lock in bending for thin sheets (verified by the cantilever tests);
-//! the full 3x3 Gauss rule integrates its mass and stiffness without hourglass modes.
+//! tangent K_ab^{ik} = ∫ ∇N_aJ A_{iJ,kL} ∇N_bL dV with A_{iJ,kL} = F_iI C_IJKL F_kK + S_JL δ_ik
+//! (material plus geometric stiffness; C the St. Venant–Kirchhoff elasticity tensor).
+//! Quadratic shape functions represent a linearly varying bending strain exactly, so the
+//! element does not lock in bending for thin sheets (verified by the cantilever tests); the
+//! full 3x3 Gauss rule integrates its mass and stiffness without hourglass modes.
 
 /// 1D Gauss–Legendre rule with 3 points on [-1, 1]: (positions, weights).
 pub const GAUSS3: ([f64; 3], [f64; 3]) = (
@@ -218,7 +218,7 @@ fn internal_kernel(
     fe: &mut [f64; 18],
     mut ke: Option<&mut [f64; 324]>,
 ) -> f64 {
-    let (l2m, l) = (m.lambda + 2.0 * m.mu, m.lambda);
+    let l = m.lambda;
     let mut energy = 0.0;
     for g in 0..9 {
         let grad = &geo.grad[g];
@@ -245,40 +245,56 @@ fn internal_kernel(
         let Some(k) = ke.as_deref_mut() else {
             continue;
         };
-        // B (Voigt rows E11, E22, 2E12; columns the 18 element DOFs) and D B, times w.
-        let mut b = [[0.0; 18]; 3];
-        for (a, dn) in grad.iter().enumerate() {
-            for c in 0..2 {
-                b[0][2 * a + c] = f[c][0] * dn[0];
-                b[1][2 * a + c] = f[c][1] * dn[1];
-                b[2][2 * a + c] = f[c][0] * dn[1] + f[c][1] * dn[0];
+        // K_ab^{ik} = w Σ_{J,L} ∇N_aJ A_{iJ,kL} ∇N_bL with the spatial-material tensor
+        // A_{iJ,kL} = Σ_{I,K} F_iI C_IJKL F_kK + S_JL δ_ik
+        //           = Λ F_iJ F_kL + G (F Fᵀ)_ik δ_JL + G F_iL F_kJ + S_JL δ_ik.
+        let ff = [
+            [
+                f[0][0] * f[0][0] + f[0][1] * f[0][1],
+                f[0][0] * f[1][0] + f[0][1] * f[1][1],
+            ],
+            [
+                f[1][0] * f[0][0] + f[1][1] * f[0][1],
+                f[1][0] * f[1][0] + f[1][1] * f[1][1],
+            ],
+        ];
+        let sm = [[s[0], s[2]], [s[2], s[1]]];
+        let mut at = [[[[0.0; 2]; 2]; 2]; 2]; // at[i][jj][kk][ll] = w A_{iJ,kL}
+        for i in 0..2 {
+            for jj in 0..2 {
+                for kk in 0..2 {
+                    for ll in 0..2 {
+                        let mut v = l * f[i][jj] * f[kk][ll] + m.mu * f[i][ll] * f[kk][jj];
+                        if jj == ll {
+                            v += m.mu * ff[i][kk];
+                        }
+                        if i == kk {
+                            v += sm[jj][ll];
+                        }
+                        at[i][jj][kk][ll] = w * v;
+                    }
+                }
             }
         }
-        let mut db = [[0.0; 18]; 3];
-        for c in 0..18 {
-            db[0][c] = w * (l2m * b[0][c] + l * b[1][c]);
-            db[1][c] = w * (l * b[0][c] + l2m * b[1][c]);
-            db[2][c] = w * m.mu * b[2][c];
-        }
-        // Material part Bᵀ D B, upper triangle (c >= r) only; contiguous rows.
-        for r in 0..18 {
-            let (b0, b1, b2) = (b[0][r], b[1][r], b[2][r]);
-            let row = &mut k[r * 18..r * 18 + 18];
-            for c in r..18 {
-                row[c] += b0 * db[0][c] + b1 * db[1][c] + b2 * db[2][c];
-            }
-        }
-        // Geometric part (∇N_aᵀ S ∇N_b) I, upper triangle.
         for a in 0..9 {
             let ga = grad[a];
-            let sa = [
-                w * (s[0] * ga[0] + s[2] * ga[1]),
-                w * (s[2] * ga[0] + s[1] * ga[1]),
-            ];
+            // q[i][k][L] = Σ_J ∇N_aJ A_{iJ,kL}
+            let mut q = [[[0.0; 2]; 2]; 2];
+            for i in 0..2 {
+                for kk in 0..2 {
+                    for ll in 0..2 {
+                        q[i][kk][ll] = ga[0] * at[i][0][kk][ll] + ga[1] * at[i][1][kk][ll];
+                    }
+                }
+            }
+            let (r0, r1) = ((2 * a) * 18, (2 * a + 1) * 18);
             for bb in a..9 {
-                let v = sa[0] * grad[bb][0] + sa[1] * grad[bb][1];
-                k[(2 * a) * 18 + 2 * bb] += v;
-                k[(2 * a + 1) * 18 + 2 * bb + 1] += v;
+                let gb = grad[bb];
+                let c = 2 * bb;
+                k[r0 + c] += q[0][0][0] * gb[0] + q[0][0][1] * gb[1];
+                k[r0 + c + 1] += q[0][1][0] * gb[0] + q[0][1][1] * gb[1];
+                k[r1 + c] += q[1][0][0] * gb[0] + q[1][0][1] * gb[1];
+                k[r1 + c + 1] += q[1][1][0] * gb[0] + q[1][1][1] * gb[1];
             }
         }
     }
