@@ -487,16 +487,17 @@ pub fn analyse_run(
 
     let (mut r_sep, mut inc_amp) = (None, None);
     if cfg.separation_gauges.len() >= 2 {
+        // validate() and analyse_gauges() guarantee both lookups; `get` keeps it panic-free.
         let pos: Vec<f64> = cfg
             .separation_gauges
             .iter()
-            .map(|g| cfg.gauges[g])
+            .filter_map(|g| cfg.gauges.get(g).copied())
             .collect();
         // Phases relative to the common window start, so the gauges are comparable.
         let coef: Vec<_> = cfg
             .separation_gauges
             .iter()
-            .map(|g| gauges[g].1.first_harmonic)
+            .filter_map(|g| gauges.get(g).map(|a| a.1.first_harmonic))
             .collect();
         match separate(&pos, &coef, k) {
             Ok(s) => {
