@@ -80,6 +80,24 @@ impl TheoryArgs {
     }
 }
 
+/// The Table 1 case named by `theory CASE` (`case19`, `case01`, `19`) or `--paper-case N`.
+pub fn parse_case(case: Option<&str>, paper_case: Option<usize>) -> Result<Option<usize>, String> {
+    let Some(c) = case else {
+        return Ok(paper_case);
+    };
+    let n = c
+        .strip_prefix("case")
+        .unwrap_or(c)
+        .parse::<usize>()
+        .map_err(|_| {
+            format!("theory: case `{c}` is not a Table 1 case (case01 … case19 or 1 … 19)")
+        })?;
+    match paper_case {
+        Some(p) if p != n => Err(format!("theory: case `{c}` and --paper-case {p} disagree")),
+        _ => Ok(Some(n)),
+    }
+}
+
 /// Default convergence: R and T change by less than 1e-7 between N and 2N, N ≤ 512.
 pub const TOL: f64 = 1e-7;
 pub const MAX_N: usize = 512;
@@ -488,6 +506,18 @@ pub fn verify(out: &Path, quick: bool) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn case_names() {
+        assert_eq!(parse_case(Some("case19"), None), Ok(Some(19)));
+        assert_eq!(parse_case(Some("7"), None), Ok(Some(7)));
+        assert_eq!(parse_case(None, Some(3)), Ok(Some(3)));
+        assert_eq!(
+            parse_case(Some("demo"), None).unwrap_err(),
+            "theory: case `demo` is not a Table 1 case (case01 … case19 or 1 … 19)"
+        );
+        assert!(parse_case(Some("case2"), Some(3)).is_err());
+    }
 
     #[test]
     fn theory_args_need_values_or_a_case() {

@@ -25,6 +25,8 @@ enum Cmd {
     /// Linear theory of a finite floating thin plate: prints R, T and wavelengths, writes
     /// W(x) as CSV and PNG, and R, T against λ/L for the same ice and depth.
     Theory {
+        /// A case of the paper's Table 1: `case19`, `19` (same as --paper-case 19).
+        case: Option<String>,
         /// A case of the paper's Table 1 (1–19); explicit values below override its fields.
         #[arg(long)]
         paper_case: Option<usize>,
@@ -92,6 +94,7 @@ fn main() -> ExitCode {
     let parsed = Cli::parse();
     let result = match parsed.command {
         Cmd::Theory {
+            case,
             paper_case,
             youngs_modulus,
             nu,
@@ -103,21 +106,23 @@ fn main() -> ExitCode {
             height,
             modes,
             out,
-        } => cli::theory(
-            cli::TheoryArgs {
-                paper_case,
-                youngs_modulus,
-                nu,
-                rho_i,
-                thickness,
-                length,
-                depth,
-                period,
-                height,
-            },
-            modes,
-            out,
-        ),
+        } => cli::parse_case(case.as_deref(), paper_case).and_then(|paper_case| {
+            cli::theory(
+                cli::TheoryArgs {
+                    paper_case,
+                    youngs_modulus,
+                    nu,
+                    rho_i,
+                    thickness,
+                    length,
+                    depth,
+                    period,
+                    height,
+                },
+                modes,
+                out,
+            )
+        }),
         Cmd::Analyse {
             runs,
             config,
