@@ -33,7 +33,7 @@ pub const SHEET: (f64, f64) = (1.0, 0.01);
 
 /// Turek & Hron (2006) CSM reference values of point A (m, Hz); copied from
 /// `shared/reference/turek_hron_csm.json` (which quotes the feelpp toolbox README
-/// `benchmarks/modules/csm/pages/TurekHron/README.adoc`, rows "Reference [TurekHron]").
+/// `benchmarks/modules/csm/pages/TurekHron/README.adoc`, rows `Reference [TurekHron]`).
 pub mod turek_hron {
     pub const CSM1_UX: f64 = -7.187e-3;
     pub const CSM1_UY: f64 = -66.1e-3;
@@ -356,7 +356,7 @@ impl Sizes {
         Sizes {
             cantilever: [[25, 2], [50, 4], [100, 4]],
             modes: [50, 2],
-            csm: Some([20, 2]),
+            csm: Some([30, 2]),
             csm3_end_time: Some(5.0),
             energy: [20, 2],
             energy_steps_per_period: 50,
