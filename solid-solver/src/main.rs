@@ -174,7 +174,9 @@ struct SolidParticipant {
 impl SolidParticipant {
     fn new(cfg: solid_solver::SolidConfig, out: &Path) -> Result<Self, BoxError> {
         let vtk_interval = cfg.vtk_interval;
-        let solid = Solid::new(cfg)?;
+        let mut solid = Solid::new(cfg)?;
+        // Newton residuals and updates of every solve in solid.log.
+        solid.verbose = true;
         let g = solid.interface();
         let geometry = InterfaceGeometry {
             points: g.points.clone(),
