@@ -35,6 +35,7 @@
 //! max_courant = 0.5       # optional: adaptive step for this largest Courant number (-), > 0;
 //!                         # absent: the fixed step dt
 //! end_time = 10.0         # simulated time (s), > 0; default 10
+//! time_scheme = "backward" # momentum time derivative: "backward" (BDF2) or "euler"
 //! [fluid.tank.ice]        # optional: the ice sheet as a hole at its equilibrium draft
 //! x0 = 5.0                # x of the leading edge (m); the sheet must lie inside the tank
 //! length = 1.0            # L (m), > 0
@@ -96,6 +97,9 @@ pub struct TankConfig {
     /// Simulated time (s), default 10.
     #[serde(default = "d_end")]
     pub end_time: f64,
+    /// Time scheme of momentum: "backward" (BDF2) or "euler"; default "backward".
+    #[serde(default = "d_scheme")]
+    pub time_scheme: String,
     /// The ice sheet.
     pub ice: Option<IceConfig>,
 }
@@ -140,6 +144,9 @@ fn d_tank_dt() -> f64 {
 }
 fn d_end() -> f64 {
     10.0
+}
+fn d_scheme() -> String {
+    "backward".into()
 }
 fn d_bt() -> f64 {
     0.005
@@ -195,6 +202,12 @@ impl TankConfig {
             pos(co, "fluid.tank.max_courant")?;
         }
         pos(self.end_time, "fluid.tank.end_time")?;
+        require(
+            self.time_scheme == "backward" || self.time_scheme == "euler",
+            "fluid.tank.time_scheme",
+            &self.time_scheme,
+            "must be \"backward\" or \"euler\"",
+        )?;
         if let Some(ice) = &self.ice {
             ice.validate(self)?;
         }

@@ -127,6 +127,7 @@ mod tests {
             dt: 0.05,
             max_courant: None,
             end_time: 1.0,
+            time_scheme: "backward".into(),
             ice: Some(crate::config::IceConfig {
                 x0: 1.5,
                 length: 1.0,

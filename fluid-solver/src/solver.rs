@@ -665,15 +665,20 @@ impl Solver {
             let [a0, a1, a2] = ddt.coef;
             diag[c] += a0 * self.rho[c] * v / dt;
             let v_old = self.v_old[c];
-            for d in 0..2 {
-                b[d][c] -= a1 * rho_old[c] * v_old * u_old[c][d] / dt;
-            }
-            if let Some((u_prev, rho_prev)) = &ddt.prev {
+            if let Some((u_prev, _)) = &ddt.prev {
+                // BDF2 in convective form, ρⁿ⁺¹ (a0 Uⁿ⁺¹ + a1 Uⁿ + a2 Uⁿ⁻¹) / dt: the
+                // conservative form with the explicit (Euler) α transport is not
+                // mass-consistent at the interface and amplifies waves
                 for d in 0..2 {
-                    b[d][c] -= a2 * rho_prev[c] * v * u_prev[c][d] / dt;
+                    b[d][c] -= self.rho[c] * v * (a1 * u_old[c][d] + a2 * u_prev[c][d]) / dt;
+                }
+            } else {
+                for d in 0..2 {
+                    b[d][c] -= a1 * rho_old[c] * v_old * u_old[c][d] / dt;
                 }
             }
         }
+        let convective = ddt.prev.is_some();
         let u = &self.state.u;
         let gu = self.grad_u(u);
         let conv = self.settings.convection;
@@ -721,7 +726,7 @@ impl Solver {
                 for d in 0..2 {
                     b[d][o] += dcoef * uw[d];
                 }
-            } else {
+            } else if !convective {
                 let fl = rho_phi[f];
                 if fl >= 0.0 {
                     diag[o] += fl;
@@ -730,6 +735,14 @@ impl Solver {
                         b[d][o] -= fl * u[o][d];
                     }
                 }
+            }
+        }
+        if convective {
+            // convective form ρ DU/Dt: subtract U_P Σ_f F_f (zero-gradient atmosphere faces
+            // then contribute nothing)
+            for f in 0..ni {
+                diag[m.owner[f]] -= rho_phi[f];
+                diag[m.neighbour[f]] += rho_phi[f];
             }
         }
         let mut pat = self.pattern.clone();

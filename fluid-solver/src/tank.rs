@@ -241,6 +241,7 @@ mod tests {
             dt: 0.01,
             max_courant: None,
             end_time: 0.5,
+            time_scheme: "backward".into(),
             ice: Some(IceConfig {
                 x0: 0.6,
                 length: 0.8,
