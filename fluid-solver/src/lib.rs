@@ -4,6 +4,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod api;
+pub mod bench;
 pub mod blockmesh;
 pub mod cavity;
 pub mod config;

@@ -29,11 +29,55 @@ enum Cmd {
         #[arg(long, default_value = "cases/verify")]
         cases: PathBuf,
     },
+    /// Benchmark the paper-resolution tank with the ice (1 thread, all cores, 4 mesh sizes)
+    /// and write results/bench/fluid.json.
+    Bench {
+        /// Output file (results/bench/fluid.json).
+        #[arg(long)]
+        out: PathBuf,
+        /// Timed steps of the paper-resolution tank (after the warm-up).
+        #[arg(long, default_value_t = 200)]
+        steps: usize,
+        /// Untimed warm-up steps.
+        #[arg(long, default_value_t = 20)]
+        warmup: usize,
+        /// Timed steps of each mesh size of the scaling.
+        #[arg(long, default_value_t = 40)]
+        scaling_steps: usize,
+    },
     /// Run one case folder (its `case.toml`) and print the results.
     Run {
         /// Case folder or case.toml.
         case: PathBuf,
     },
+}
+
+/// `fluid-solver bench`: times the tank and writes the report.
+fn bench(
+    out: &std::path::Path,
+    steps: usize,
+    warmup: usize,
+    scaling_steps: usize,
+) -> Result<(), String> {
+    if steps == 0 || scaling_steps == 0 {
+        return Err(format!(
+            "--steps = {steps}, --scaling-steps = {scaling_steps}: must be at least 1"
+        ));
+    }
+    let opt = fluid_solver::bench::BenchOptions {
+        steps,
+        warmup,
+        scaling_steps,
+        ..Default::default()
+    };
+    let r = fluid_solver::bench::run(&opt)?;
+    ipc_schema::report::write_json(out, &r)
+        .map_err(|e| format!("cannot write {}: {e}", out.display()))?;
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?
+    );
+    Ok(())
 }
 
 fn main() -> ExitCode {
@@ -47,6 +91,12 @@ fn main() -> ExitCode {
             only,
         } => verify::run_all(&out, quick, &cases, only.as_deref()),
         Cmd::Run { case } => verify::run_case(&case),
+        Cmd::Bench {
+            out,
+            steps,
+            warmup,
+            scaling_steps,
+        } => bench(&out, steps, warmup, scaling_steps),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

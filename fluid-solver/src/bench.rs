@@ -1,0 +1,231 @@
+//! `fluid-solver bench`: cost per cell and time step of the paper-resolution tank with the
+//! ice hole (12 m × 1.5 m, h = 0.9 m, waves of case 1, dx = 0.01 m, 15 cells per wave
+//! height in the free-surface band, dt = 0.0005 s), and its growth with the mesh size.
+
+use crate::config::{IceConfig, TankConfig};
+use crate::solver::SolveError;
+use crate::tank;
+use crate::waves::{Relaxation, WavesConfig};
+use serde::Serialize;
+
+/// One timed run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Timing {
+    pub cells: usize,
+    pub steps: usize,
+    pub us_per_cell_step: f64,
+    pub pressure_iterations_mean: f64,
+}
+
+/// The case-1 tank with the ice at cell size `dx` (the band height scales with it).
+pub fn tank_config(dx: f64) -> TankConfig {
+    let scale = dx / 0.01;
+    TankConfig {
+        length: 12.0,
+        height: 1.5,
+        depth: 0.9,
+        dx,
+        dy_surface: 0.025 / 15.0 * scale,
+        band_half_height: 0.03,
+        cells_below: (30.0 / scale).round().max(4.0) as usize,
+        cells_above: (20.0 / scale).round().max(4.0) as usize,
+        grading: 10.0,
+        dt: 0.0005,
+        max_courant: None,
+        end_time: 1.0,
+        time_scheme: "backward".into(),
+        ice: Some(IceConfig {
+            x0: 5.0,
+            length: 1.0,
+            thickness: 0.01,
+            density: 905.0,
+            barriers: false,
+            barrier_thickness: 0.005,
+            barrier_height: 0.02,
+        }),
+    }
+}
+
+/// Case-1 waves with zones 0–2 m and 9–12 m.
+pub fn waves_config() -> WavesConfig {
+    WavesConfig {
+        theory: "stokes1".into(),
+        height: 0.025,
+        period: 0.8,
+        ramp_time: Some(1.6),
+        generation_zone: [0.0, 2.0],
+        absorption_zone: [9.0, 12.0],
+    }
+}
+
+/// Times `steps` steps after `warmup` steps.
+pub fn time_tank(dx: f64, warmup: usize, steps: usize) -> Result<Timing, SolveError> {
+    let cfg = tank_config(dx);
+    let mut s = tank::solver(&cfg);
+    s.settings.bdf2 = true;
+    let relax = Relaxation::new(&s, &waves_config(), cfg.depth);
+    let mut its = 0;
+    let mut t0 = std::time::Instant::now();
+    for k in 0..warmup + steps {
+        if k == warmup {
+            t0 = std::time::Instant::now();
+            its = 0;
+        }
+        let r = s.step(cfg.dt)?;
+        let t = s.state.time;
+        relax.apply(&mut s, t);
+        its += r.pressure_iterations;
+    }
+    let el = t0.elapsed().as_secs_f64();
+    let cells = s.mesh.n_cells;
+    Ok(Timing {
+        cells,
+        steps,
+        us_per_cell_step: el * 1e6 / (cells * steps) as f64,
+        pressure_iterations_mean: its as f64 / steps as f64,
+    })
+}
+
+/// One point of the size scaling.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ScalingPoint {
+    pub cells: usize,
+    pub us_per_cell_step: f64,
+}
+
+/// The contents of `results/bench/fluid.json`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BenchReport {
+    pub cells: usize,
+    pub steps: usize,
+    pub threads: usize,
+    pub us_per_cell_step_1thread: f64,
+    pub us_per_cell_step_all: f64,
+    pub pressure_iterations_mean: f64,
+    pub scaling: Vec<ScalingPoint>,
+}
+
+/// Benchmark options.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BenchOptions {
+    /// Warm-up steps (not timed).
+    pub warmup: usize,
+    /// Timed steps of the paper-resolution tank.
+    pub steps: usize,
+    /// Timed steps of each scaling size.
+    pub scaling_steps: usize,
+    /// Cell sizes of the scaling runs (m).
+    pub scaling_dx: Vec<f64>,
+}
+
+impl Default for BenchOptions {
+    fn default() -> Self {
+        BenchOptions {
+            warmup: 20,
+            steps: 200,
+            scaling_steps: 40,
+            // about 20 k, 60 k, 180 k and 500 k cells
+            scaling_dx: vec![0.0227, 0.0131, 0.0076, 0.00455],
+        }
+    }
+}
+
+/// Least-squares slope of log(cost per cell-step) against log(cells), plus one: the
+/// exponent of the growth of the cost per step with the mesh size N.
+pub fn growth_exponent(points: &[ScalingPoint]) -> f64 {
+    let n = points.len() as f64;
+    if points.len() < 2 {
+        return f64::NAN;
+    }
+    let xs: Vec<f64> = points.iter().map(|p| (p.cells as f64).ln()).collect();
+    let ys: Vec<f64> = points.iter().map(|p| p.us_per_cell_step.ln()).collect();
+    let (mx, my) = (xs.iter().sum::<f64>() / n, ys.iter().sum::<f64>() / n);
+    let sxy: f64 = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum();
+    let sxx: f64 = xs.iter().map(|x| (x - mx) * (x - mx)).sum();
+    1.0 + sxy / sxx
+}
+
+fn in_pool<T: Send>(
+    threads: usize,
+    f: impl FnOnce() -> Result<T, SolveError> + Send,
+) -> Result<T, String> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| format!("cannot start a pool of {threads} threads: {e}"))?;
+    pool.install(f).map_err(|e| e.to_string())
+}
+
+/// Runs the benchmark: the paper-resolution tank on one thread and on all cores, then the
+/// size scaling on all cores.
+pub fn run(opt: &BenchOptions) -> Result<BenchReport, String> {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let one = in_pool(1, || time_tank(0.01, opt.warmup, opt.steps))?;
+    tracing::info!(
+        cells = one.cells,
+        us_per_cell_step = one.us_per_cell_step,
+        pressure_iterations_mean = one.pressure_iterations_mean,
+        "bench: 1 thread"
+    );
+    let all = in_pool(threads, || time_tank(0.01, opt.warmup, opt.steps))?;
+    tracing::info!(
+        threads,
+        us_per_cell_step = all.us_per_cell_step,
+        pressure_iterations_mean = all.pressure_iterations_mean,
+        "bench: all threads"
+    );
+    let mut scaling = Vec::new();
+    for &dx in &opt.scaling_dx {
+        let t = in_pool(threads, || {
+            time_tank(dx, opt.warmup.min(10), opt.scaling_steps)
+        })?;
+        tracing::info!(
+            dx,
+            cells = t.cells,
+            us_per_cell_step = t.us_per_cell_step,
+            pressure_iterations_mean = t.pressure_iterations_mean,
+            "bench: scaling"
+        );
+        scaling.push(ScalingPoint {
+            cells: t.cells,
+            us_per_cell_step: t.us_per_cell_step,
+        });
+    }
+    tracing::info!(
+        exponent = growth_exponent(&scaling),
+        "bench: cost per step grows as N^exponent (target <= 1.15)"
+    );
+    Ok(BenchReport {
+        cells: all.cells,
+        steps: all.steps,
+        threads,
+        us_per_cell_step_1thread: one.us_per_cell_step,
+        us_per_cell_step_all: all.us_per_cell_step,
+        pressure_iterations_mean: all.pressure_iterations_mean,
+        scaling,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn growth_exponent_of_a_power_law() {
+        let p: Vec<ScalingPoint> = [1e4, 1e5, 1e6]
+            .iter()
+            .map(|&n: &f64| ScalingPoint {
+                cells: n as usize,
+                us_per_cell_step: 2.0 * n.powf(0.1),
+            })
+            .collect();
+        assert!((growth_exponent(&p) - 1.1).abs() < 1e-9);
+    }
+
+    #[test]
+    fn small_tank_times_a_few_steps() {
+        let t = time_tank(0.1, 1, 2).unwrap();
+        assert!(t.cells > 100 && t.steps == 2 && t.us_per_cell_step > 0.0);
+        assert!(t.pressure_iterations_mean > 0.0);
+    }
+}
