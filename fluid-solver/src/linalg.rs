@@ -17,52 +17,152 @@ pub struct Csr {
     pub diag_pos: Vec<usize>,
 }
 
+/// Rows per parallel task of the row-wise kernels.
+const CHUNK: usize = 4096;
+
+/// Below this size the kernels run serially (the thread hand-over costs more).
+const PAR_MIN: usize = 16_384;
+
+fn parallel(n: usize) -> bool {
+    n >= PAR_MIN && rayon::current_num_threads() > 1
+}
+
 impl Csr {
+    #[inline(always)]
+    fn row_dot(&self, i: usize, x: &[f64]) -> f64 {
+        let (s, e) = (self.row_ptr[i], self.row_ptr[i + 1]);
+        let mut acc = 0.0;
+        for (v, &c) in self.val[s..e].iter().zip(&self.col[s..e]) {
+            acc += v * x[c];
+        }
+        acc
+    }
+
     /// y = A x
     pub fn mul(&self, x: &[f64], y: &mut [f64]) {
-        for i in 0..self.n {
-            let mut s = 0.0;
-            for k in self.row_ptr[i]..self.row_ptr[i + 1] {
-                s += self.val[k] * x[self.col[k]];
+        if parallel(self.n) {
+            use rayon::prelude::*;
+            y[..self.n]
+                .par_chunks_mut(CHUNK)
+                .enumerate()
+                .for_each(|(k, yc)| {
+                    for (j, yi) in yc.iter_mut().enumerate() {
+                        *yi = self.row_dot(k * CHUNK + j, x);
+                    }
+                });
+        } else {
+            for i in 0..self.n {
+                y[i] = self.row_dot(i, x);
             }
-            y[i] = s;
         }
     }
 
-    /// One forward (or backward) Gauss–Seidel sweep on A x = b.
+    /// One forward (or backward) Gauss–Seidel sweep on A x = b. On several threads the
+    /// rows are split into one contiguous block per thread, each swept by Gauss–Seidel with
+    /// the other blocks' values from before the sweep (hybrid Gauss–Seidel / block Jacobi):
+    /// the forward and backward sweeps stay each other's transpose, so a V-cycle with them
+    /// remains a symmetric preconditioner.
     pub fn gs_sweep(&self, x: &mut [f64], b: &[f64], backward: bool) {
-        let mut row = |i: usize| {
-            let mut s = b[i];
-            let mut d = 1.0;
-            for k in self.row_ptr[i]..self.row_ptr[i + 1] {
-                let c = self.col[k];
-                if c == i {
-                    d = self.val[k];
+        let n = self.n;
+        if !parallel(n) {
+            self.gs_block(x, None, b, 0, n, backward);
+            return;
+        }
+        use rayon::prelude::*;
+        let nt = rayon::current_num_threads();
+        let len = n.div_ceil(nt);
+        let old = x[..n].to_vec();
+        x[..n].par_chunks_mut(len).enumerate().for_each(|(k, xc)| {
+            let start = k * len;
+            self.gs_block(xc, Some(&old), b, start, start + xc.len(), backward);
+        });
+    }
+
+    /// Gauss–Seidel over rows `start..end`; `xb` holds x of those rows (index from
+    /// `start`), `old` (if any) the values of all other rows.
+    fn gs_block(
+        &self,
+        xb: &mut [f64],
+        old: Option<&[f64]>,
+        b: &[f64],
+        start: usize,
+        end: usize,
+        backward: bool,
+    ) {
+        match old {
+            None => {
+                // serial sweep: xb is all of x
+                debug_assert!(start == 0 && end == self.n);
+                if backward {
+                    for i in (start..end).rev() {
+                        {
+                            // the reciprocal is off the loop-carried dependency chain
+                            let inv = 1.0 / self.val[self.diag_pos[i]];
+                            xb[i] += (b[i] - self.row_dot(i, xb)) * inv;
+                        }
+                    }
                 } else {
-                    s -= self.val[k] * x[c];
+                    for i in start..end {
+                        {
+                            // the reciprocal is off the loop-carried dependency chain
+                            let inv = 1.0 / self.val[self.diag_pos[i]];
+                            xb[i] += (b[i] - self.row_dot(i, xb)) * inv;
+                        }
+                    }
                 }
             }
-            x[i] = s / d;
-        };
-        if backward {
-            for i in (0..self.n).rev() {
-                row(i);
-            }
-        } else {
-            for i in 0..self.n {
-                row(i);
+            Some(o) => {
+                let row = |i: usize, xb: &mut [f64]| {
+                    let (s, e) = (self.row_ptr[i], self.row_ptr[i + 1]);
+                    let mut acc = b[i];
+                    for (v, &c) in self.val[s..e].iter().zip(&self.col[s..e]) {
+                        let xc = if (start..end).contains(&c) {
+                            xb[c - start]
+                        } else {
+                            o[c]
+                        };
+                        acc -= v * xc;
+                    }
+                    // acc = b − A x with the current x_i included: x_i += acc / a_ii
+                    let inv = 1.0 / self.val[self.diag_pos[i]];
+                    xb[i - start] += acc * inv;
+                };
+                if backward {
+                    for i in (start..end).rev() {
+                        row(i, xb);
+                    }
+                } else {
+                    for i in start..end {
+                        row(i, xb);
+                    }
+                }
             }
         }
     }
 
     /// r = b - A x, returns ‖r‖₂.
     pub fn residual(&self, x: &[f64], b: &[f64], r: &mut [f64]) -> f64 {
+        if parallel(self.n) {
+            use rayon::prelude::*;
+            let s2: f64 = r[..self.n]
+                .par_chunks_mut(CHUNK)
+                .enumerate()
+                .map(|(k, rc)| {
+                    let mut s2 = 0.0;
+                    for (j, ri) in rc.iter_mut().enumerate() {
+                        let i = k * CHUNK + j;
+                        let s = b[i] - self.row_dot(i, x);
+                        *ri = s;
+                        s2 += s * s;
+                    }
+                    s2
+                })
+                .sum();
+            return s2.sqrt();
+        }
         let mut s2 = 0.0;
         for i in 0..self.n {
-            let mut s = b[i];
-            for k in self.row_ptr[i]..self.row_ptr[i + 1] {
-                s -= self.val[k] * x[self.col[k]];
-            }
+            let s = b[i] - self.row_dot(i, x);
             r[i] = s;
             s2 += s * s;
         }
@@ -395,17 +495,13 @@ impl Amg {
                 bc[g] += res[i];
             }
         }
-        self.vcycle(lev + 1, &bc, &mut xc);
         if lev + 1 < self.levels.len() {
-            // second coarse correction (W-cycle): unsmoothed aggregation needs it to keep the
-            // iteration count independent of the number of levels
-            let mut rc = vec![0.0; nc];
-            let mut dc = vec![0.0; nc];
-            self.levels[lev + 1].a.residual(&xc, &bc, &mut rc);
-            self.vcycle(lev + 1, &rc, &mut dc);
-            for (a, d) in xc.iter_mut().zip(&dc) {
-                *a += d;
-            }
+            // K-cycle (Notay): two coarse cycles combined by two steps of flexible CG on
+            // the coarse level; unsmoothed aggregation needs it to keep the iteration count
+            // independent of the number of levels
+            self.kcycle(lev + 1, &bc, &mut xc);
+        } else {
+            self.vcycle(lev + 1, &bc, &mut xc);
         }
         {
             let l = &self.levels[lev];
@@ -418,7 +514,67 @@ impl Amg {
     }
 }
 
-/// Conjugate gradient preconditioned by one AMG V-cycle, until
+impl Amg {
+    /// Approximate solution of `A_lev x = b` by two cycles on level `lev`, accelerated by
+    /// two steps of flexible conjugate gradients (Notay's K-cycle).
+    fn kcycle(&mut self, lev: usize, b: &[f64], x: &mut [f64]) {
+        let n = b.len();
+        let mut x1 = vec![0.0; n];
+        self.vcycle(lev, b, &mut x1);
+        let mut v1 = vec![0.0; n];
+        self.levels[lev].a.mul(&x1, &mut v1);
+        let rho1 = dot(&x1, &v1);
+        let alpha1 = dot(&x1, b);
+        if rho1 <= 0.0 || !rho1.is_finite() {
+            x.copy_from_slice(&x1);
+            return;
+        }
+        let t = alpha1 / rho1;
+        let r2: Vec<f64> = b.iter().zip(&v1).map(|(b, v)| b - t * v).collect();
+        let res2 = dot(&r2, &r2).sqrt();
+        let res1 = dot(b, b).sqrt();
+        // the first cycle already reduced the residual enough (Notay's t = 0.25)
+        if res2 <= 0.25 * res1 {
+            for i in 0..n {
+                x[i] = t * x1[i];
+            }
+            return;
+        }
+        let mut x2 = vec![0.0; n];
+        self.vcycle(lev, &r2, &mut x2);
+        let mut v2 = vec![0.0; n];
+        self.levels[lev].a.mul(&x2, &mut v2);
+        let gamma = dot(&x2, &v1);
+        let beta = dot(&x2, &v2);
+        let alpha2 = dot(&x2, &r2);
+        let rho2 = beta - gamma * gamma / rho1;
+        if rho2 <= 0.0 || !rho2.is_finite() {
+            for i in 0..n {
+                x[i] = t * x1[i];
+            }
+            return;
+        }
+        let c1 = t - gamma * alpha2 / (rho1 * rho2);
+        let c2 = alpha2 / rho2;
+        for i in 0..n {
+            x[i] = c1 * x1[i] + c2 * x2[i];
+        }
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(a, b)| a * b).sum()
+}
+
+fn pdot(a: &[f64], b: &[f64]) -> f64 {
+    use rayon::prelude::*;
+    a.par_chunks(CHUNK)
+        .zip(b.par_chunks(CHUNK))
+        .map(|(a, b)| dot(a, b))
+        .sum()
+}
+
+/// Flexible conjugate gradient preconditioned by one AMG K-cycle, until
 /// ‖r‖ ≤ max(rel ‖r₀‖, abs).
 pub fn pcg_amg(
     a: &Csr,
@@ -438,31 +594,67 @@ pub fn pcg_amg(
     let mut p = vec![0.0; n];
     let mut q = vec![0.0; n];
     let mut rz_old = 0.0;
+    let mut r_prev = vec![0.0; n];
     let mut it = 0;
+    let par = parallel(n);
     while res > target && it < max_iter {
         amg.apply(&r, &mut z);
-        let rz: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
+        let rz = if par { pdot(&r, &z) } else { dot(&r, &z) };
         if it == 0 {
             p.copy_from_slice(&z);
         } else {
-            let beta = rz / rz_old;
-            for i in 0..n {
-                p[i] = z[i] + beta * p[i];
+            // flexible (Polak–Ribière) β: the K-cycle preconditioner varies slightly
+            let zr_prev = if par {
+                pdot(&r_prev, &z)
+            } else {
+                dot(&r_prev, &z)
+            };
+            let beta = (rz - zr_prev) / rz_old;
+            if par {
+                use rayon::prelude::*;
+                p.par_iter_mut()
+                    .zip(z.par_iter())
+                    .with_min_len(CHUNK)
+                    .for_each(|(p, z)| *p = z + beta * *p);
+            } else {
+                for i in 0..n {
+                    p[i] = z[i] + beta * p[i];
+                }
             }
         }
         rz_old = rz;
         a.mul(&p, &mut q);
-        let pq: f64 = p.iter().zip(&q).map(|(a, b)| a * b).sum();
+        let pq = if par { pdot(&p, &q) } else { dot(&p, &q) };
         if pq.abs() < 1e-300 {
             break;
         }
         let alpha = rz / pq;
-        let mut s2 = 0.0;
-        for i in 0..n {
-            x[i] += alpha * p[i];
-            r[i] -= alpha * q[i];
-            s2 += r[i] * r[i];
-        }
+        r_prev.copy_from_slice(&r);
+        let s2 = if par {
+            use rayon::prelude::*;
+            x[..n]
+                .par_chunks_mut(CHUNK)
+                .zip(r.par_chunks_mut(CHUNK))
+                .zip(p.par_chunks(CHUNK).zip(q.par_chunks(CHUNK)))
+                .map(|((xc, rc), (pc, qc))| {
+                    let mut s2 = 0.0;
+                    for i in 0..xc.len() {
+                        xc[i] += alpha * pc[i];
+                        rc[i] -= alpha * qc[i];
+                        s2 += rc[i] * rc[i];
+                    }
+                    s2
+                })
+                .sum()
+        } else {
+            let mut s2 = 0.0;
+            for i in 0..n {
+                x[i] += alpha * p[i];
+                r[i] -= alpha * q[i];
+                s2 += r[i] * r[i];
+            }
+            s2
+        };
         res = s2.sqrt();
         it += 1;
     }
@@ -520,6 +712,33 @@ mod tests {
         }
         assert!(its[1] <= 40, "{its:?}");
         assert!(its[1] <= 2 * its[0] + 4, "{its:?}");
+    }
+
+    /// Timing of the pressure-type solve (run with `--ignored --nocapture`, release).
+    #[test]
+    #[ignore]
+    fn time_pcg_amg() {
+        let (pat, b) = poisson(320);
+        let mut amg = Amg::new(&pat.csr);
+        for threads in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let t0 = std::time::Instant::now();
+                let mut its = 0;
+                for _ in 0..5 {
+                    let mut x = vec![0.0; b.len()];
+                    its += pcg_amg(&pat.csr, &mut amg, &mut x, &b, 1e-8, 0.0, 200).iterations;
+                }
+                let el = t0.elapsed().as_secs_f64();
+                println!(
+                    "threads {threads}: {its} iterations, {:.1} ns per cell-iteration",
+                    el * 1e9 / (its * b.len()) as f64
+                );
+            });
+        }
     }
 
     #[test]

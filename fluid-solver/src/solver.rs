@@ -577,6 +577,15 @@ impl Solver {
                     self.settings.p_rel_tol
                 };
                 let st = self.piso_corrector(dt / -ddt.coef[1], &eq, &u_old, &phi_old);
+                tracing::trace!(
+                    step,
+                    outer,
+                    corr,
+                    iterations = st.iterations,
+                    initial = st.initial_residual,
+                    final_residual = st.final_residual,
+                    "pressure solve"
+                );
                 p_its += st.iterations;
                 pstats = st;
             }
