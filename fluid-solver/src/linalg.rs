@@ -11,7 +11,8 @@ use crate::mesh::Mesh;
 pub struct Csr {
     pub n: usize,
     pub row_ptr: Vec<usize>,
-    pub col: Vec<usize>,
+    /// Column of each entry (u32: less memory traffic in the bandwidth-bound kernels).
+    pub col: Vec<u32>,
     pub val: Vec<f64>,
     /// Position of the diagonal entry of each row in `col`/`val`.
     pub diag_pos: Vec<usize>,
@@ -33,7 +34,7 @@ impl Csr {
         let (s, e) = (self.row_ptr[i], self.row_ptr[i + 1]);
         let mut acc = 0.0;
         for (v, &c) in self.val[s..e].iter().zip(&self.col[s..e]) {
-            acc += v * x[c];
+            acc += v * x[c as usize];
         }
         acc
     }
@@ -116,6 +117,7 @@ impl Csr {
                     let (s, e) = (self.row_ptr[i], self.row_ptr[i + 1]);
                     let mut acc = b[i];
                     for (v, &c) in self.val[s..e].iter().zip(&self.col[s..e]) {
+                        let c = c as usize;
                         let xc = if (start..end).contains(&c) {
                             xb[c - start]
                         } else {
@@ -184,6 +186,7 @@ pub struct MeshPattern {
 impl MeshPattern {
     pub fn new(mesh: &Mesh) -> MeshPattern {
         let n = mesh.n_cells;
+        assert!(n < u32::MAX as usize, "{n} cells: at most 2^32 - 1 rows");
         let ni = mesh.n_internal();
         let mut nbrs: Vec<Vec<(usize, usize, bool)>> = vec![Vec::new(); n];
         for f in 0..ni {
@@ -202,7 +205,7 @@ impl MeshPattern {
             list.sort_by_key(|e| e.0);
             for (c, f, up) in list {
                 let k = col.len();
-                col.push(c);
+                col.push(c as u32);
                 if c == i {
                     diag_pos[i] = k;
                 } else if up {
@@ -312,7 +315,7 @@ fn pairwise(a: &Csr) -> (Vec<usize>, usize) {
         let mut best_v = 0.0;
         let dii = a.val[a.diag_pos[i]].abs();
         for k in a.row_ptr[i]..a.row_ptr[i + 1] {
-            let j = a.col[k];
+            let j = a.col[k] as usize;
             if j != i && agg[j] == usize::MAX {
                 let v = -a.val[k];
                 if v > best_v && v > 1e-8 * dii {
@@ -336,7 +339,7 @@ fn galerkin_pattern(a: &Csr, agg: &[usize], nc: usize) -> (Csr, Vec<usize>) {
     for i in 0..a.n {
         let ci = agg[i];
         for k in a.row_ptr[i]..a.row_ptr[i + 1] {
-            rows[ci].push(agg[a.col[k]]);
+            rows[ci].push(agg[a.col[k] as usize]);
         }
     }
     let mut row_ptr = vec![0; nc + 1];
@@ -350,7 +353,7 @@ fn galerkin_pattern(a: &Csr, agg: &[usize], nc: usize) -> (Csr, Vec<usize>) {
             if c == ci {
                 diag_pos[ci] = col.len();
             }
-            col.push(c);
+            col.push(c as u32);
         }
         row_ptr[ci + 1] = col.len();
     }
@@ -359,7 +362,7 @@ fn galerkin_pattern(a: &Csr, agg: &[usize], nc: usize) -> (Csr, Vec<usize>) {
         let ci = agg[i];
         let (s, e) = (row_ptr[ci], row_ptr[ci + 1]);
         for k in a.row_ptr[i]..a.row_ptr[i + 1] {
-            let cj = agg[a.col[k]];
+            let cj = agg[a.col[k] as usize] as u32;
             let pos = col[s..e].binary_search(&cj).unwrap_or(0);
             map[k] = s + pos;
         }
@@ -447,7 +450,7 @@ impl Amg {
         let mut m = nalgebra::DMatrix::<f64>::zeros(c.n, c.n);
         for i in 0..c.n {
             for k in c.row_ptr[i]..c.row_ptr[i + 1] {
-                m[(i, c.col[k])] = c.val[k];
+                m[(i, c.col[k] as usize)] = c.val[k];
             }
         }
         self.coarse_lu = Some(m.lu());
@@ -489,10 +492,17 @@ impl Amg {
             let l = &self.levels[lev];
             x.iter_mut().for_each(|v| *v = 0.0);
             l.a.gs_sweep(x, b, false);
-            l.a.residual(x, b, &mut res);
             bc.iter_mut().for_each(|v| *v = 0.0);
-            for (i, &g) in l.agg.iter().enumerate() {
-                bc[g] += res[i];
+            if parallel(l.a.n) {
+                l.a.residual(x, b, &mut res);
+                for (i, &g) in l.agg.iter().enumerate() {
+                    bc[g] += res[i];
+                }
+            } else {
+                // residual and restriction in one pass
+                for (i, &g) in l.agg.iter().enumerate() {
+                    bc[g] += b[i] - l.a.row_dot(i, x);
+                }
             }
         }
         if lev + 1 < self.levels.len() {
