@@ -12,7 +12,8 @@
 //! `couple CASE_DIR --out DIR` (alias `participate`; the solid participant of `fsi run`).
 //!
 //! * [`config`]: the `[solid]` case section, documented field by field.
-//! * [`mesh`], [`element`], [`sparse`]: discretization and linear algebra.
+//! * [`mesh`], [`element`], [`sparse`], [`envelope`]: discretization and linear algebra (the
+//!   blocked envelope Cholesky factorizes the narrow-banded ice-sheet matrices).
 //! * [`solver`]: [`Solid`], the participant API (interface geometry, nodal forces, save and
 //!   restore, solve a step, advance).
 //! * [`output`], [`run`]: histories, VTK, and the standalone run of a case.
@@ -25,6 +26,7 @@
 pub mod bench;
 pub mod config;
 pub mod element;
+pub mod envelope;
 pub mod expr;
 pub mod mesh;
 pub mod modal;

@@ -7,6 +7,7 @@
 //! their entries in the pattern (so the pattern never changes) but get a zero row and column
 //! and a unit diagonal.
 
+use crate::envelope::Envelope;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::SupernodalThreshold;
@@ -171,30 +172,78 @@ pub struct FactorError(pub String);
 
 /// Cholesky with the symbolic analysis, the factor's storage and the work space kept from one
 /// factorization to the next (no allocation per Newton iteration).
-struct Cholesky {
+enum Cholesky {
+    /// A narrow band (the mesh numbers nodes across the short direction first): the
+    /// blocked envelope factorization in the pattern's own order, with the envelope index
+    /// of each lower-triangle entry of the pattern (`usize::MAX` above the diagonal).
+    Envelope { env: Envelope, map: Vec<usize> },
+    /// Anything else: faer's supernodal Cholesky after an AMD ordering.
+    Faer(Box<FaerCholesky>),
+}
+
+/// Half-bandwidths up to this are factorized by [`Envelope`].
+const ENVELOPE_MAX_HALF_BANDWIDTH: usize = 96;
+
+impl Cholesky {
+    fn new(pattern: &Pattern) -> Result<Self, FactorError> {
+        if pattern.half_bandwidth() > ENVELOPE_MAX_HALF_BANDWIDTH {
+            return Ok(Cholesky::Faer(Box::new(FaerCholesky::new(pattern)?)));
+        }
+        let env = Envelope::new(pattern.n, &pattern.col_ptr, &pattern.row_idx);
+        let mut map = vec![usize::MAX; pattern.nnz()];
+        for c in 0..pattern.n {
+            for k in pattern.col_ptr[c]..pattern.col_ptr[c + 1] {
+                if let Some(i) = env.index(pattern.row_idx[k], c) {
+                    map[k] = i;
+                }
+            }
+        }
+        Ok(Cholesky::Envelope { env, map })
+    }
+
+    fn factorize(&mut self, pattern: &Pattern, val: &[f64]) -> bool {
+        match self {
+            Cholesky::Envelope { env, map } => {
+                let dst = env.values_mut();
+                dst.fill(0.0);
+                for (&i, &v) in map.iter().zip(val) {
+                    if i != usize::MAX {
+                        dst[i] = v;
+                    }
+                }
+                env.factorize()
+            }
+            Cholesky::Faer(c) => c.factorize(pattern, val),
+        }
+    }
+
+    fn solve(&mut self, b: &mut [f64]) {
+        match self {
+            Cholesky::Envelope { env, .. } => env.solve(b),
+            Cholesky::Faer(c) => c.solve(b),
+        }
+    }
+}
+
+/// faer's supernodal Cholesky with the symbolic analysis, the factor's storage and the work
+/// space kept.
+struct FaerCholesky {
     symbolic: SymbolicCholesky<usize>,
     values: Vec<f64>,
     work: MemBuffer,
     solve_work: MemBuffer,
 }
 
-impl Cholesky {
+impl FaerCholesky {
     fn new(pattern: &Pattern) -> Result<Self, FactorError> {
         let sym = pattern.symbolic();
         let params = CholeskySymbolicParams {
             supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
             ..Default::default()
         };
-        // The mesh numbers nodes across the short direction first, which makes the matrix
-        // banded; a narrow band is factorized in its own order (no fill-reducing permutation,
-        // whose cost per factorization is then saved), a wide one with AMD.
-        let ordering = if pattern.half_bandwidth() <= 96 {
-            SymmetricOrdering::Identity
-        } else {
-            SymmetricOrdering::Amd
-        };
-        let symbolic = factorize_symbolic_cholesky(sym, Side::Lower, ordering, params)
-            .map_err(|e| FactorError(format!("{e:?}")))?;
+        let symbolic =
+            factorize_symbolic_cholesky(sym, Side::Lower, SymmetricOrdering::Amd, params)
+                .map_err(|e| FactorError(format!("{e:?}")))?;
         let values = vec![0.0; symbolic.len_val()];
         let work = MemBuffer::try_new(
             symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
@@ -202,7 +251,7 @@ impl Cholesky {
         .map_err(|e| FactorError(format!("{e:?}")))?;
         let solve_work = MemBuffer::try_new(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq))
             .map_err(|e| FactorError(format!("{e:?}")))?;
-        Ok(Cholesky {
+        Ok(FaerCholesky {
             symbolic,
             values,
             work,
