@@ -50,6 +50,26 @@ enum Cmd {
         /// Case folder or case.toml.
         case: PathBuf,
     },
+    /// Take part in a coupled run as the fluid (started by `fsi run`, which sets the run id
+    /// in FSI_RUN_ID): reads `[fluid]`, `[waves]`, `[probes]` of the case, writes its
+    /// histories into the run folder.
+    #[command(alias = "participate")]
+    Couple {
+        /// Case folder (or its case.toml).
+        case: PathBuf,
+        /// Run folder for the outputs.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+/// The fluid participant of a coupled run.
+fn couple(case: &std::path::Path, out: &std::path::Path) -> Result<(), String> {
+    let cfg = fluid_solver::participant::read_case(case).map_err(|e| e.to_string())?;
+    let link = ipc_schema::Link::from_env().map_err(|e| e.to_string())?;
+    let mut p = fluid_solver::participant::CoupledFluidParticipant::new(&cfg, out)
+        .map_err(|e| e.to_string())?;
+    ipc_schema::participant::run(&mut p, &link).map_err(|e| e.to_string())
 }
 
 /// `fluid-solver bench`: times the tank and writes the report.
@@ -97,6 +117,7 @@ fn main() -> ExitCode {
             warmup,
             scaling_steps,
         } => bench(&out, steps, warmup, scaling_steps),
+        Cmd::Couple { case, out } => couple(&case, &out),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

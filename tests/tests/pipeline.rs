@@ -420,3 +420,57 @@ fn real_solid_with_the_dummy_fluid() {
         "mid-point rise {uy} m at t = T/4"
     );
 }
+
+/// The real fluid-solver and solid-solver through the pipeline (`cases/test/ice-smoke`: a
+/// coarse tank with the case-19 ice and barriers, ten windows): every window converges, the
+/// sheet starts from its floating equilibrium (the vertical fluid force equals its weight
+/// ρ_ice g L t and its mid-point hardly moves), and every history is written.
+#[test]
+fn real_fluid_and_solid() {
+    let run = TestRun::new("fs");
+    let case = fsi_tests::repo_root().join("cases/test/ice-smoke");
+    let [mut coupler, mut fluid, mut solid] =
+        run.spawn_with(&case, ("fluid-solver", &[]), ("solid-solver", &[]));
+    let (st, _) = wait_all(
+        &mut [&mut coupler, &mut fluid, &mut solid],
+        Duration::from_secs(300),
+    );
+    let all = logs(&[&coupler, &fluid, &solid]);
+    assert!(
+        st.iter().all(|s| s.is_some_and(|s| s.success())),
+        "{st:?}\n{all}"
+    );
+    let out = run.dir.join("out");
+    let steps = csv(&out.join("coupling_steps.csv"));
+    assert_eq!(steps.len(), 10);
+    assert!(
+        steps.iter().all(|r| r["converged"] == "1"),
+        "a window did not converge"
+    );
+    let weight = 910.0 * 9.81 * 1.0 * 0.01;
+    for r in csv(&out.join("fluid_forces.csv")) {
+        let fy: f64 =
+            r["fy_pressure"].parse::<f64>().unwrap() + r["fy_viscous"].parse::<f64>().unwrap();
+        assert!(
+            (fy / weight - 1.0).abs() < 1e-3,
+            "vertical force {fy} N/m vs weight {weight}"
+        );
+    }
+    for r in csv(&out.join("points.csv")) {
+        let uy: f64 = r["C_uy"].parse().unwrap();
+        assert!(
+            uy.abs() < 1e-5,
+            "mid-point moved {uy} m at t = {}",
+            r["time"]
+        );
+    }
+    // a row per committed window plus the initial state (fluid_steps: per solve only)
+    for (f, rows) in [
+        ("gauges.csv", 11),
+        ("overwash.csv", 11),
+        ("fluid_steps.csv", 10),
+        ("energy.csv", 11),
+    ] {
+        assert_eq!(csv(&out.join(f)).len(), rows, "{f}");
+    }
+}

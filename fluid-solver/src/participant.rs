@@ -1,0 +1,414 @@
+//! `fluid-solver couple CASE --out RUN`: the fluid side of a coupled run.
+//!
+//! The participant is the wave tank of `[fluid.tank]` (with its ice sheet as a body-fitted
+//! hole), waves from `[waves]` (optional: still water without it) and gauges from
+//! `[probes]`. Each coupling iteration receives the displacement and velocity of the
+//! interface points (`[d | v]`, reference configuration + displacement), moves the mesh
+//! (inverse-distance interior motion, swept-volume mesh fluxes), solves one step of size
+//! `window.dt` from the saved start-of-step state, relaxes the wave zones and returns the
+//! force of the fluid (pressure + viscous, N per m width) on each interface face.
+//!
+//! ```toml
+//! [fluid.tank]               # the tank and the ice: see config.rs
+//! # ...
+//! [fluid.participant]        # optional
+//! motion_radius = 0.25       # m: the mesh moves within this distance of the ice (default:
+//!                            # 0.9 x the gap under the ice, at most 0.5 m); must be smaller
+//!                            # than the distance from the ice to the tank bottom, the tank
+//!                            # ends, the wave zones and the gauges
+//! vtk_interval = 0.1         # s between VTK outputs (fluid_<k>.vtu + fluid.pvd); 0: none
+//!                            # (default 0)
+//! ```
+//!
+//! The time step of the fluid is the coupler's window size (`fluid.tank.dt` and
+//! `max_courant` are not used in a coupled run); `fluid.tank.end_time` is not used either.
+//!
+//! Outputs in the run folder, every committed step, flushed row by row: `gauges.csv`
+//! (`time,<gauge>...`, free-surface elevation in m), `overwash.csv` (`time,overwash`,
+//! depth of water on the ice top at its middle, m), `fluid_forces.csv` (total force on the
+//! ice patches, pressure and viscous parts, N/m), `fluid_steps.csv` (Courant number, α
+//! bounds, pressure iterations of the committed solve) and, with `vtk_interval`, VTK files.
+
+use crate::api::FluidParticipant;
+use crate::config::TankConfig;
+use crate::solver::Solver;
+use crate::tank::{self, ICE_PATCHES};
+use crate::wave_tank::ProbesConfig;
+use crate::waves::{Relaxation, WavesConfig};
+use ipc_schema::case::{CaseError, require};
+use ipc_schema::participant::{Participant, Window};
+use ipc_schema::{BoxError, InterfaceGeometry, Role};
+use serde::Deserialize;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// `[fluid.participant]`.
+#[derive(Debug, Clone, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct ParticipantConfig {
+    /// Radius of the interior mesh motion around the ice (m).
+    pub motion_radius: Option<f64>,
+    /// Seconds between VTK outputs; 0 or absent: none.
+    #[serde(default)]
+    pub vtk_interval: f64,
+}
+
+/// `[fluid]` of a coupled case: the tank and the participant options.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CoupledFluid {
+    tank: TankConfig,
+    #[serde(default)]
+    participant: ParticipantConfig,
+}
+
+/// Everything the fluid participant reads from a case file.
+#[derive(Debug, Clone)]
+pub struct CoupledCase {
+    pub tank: TankConfig,
+    pub waves: Option<WavesConfig>,
+    pub probes: ProbesConfig,
+    pub participant: ParticipantConfig,
+    /// Interior mesh-motion radius (m), resolved from the default.
+    pub motion_radius: f64,
+}
+
+/// Reads and validates the fluid's sections of a coupled case (`CASE/case.toml` or a file).
+pub fn read_case(path: &Path) -> Result<CoupledCase, CaseError> {
+    let path = if path.is_dir() {
+        path.join("case.toml")
+    } else {
+        path.to_path_buf()
+    };
+    let text = ipc_schema::case::read(&path)?;
+    let f: CoupledFluid = ipc_schema::case::required_section(&text, "fluid", &path)?;
+    let in_file = |e: CaseError| e.in_file(&path);
+    f.tank.validate().map_err(in_file)?;
+    let Some(ice) = &f.tank.ice else {
+        return Err(CaseError::invalid(
+            "fluid.tank.ice",
+            "(absent)",
+            "a coupled run needs the ice sheet",
+        )
+        .in_file(&path));
+    };
+    let waves: Option<WavesConfig> = ipc_schema::case::section(&text, "waves", &path)?;
+    if let Some(w) = &waves {
+        w.validate(f.tank.length, Some((ice.x0, ice.x0 + ice.length)))
+            .map_err(in_file)?;
+    }
+    let probes: ProbesConfig =
+        ipc_schema::case::section(&text, "probes", &path)?.unwrap_or_default();
+    for (k, g) in probes.gauges.iter().enumerate() {
+        require(
+            g.x.is_finite() && g.x > 0.0 && g.x < f.tank.length,
+            &format!("probes.gauges[{k}].x"),
+            g.x,
+            &format!("must lie inside the tank (0, {})", f.tank.length),
+        )
+        .map_err(in_file)?;
+    }
+    let bottom = f.tank.depth - ice.draft();
+    let gap = bottom.min(ice.x0).min(f.tank.length - ice.x0 - ice.length);
+    let radius = match f.participant.motion_radius {
+        Some(r) => {
+            require(
+                r.is_finite() && r > 0.0 && r < gap,
+                "fluid.participant.motion_radius",
+                r,
+                &format!(
+                    "must be > 0 and below the distance from the ice to the tank bottom and ends ({gap} m)"
+                ),
+            )
+            .map_err(in_file)?;
+            r
+        }
+        None => (0.9 * bottom).min(0.5),
+    };
+    require(
+        f.participant.vtk_interval.is_finite() && f.participant.vtk_interval >= 0.0,
+        "fluid.participant.vtk_interval",
+        f.participant.vtk_interval,
+        "must be >= 0 (s; 0 = no VTK output)",
+    )
+    .map_err(in_file)?;
+    Ok(CoupledCase {
+        tank: f.tank,
+        waves,
+        probes,
+        participant: f.participant,
+        motion_radius: radius,
+    })
+}
+
+/// Column of cells over a wave gauge: (cell, V / Δx); the mesh does not move there.
+struct Column(Vec<(usize, f64)>);
+
+/// x-range of every cell from its face points.
+fn cell_ranges(s: &Solver, axis: usize) -> (Vec<f64>, Vec<f64>) {
+    let m = &s.mesh;
+    let mut lo = vec![f64::INFINITY; m.n_cells];
+    let mut hi = vec![f64::NEG_INFINITY; m.n_cells];
+    for f in 0..m.n_faces() {
+        for &p in &m.faces[f] {
+            let v = m.points[p][axis];
+            for c in [Some(m.owner[f]), m.neighbour.get(f).copied()]
+                .into_iter()
+                .flatten()
+            {
+                lo[c] = lo[c].min(v);
+                hi[c] = hi[c].max(v);
+            }
+        }
+    }
+    (lo, hi)
+}
+
+impl Column {
+    /// Cells whose x-range holds `x` and, if `above` is given, whose centre is above it.
+    fn new(s: &Solver, x: f64, above: Option<f64>) -> Column {
+        let (lo, hi) = cell_ranges(s, 0);
+        let m = &s.mesh;
+        Column(
+            (0..m.n_cells)
+                .filter(|&c| lo[c] <= x && x < hi[c])
+                .filter(|&c| above.is_none_or(|y| m.cell_centres[c][1] > y))
+                .map(|c| (c, hi[c] - lo[c]))
+                .collect(),
+        )
+    }
+
+    /// Height of water in the column (m): Σ α V / Δx with the current volumes.
+    fn water(&self, s: &Solver) -> f64 {
+        self.0
+            .iter()
+            .map(|&(c, w)| s.state.alpha[c] * s.mesh.volumes[c] / w)
+            .sum()
+    }
+}
+
+/// The fluid participant.
+pub struct CoupledFluidParticipant {
+    fp: FluidParticipant,
+    geometry: InterfaceGeometry,
+    relax: Option<Relaxation>,
+    depth: f64,
+    gauges: Vec<(String, Column)>,
+    overwash: Column,
+    checkpoint: crate::solver::State,
+    out: PathBuf,
+    gauges_csv: BufWriter<File>,
+    overwash_csv: BufWriter<File>,
+    forces_csv: BufWriter<File>,
+    steps_csv: BufWriter<File>,
+    vtk: Option<crate::vtk::Series>,
+    vtk_interval: f64,
+    next_vtk: f64,
+    solved: bool,
+}
+
+fn csv(dir: &Path, name: &str, header: &str) -> std::io::Result<BufWriter<File>> {
+    let mut w = BufWriter::new(File::create(dir.join(name))?);
+    writeln!(w, "{header}")?;
+    w.flush()?;
+    Ok(w)
+}
+
+impl CoupledFluidParticipant {
+    pub fn new(case: &CoupledCase, out: &Path) -> Result<Self, BoxError> {
+        std::fs::create_dir_all(out)?;
+        let mut solver = tank::solver(&case.tank);
+        solver.settings.bdf2 = case.tank.time_scheme == "backward";
+        let relax = case
+            .waves
+            .as_ref()
+            .map(|w| Relaxation::new(&solver, w, case.tank.depth));
+        let gauges: Vec<(String, Column)> = case
+            .probes
+            .gauges
+            .iter()
+            .map(|g| (g.name.clone(), Column::new(&solver, g.x, None)))
+            .collect();
+        let ice = case
+            .tank
+            .ice
+            .as_ref()
+            .ok_or("a coupled run needs the ice sheet")?;
+        let top = case.tank.depth - ice.draft() + ice.thickness;
+        let overwash = Column::new(&solver, ice.x0 + 0.5 * ice.length, Some(top));
+        let fp = FluidParticipant::new(solver, &ICE_PATCHES, case.motion_radius);
+        let g = fp.interface();
+        let geometry = InterfaceGeometry {
+            points: g.points,
+            segments: g.segments.iter().map(|s| s.to_vec()).collect(),
+            normals: g.normals,
+            segment_patch: g.patch,
+            patches: g.patches,
+        };
+        geometry.validate()?;
+        let names: Vec<String> = gauges.iter().map(|g| g.0.clone()).collect();
+        let vtk_interval = case.participant.vtk_interval;
+        Ok(CoupledFluidParticipant {
+            checkpoint: fp.save_state(),
+            fp,
+            geometry,
+            relax,
+            depth: case.tank.depth,
+            gauges,
+            overwash,
+            out: out.to_path_buf(),
+            gauges_csv: csv(out, "gauges.csv", &format!("time,{}", names.join(",")))?,
+            overwash_csv: csv(out, "overwash.csv", "time,overwash")?,
+            forces_csv: csv(
+                out,
+                "fluid_forces.csv",
+                "time,fx_pressure,fy_pressure,fx_viscous,fy_viscous",
+            )?,
+            steps_csv: csv(
+                out,
+                "fluid_steps.csv",
+                "time,courant,alpha_min,alpha_max,pressure_iterations,water_volume",
+            )?,
+            vtk: (vtk_interval > 0.0).then(|| crate::vtk::Series::new(out, "fluid")),
+            vtk_interval,
+            next_vtk: 0.0,
+            solved: false,
+        })
+    }
+
+    fn write_histories(&mut self) -> std::io::Result<()> {
+        let s = &self.fp.solver;
+        let t = s.state.time;
+        let mut row = format!("{t:.9e}");
+        for (_, c) in &self.gauges {
+            row.push_str(&format!(",{:.9e}", c.water(s) - self.depth));
+        }
+        writeln!(self.gauges_csv, "{row}")?;
+        self.gauges_csv.flush()?;
+        writeln!(self.overwash_csv, "{t:.9e},{:.9e}", self.overwash.water(s))?;
+        self.overwash_csv.flush()?;
+        let mut f = crate::solver::PatchForce::default();
+        for p in ICE_PATCHES {
+            if s.mesh.patch(p).is_some() {
+                let pf = s.patch_force(p);
+                for d in 0..2 {
+                    f.pressure[d] += pf.pressure[d];
+                    f.viscous[d] += pf.viscous[d];
+                }
+            }
+        }
+        writeln!(
+            self.forces_csv,
+            "{t:.9e},{:.9e},{:.9e},{:.9e},{:.9e}",
+            f.pressure[0], f.pressure[1], f.viscous[0], f.viscous[1]
+        )?;
+        self.forces_csv.flush()?;
+        if let Some(r) = self.fp.last_report() {
+            writeln!(
+                self.steps_csv,
+                "{t:.9e},{:.4e},{:.9e},{:.9e},{},{:.12e}",
+                r.courant,
+                r.alpha_min,
+                r.alpha_max,
+                r.pressure_iterations,
+                s.water_volume()
+            )?;
+            self.steps_csv.flush()?;
+        }
+        if let Some(v) = &mut self.vtk
+            && t >= self.next_vtk * (1.0 - 1e-9)
+        {
+            v.write(s, t)?;
+            while self.next_vtk <= t * (1.0 + 1e-9) {
+                self.next_vtk += self.vtk_interval;
+            }
+        }
+        Ok(())
+    }
+
+    fn write_forces(&self, output: &mut [f64]) {
+        output.copy_from_slice(&self.fp.interface_forces());
+    }
+}
+
+impl Participant for CoupledFluidParticipant {
+    fn role(&self) -> Role {
+        Role::Fluid
+    }
+    fn name(&self) -> String {
+        "fluid-solver".into()
+    }
+    fn interface(&self) -> InterfaceGeometry {
+        self.geometry.clone()
+    }
+    fn initialize(&mut self, window: &Window, _output: &mut [f64]) -> Result<(), BoxError> {
+        let s = &self.fp.solver;
+        tracing::info!(
+            cells = s.mesh.n_cells,
+            interface_points = self.geometry.points.len(),
+            interface_faces = self.geometry.segments.len(),
+            dt = window.dt,
+            out = %self.out.display(),
+            "fluid participant ready"
+        );
+        self.write_histories()?;
+        Ok(())
+    }
+    fn write_checkpoint(&mut self, _window: &Window) -> Result<(), BoxError> {
+        self.checkpoint = self.fp.save_state();
+        Ok(())
+    }
+    fn restore_checkpoint(&mut self, _window: &Window) -> Result<(), BoxError> {
+        self.fp.restore_state(&self.checkpoint);
+        Ok(())
+    }
+    fn solve(
+        &mut self,
+        window: &Window,
+        input: &[f64],
+        output: &mut [f64],
+    ) -> Result<(), BoxError> {
+        let n = 2 * self.fp.n_points();
+        if input.len() != 2 * n {
+            return Err(format!(
+                "fluid input: expected {} values ([d | v] at {} points), got {}",
+                2 * n,
+                n / 2,
+                input.len()
+            )
+            .into());
+        }
+        self.fp.set_interface_motion(&input[..n], &input[n..])?;
+        let r = self.fp.solve_step(window.dt)?;
+        if let Some(relax) = &self.relax {
+            relax.apply(&mut self.fp.solver, window.time + window.dt);
+        }
+        tracing::debug!(
+            step = window.step,
+            iteration = window.iteration,
+            courant = r.courant,
+            pressure_iterations = r.pressure_iterations,
+            "fluid solve"
+        );
+        self.write_forces(output);
+        self.solved = true;
+        Ok(())
+    }
+    fn advance(&mut self, _window: &Window) -> Result<(), BoxError> {
+        if !self.solved {
+            return Err("advance without a solved time window".into());
+        }
+        self.solved = false;
+        self.fp.advance();
+        self.write_histories()?;
+        Ok(())
+    }
+    fn finalize(&mut self) -> Result<(), BoxError> {
+        if let Some(v) = &mut self.vtk {
+            let s = &self.fp.solver;
+            v.write(s, s.state.time)?;
+        }
+        Ok(())
+    }
+}
