@@ -171,6 +171,8 @@ pub struct Solver {
     /// Wall velocity of each boundary face.
     wall_u: Vec<[f64; 2]>,
     pattern: MeshPattern,
+    /// Storage of the momentum matrix, reused from step to step.
+    mom_pattern: Option<MeshPattern>,
     amg: Option<Amg>,
     recon_inv: Vec<[f64; 3]>,
     pub state: State,
@@ -232,6 +234,7 @@ impl Solver {
             bkind,
             wall_u,
             pattern,
+            mom_pattern: None,
             amg: None,
             recon_inv,
             state,
@@ -550,7 +553,11 @@ impl Solver {
                     .map(|f| r * (self.state.phi[f] - self.mesh_phi[f]))
                     .collect();
             }
-            let eq = self.momentum_matrix(dt, &ddt, &u_old, &rho_old, &rho_phi);
+            let pat = self
+                .mom_pattern
+                .take()
+                .unwrap_or_else(|| self.pattern.clone());
+            let eq = self.momentum_matrix(pat, dt, &ddt, &u_old, &rho_old, &rho_phi);
             if self.settings.momentum_predictor {
                 let force = self.face_force_flux();
                 let g = fvm::reconstruct(&self.mesh, &self.recon_inv, &force);
@@ -589,6 +596,7 @@ impl Solver {
                 p_its += st.iterations;
                 pstats = st;
             }
+            self.mom_pattern = Some(eq.a);
         }
         let mut amin = f64::INFINITY;
         let mut amax = f64::NEG_INFINITY;
@@ -655,6 +663,7 @@ impl Solver {
 
     fn momentum_matrix(
         &self,
+        mut pat: MeshPattern,
         dt: f64,
         ddt: &TimeTerms,
         u_old: &[[f64; 2]],
@@ -754,7 +763,6 @@ impl Solver {
                 diag[m.neighbour[f]] += rho_phi[f];
             }
         }
-        let mut pat = self.pattern.clone();
         pat.fill(&diag, &up, &lo);
         MomentumEq {
             a: pat,

@@ -166,6 +166,18 @@ pub fn still_water_entries(
                 "-",
             ),
         )?;
+        // the 1e-4 criterion applies to the error against exact hydrostatics: at
+        // the draft rho_ice t / rho_water the air's buoyancy alone makes F/W - 1 = 1.05e-4
+        push(
+            report,
+            Entry::new(
+                c,
+                "buoyancy_balance_error",
+                r.buoyancy_balance - r.buoyancy_balance_exact,
+                Some(0.0),
+                "-",
+            ),
+        )?;
     }
     Ok(())
 }
