@@ -9,6 +9,9 @@
 //! Quadratic shape functions represent a linearly varying bending strain exactly, so the
 //! element does not lock in bending for thin sheets (verified by the cantilever tests); the
 //! full 3x3 Gauss rule integrates its mass and stiffness without hourglass modes.
+//!
+//! [`internal`] is the reference kernel of one element; [`internal_batch`] does the same
+//! operations on [`LANES`] elements at once, one per SIMD lane, for the assembly.
 
 /// 1D Gauss–Legendre rule with 3 points on [-1, 1]: (positions, weights).
 pub const GAUSS3: ([f64; 3], [f64; 3]) = (
@@ -309,6 +312,286 @@ fn internal_kernel(
     energy
 }
 
+/// Elements per batch of [`internal_batch`]: one per SIMD lane (a 512-bit register, or two
+/// 256-bit ones).
+pub const LANES: usize = 8;
+
+/// One value per element of a batch.
+pub type Lanes = [f64; LANES];
+
+/// Entries of the packed upper triangle of an 18x18 element matrix.
+pub const UPPER: usize = 171;
+
+/// Row and column (p ≤ q) of each packed upper-triangle entry, row by row.
+pub const UPPER_PQ: [(usize, usize); UPPER] = {
+    let mut t = [(0, 0); UPPER];
+    let (mut k, mut p) = (0, 0);
+    while p < 18 {
+        let mut q = p;
+        while q < 18 {
+            t[k] = (p, q);
+            k += 1;
+            q += 1;
+        }
+        p += 1;
+    }
+    t
+};
+
+/// Index in the packed upper triangle of entry (p, q), p ≤ q: row p starts at
+/// Σ_{i<p} (18 − i) and holds columns p..18.
+#[inline(always)]
+const fn upper_index(p: usize, q: usize) -> usize {
+    p * (35 - p) / 2 + q
+}
+
+/// [`ElementGeometry`] of up to [`LANES`] elements, lane by lane (unused lanes zero).
+#[derive(Debug, Clone)]
+pub struct GeometryBatch {
+    /// ∇N_a per Gauss point, node a, component, lane.
+    pub grad: [[[Lanes; 2]; 9]; 9],
+    pub weight: [Lanes; 9],
+}
+
+impl GeometryBatch {
+    /// The batch of `geos` (at most [`LANES`]).
+    pub fn new(geos: &[&ElementGeometry]) -> Self {
+        let mut b = GeometryBatch {
+            grad: [[[[0.0; LANES]; 2]; 9]; 9],
+            weight: [[0.0; LANES]; 9],
+        };
+        for (x, geo) in geos.iter().take(LANES).enumerate() {
+            for g in 0..9 {
+                b.weight[g][x] = geo.weight[g];
+                for a in 0..9 {
+                    for d in 0..2 {
+                        b.grad[g][a][d][x] = geo.grad[g][a][d];
+                    }
+                }
+            }
+        }
+        b
+    }
+}
+
+/// [`internal`] for a batch of elements at once, one per lane: the same operations in the
+/// same order on each lane (the results equal those of [`internal`] to the last bit), with
+/// the lanes in the innermost loops, which the compiler turns into SIMD instructions. The
+/// tangent is the packed upper triangle ([`UPPER_PQ`]). Returns the energy per lane.
+pub fn internal_batch(
+    geo: &GeometryBatch,
+    m: Material,
+    ue: &[Lanes; 18],
+    fe: &mut [Lanes; 18],
+    ke: Option<&mut [Lanes; UPPER]>,
+) -> Lanes {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports the features the function is compiled for.
+            return unsafe { internal_batch_avx512(geo, m, ue, fe, ke) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: as above.
+            return unsafe { internal_batch_avx2(geo, m, ue, fe, ke) };
+        }
+    }
+    internal_batch_kernel(geo, m, ue, fe, ke)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn internal_batch_avx512(
+    geo: &GeometryBatch,
+    m: Material,
+    ue: &[Lanes; 18],
+    fe: &mut [Lanes; 18],
+    ke: Option<&mut [Lanes; UPPER]>,
+) -> Lanes {
+    internal_batch_kernel(geo, m, ue, fe, ke)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn internal_batch_avx2(
+    geo: &GeometryBatch,
+    m: Material,
+    ue: &[Lanes; 18],
+    fe: &mut [Lanes; 18],
+    ke: Option<&mut [Lanes; UPPER]>,
+) -> Lanes {
+    internal_batch_kernel(geo, m, ue, fe, ke)
+}
+
+/// One value per lane, with the arithmetic done lane by lane (each operator is one SIMD
+/// instruction once inlined into a function compiled for AVX-512 or AVX2).
+#[derive(Clone, Copy)]
+struct V(Lanes);
+
+impl V {
+    #[inline(always)]
+    fn splat(v: f64) -> V {
+        V([v; LANES])
+    }
+}
+
+macro_rules! lane_op {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl std::ops::$tr for V {
+            type Output = V;
+            #[inline(always)]
+            fn $f(self, o: V) -> V {
+                let mut r = [0.0; LANES];
+                for x in 0..LANES {
+                    r[x] = self.0[x] $op o.0[x];
+                }
+                V(r)
+            }
+        }
+    };
+}
+lane_op!(Add, add, +);
+lane_op!(Mul, mul, *);
+
+impl std::ops::AddAssign for V {
+    #[inline(always)]
+    fn add_assign(&mut self, o: V) {
+        *self = *self + o;
+    }
+}
+
+/// The operations of [`internal_kernel`], term for term and in the same order, on [`V`].
+#[inline(always)]
+fn internal_batch_kernel(
+    geo: &GeometryBatch,
+    m: Material,
+    ue: &[Lanes; 18],
+    fe: &mut [Lanes; 18],
+    mut ke: Option<&mut [Lanes; UPPER]>,
+) -> Lanes {
+    let l = V::splat(m.lambda);
+    let mu = V::splat(m.mu);
+    let two_mu = V::splat(2.0 * m.mu);
+    let half = V::splat(0.5);
+    let half_l = V::splat(0.5 * m.lambda);
+    let one = V::splat(1.0);
+    let two = V::splat(2.0);
+    let mut energy = V::splat(0.0);
+    for g in 0..9 {
+        let grad: [[V; 2]; 9] =
+            std::array::from_fn(|a| [V(geo.grad[g][a][0]), V(geo.grad[g][a][1])]);
+        let w = V(geo.weight[g]);
+        // H = Σ_a u_a ⊗ ∇N_a (displacement_gradient).
+        let mut h = [[V::splat(0.0); 2]; 2];
+        for (a, dn) in grad.iter().enumerate() {
+            let (ux, uy) = (V(ue[2 * a]), V(ue[2 * a + 1]));
+            h[0][0] += ux * dn[0];
+            h[0][1] += ux * dn[1];
+            h[1][0] += uy * dn[0];
+            h[1][1] += uy * dn[1];
+        }
+        let f = [[one + h[0][0], h[0][1]], [h[1][0], one + h[1][1]]];
+        // strain_stress and energy_density.
+        let e = [
+            h[0][0] + half * (h[0][0] * h[0][0] + h[1][0] * h[1][0]),
+            h[1][1] + half * (h[0][1] * h[0][1] + h[1][1] * h[1][1]),
+            half * (h[0][1] + h[1][0] + h[0][0] * h[0][1] + h[1][0] * h[1][1]),
+        ];
+        let tr = e[0] + e[1];
+        let s = [
+            l * tr + two_mu * e[0],
+            l * tr + two_mu * e[1],
+            two_mu * e[2],
+        ];
+        energy += w * (half_l * tr * tr + mu * (e[0] * e[0] + e[1] * e[1] + two * e[2] * e[2]));
+        // P = F S
+        let p = [
+            [
+                f[0][0] * s[0] + f[0][1] * s[2],
+                f[0][0] * s[2] + f[0][1] * s[1],
+            ],
+            [
+                f[1][0] * s[0] + f[1][1] * s[2],
+                f[1][0] * s[2] + f[1][1] * s[1],
+            ],
+        ];
+        for (a, dn) in grad.iter().enumerate() {
+            fe[2 * a] = (V(fe[2 * a]) + w * (p[0][0] * dn[0] + p[0][1] * dn[1])).0;
+            fe[2 * a + 1] = (V(fe[2 * a + 1]) + w * (p[1][0] * dn[0] + p[1][1] * dn[1])).0;
+        }
+        let Some(k) = ke.as_deref_mut() else {
+            continue;
+        };
+        let ff = [
+            [
+                f[0][0] * f[0][0] + f[0][1] * f[0][1],
+                f[0][0] * f[1][0] + f[0][1] * f[1][1],
+            ],
+            [
+                f[1][0] * f[0][0] + f[1][1] * f[0][1],
+                f[1][0] * f[1][0] + f[1][1] * f[1][1],
+            ],
+        ];
+        let sm = [[s[0], s[2]], [s[2], s[1]]];
+        // at[i][jj][kk][ll] = w A_{iJ,kL}
+        let mut at = [[[[V::splat(0.0); 2]; 2]; 2]; 2];
+        for i in 0..2 {
+            for jj in 0..2 {
+                for kk in 0..2 {
+                    for ll in 0..2 {
+                        let mut v = l * f[i][jj] * f[kk][ll] + mu * f[i][ll] * f[kk][jj];
+                        if jj == ll {
+                            v += mu * ff[i][kk];
+                        }
+                        if i == kk {
+                            v += sm[jj][ll];
+                        }
+                        at[i][jj][kk][ll] = w * v;
+                    }
+                }
+            }
+        }
+        for a in 0..9 {
+            let ga = grad[a];
+            // q[i][kk][ll] = Σ_J ∇N_aJ A_{iJ,kL}
+            let mut q = [[[V::splat(0.0); 2]; 2]; 2];
+            for i in 0..2 {
+                for kk in 0..2 {
+                    for ll in 0..2 {
+                        q[i][kk][ll] = ga[0] * at[i][0][kk][ll] + ga[1] * at[i][1][kk][ll];
+                    }
+                }
+            }
+            let add = |k: &mut Lanes, v: V| *k = (V(*k) + v).0;
+            // Block (a, a): its entry below the diagonal, (2a + 1, 2a), is left out.
+            let gb = grad[a];
+            add(
+                &mut k[upper_index(2 * a, 2 * a)],
+                q[0][0][0] * gb[0] + q[0][0][1] * gb[1],
+            );
+            add(
+                &mut k[upper_index(2 * a, 2 * a + 1)],
+                q[0][1][0] * gb[0] + q[0][1][1] * gb[1],
+            );
+            add(
+                &mut k[upper_index(2 * a + 1, 2 * a + 1)],
+                q[1][1][0] * gb[0] + q[1][1][1] * gb[1],
+            );
+            let (r0, r1) = (upper_index(2 * a, 0), upper_index(2 * a + 1, 0));
+            for bb in a + 1..9 {
+                let gb = grad[bb];
+                let c = 2 * bb;
+                add(&mut k[r0 + c], q[0][0][0] * gb[0] + q[0][0][1] * gb[1]);
+                add(&mut k[r0 + c + 1], q[0][1][0] * gb[0] + q[0][1][1] * gb[1]);
+                add(&mut k[r1 + c], q[1][0][0] * gb[0] + q[1][0][1] * gb[1]);
+                add(&mut k[r1 + c + 1], q[1][1][0] * gb[0] + q[1][1][1] * gb[1]);
+            }
+        }
+    }
+    energy.0
+}
+
 /// Consistent mass per unit density, M_ab = ∫ N_a N_b dV (the same for both components).
 pub fn mass(x: &[[f64; 2]; 9]) -> [[f64; 9]; 9] {
     let (pts, wts) = GAUSS3;
@@ -374,6 +657,52 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn batch_kernel_equals_the_element_kernel_lane_by_lane() {
+        // Distorted cells, one per lane but the last (an unused lane).
+        let geos: Vec<ElementGeometry> = (0..LANES - 1)
+            .map(|e| {
+                let mut x = rectangle([0.3 + 0.01 * e as f64, 0.1]);
+                x[8][0] += 0.02 * e as f64;
+                x[4][1] -= 0.003 * e as f64;
+                ElementGeometry::new(&x)
+            })
+            .collect();
+        let refs: Vec<&ElementGeometry> = geos.iter().collect();
+        let batch = GeometryBatch::new(&refs);
+        let m = Material {
+            mu: 2.0,
+            lambda: 3.0,
+        };
+        let mut ue = [[0.0; LANES]; 18];
+        for (d, row) in ue.iter_mut().enumerate() {
+            for (x, v) in row.iter_mut().enumerate() {
+                *v = 0.02 * ((d * 7 + x * 3) as f64 * 0.9).sin();
+            }
+        }
+        let (mut fb, mut kb) = ([[0.0; LANES]; 18], [[0.0; LANES]; UPPER]);
+        let eb = internal_batch(&batch, m, &ue, &mut fb, Some(&mut kb));
+        let mut fb_only = [[0.0; LANES]; 18];
+        let eb_only = internal_batch(&batch, m, &ue, &mut fb_only, None);
+        for (x, geo) in geos.iter().enumerate() {
+            let u: [f64; 18] = std::array::from_fn(|d| ue[d][x]);
+            let (mut f, mut k) = ([0.0; 18], [0.0; 324]);
+            let e = internal(geo, m, &u, &mut f, Some(&mut k));
+            assert_eq!(e, eb[x]);
+            assert_eq!(e, eb_only[x]);
+            for d in 0..18 {
+                assert_eq!(f[d], fb[d][x]);
+                assert_eq!(f[d], fb_only[d][x]);
+            }
+            for (t, &(p, q)) in UPPER_PQ.iter().enumerate() {
+                assert_eq!(k[p * 18 + q], kb[t][x], "lane {x} entry ({p}, {q})");
+                assert_eq!(upper_index(p, q), t);
+            }
+        }
+        let x = LANES - 1;
+        assert!(eb[x] == 0.0 && fb.iter().all(|r| r[x] == 0.0) && kb.iter().all(|r| r[x] == 0.0));
     }
 
     #[test]

@@ -109,6 +109,17 @@ impl Envelope {
         (row < s.first + s.rows).then(|| s.off + (col - s.first) * s.ld + (row - s.first))
     }
 
+    /// Zeroes the entries on and below the diagonal. (The padding rows and the work space
+    /// above the diagonal only ever feed each other, never an entry of L.)
+    pub fn clear(&mut self) {
+        for s in &self.strips {
+            for c in 0..s.cols {
+                let o = s.off + c * s.ld;
+                self.val[o + c..o + s.rows].fill(0.0);
+            }
+        }
+    }
+
     /// Sum of the strips' dense sizes (values stored).
     pub fn len(&self) -> usize {
         self.val.len()

@@ -30,10 +30,12 @@
 //! J = (1 − α_m)/(β Δt²) M + (1 − α_f) K_T(u_{n+1−α_f}).
 
 use crate::config::{Integrator, SolidConfig, Tangent};
-use crate::element::{self, ElementGeometry, Material};
+use crate::element::{
+    self, ElementGeometry, GeometryBatch, LANES, Lanes, Material, UPPER, UPPER_PQ,
+};
 use crate::expr::Expr;
 use crate::mesh::Mesh;
-use crate::sparse::{LinearSolver, Pattern};
+use crate::sparse::{EnvelopeSystem, FactorError, LinearSolver, Pattern};
 use serde::{Deserialize, Serialize};
 
 /// A failure of the solid solve.
@@ -183,18 +185,31 @@ pub struct ProbePoint {
     shape: [f64; 9],
 }
 
+/// Consecutive elements, one per SIMD lane of the element kernel ([`element::internal_batch`]).
+struct ElementBatch {
+    elements: std::ops::Range<usize>,
+    geometry: GeometryBatch,
+    /// ρ ∫ N_a N_b dV per lane.
+    mass: [[Lanes; 9]; 9],
+}
+
 /// The solid solver (see the module documentation for the call order).
 pub struct Solid {
     cfg: SolidConfig,
     mesh: Mesh,
     material: Material,
-    geometry: Vec<ElementGeometry>,
+    batches: Vec<ElementBatch>,
     pattern: Pattern,
     mass: Vec<f64>,
     /// ρ ∫ N_a N_b dV per element (the global mass is these, times the 2x2 identity).
     element_mass: Vec<[[f64; 9]; 9]>,
+    /// The Newton matrix on the pattern, when it is not in `envelope`.
     jacobian: Vec<f64>,
     linear: LinearSolver,
+    /// The Newton matrix of a narrow-banded mesh, assembled and factorized in place.
+    envelope: Option<EnvelopeSystem>,
+    /// Its Cholesky failed once (not positive definite): `jacobian` and LU from then on.
+    envelope_failed: bool,
     held: Vec<bool>,
     held_entries: Vec<usize>,
     body_force: Vec<f64>,
@@ -229,6 +244,7 @@ impl Solid {
             .map(|e| ElementGeometry::new(&mesh.element_coords(e)))
             .collect();
         let pattern = Pattern::new(mesh.n_nodes(), &mesh.elements);
+        let n_elements = mesh.elements.len();
         let ndof = pattern.n;
 
         // Consistent mass ρ ∫ N_a N_b dV and the gravity load ρ g ∫ N_a dV.
@@ -253,6 +269,27 @@ impl Solid {
                 body_force[2 * conn[a] + 1] += row_sum * cfg.gravity[1];
             }
         }
+
+        let batches = (0..n_elements)
+            .step_by(LANES)
+            .map(|first| {
+                let elements = first..(first + LANES).min(n_elements);
+                let geos: Vec<&ElementGeometry> = elements.clone().map(|e| &geometry[e]).collect();
+                let mut mass = [[[0.0; LANES]; 9]; 9];
+                for (x, e) in elements.clone().enumerate() {
+                    for a in 0..9 {
+                        for b in 0..9 {
+                            mass[a][b][x] = element_mass[e][a][b];
+                        }
+                    }
+                }
+                ElementBatch {
+                    geometry: GeometryBatch::new(&geos),
+                    elements,
+                    mass,
+                }
+            })
+            .collect();
 
         // Held DOFs.
         let mut held = vec![false; ndof];
@@ -319,9 +356,12 @@ impl Solid {
             .collect();
         let coeff = Coefficients::new(&cfg);
         let n_if = interface_nodes.len();
+        let envelope = EnvelopeSystem::new(&pattern, &mesh.elements, &held);
         let mut solid = Solid {
             material,
-            geometry,
+            batches,
+            envelope,
+            envelope_failed: false,
             jacobian: vec![0.0; pattern.nnz()],
             linear: LinearSolver::new(),
             held_entries: pattern.held_entries(&held),
@@ -553,55 +593,144 @@ impl Solid {
     }
 
     /// Internal force f_int(u) (into `f`, overwritten) and, with `jacobian = Some((c_m, c_k))`,
-    /// the matrix c_m M + c_k K_T(u) into `self.jacobian` (overwritten, no held DOFs
-    /// applied), summed element by element. Returns the strain energy.
+    /// the Newton matrix c_m M + c_k K_T(u) (overwritten, no held DOFs applied), summed
+    /// element by element, into the envelope system while it is in use, else into
+    /// `self.jacobian`. Returns the strain energy.
     fn assemble(&mut self, u: &[f64], f: &mut [f64], jacobian: Option<(f64, f64)>) -> f64 {
+        self.assemble_into(u, f, jacobian, self.newton_in_envelope())
+    }
+
+    /// [`Solid::assemble`], the matrix into the envelope system if `envelope`, else into
+    /// `self.jacobian`.
+    fn assemble_into(
+        &mut self,
+        u: &[f64],
+        f: &mut [f64],
+        jacobian: Option<(f64, f64)>,
+        envelope: bool,
+    ) -> f64 {
         f.iter_mut().for_each(|v| *v = 0.0);
+        let mut env = match (jacobian, envelope) {
+            (Some(_), true) => self.envelope.as_mut(),
+            _ => None,
+        };
         if jacobian.is_some() {
-            self.jacobian.iter_mut().for_each(|v| *v = 0.0);
+            match env.as_mut() {
+                Some(sys) => sys.clear(),
+                None => self.jacobian.iter_mut().for_each(|v| *v = 0.0),
+            }
         }
         let mut energy = 0.0;
-        let mut ke = [0.0; 324];
-        for (e, conn) in self.mesh.elements.iter().enumerate() {
-            let mut ue = [0.0; 18];
-            for (a, &n) in conn.iter().enumerate() {
-                ue[2 * a] = u[2 * n];
-                ue[2 * a + 1] = u[2 * n + 1];
+        let mut ke = [[0.0; LANES]; UPPER];
+        for batch in &self.batches {
+            let elements = &self.mesh.elements[batch.elements.clone()];
+            let mut ue = [[0.0; LANES]; 18];
+            for (x, conn) in elements.iter().enumerate() {
+                for (a, &n) in conn.iter().enumerate() {
+                    ue[2 * a][x] = u[2 * n];
+                    ue[2 * a + 1][x] = u[2 * n + 1];
+                }
             }
-            let mut fe = [0.0; 18];
+            let mut fe = [[0.0; LANES]; 18];
             if jacobian.is_some() {
-                ke.iter_mut().for_each(|v| *v = 0.0);
+                ke.iter_mut().for_each(|v| *v = [0.0; LANES]);
             }
-            energy += element::internal(
-                &self.geometry[e],
+            let lane_energy = element::internal_batch(
+                &batch.geometry,
                 self.material,
                 &ue,
                 &mut fe,
                 jacobian.is_some().then_some(&mut ke),
             );
-            for (a, &n) in conn.iter().enumerate() {
-                f[2 * n] += fe[2 * a];
-                f[2 * n + 1] += fe[2 * a + 1];
+            for (x, conn) in elements.iter().enumerate() {
+                energy += lane_energy[x];
+                for (a, &n) in conn.iter().enumerate() {
+                    f[2 * n] += fe[2 * a][x];
+                    f[2 * n + 1] += fe[2 * a + 1][x];
+                }
             }
-            if let Some((c_m, c_k)) = jacobian {
-                let me = &self.element_mass[e];
-                for a in 0..9 {
-                    for b in 0..9 {
-                        let m = c_m * me[a][b];
-                        ke[(2 * a) * 18 + 2 * b] = c_k * ke[(2 * a) * 18 + 2 * b] + m;
-                        ke[(2 * a) * 18 + 2 * b + 1] *= c_k;
-                        ke[(2 * a + 1) * 18 + 2 * b] *= c_k;
-                        ke[(2 * a + 1) * 18 + 2 * b + 1] =
-                            c_k * ke[(2 * a + 1) * 18 + 2 * b + 1] + m;
+            let Some((c_m, c_k)) = jacobian else {
+                continue;
+            };
+            // The mass couples equal components only.
+            for (t, &(p, q)) in UPPER_PQ.iter().enumerate() {
+                if p % 2 == q % 2 {
+                    let me = &batch.mass[p / 2][q / 2];
+                    for x in 0..LANES {
+                        ke[t][x] = c_k * ke[t][x] + c_m * me[x];
+                    }
+                } else {
+                    for x in 0..LANES {
+                        ke[t][x] *= c_k;
                     }
                 }
-                let s = &self.pattern.scatter[e];
-                for (k, &pos) in s.iter().enumerate() {
-                    self.jacobian[pos] += ke[k];
+            }
+            match env.as_mut() {
+                Some(sys) => {
+                    let (val, scatter) = sys.parts_mut();
+                    for (x, s) in scatter[batch.elements.clone()].iter().enumerate() {
+                        for (k, &pos) in ke.iter().zip(s) {
+                            val[pos as usize] += k[x];
+                        }
+                    }
+                }
+                None => {
+                    for (x, s) in self.pattern.scatter[batch.elements.clone()]
+                        .iter()
+                        .enumerate()
+                    {
+                        for (k, &(p, q)) in ke.iter().zip(&UPPER_PQ) {
+                            self.jacobian[s[p * 18 + q]] += k[x];
+                            if p != q {
+                                self.jacobian[s[q * 18 + p]] += k[x];
+                            }
+                        }
+                    }
                 }
             }
         }
         energy
+    }
+
+    fn newton_in_envelope(&self) -> bool {
+        self.envelope.is_some() && !self.envelope_failed
+    }
+
+    /// Applies the held DOFs to the Newton matrix just assembled at `u` (with the
+    /// coefficients `jacobian`) and factorizes it. If the envelope Cholesky finds it not
+    /// positive definite, the matrix is assembled again on the pattern (into `f`, as
+    /// [`Solid::assemble`]) and factorized by the general solver (LU) from then on.
+    fn factorize_jacobian(
+        &mut self,
+        u: &[f64],
+        f: &mut [f64],
+        jacobian: (f64, f64),
+    ) -> Result<(), FactorError> {
+        if self.newton_in_envelope() {
+            if let Some(sys) = self.envelope.as_mut() {
+                sys.apply_held();
+                if sys.factorize() {
+                    return Ok(());
+                }
+            }
+            tracing::debug!("Cholesky failed (not positive definite); switching to LU");
+            self.envelope_failed = true;
+            self.assemble_into(u, f, Some(jacobian), false);
+        }
+        self.pattern
+            .apply_held_at(&mut self.jacobian, &self.held_entries, &self.held);
+        self.linear.factorize(&self.pattern, &self.jacobian)
+    }
+
+    /// Solves with the last [`Solid::factorize_jacobian`], in place.
+    fn solve_jacobian(&mut self, r: &mut [f64]) -> Result<(), FactorError> {
+        match (&self.envelope, self.envelope_failed) {
+            (Some(sys), false) => {
+                sys.solve(r);
+                Ok(())
+            }
+            _ => self.linear.solve(r),
+        }
     }
 
     /// y = M x, element by element (a quarter of the work of the global product, since the
@@ -733,19 +862,16 @@ impl Solid {
             if iterations >= max_it {
                 return Err(fail("no convergence", iterations));
             }
-            let lin_err = |e: crate::sparse::FactorError| SolidError::Linear {
+            let lin_err = |e: FactorError| SolidError::Linear {
                 step,
                 time: t1,
                 message: e.to_string(),
             };
-            if refresh {
-                self.pattern
-                    .apply_held_at(&mut self.jacobian, &self.held_entries, &self.held);
-                self.linear
-                    .factorize(&self.pattern, &self.jacobian)
+            if let Some(jac) = jac {
+                self.factorize_jacobian(&u_alpha, &mut f_int, jac)
                     .map_err(lin_err)?;
             }
-            self.linear.solve(&mut r).map_err(lin_err)?;
+            self.solve_jacobian(&mut r).map_err(lin_err)?;
             for d in 0..n {
                 u1[d] -= r[d];
             }
@@ -858,17 +984,14 @@ impl Solid {
             if iterations >= self.cfg.newton_max_iterations {
                 return Err(fail("no convergence"));
             }
-            self.pattern
-                .apply_held_at(&mut self.jacobian, &self.held_entries, &self.held);
-            let lin_err = |e: crate::sparse::FactorError| SolidError::Linear {
+            let lin_err = |e: FactorError| SolidError::Linear {
                 step,
                 time: load_factor,
                 message: format!("{e} (is the body held against rigid motion?)"),
             };
-            self.linear
-                .factorize(&self.pattern, &self.jacobian)
+            self.factorize_jacobian(&u, &mut f_int, (0.0, 1.0))
                 .map_err(lin_err)?;
-            self.linear.solve(&mut r).map_err(lin_err)?;
+            self.solve_jacobian(&mut r).map_err(lin_err)?;
             for d in 0..n {
                 u[d] -= r[d];
             }
@@ -974,7 +1097,7 @@ impl Solid {
     /// The tangent stiffness K_T(u) on the pattern (no held DOFs applied).
     pub fn stiffness_values(&mut self, u: &[f64]) -> Vec<f64> {
         let mut f = vec![0.0; self.n_dofs()];
-        self.assemble(u, &mut f, Some((0.0, 1.0)));
+        self.assemble_into(u, &mut f, Some((0.0, 1.0)), false);
         self.jacobian.clone()
     }
 

@@ -7,6 +7,7 @@
 //! their entries in the pattern (so the pattern never changes) but get a zero row and column
 //! and a unit diagonal.
 
+use crate::element::{UPPER, UPPER_PQ};
 use crate::envelope::Envelope;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::solvers::Solve;
@@ -162,6 +163,97 @@ impl Pattern {
 
     fn symbolic(&self) -> SymbolicSparseColMatRef<'_, usize> {
         self.sym.as_ref()
+    }
+}
+
+/// The Newton matrix of a narrow-banded mesh, assembled straight into the storage of its
+/// envelope factor (no compressed-column copy) and factorized in place.
+///
+/// Protocol per matrix: [`EnvelopeSystem::clear`], add the element matrices through
+/// [`EnvelopeSystem::parts_mut`], [`EnvelopeSystem::apply_held`], then
+/// [`EnvelopeSystem::factorize`] (the values become the factor) and any number of
+/// [`EnvelopeSystem::solve`].
+pub struct EnvelopeSystem {
+    env: Envelope,
+    /// Per element, the envelope index of each packed upper-triangle entry
+    /// ([`crate::element::UPPER_PQ`]) of its 18x18 matrix.
+    scatter: Vec<[u32; UPPER]>,
+    /// Envelope indices of the entries in held rows and columns, and of held diagonals.
+    held_entries: Vec<usize>,
+    held_diagonal: Vec<usize>,
+}
+
+impl EnvelopeSystem {
+    /// For `elements` (9 nodes, 2 DOFs each) on `pattern`; `None` when the band is too wide
+    /// for the envelope factorization (or its storage too large for 32-bit indices).
+    pub fn new(pattern: &Pattern, elements: &[[usize; 9]], held: &[bool]) -> Option<Self> {
+        if pattern.half_bandwidth() > ENVELOPE_MAX_HALF_BANDWIDTH {
+            return None;
+        }
+        let env = Envelope::new(pattern.n, &pattern.col_ptr, &pattern.row_idx);
+        if env.len() > u32::MAX as usize {
+            return None;
+        }
+        let mut scatter = Vec::with_capacity(elements.len());
+        for conn in elements {
+            let dof = |p: usize| 2 * conn[p / 2] + p % 2;
+            let mut s = [0u32; UPPER];
+            for (t, &(p, q)) in UPPER_PQ.iter().enumerate() {
+                let (a, b) = (dof(p), dof(q));
+                s[t] = env.index(a.max(b), a.min(b))? as u32;
+            }
+            scatter.push(s);
+        }
+        let mut held_entries = Vec::new();
+        let mut held_diagonal = Vec::new();
+        for c in 0..pattern.n {
+            for &r in &pattern.row_idx[pattern.col_ptr[c]..pattern.col_ptr[c + 1]] {
+                if r >= c && (held[c] || held[r]) {
+                    held_entries.push(env.index(r, c)?);
+                }
+            }
+            if held[c] {
+                held_diagonal.push(env.index(c, c)?);
+            }
+        }
+        Some(EnvelopeSystem {
+            env,
+            scatter,
+            held_entries,
+            held_diagonal,
+        })
+    }
+
+    /// Zeroes the matrix.
+    pub fn clear(&mut self) {
+        self.env.clear();
+    }
+
+    /// The values (to add to) and, per element, where each packed upper-triangle entry goes.
+    pub fn parts_mut(&mut self) -> (&mut [f64], &[[u32; UPPER]]) {
+        (self.env.values_mut(), &self.scatter)
+    }
+
+    /// Zero rows and columns with a unit diagonal for the held DOFs.
+    pub fn apply_held(&mut self) {
+        let v = self.env.values_mut();
+        for &k in &self.held_entries {
+            v[k] = 0.0;
+        }
+        for &k in &self.held_diagonal {
+            v[k] = 1.0;
+        }
+    }
+
+    /// Cholesky in place; false if the matrix is not positive definite (the values are then
+    /// garbage: assemble again before any other use).
+    pub fn factorize(&mut self) -> bool {
+        self.env.factorize()
+    }
+
+    /// Solves A x = b in place with the factor.
+    pub fn solve(&self, b: &mut [f64]) {
+        self.env.solve(b);
     }
 }
 
