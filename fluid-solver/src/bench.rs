@@ -58,6 +58,18 @@ pub fn waves_config() -> WavesConfig {
     }
 }
 
+/// CPU time of this process so far (s; user + system from /proc/self/stat, Linux), or
+/// None where it is not available.
+pub fn process_cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // fields after the parenthesised command name; utime and stime are fields 14 and 15
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    // USER_HZ is 100 on every Linux configuration in use
+    Some(ticks / 100.0)
+}
+
 /// Times `steps` steps after `warmup` steps.
 pub fn time_tank(dx: f64, warmup: usize, steps: usize) -> Result<Timing, SolveError> {
     let cfg = tank_config(dx);
@@ -66,9 +78,11 @@ pub fn time_tank(dx: f64, warmup: usize, steps: usize) -> Result<Timing, SolveEr
     let relax = Relaxation::new(&s, &waves_config(), cfg.depth);
     let mut its = 0;
     let mut t0 = std::time::Instant::now();
+    let mut cpu0 = process_cpu_seconds();
     for k in 0..warmup + steps {
         if k == warmup {
             t0 = std::time::Instant::now();
+            cpu0 = process_cpu_seconds();
             its = 0;
         }
         let r = s.step(cfg.dt)?;
@@ -78,6 +92,17 @@ pub fn time_tank(dx: f64, warmup: usize, steps: usize) -> Result<Timing, SolveEr
     }
     let el = t0.elapsed().as_secs_f64();
     let cells = s.mesh.n_cells;
+    if let (Some(a), Some(b)) = (cpu0, process_cpu_seconds()) {
+        // on a shared machine the wall time exceeds the CPU time this process got
+        tracing::info!(
+            cells,
+            wall_s = el,
+            cpu_s = b - a,
+            cpu_us_per_cell_step = (b - a) * 1e6 / (cells * steps) as f64,
+            threads = rayon::current_num_threads(),
+            "bench: timed steps"
+        );
+    }
     Ok(Timing {
         cells,
         steps,
