@@ -532,7 +532,9 @@ fn spawn(
                 {
                     *e = Some(strip_log_prefix(&line).to_string());
                 }
-                console.line(name, &line);
+                if echoed(name, &line) {
+                    console.line(name, &line);
+                }
             }
         }));
     }
@@ -547,6 +549,18 @@ fn spawn(
 }
 
 /// The message of a log line without timestamp and level.
+/// Whether a participant's log line is echoed on the console: everything the coupler says,
+/// and from fluid and solid all but their routine `INFO`/`DEBUG`/`TRACE` lines (the
+/// solid's Newton history of every solve, for one), which stay in `<name>.log`.
+/// `FSI_ECHO=all` echoes every line.
+fn echoed(name: &str, line: &str) -> bool {
+    if name == "coupler" || std::env::var("FSI_ECHO").is_ok_and(|v| v == "all") {
+        return true;
+    }
+    let level = line.split_whitespace().nth(1).unwrap_or("");
+    !matches!(level, "INFO" | "DEBUG" | "TRACE")
+}
+
 fn strip_log_prefix(line: &str) -> &str {
     for marker in ["ERROR ", "error: "] {
         if let Some(i) = line.find(marker) {
@@ -579,6 +593,15 @@ mod tests {
         assert_eq!(f, PathBuf::from("results/test/dummy/r1"));
         let f = run_folder(Path::new("results"), Path::new("/tmp/mycase"), "r1");
         assert_eq!(f, PathBuf::from("results/mycase/r1"));
+    }
+
+    #[test]
+    fn routine_participant_lines_stay_in_the_log() {
+        let info = "2026-12-13T09:00:00.1Z  INFO Newton residuals [1e2, 1e-3]";
+        assert!(!echoed("solid", info));
+        assert!(echoed("coupler", info));
+        assert!(echoed("fluid", "2026-12-13T09:00:00.1Z  WARN slow"));
+        assert!(echoed("fluid", "fluid-solver: bad case"));
     }
 
     #[test]

@@ -249,7 +249,15 @@ pub struct IceGeometry {
 /// the ice `left`, `right`, `bottom`, `top`, `barrier_left`, `barrier_right`.
 pub fn tank(g: &TankGeometry) -> Mesh {
     // y lines: graded below the band, uniform-ish band split at the ice lines, graded above
-    let (yb0, yb1) = (g.depth - g.band_half_height, g.depth + g.band_half_height);
+    let yb0 = g.depth - g.band_half_height;
+    let mut yb1 = g.depth + g.band_half_height;
+    // barriers rising above the band: the band is extended to one cell above their tops
+    // (their top line must be a mesh line, and the water running over the ice is resolved)
+    if let Some(ice) = &g.ice
+        && let Some((_, bh)) = ice.barriers
+    {
+        yb1 = yb1.max(g.depth - ice.draft + ice.thickness + bh + g.dy_surface);
+    }
     let mut breaks = vec![g.depth];
     if let Some(ice) = &g.ice {
         let bot = g.depth - ice.draft;
@@ -417,5 +425,13 @@ mod tests {
         // normals of the ice bottom point down (out of the fluid, into the ice)
         let p = m.patch("bottom").unwrap();
         assert!(p.faces().all(|f| m.face_areas[f][1] > 0.0));
+        // barriers whose tops rise above the free-surface band are still cut out
+        let narrow = TankGeometry {
+            band_half_height: 0.02,
+            ..g
+        };
+        let m = tank(&narrow);
+        let total: f64 = m.volumes.iter().sum();
+        assert!((total - (4.0 * 1.5 - hole)).abs() < 1e-10, "{total}");
     }
 }

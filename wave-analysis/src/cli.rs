@@ -246,9 +246,7 @@ pub fn analyse(
     for run in runs {
         let dest = run.join("analysis");
         let r = analyse_run(run, config, &dest, incident).map_err(|e| e.to_string())?;
-        let cfg_path = config
-            .map(Path::to_path_buf)
-            .unwrap_or_else(|| run.join("analysis.toml"));
+        let cfg_path = crate::run::config_path(run, config);
         configs.push(AnalysisSection::read(&cfg_path).map_err(|e| e.to_string())?);
         println!("run {}:", run.display());
         println!(

@@ -403,10 +403,56 @@ fn analyse_gauges(
     Ok(out)
 }
 
-fn config_path(run: &Path, config: Option<&Path>) -> PathBuf {
-    config
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| run.join("analysis.toml"))
+/// `--config`, else `RUN/analysis.toml`, else `RUN/case/analysis.toml` (the copy of the case
+/// folder that `fsi run` keeps in every run folder).
+pub fn config_path(run: &Path, config: Option<&Path>) -> PathBuf {
+    if let Some(c) = config {
+        return c.to_path_buf();
+    }
+    let own = run.join("analysis.toml");
+    let of_case = run.join("case").join("analysis.toml");
+    if !own.exists() && of_case.exists() {
+        of_case
+    } else {
+        own
+    }
+}
+
+/// Vertical displacement histories of the ice points: `ice_points.csv`, or else the
+/// `<name>_uy` columns of the solid's `points.csv` for the names of `analysis.ice_points`.
+fn ice_point_table(run: &Path, cfg: &AnalysisSection) -> Result<Option<Table>, RunError> {
+    let own = run.join("ice_points.csv");
+    if own.exists() {
+        return Ok(Some(Table::read(&own)?));
+    }
+    let solid = run.join("points.csv");
+    if !solid.exists() || cfg.ice_points.is_empty() {
+        return Ok(None);
+    }
+    let all = Table::read(&solid)?;
+    let mut names = Vec::new();
+    let mut columns = Vec::new();
+    for name in cfg.ice_points.keys() {
+        match all.column(&format!("{name}_uy")) {
+            Ok(c) => {
+                names.push(name.clone());
+                columns.push(c.to_vec());
+            }
+            Err(_) => {
+                return Err(RunError::Other(format!(
+                    "{}: no column `{name}_uy` for the ice point `{name}` of analysis.ice_points \
+                     (add a [[solid.probe]] named `{name}`)",
+                    solid.display()
+                )));
+            }
+        }
+    }
+    Ok(Some(Table {
+        path: solid,
+        time: all.time,
+        names,
+        columns,
+    }))
 }
 
 /// Energies (front, rear) of the companion run without ice over a window of the same
@@ -540,9 +586,7 @@ pub fn analyse_run(
         None => None,
     };
     let mut points = Vec::new();
-    let pts_path = run.join("ice_points.csv");
-    if pts_path.exists() {
-        let pts = Table::read(&pts_path)?;
+    if let Some(pts) = ice_point_table(run, &cfg)? {
         for (name, col) in pts.names.iter().zip(&pts.columns) {
             let a = analyse(&pts.time, col, &window)?;
             let s = cfg.ice_points.get(name).copied();
@@ -616,6 +660,21 @@ fn write_run_outputs(
     }
     std::fs::create_dir_all(out).map_err(io)?;
     std::fs::write(out.join("gauges.csv"), text).map_err(io)?;
+    if !result.points.is_empty() {
+        let mut text = String::from(
+            "# vibration amplitude of the ice points over the analysis window: first harmonic \
+             (the one compared), half the peak-to-peak, linear thin-plate theory |W| H/2\n\
+             point,x_from_weather_edge_m,first_harmonic_amplitude_m,half_peak_to_peak_m,theory_m\n",
+        );
+        for p in &result.points {
+            let th = p.theory.map_or(String::new(), |v| format!("{v:.6e}"));
+            text.push_str(&format!(
+                "{},{},{:.6e},{:.6e},{th}\n",
+                p.name, p.s, p.amplitude, p.half_peak_to_peak
+            ));
+        }
+        std::fs::write(out.join("amplitudes.csv"), text).map_err(io)?;
+    }
     let mut plot_errors = Vec::new();
     // Fig. 4 kind: elevation vs time with the target (amplitude H/2 at the wave period, its
     // phase aligned with the gauge's first harmonic over the window).

@@ -150,6 +150,14 @@ fn run(case: Option<&std::path::Path>, results: &std::path::Path) -> Result<Exit
         exe_dir,
     };
     match coupler::supervisor::run(&options) {
+        // A case that carries an `analysis.toml` is analysed at once (R, T, overwash,
+        // vibration amplitudes into RUN/analysis/); the run's own results stay either way.
+        Ok(run_dir) if run_dir.join("case").join("analysis.toml").is_file() => {
+            let dir = run_dir.display().to_string();
+            eprintln!("[fsi] analysing {dir} (case/analysis.toml)");
+            pass_through("wave-analysis", "analyse", std::slice::from_ref(&dir))
+                .map_err(|e| format!("the run finished ({dir}) but its analysis failed: {e}"))
+        }
         Ok(_) => Ok(ExitCode::SUCCESS),
         Err(e @ coupler::supervisor::RunError::Interrupted(_)) => {
             eprintln!("fsi: {e}");
