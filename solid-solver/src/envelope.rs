@@ -199,12 +199,43 @@ impl Envelope {
 
     /// Solves L Lᵀ x = b in place.
     pub fn solve(&self, b: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU supports the features the function is compiled for.
+                return unsafe { self.solve_avx512(b) };
+            }
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                // SAFETY: as above.
+                return unsafe { self.solve_avx2(b) };
+            }
+        }
+        self.solve_with(b);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    unsafe fn solve_avx512(&self, b: &mut [f64]) {
+        self.solve_with(b);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn solve_avx2(&self, b: &mut [f64]) {
+        self.solve_with(b);
+    }
+
+    /// Forward and back substitution, strip by strip (the diagonal holds 1/L_kk).
+    #[inline(always)]
+    fn solve_with(&self, b: &mut [f64]) {
         for s in &self.strips {
             let x = &mut b[s.first..s.first + s.rows];
             let strip = &self.val[s.off..s.off + s.cols * s.ld];
             for k in 0..s.cols {
                 let col = &strip[k * s.ld..k * s.ld + s.rows];
-                let yk = x[k] / col[k];
+                let yk = x[k] * col[k];
                 x[k] = yk;
                 for (xi, li) in x[k + 1..].iter_mut().zip(&col[k + 1..]) {
                     *xi -= li * yk;
@@ -217,7 +248,7 @@ impl Envelope {
             for k in (0..s.cols).rev() {
                 let col = &strip[k * s.ld..k * s.ld + s.rows];
                 let t = dot(&x[k + 1..], &col[k + 1..]);
-                x[k] = (x[k] - t) / col[k];
+                x[k] = (x[k] - t) * col[k];
             }
         }
     }
@@ -320,8 +351,9 @@ fn update_cols<M: MulAdd>(
     }
 }
 
-/// Cholesky of a strip: the top `cols` x `cols` block becomes L_11, the rows below become
-/// the panel L_21 = A_21 L_11⁻ᵀ. Left-looking in groups of 4 columns.
+/// Cholesky of a strip: the top `cols` x `cols` block becomes L_11 (with 1/L_kk in place of
+/// its diagonal), the rows below become the panel L_21 = A_21 L_11⁻ᵀ. Left-looking in groups
+/// of 4 columns.
 #[inline(always)]
 fn factor_strip<M: MulAdd>(strip: &mut [f64], ld: usize, rows: usize, cols: usize) -> bool {
     let mut c = 0;
@@ -350,12 +382,14 @@ fn factor_strip<M: MulAdd>(strip: &mut [f64], ld: usize, rows: usize, cols: usiz
             if d.is_nan() || d <= 0.0 {
                 return false;
             }
-            let d = d.sqrt();
-            let inv = 1.0 / d;
+            let inv = 1.0 / d.sqrt();
             for x in &mut strip[col * ld + col + 1..col * ld + rows] {
                 *x *= inv;
             }
-            strip[col * ld + col] = d;
+            // Nothing in the factorization reads a diagonal entry of L once it is computed:
+            // keep its reciprocal for the solve (a multiplication, not a division, on the
+            // solve's chain of dependent operations).
+            strip[col * ld + col] = inv;
         }
         c += w;
     }
