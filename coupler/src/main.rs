@@ -46,6 +46,13 @@ enum Cmd {
         /// Measured round trips.
         #[arg(long, default_value_t = 5000)]
         samples: usize,
+        /// Coupled runs, `name=case-folder` (comma-separated), each run with Aitken and with
+        /// IQN-ILS; "none" for the round trip only.
+        #[arg(long, default_value = "case19=cases/case19,case01=cases/case01")]
+        cases: String,
+        /// Simulated time of each coupled run (s): past the waves' arrival at the ice.
+        #[arg(long, default_value_t = 6.0)]
+        end_time: f64,
     },
     /// The echo participant of `bench` (started by it in a separate process).
     #[command(hide = true)]
@@ -117,7 +124,7 @@ fn verify(out: &Path) -> Result<(), BoxError> {
     Ok(())
 }
 
-fn bench(out: &Path, samples: usize) -> Result<(), BoxError> {
+fn bench(out: &Path, samples: usize, cases: &str, end_time: f64) -> Result<(), BoxError> {
     let exe = std::env::current_exe()?;
     let p = time_loop::bench_round_trip(1000, samples, time_loop::EchoIn::Process(exe))?;
     let t = time_loop::bench_round_trip(1000, samples, time_loop::EchoIn::Thread)?;
@@ -131,7 +138,7 @@ fn bench(out: &Path, samples: usize) -> Result<(), BoxError> {
             r.min_us
         );
     }
-    let json = serde_json::json!({
+    let mut json = serde_json::json!({
         "round_trip_us_median": p.median_us,
         "round_trip_us_p90": p.p90_us,
         "round_trip_us_min": p.min_us,
@@ -141,6 +148,50 @@ fn bench(out: &Path, samples: usize) -> Result<(), BoxError> {
         "round_trip_in_process_us_median": t.median_us,
     });
     write_json(out, &json)?;
+    if cases == "none" {
+        return Ok(());
+    }
+    if !(end_time.is_finite() && end_time > 0.0) {
+        return Err(format!("--end-time {end_time}: must be > 0 (s)").into());
+    }
+    let exe_dir = std::env::current_exe()?
+        .parent()
+        .map(Path::to_path_buf)
+        .ok_or("cannot locate the folder of the coupler executable")?;
+    let root = out.with_extension("runs");
+    let mut runs = Vec::new();
+    let mut share: f64 = 0.0;
+    for item in cases.split(',') {
+        let Some((name, dir)) = item.split_once('=') else {
+            return Err(format!("--cases: `{item}` is not name=case-folder").into());
+        };
+        for acc in ["aitken", "iqn-ils"] {
+            let r =
+                coupler::bench_runs::run_one(name, Path::new(dir), acc, end_time, &root, &exe_dir)?;
+            tracing::info!(
+                "{name} {acc}: {} windows, {:.2} iterations per window (max {}), {} not converged, coupler share {:.3} %",
+                r.windows,
+                r.mean_iterations,
+                r.max_iterations_in_a_window,
+                r.non_converged_windows,
+                100.0 * r.coupler_share
+            );
+            let tag = if acc == "aitken" { "aitken" } else { "iqn" };
+            share = share.max(r.coupler_share);
+            if let Some(obj) = json.as_object_mut() {
+                obj.insert(
+                    format!("mean_iterations_{tag}_{name}"),
+                    r.mean_iterations.into(),
+                );
+                obj.insert("coupler_share".into(), share.into());
+                obj.insert("coupled_end_time_s".into(), end_time.into());
+                runs.push(serde_json::to_value(&r)?);
+                obj.insert("runs".into(), runs.clone().into());
+            }
+            // written after every run: a failed run keeps the ones before
+            write_json(out, &json)?;
+        }
+    }
     Ok(())
 }
 
@@ -150,7 +201,12 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Cmd::Run { case, out, run_id } => run(&case, &out, run_id),
         Cmd::Verify { out, quick: _ } => verify(&out),
-        Cmd::Bench { out, samples } => bench(&out, samples),
+        Cmd::Bench {
+            out,
+            samples,
+            cases,
+            end_time,
+        } => bench(&out, samples, &cases, end_time),
         Cmd::BenchEcho { points } => Link::from_env()
             .and_then(|link| time_loop::run_bench_echo(points, &link))
             .map_err(Into::into),

@@ -1,0 +1,126 @@
+//! The coupled part of `coupler bench`: each case run as three processes (through the
+//! supervisor, like `fsi run`) once with Aitken and once with IQN-ILS at the same
+//! tolerance, predictor and initial relaxation, for a shortened end time; the mean coupling
+//! iterations per window and the coupler's own share of the wall time (mapping +
+//! acceleration + transport) come from each run's `coupling_summary.json`.
+
+use crate::supervisor::{self, RunOptions};
+use std::path::{Path, PathBuf};
+
+/// One benchmark run.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct BenchRun {
+    pub case: String,
+    pub acceleration: String,
+    pub run_dir: PathBuf,
+    pub windows: u64,
+    pub mean_iterations: f64,
+    pub max_iterations_in_a_window: u64,
+    pub non_converged_windows: u64,
+    pub coupler_share: f64,
+    pub wall_s: f64,
+}
+
+type BoxError = Box<dyn std::error::Error>;
+
+/// Copies `case_dir/case.toml` to `dest/case.toml` with `[coupling]` changed: end time
+/// `end_time`, acceleration `acceleration` ("aitken" or "iqn-ils", keeping the case's
+/// initial relaxation and its IQN-ILS settings), and no analysis.
+fn variant(
+    case_dir: &Path,
+    dest: &Path,
+    acceleration: &str,
+    end_time: f64,
+) -> Result<(), BoxError> {
+    let file = case_dir.join("case.toml");
+    let text = std::fs::read_to_string(&file)
+        .map_err(|e| format!("cannot read {}: {e}", file.display()))?;
+    let mut doc: toml::Table = text
+        .parse()
+        .map_err(|e| format!("{}: {e}", file.display()))?;
+    let coupling = doc
+        .get_mut("coupling")
+        .and_then(|c| c.as_table_mut())
+        .ok_or_else(|| format!("{}: no [coupling] section", file.display()))?;
+    coupling.insert("end_time".into(), toml::Value::Float(end_time));
+    let case_acc = coupling
+        .get("acceleration")
+        .and_then(|a| a.as_table())
+        .cloned()
+        .unwrap_or_default();
+    let omega = case_acc
+        .get("initial_relaxation")
+        .and_then(|v| v.as_float())
+        .unwrap_or(0.1);
+    let mut acc = toml::Table::new();
+    acc.insert("type".into(), acceleration.into());
+    acc.insert("initial_relaxation".into(), toml::Value::Float(omega));
+    if acceleration == "iqn-ils" {
+        for key in ["reuse", "filter"] {
+            if let Some(v) = case_acc.get(key) {
+                acc.insert(key.into(), v.clone());
+            }
+        }
+    }
+    coupling.insert("acceleration".into(), toml::Value::Table(acc));
+    // the fluid's VTK output is not part of the benchmark
+    if let Some(p) = doc
+        .get_mut("fluid")
+        .and_then(|f| f.as_table_mut())
+        .and_then(|f| f.get_mut("participant"))
+        .and_then(|p| p.as_table_mut())
+    {
+        p.insert("vtk_interval".into(), toml::Value::Float(0.0));
+    }
+    if let Some(s) = doc.get_mut("solid").and_then(|s| s.as_table_mut()) {
+        s.insert("vtk_interval".into(), toml::Value::Float(0.0));
+    }
+    std::fs::create_dir_all(dest)?;
+    std::fs::write(dest.join("case.toml"), toml::to_string(&doc)?)?;
+    Ok(())
+}
+
+/// Runs `case_dir` with `acceleration` for `end_time` s under `root`.
+pub fn run_one(
+    name: &str,
+    case_dir: &Path,
+    acceleration: &str,
+    end_time: f64,
+    root: &Path,
+    exe_dir: &Path,
+) -> Result<BenchRun, BoxError> {
+    let tag = if acceleration == "aitken" {
+        "aitken"
+    } else {
+        "iqn"
+    };
+    let dest = root.join("cases").join(format!("{name}-{tag}"));
+    variant(case_dir, &dest, acceleration, end_time)?;
+    tracing::info!("bench run {name} with {acceleration} to t = {end_time} s");
+    let run_dir = supervisor::run(&RunOptions {
+        case_dir: dest,
+        results: root.join("runs"),
+        exe_dir: exe_dir.to_path_buf(),
+    })?;
+    let summary_path = run_dir.join("coupling_summary.json");
+    let text = std::fs::read_to_string(&summary_path)
+        .map_err(|e| format!("cannot read {}: {e}", summary_path.display()))?;
+    let s: serde_json::Value = serde_json::from_str(&text)?;
+    let num = |k: &str| s.get(k).and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
+    let wall: f64 = s
+        .get("wall")
+        .and_then(|w| w.as_object())
+        .map(|w| w.values().filter_map(|v| v.as_f64()).sum())
+        .unwrap_or(f64::NAN);
+    Ok(BenchRun {
+        case: name.to_string(),
+        acceleration: acceleration.to_string(),
+        run_dir,
+        windows: num("windows") as u64,
+        mean_iterations: num("mean_iterations"),
+        max_iterations_in_a_window: num("max_iterations_in_a_window") as u64,
+        non_converged_windows: num("non_converged_windows") as u64,
+        coupler_share: num("coupler_share"),
+        wall_s: wall,
+    })
+}
