@@ -375,7 +375,8 @@ impl GeometryBatch {
 }
 
 /// [`internal`] for a batch of elements at once, one per lane: the same operations in the
-/// same order on each lane (the results equal those of [`internal`] to the last bit), with
+/// same order on each lane (force and energy equal those of [`internal`] to the last bit; the
+/// tangent's sums are fused multiply-adds where the CPU has them), with
 /// the lanes in the innermost loops, which the compiler turns into SIMD instructions. The
 /// tangent is the packed upper triangle ([`UPPER_PQ`]). Returns the energy per lane.
 pub fn internal_batch(
@@ -397,7 +398,7 @@ pub fn internal_batch(
             return unsafe { internal_batch_avx2(geo, m, ue, fe, ke) };
         }
     }
-    internal_batch_kernel(geo, m, ue, fe, ke)
+    internal_batch_kernel::<false>(geo, m, ue, fe, ke)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -409,7 +410,7 @@ unsafe fn internal_batch_avx512(
     fe: &mut [Lanes; 18],
     ke: Option<&mut [Lanes; UPPER]>,
 ) -> Lanes {
-    internal_batch_kernel(geo, m, ue, fe, ke)
+    internal_batch_kernel::<true>(geo, m, ue, fe, ke)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -421,7 +422,7 @@ unsafe fn internal_batch_avx2(
     fe: &mut [Lanes; 18],
     ke: Option<&mut [Lanes; UPPER]>,
 ) -> Lanes {
-    internal_batch_kernel(geo, m, ue, fe, ke)
+    internal_batch_kernel::<true>(geo, m, ue, fe, ke)
 }
 
 /// One value per lane, with the arithmetic done lane by lane (each operator is one SIMD
@@ -433,6 +434,20 @@ impl V {
     #[inline(always)]
     fn splat(v: f64) -> V {
         V([v; LANES])
+    }
+
+    /// self · b + c, in one rounding when `FUSED` (only where compiled for FMA).
+    #[inline(always)]
+    fn mul_add<const FUSED: bool>(self, b: V, c: V) -> V {
+        let mut r = [0.0; LANES];
+        for x in 0..LANES {
+            r[x] = if FUSED {
+                self.0[x].mul_add(b.0[x], c.0[x])
+            } else {
+                self.0[x] * b.0[x] + c.0[x]
+            };
+        }
+        V(r)
     }
 }
 
@@ -461,9 +476,11 @@ impl std::ops::AddAssign for V {
     }
 }
 
-/// The operations of [`internal_kernel`], term for term and in the same order, on [`V`].
+/// The operations of [`internal_kernel`], term for term and in the same order, on [`V`]; with
+/// `FUSED`, the tangent's sums are fused multiply-adds (the force and energy stay the same
+/// to the last bit).
 #[inline(always)]
-fn internal_batch_kernel(
+fn internal_batch_kernel<const FUSED: bool>(
     geo: &GeometryBatch,
     m: Material,
     ue: &[Lanes; 18],
@@ -559,33 +576,36 @@ fn internal_batch_kernel(
             for i in 0..2 {
                 for kk in 0..2 {
                     for ll in 0..2 {
-                        q[i][kk][ll] = ga[0] * at[i][0][kk][ll] + ga[1] * at[i][1][kk][ll];
+                        q[i][kk][ll] =
+                            ga[1].mul_add::<FUSED>(at[i][1][kk][ll], ga[0] * at[i][0][kk][ll]);
                     }
                 }
             }
-            let add = |k: &mut Lanes, v: V| *k = (V(*k) + v).0;
-            // Block (a, a): its entry below the diagonal, (2a + 1, 2a), is left out.
-            let gb = grad[a];
-            add(
-                &mut k[upper_index(2 * a, 2 * a)],
-                q[0][0][0] * gb[0] + q[0][0][1] * gb[1],
-            );
-            add(
-                &mut k[upper_index(2 * a, 2 * a + 1)],
-                q[0][1][0] * gb[0] + q[0][1][1] * gb[1],
-            );
-            add(
-                &mut k[upper_index(2 * a + 1, 2 * a + 1)],
-                q[1][1][0] * gb[0] + q[1][1][1] * gb[1],
-            );
-            let (r0, r1) = (upper_index(2 * a, 0), upper_index(2 * a + 1, 0));
-            for bb in a + 1..9 {
-                let gb = grad[bb];
-                let c = 2 * bb;
-                add(&mut k[r0 + c], q[0][0][0] * gb[0] + q[0][0][1] * gb[1]);
-                add(&mut k[r0 + c + 1], q[0][1][0] * gb[0] + q[0][1][1] * gb[1]);
-                add(&mut k[r1 + c], q[1][0][0] * gb[0] + q[1][0][1] * gb[1]);
-                add(&mut k[r1 + c + 1], q[1][1][0] * gb[0] + q[1][1][1] * gb[1]);
+            // K_ab^{ik} += Σ_L q[i][k][L] ∇N_bL
+            let term = |i: usize, kk: usize, gb: &[V; 2], k: &mut Lanes| {
+                let v = q[i][kk][0].mul_add::<FUSED>(gb[0], V(*k));
+                *k = q[i][kk][1].mul_add::<FUSED>(gb[1], v).0;
+            };
+            // Rows 2a and 2a + 1 of the packed upper triangle, from their diagonals: row 2a
+            // holds (2a, 2a), (2a, 2a + 1), then two entries per later node; row 2a + 1
+            // holds (2a + 1, 2a + 1), then two per later node. (The entry (2a + 1, 2a) of
+            // block (a, a) is below the diagonal and left out.)
+            let start = upper_index(2 * a, 2 * a);
+            let len0 = 18 - 2 * a;
+            let (row0, rest) = k[start..].split_at_mut(len0);
+            let row1 = &mut rest[..len0 - 1];
+            let gb = &grad[a];
+            term(0, 0, gb, &mut row0[0]);
+            term(0, 1, gb, &mut row0[1]);
+            term(1, 1, gb, &mut row1[0]);
+            let later = &grad[a + 1..];
+            for (pair, gb) in row0[2..].chunks_exact_mut(2).zip(later) {
+                term(0, 0, gb, &mut pair[0]);
+                term(0, 1, gb, &mut pair[1]);
+            }
+            for (pair, gb) in row1[1..].chunks_exact_mut(2).zip(later) {
+                term(1, 0, gb, &mut pair[0]);
+                term(1, 1, gb, &mut pair[1]);
             }
         }
     }
@@ -696,8 +716,11 @@ mod tests {
                 assert_eq!(f[d], fb[d][x]);
                 assert_eq!(f[d], fb_only[d][x]);
             }
+            // The tangent's sums may be fused multiply-adds: equal to rounding.
+            let scale = k.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             for (t, &(p, q)) in UPPER_PQ.iter().enumerate() {
-                assert_eq!(k[p * 18 + q], kb[t][x], "lane {x} entry ({p}, {q})");
+                let d = (k[p * 18 + q] - kb[t][x]).abs();
+                assert!(d <= 1e-14 * scale, "lane {x} entry ({p}, {q}): {d}");
                 assert_eq!(upper_index(p, q), t);
             }
         }
