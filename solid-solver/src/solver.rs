@@ -609,6 +609,37 @@ impl Solid {
         jacobian: Option<(f64, f64)>,
         envelope: bool,
     ) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU supports the features the function is compiled for.
+                return unsafe { self.assemble_avx512(u, f, jacobian, envelope) };
+            }
+        }
+        self.assemble_with(u, f, jacobian, envelope)
+    }
+
+    /// [`Solid::assemble_with`] compiled for AVX-512 (the mass term and the gathers).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    unsafe fn assemble_avx512(
+        &mut self,
+        u: &[f64],
+        f: &mut [f64],
+        jacobian: Option<(f64, f64)>,
+        envelope: bool,
+    ) -> f64 {
+        self.assemble_with(u, f, jacobian, envelope)
+    }
+
+    #[inline(always)]
+    fn assemble_with(
+        &mut self,
+        u: &[f64],
+        f: &mut [f64],
+        jacobian: Option<(f64, f64)>,
+        envelope: bool,
+    ) -> f64 {
         f.iter_mut().for_each(|v| *v = 0.0);
         let mut env = match (jacobian, envelope) {
             (Some(_), true) => self.envelope.as_mut(),
