@@ -22,7 +22,7 @@ enum Cmd {
         #[arg(long)]
         quick: bool,
         /// Only these cases (comma-separated: cavity_re100, cavity_re1000, dam_break,
-        /// still_water, moving_mesh_gcl, forced_heave).
+        /// still_water, tank_case01, tank_case19, moving_mesh_gcl, forced_heave).
         #[arg(long)]
         only: Option<String>,
         /// Folder of the verification cases.
