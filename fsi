@@ -2,7 +2,7 @@
 # The one entry point of the project. Installs what a fresh machine lacks, builds the
 # workspace (cargo only rebuilds what changed), then runs the `fsi` supervisor:
 #
-#   ./fsi run [CASE]          coupled run (default: the built-in demo, cases/demo)
+#   ./fsi run [CASE]          coupled run (default: the built-in demo, cases/case19)
 #   ./fsi verify <area>       verification cases -> results/verify/<area>.json
 #   ./fsi bench <area>        benchmark          -> results/bench/<area>.json
 #   ./fsi test                the test suite (debug build; what CI runs)

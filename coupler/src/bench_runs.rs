@@ -24,13 +24,15 @@ pub struct BenchRun {
 type BoxError = Box<dyn std::error::Error>;
 
 /// Copies `case_dir/case.toml` to `dest/case.toml` with `[coupling]` changed: end time
-/// `end_time`, acceleration `acceleration` ("aitken" or "iqn-ils", keeping the case's
-/// initial relaxation and its IQN-ILS settings), and no analysis.
+/// `end_time` (if given), acceleration `acceleration` ("aitken" or "iqn-ils", keeping the
+/// case's initial relaxation and its IQN-ILS settings), and no VTK output; with `analyse`
+/// the case's `analysis.toml` goes along.
 fn variant(
     case_dir: &Path,
     dest: &Path,
     acceleration: &str,
-    end_time: f64,
+    end_time: Option<f64>,
+    analyse: bool,
 ) -> Result<(), BoxError> {
     let file = case_dir.join("case.toml");
     let text = std::fs::read_to_string(&file)
@@ -42,7 +44,9 @@ fn variant(
         .get_mut("coupling")
         .and_then(|c| c.as_table_mut())
         .ok_or_else(|| format!("{}: no [coupling] section", file.display()))?;
-    coupling.insert("end_time".into(), toml::Value::Float(end_time));
+    if let Some(t) = end_time {
+        coupling.insert("end_time".into(), toml::Value::Float(t));
+    }
     let case_acc = coupling
         .get("acceleration")
         .and_then(|a| a.as_table())
@@ -77,17 +81,24 @@ fn variant(
     }
     std::fs::create_dir_all(dest)?;
     std::fs::write(dest.join("case.toml"), toml::to_string(&doc)?)?;
+    let analysis = case_dir.join("analysis.toml");
+    if analyse && analysis.is_file() {
+        std::fs::copy(&analysis, dest.join("analysis.toml"))?;
+    }
     Ok(())
 }
 
-/// Runs `case_dir` with `acceleration` for `end_time` s under `root`.
+/// Runs `case_dir` with `acceleration` under `root` (to `end_time` s, or the case's own end
+/// time); with `analyse`, also `wave-analysis analyse` on the finished run (its
+/// `analysis/amplitudes.csv` then holds the ice points' amplitudes).
 pub fn run_one(
     name: &str,
     case_dir: &Path,
     acceleration: &str,
-    end_time: f64,
+    end_time: Option<f64>,
     root: &Path,
     exe_dir: &Path,
+    analyse: bool,
 ) -> Result<BenchRun, BoxError> {
     let tag = if acceleration == "aitken" {
         "aitken"
@@ -95,13 +106,30 @@ pub fn run_one(
         "iqn"
     };
     let dest = root.join("cases").join(format!("{name}-{tag}"));
-    variant(case_dir, &dest, acceleration, end_time)?;
-    tracing::info!("bench run {name} with {acceleration} to t = {end_time} s");
+    variant(case_dir, &dest, acceleration, end_time, analyse)?;
+    tracing::info!(
+        "coupled run {name} with {acceleration} (end time {end_time:?} s; None: the case's)"
+    );
     let run_dir = supervisor::run(&RunOptions {
         case_dir: dest,
         results: root.join("runs"),
         exe_dir: exe_dir.to_path_buf(),
     })?;
+    if analyse {
+        let exe = exe_dir.join("wave-analysis");
+        let status = std::process::Command::new(&exe)
+            .arg("analyse")
+            .arg(&run_dir)
+            .status()
+            .map_err(|e| format!("cannot start {}: {e}", exe.display()))?;
+        if !status.success() {
+            return Err(format!(
+                "wave-analysis analyse {} failed ({status})",
+                run_dir.display()
+            )
+            .into());
+        }
+    }
     let summary_path = run_dir.join("coupling_summary.json");
     let text = std::fs::read_to_string(&summary_path)
         .map_err(|e| format!("cannot read {}: {e}", summary_path.display()))?;
@@ -123,4 +151,36 @@ pub fn run_one(
         coupler_share: num("coupler_share"),
         wall_s: wall,
     })
+}
+
+/// First-harmonic amplitudes (m) by point name from `RUN/analysis/amplitudes.csv`.
+pub fn amplitudes(run_dir: &Path) -> Result<Vec<(String, f64)>, BoxError> {
+    let path = run_dir.join("analysis").join("amplitudes.csv");
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let mut out = Vec::new();
+    let mut header: Option<Vec<String>> = None;
+    for line in text
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+    {
+        let f: Vec<&str> = line.split(',').collect();
+        match &header {
+            None => header = Some(f.iter().map(|s| s.to_string()).collect()),
+            Some(h) => {
+                let col = h
+                    .iter()
+                    .position(|c| c == "first_harmonic_amplitude_m")
+                    .ok_or_else(|| {
+                        format!("{}: no first_harmonic_amplitude_m column", path.display())
+                    })?;
+                let v: f64 = f
+                    .get(col)
+                    .and_then(|v| v.trim().parse().ok())
+                    .ok_or_else(|| format!("{}: bad row `{line}`", path.display()))?;
+                out.push((f[0].to_string(), v));
+            }
+        }
+    }
+    Ok(out)
 }

@@ -4,7 +4,7 @@
 use clap::{Parser, Subcommand};
 use coupler::config::CouplingConfig;
 use coupler::time_loop::{self, Participants};
-use ipc_schema::report::{VerifyReport, write_json};
+use ipc_schema::report::{Entry, VerifyReport, write_json};
 use ipc_schema::{Link, ParticipantLink, Role};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -35,9 +35,12 @@ enum Cmd {
     Verify {
         #[arg(long)]
         out: PathBuf,
-        /// Accepted for symmetry with the other areas (the entries are quick already).
+        /// Only the numerics entries (no coupled runs).
         #[arg(long)]
         quick: bool,
+        /// The coarse case 19 run with Aitken and with IQN-ILS.
+        #[arg(long, default_value = "cases/case19")]
+        case19: PathBuf,
     },
     /// Transport round trip (header + 1000-point displacement out, 1000 tractions back).
     Bench {
@@ -50,9 +53,9 @@ enum Cmd {
         /// IQN-ILS; "none" for the round trip only.
         #[arg(long, default_value = "case19=cases/case19,case01=cases/case01")]
         cases: String,
-        /// Simulated time of each coupled run (s): past the waves' arrival at the ice.
-        #[arg(long, default_value_t = 6.0)]
-        end_time: f64,
+        /// Simulated time of each coupled run (s); default: the case's own end time.
+        #[arg(long)]
+        end_time: Option<f64>,
     },
     /// The echo participant of `bench` (started by it in a separate process).
     #[command(hide = true)]
@@ -116,15 +119,60 @@ fn run(case: &Path, out: &Path, run_id: Option<String>) -> Result<(), BoxError> 
     Ok(())
 }
 
-fn verify(out: &Path) -> Result<(), BoxError> {
+fn verify(out: &Path, quick: bool, case19: &Path) -> Result<(), BoxError> {
     let mut report = VerifyReport::create(out)?;
     for entry in coupler::verify::numerics_entries() {
         report.push(entry)?;
     }
+    if quick {
+        return Ok(());
+    }
+    // The coarse case 19 as three processes, with Aitken and with IQN-ILS (same tolerance,
+    // predictor and initial relaxation); the IQN-ILS run is analysed for the amplitudes.
+    let root = out.with_extension("runs");
+    let exe_dir = exe_dir()?;
+    for acc in ["aitken", "iqn-ils"] {
+        let analyse = acc == "iqn-ils";
+        let r =
+            coupler::bench_runs::run_one("case19", case19, acc, None, &root, &exe_dir, analyse)?;
+        let tag = if acc == "aitken" { "aitken" } else { "iqn" };
+        tracing::info!(
+            "case19 {acc}: {} windows, {:.2} iterations per window (max {}), {} not converged",
+            r.windows,
+            r.mean_iterations,
+            r.max_iterations_in_a_window,
+            r.non_converged_windows
+        );
+        report.push(Entry::new(
+            "case19",
+            format!("mean_iterations_{tag}"),
+            r.mean_iterations,
+            None,
+            "1",
+        ))?;
+        if analyse {
+            for (name, a) in coupler::bench_runs::amplitudes(&r.run_dir)? {
+                report.push(Entry::new(
+                    "case19",
+                    format!("amplitude_{name}"),
+                    a,
+                    None,
+                    "m",
+                ))?;
+            }
+        }
+    }
     Ok(())
 }
 
-fn bench(out: &Path, samples: usize, cases: &str, end_time: f64) -> Result<(), BoxError> {
+fn exe_dir() -> Result<PathBuf, BoxError> {
+    Ok(std::env::current_exe()?
+        .parent()
+        .map(Path::to_path_buf)
+        .ok_or("cannot locate the folder of the coupler executable")?)
+}
+
+fn bench(out: &Path, samples: usize, cases: &str, end_time: Option<f64>) -> Result<(), BoxError> {
     let exe = std::env::current_exe()?;
     let p = time_loop::bench_round_trip(1000, samples, time_loop::EchoIn::Process(exe))?;
     let t = time_loop::bench_round_trip(1000, samples, time_loop::EchoIn::Thread)?;
@@ -151,13 +199,12 @@ fn bench(out: &Path, samples: usize, cases: &str, end_time: f64) -> Result<(), B
     if cases == "none" {
         return Ok(());
     }
-    if !(end_time.is_finite() && end_time > 0.0) {
-        return Err(format!("--end-time {end_time}: must be > 0 (s)").into());
+    if let Some(t) = end_time
+        && !(t.is_finite() && t > 0.0)
+    {
+        return Err(format!("--end-time {t}: must be > 0 (s)").into());
     }
-    let exe_dir = std::env::current_exe()?
-        .parent()
-        .map(Path::to_path_buf)
-        .ok_or("cannot locate the folder of the coupler executable")?;
+    let exe_dir = exe_dir()?;
     let root = out.with_extension("runs");
     let mut runs = Vec::new();
     let mut share: f64 = 0.0;
@@ -166,8 +213,15 @@ fn bench(out: &Path, samples: usize, cases: &str, end_time: f64) -> Result<(), B
             return Err(format!("--cases: `{item}` is not name=case-folder").into());
         };
         for acc in ["aitken", "iqn-ils"] {
-            let r =
-                coupler::bench_runs::run_one(name, Path::new(dir), acc, end_time, &root, &exe_dir)?;
+            let r = coupler::bench_runs::run_one(
+                name,
+                Path::new(dir),
+                acc,
+                end_time,
+                &root,
+                &exe_dir,
+                false,
+            )?;
             tracing::info!(
                 "{name} {acc}: {} windows, {:.2} iterations per window (max {}), {} not converged, coupler share {:.3} %",
                 r.windows,
@@ -184,7 +238,10 @@ fn bench(out: &Path, samples: usize, cases: &str, end_time: f64) -> Result<(), B
                     r.mean_iterations.into(),
                 );
                 obj.insert("coupler_share".into(), share.into());
-                obj.insert("coupled_end_time_s".into(), end_time.into());
+                obj.insert(
+                    "coupled_end_time_s".into(),
+                    end_time.map_or("the case's".into(), serde_json::Value::from),
+                );
                 runs.push(serde_json::to_value(&r)?);
                 obj.insert("runs".into(), runs.clone().into());
             }
@@ -200,7 +257,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Cmd::Run { case, out, run_id } => run(&case, &out, run_id),
-        Cmd::Verify { out, quick: _ } => verify(&out),
+        Cmd::Verify { out, quick, case19 } => verify(&out, quick, &case19),
         Cmd::Bench {
             out,
             samples,

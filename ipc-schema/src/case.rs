@@ -8,7 +8,7 @@
 //! the whole case (the supervisor).
 //!
 //! Errors carry the file name and the line and column that `toml` reports, so a user sees
-//! `cases/demo/case.toml: TOML parse error at line 12, column 1 ... unknown field `thicknes``.
+//! `cases/case19/case.toml: TOML parse error at line 12, column 1 ... unknown field `thicknes``.
 
 use serde::de::{DeserializeOwned, DeserializeSeed, IgnoredAny, MapAccess, Visitor};
 use std::fmt;

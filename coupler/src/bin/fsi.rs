@@ -28,7 +28,7 @@ enum Cmd {
     /// Run a coupled case as three processes (fluid, solid, coupler) under supervision;
     /// results in <results>/<case>/<run-id>/.
     Run {
-        /// Case folder holding case.toml (default: the built-in demo, cases/demo).
+        /// Case folder holding case.toml (default: the built-in demo, cases/case19).
         case: Option<PathBuf>,
     },
     /// Run the verification cases of one area and write results/verify/<area>.json.
@@ -131,7 +131,7 @@ fn delegate(
 fn run(case: Option<&std::path::Path>, results: &std::path::Path) -> Result<ExitCode, String> {
     let case_dir = case
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("cases/demo"));
+        .unwrap_or_else(|| PathBuf::from("cases/case19"));
     let case_dir = if case_dir.is_file() {
         case_dir.parent().map(PathBuf::from).unwrap_or_default()
     } else {
