@@ -109,13 +109,15 @@ impl Envelope {
         (row < s.first + s.rows).then(|| s.off + (col - s.first) * s.ld + (row - s.first))
     }
 
-    /// Zeroes the entries on and below the diagonal. (The padding rows and the work space
-    /// above the diagonal only ever feed each other, never an entry of L.)
+    /// Zeroes the entries on and below the diagonal, and the work space above the diagonal
+    /// that the kernels write (from the diagonal's tile of 8 rows on), so that it cannot
+    /// drift over many factorizations. (Work space only ever feeds work space, never an
+    /// entry of L; the padding rows stay zero, being only ever updated by zeros.)
     pub fn clear(&mut self) {
         for s in &self.strips {
             for c in 0..s.cols {
                 let o = s.off + c * s.ld;
-                self.val[o + c..o + s.rows].fill(0.0);
+                self.val[o + (c & !7)..o + s.rows].fill(0.0);
             }
         }
     }
@@ -304,11 +306,19 @@ fn tile<M: MulAdd, const W: usize>(
     ldd: usize,
     drow: usize,
 ) {
+    // All reads and writes in bounds, checked once here rather than per load.
+    assert!(k == 0 || (k - 1) * lda + (arow + 8).max(brow + W) <= src.len());
+    assert!((W - 1) * ldd + drow + 8 <= dst.len());
     let mut acc = [[0.0f64; 8]; W];
     for kk in 0..k {
-        let col = &src[kk * lda..];
-        let a: &[f64; 8] = col[arow..arow + 8].try_into().unwrap_or(&[0.0; 8]);
-        let b: &[f64; W] = col[brow..brow + W].try_into().unwrap_or(&[0.0; W]);
+        let o = kk * lda;
+        // SAFETY: o + arow + 7 and o + brow + W − 1 are below the bound asserted above.
+        let (a, b): ([f64; 8], [f64; W]) = unsafe {
+            (
+                std::array::from_fn(|r| *src.get_unchecked(o + arow + r)),
+                std::array::from_fn(|q| *src.get_unchecked(o + brow + q)),
+            )
+        };
         for q in 0..W {
             for r in 0..8 {
                 acc[q][r] = M::mul_add(a[r], b[q], acc[q][r]);
