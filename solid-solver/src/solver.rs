@@ -188,9 +188,31 @@ pub struct ProbePoint {
 /// Consecutive elements, one per SIMD lane of the element kernel ([`element::internal_batch`]).
 struct ElementBatch {
     elements: std::ops::Range<usize>,
+    /// Index of the batch's geometry and mass in `Solid::batch_data`.
+    data: usize,
+}
+
+/// Geometry and mass of the elements of a batch, lane by lane.
+struct BatchData {
     geometry: GeometryBatch,
     /// ρ ∫ N_a N_b dV per lane.
     mass: [[Lanes; 9]; 9],
+}
+
+impl BatchData {
+    /// The bit patterns of all values (equal keys: interchangeable data).
+    fn key(&self) -> Vec<u64> {
+        let g = &self.geometry;
+        g.grad
+            .iter()
+            .flatten()
+            .flatten()
+            .chain(g.weight.iter())
+            .chain(self.mass.iter().flatten())
+            .flatten()
+            .map(|v| v.to_bits())
+            .collect()
+    }
 }
 
 /// The solid solver (see the module documentation for the call order).
@@ -199,6 +221,9 @@ pub struct Solid {
     mesh: Mesh,
     material: Material,
     batches: Vec<ElementBatch>,
+    /// The distinct batch data: on a uniform mesh all full batches share one, which then
+    /// stays in the first-level cache through the assembly.
+    batch_data: Vec<BatchData>,
     pattern: Pattern,
     mass: Vec<f64>,
     /// ρ ∫ N_a N_b dV per element (the global mass is these, times the 2x2 identity).
@@ -270,26 +295,30 @@ impl Solid {
             }
         }
 
-        let batches = (0..n_elements)
-            .step_by(LANES)
-            .map(|first| {
-                let elements = first..(first + LANES).min(n_elements);
-                let geos: Vec<&ElementGeometry> = elements.clone().map(|e| &geometry[e]).collect();
-                let mut mass = [[[0.0; LANES]; 9]; 9];
-                for (x, e) in elements.clone().enumerate() {
-                    for a in 0..9 {
-                        for b in 0..9 {
-                            mass[a][b][x] = element_mass[e][a][b];
-                        }
+        let mut batches = Vec::new();
+        let mut batch_data: Vec<BatchData> = Vec::new();
+        let mut known = std::collections::HashMap::new();
+        for first in (0..n_elements).step_by(LANES) {
+            let elements = first..(first + LANES).min(n_elements);
+            let geos: Vec<&ElementGeometry> = elements.clone().map(|e| &geometry[e]).collect();
+            let mut mass = [[[0.0; LANES]; 9]; 9];
+            for (x, e) in elements.clone().enumerate() {
+                for a in 0..9 {
+                    for b in 0..9 {
+                        mass[a][b][x] = element_mass[e][a][b];
                     }
                 }
-                ElementBatch {
-                    geometry: GeometryBatch::new(&geos),
-                    elements,
-                    mass,
-                }
-            })
-            .collect();
+            }
+            let d = BatchData {
+                geometry: GeometryBatch::new(&geos),
+                mass,
+            };
+            let data = *known.entry(d.key()).or_insert_with(|| {
+                batch_data.push(d);
+                batch_data.len() - 1
+            });
+            batches.push(ElementBatch { elements, data });
+        }
 
         // Held DOFs.
         let mut held = vec![false; ndof];
@@ -360,6 +389,7 @@ impl Solid {
         let mut solid = Solid {
             material,
             batches,
+            batch_data,
             envelope,
             envelope_failed: false,
             jacobian: vec![0.0; pattern.nnz()],
@@ -654,6 +684,7 @@ impl Solid {
         let mut energy = 0.0;
         let mut ke = [[0.0; LANES]; UPPER];
         for batch in &self.batches {
+            let data = &self.batch_data[batch.data];
             let elements = &self.mesh.elements[batch.elements.clone()];
             let mut ue = [[0.0; LANES]; 18];
             for (x, conn) in elements.iter().enumerate() {
@@ -667,7 +698,7 @@ impl Solid {
                 ke.iter_mut().for_each(|v| *v = [0.0; LANES]);
             }
             let lane_energy = element::internal_batch(
-                &batch.geometry,
+                &data.geometry,
                 self.material,
                 &ue,
                 &mut fe,
@@ -686,7 +717,7 @@ impl Solid {
             // The mass couples equal components only.
             for (t, &(p, q)) in UPPER_PQ.iter().enumerate() {
                 if p % 2 == q % 2 {
-                    let me = &batch.mass[p / 2][q / 2];
+                    let me = &data.mass[p / 2][q / 2];
                     for x in 0..LANES {
                         ke[t][x] = c_k * ke[t][x] + c_m * me[x];
                     }
