@@ -33,7 +33,7 @@ pub fn tank_config(dx: f64) -> TankConfig {
         dt: 0.0005,
         max_courant: None,
         end_time: 1.0,
-        time_scheme: "backward".into(),
+        time_scheme: "euler".into(),
         ice: Some(IceConfig {
             x0: 5.0,
             length: 1.0,
@@ -74,7 +74,7 @@ pub fn process_cpu_seconds() -> Option<f64> {
 pub fn time_tank(dx: f64, warmup: usize, steps: usize) -> Result<Timing, SolveError> {
     let cfg = tank_config(dx);
     let mut s = tank::solver(&cfg);
-    s.settings.bdf2 = true;
+    s.settings.bdf2 = cfg.time_scheme == "backward";
     let relax = Relaxation::new(&s, &waves_config(), cfg.depth);
     let mut its = 0;
     let mut t0 = std::time::Instant::now();

@@ -35,7 +35,9 @@
 //! max_courant = 0.5       # optional: adaptive step for this largest Courant number (-), > 0;
 //!                         # absent: the fixed step dt
 //! end_time = 10.0         # simulated time (s), > 0; default 10
-//! time_scheme = "backward" # momentum time derivative: "backward" (BDF2) or "euler"
+//! time_scheme = "euler"  # momentum time derivative: "euler" (default) or "backward" (BDF2;
+//!                         # with the explicit α transport it amplifies waves: ~+40% height
+//!                         # 1 m after the generation zone in tank_case01, so not for waves yet)
 //! [fluid.tank.ice]        # optional: the ice sheet as a hole at its equilibrium draft
 //! x0 = 5.0                # x of the leading edge (m); the sheet must lie inside the tank
 //! length = 1.0            # L (m), > 0
@@ -97,7 +99,7 @@ pub struct TankConfig {
     /// Simulated time (s), default 10.
     #[serde(default = "d_end")]
     pub end_time: f64,
-    /// Time scheme of momentum: "backward" (BDF2) or "euler"; default "backward".
+    /// Time scheme of momentum: "euler" or "backward" (BDF2); default "euler".
     #[serde(default = "d_scheme")]
     pub time_scheme: String,
     /// The ice sheet.
@@ -146,7 +148,7 @@ fn d_end() -> f64 {
     10.0
 }
 fn d_scheme() -> String {
-    "backward".into()
+    "euler".into()
 }
 fn d_bt() -> f64 {
     0.005

@@ -125,6 +125,9 @@ pub struct State {
     pub u_prev: Vec<[f64; 2]>,
     #[serde(default)]
     pub alpha_prev: Vec<f64>,
+    /// Face flux one step back (the BDF2 part of the Rhie–Chow time correction).
+    #[serde(default)]
+    pub phi_prev: Vec<f64>,
     /// Length of the previous step (0: no history yet).
     #[serde(default)]
     pub dt_prev: f64,
@@ -224,6 +227,7 @@ impl Solver {
             points: mesh.points.clone(),
             u_prev: Vec::new(),
             alpha_prev: Vec::new(),
+            phi_prev: Vec::new(),
             dt_prev: 0.0,
         };
         let mut s = Solver {
@@ -583,7 +587,7 @@ impl Solver {
                 } else {
                     self.settings.p_rel_tol
                 };
-                let st = self.piso_corrector(dt / -ddt.coef[1], &eq, &u_old, &phi_old);
+                let st = self.piso_corrector(dt, &ddt, &eq, &u_old, &phi_old);
                 tracing::trace!(
                     step,
                     outer,
@@ -628,6 +632,7 @@ impl Solver {
         self.state.time = time;
         self.state.u_prev = u_old;
         self.state.alpha_prev = alpha_old;
+        self.state.phi_prev = phi_old;
         self.state.dt_prev = dt;
         Ok(StepReport {
             dt,
@@ -802,11 +807,13 @@ impl Solver {
         &self.mesh_phi
     }
 
-    /// One pressure correction; `dt` is the step over the weight of φⁿ in the time
-    /// derivative (dt for Euler, dt / (1 + ω) for BDF2), used by the Rhie–Chow time term.
+    /// One pressure correction. The Rhie–Chow time term uses the old levels with the
+    /// weights of the time derivative: `−(a₁ (φⁿ − Uⁿ_f·S) + a₂ (φⁿ⁻¹ − Uⁿ⁻¹_f·S)) (ρ V/A)_f / dt`
+    /// (OpenFOAM's ddtCorr of the backward scheme; Euler: a₁ = −1, a₂ = 0).
     fn piso_corrector(
         &mut self,
         dt: f64,
+        ddt: &TimeTerms,
         eq: &MomentumEq,
         u_old: &[[f64; 2]],
         phi_old: &[f64],
@@ -828,6 +835,13 @@ impl Solver {
                 hbya[c][d] = h[c] / eq.diag[c];
             }
         }
+        let [_, a1, a2] = ddt.coef;
+        let prev = match &ddt.prev {
+            Some((u_prev, _)) if self.state.phi_prev.len() == m.n_faces() => {
+                Some((u_prev, &self.state.phi_prev))
+            }
+            _ => None,
+        };
         let mut phi_star = vec![0.0; m.n_faces()];
         for f in 0..ni {
             let (o, n) = (m.owner[f], m.neighbour[f]);
@@ -845,7 +859,15 @@ impl Solver {
             let diff = phi_old[f] - dot(uof, s);
             let coupling = 1.0 - (diff.abs() / (phi_old[f].abs() + 1e-300)).min(1.0);
             let rhorauf = w * self.rho[o] * rau[o] + (1.0 - w) * self.rho[n] * rau[n];
-            phi_star[f] = dot(hf, s) + coupling * rhorauf / dt * diff;
+            let mut corr = -a1 * diff;
+            if let Some((u_prev, phi_prev)) = prev {
+                let upf = [
+                    w * u_prev[o][0] + (1.0 - w) * u_prev[n][0],
+                    w * u_prev[o][1] + (1.0 - w) * u_prev[n][1],
+                ];
+                corr -= a2 * (phi_prev[f] - dot(upf, s));
+            }
+            phi_star[f] = dot(hf, s) + coupling * rhorauf / dt * corr;
         }
         for f in ni..m.n_faces() {
             let s = m.face_areas[f];
