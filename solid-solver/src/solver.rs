@@ -226,8 +226,6 @@ pub struct Solid {
     batch_data: Vec<BatchData>,
     pattern: Pattern,
     mass: Vec<f64>,
-    /// ρ ∫ N_a N_b dV per element (the global mass is these, times the 2x2 identity).
-    element_mass: Vec<[[f64; 9]; 9]>,
     /// The Newton matrix on the pattern, when it is not in `envelope`.
     jacobian: Vec<f64>,
     linear: LinearSolver,
@@ -415,7 +413,6 @@ impl Solid {
             trial: None,
             verbose: false,
             mass,
-            element_mass,
             pattern,
             mesh,
             cfg,
@@ -798,16 +795,54 @@ impl Solid {
     /// y = M x, element by element (a quarter of the work of the global product, since the
     /// global mass has no x–y coupling).
     fn mass_mul(&self, x: &[f64], y: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU supports the features the function is compiled for.
+                return unsafe { self.mass_mul_avx512(x, y) };
+            }
+        }
+        self.mass_mul_with(x, y);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    unsafe fn mass_mul_avx512(&self, x: &[f64], y: &mut [f64]) {
+        self.mass_mul_with(x, y);
+    }
+
+    /// Batch by batch with the lanes' element masses (the sums in the same order as element
+    /// by element, and added into y element by element).
+    #[inline(always)]
+    fn mass_mul_with(&self, x: &[f64], y: &mut [f64]) {
         y.iter_mut().for_each(|v| *v = 0.0);
-        for (conn, me) in self.mesh.elements.iter().zip(&self.element_mass) {
-            for (a, &na) in conn.iter().enumerate() {
-                let (mut sx, mut sy) = (0.0, 0.0);
+        for batch in &self.batches {
+            let me = &self.batch_data[batch.data].mass;
+            let elements = &self.mesh.elements[batch.elements.clone()];
+            let mut xl = [[0.0; LANES]; 18];
+            for (l, conn) in elements.iter().enumerate() {
                 for (b, &nb) in conn.iter().enumerate() {
-                    sx += me[a][b] * x[2 * nb];
-                    sy += me[a][b] * x[2 * nb + 1];
+                    xl[2 * b][l] = x[2 * nb];
+                    xl[2 * b + 1][l] = x[2 * nb + 1];
                 }
-                y[2 * na] += sx;
-                y[2 * na + 1] += sy;
+            }
+            let mut yl = [[0.0; LANES]; 18];
+            for a in 0..9 {
+                let (mut sx, mut sy) = ([0.0; LANES], [0.0; LANES]);
+                for b in 0..9 {
+                    for l in 0..LANES {
+                        sx[l] += me[a][b][l] * xl[2 * b][l];
+                        sy[l] += me[a][b][l] * xl[2 * b + 1][l];
+                    }
+                }
+                yl[2 * a] = sx;
+                yl[2 * a + 1] = sy;
+            }
+            for (l, conn) in elements.iter().enumerate() {
+                for (a, &na) in conn.iter().enumerate() {
+                    y[2 * na] += yl[2 * a][l];
+                    y[2 * na + 1] += yl[2 * a + 1][l];
+                }
             }
         }
     }
