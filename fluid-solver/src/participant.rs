@@ -25,9 +25,11 @@
 //!
 //! Outputs in the run folder, every committed step, flushed row by row: `gauges.csv`
 //! (`time,<gauge>...`, free-surface elevation in m), `overwash.csv` (`time,overwash`,
-//! depth of water on the ice top at its middle, m), `fluid_forces.csv` (total force on the
-//! ice patches, pressure and viscous parts, N/m), `fluid_steps.csv` (Courant number, α
-//! bounds, pressure iterations of the committed solve) and, with `vtk_interval`, VTK files.
+//! depth of water on the ice top at its middle, m), `fluid_forces.csv` (force on the ice,
+//! pressure and viscous parts, N/m: the total, then per patch), `fluid_steps.csv` (Courant
+//! number, α bounds, pressure iterations of the committed solve, water volume) and, with
+//! `vtk_interval`, `fluid_<k>.vtu` + `fluid.pvd` and beside each `.vtu` a
+//! `fluid_interface_<k>.csv` (centre, area vector and traction of every interface face).
 
 use crate::api::FluidParticipant;
 use crate::config::TankConfig;
@@ -194,6 +196,8 @@ pub struct CoupledFluidParticipant {
     geometry: InterfaceGeometry,
     relax: Option<Relaxation>,
     depth: f64,
+    /// Interface patches present in the mesh.
+    ice_patches: Vec<String>,
     gauges: Vec<(String, Column)>,
     overwash: Column,
     checkpoint: crate::solver::State,
@@ -248,6 +252,13 @@ impl CoupledFluidParticipant {
         };
         geometry.validate()?;
         let names: Vec<String> = gauges.iter().map(|g| g.0.clone()).collect();
+        let ice_patches: Vec<String> = geometry.patches.clone();
+        let mut forces_header = String::from("time,fx_pressure,fy_pressure,fx_viscous,fy_viscous");
+        for p in &ice_patches {
+            for c in ["fx_pressure", "fy_pressure", "fx_viscous", "fy_viscous"] {
+                forces_header.push_str(&format!(",{p}_{c}"));
+            }
+        }
         let vtk_interval = case.participant.vtk_interval;
         Ok(CoupledFluidParticipant {
             checkpoint: fp.save_state(),
@@ -255,16 +266,13 @@ impl CoupledFluidParticipant {
             geometry,
             relax,
             depth: case.tank.depth,
+            ice_patches,
             gauges,
             overwash,
             out: out.to_path_buf(),
             gauges_csv: csv(out, "gauges.csv", &format!("time,{}", names.join(",")))?,
             overwash_csv: csv(out, "overwash.csv", "time,overwash")?,
-            forces_csv: csv(
-                out,
-                "fluid_forces.csv",
-                "time,fx_pressure,fy_pressure,fx_viscous,fy_viscous",
-            )?,
+            forces_csv: csv(out, "fluid_forces.csv", &forces_header)?,
             steps_csv: csv(
                 out,
                 "fluid_steps.csv",
@@ -289,20 +297,24 @@ impl CoupledFluidParticipant {
         writeln!(self.overwash_csv, "{t:.9e},{:.9e}", self.overwash.water(s))?;
         self.overwash_csv.flush()?;
         let mut f = crate::solver::PatchForce::default();
-        for p in ICE_PATCHES {
-            if s.mesh.patch(p).is_some() {
-                let pf = s.patch_force(p);
-                for d in 0..2 {
-                    f.pressure[d] += pf.pressure[d];
-                    f.viscous[d] += pf.viscous[d];
-                }
+        let mut row = format!("{t:.9e}");
+        let mut per_patch = String::new();
+        for p in &self.ice_patches {
+            let pf = s.patch_force(p);
+            for d in 0..2 {
+                f.pressure[d] += pf.pressure[d];
+                f.viscous[d] += pf.viscous[d];
             }
+            per_patch.push_str(&format!(
+                ",{:.9e},{:.9e},{:.9e},{:.9e}",
+                pf.pressure[0], pf.pressure[1], pf.viscous[0], pf.viscous[1]
+            ));
         }
-        writeln!(
-            self.forces_csv,
-            "{t:.9e},{:.9e},{:.9e},{:.9e},{:.9e}",
+        row.push_str(&format!(
+            ",{:.9e},{:.9e},{:.9e},{:.9e}{per_patch}",
             f.pressure[0], f.pressure[1], f.viscous[0], f.viscous[1]
-        )?;
+        ));
+        writeln!(self.forces_csv, "{row}")?;
         self.forces_csv.flush()?;
         if let Some(r) = self.fp.last_report() {
             writeln!(
@@ -316,15 +328,59 @@ impl CoupledFluidParticipant {
             )?;
             self.steps_csv.flush()?;
         }
+        let mut written = None;
         if let Some(v) = &mut self.vtk
             && t >= self.next_vtk * (1.0 - 1e-9)
         {
             v.write(s, t)?;
+            written = Some(v.len() - 1);
             while self.next_vtk <= t * (1.0 + 1e-9) {
                 self.next_vtk += self.vtk_interval;
             }
         }
+        if let Some(k) = written {
+            self.write_interface_tractions(k)?;
+        }
         Ok(())
+    }
+
+    /// `fluid_interface_<k>.csv`: centre, area vector and traction (pressure + viscous, and
+    /// the pressure part) of every interface face in the current configuration, beside
+    /// `fluid_<k>.vtu`.
+    fn write_interface_tractions(&self, k: usize) -> std::io::Result<()> {
+        let mut w = BufWriter::new(File::create(
+            self.out.join(format!("fluid_interface_{k:05}.csv")),
+        )?);
+        writeln!(
+            w,
+            "# time {:.9e} s\npatch,x,y,area_x,area_y,traction_x,traction_y,pressure_traction_x,pressure_traction_y",
+            self.fp.solver.state.time
+        )?;
+        for (f, seg_patch) in self
+            .fp
+            .interface_tractions()
+            .iter()
+            .zip(&self.geometry.segment_patch)
+        {
+            let name = self
+                .geometry
+                .patches
+                .get(*seg_patch as usize)
+                .map_or("?", String::as_str);
+            writeln!(
+                w,
+                "{name},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e}",
+                f.centre[0],
+                f.centre[1],
+                f.area[0],
+                f.area[1],
+                f.traction[0],
+                f.traction[1],
+                f.pressure_traction[0],
+                f.pressure_traction[1]
+            )?;
+        }
+        w.flush()
     }
 
     fn write_forces(&self, output: &mut [f64]) {

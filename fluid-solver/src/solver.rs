@@ -14,6 +14,8 @@
 //! scheme (upwind low-order flux, van Leer plus interface compression high-order flux,
 //! Zalesak/MULES limiter against the local extrema), in sub-cycles.
 
+mod correct_phi;
+
 use crate::fvm;
 use crate::linalg::{self, Amg, MeshPattern, SolveStats};
 use crate::mesh::{Mesh, dot, sub};
@@ -491,6 +493,11 @@ impl Solver {
         let alpha_old = self.state.alpha.clone();
         let phi_old = self.state.phi.clone();
         let rho_old = self.rho.clone();
+        // the α transport gets divergence-free fluxes on the moved mesh; the Rhie–Chow time
+        // term keeps the old flux as it was (OpenFOAM: correctPhi acts on φ, not φ.oldTime())
+        if moved && self.settings.two_phase {
+            self.correct_moved_flux();
+        }
         // time derivative (a0 φⁿ⁺¹ + a1 φⁿ + a2 φⁿ⁻¹) / dt, variable-step BDF2 or Euler
         let history = self.settings.bdf2
             && !moved

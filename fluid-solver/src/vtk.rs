@@ -113,6 +113,15 @@ impl Series {
         }
     }
 
+    /// Number of files written.
+    pub fn len(&self) -> usize {
+        self.files.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.files.is_empty()
+    }
+
     /// Writes `<name>_<k>.vtu` at time `t` and rewrites `<name>.pvd`.
     pub fn write(&mut self, s: &Solver, t: f64) -> std::io::Result<()> {
         let file = format!("{}_{:05}.vtu", self.name, self.files.len());
