@@ -140,36 +140,47 @@ impl Envelope {
     /// Returns false on a pivot that is not positive (or not a number): A is not positive
     /// definite and the values are garbage.
     pub fn factorize(&mut self) -> bool {
+        self.factorize_dispatch(None)
+    }
+
+    /// [`Envelope::factorize`] and, strip by strip while each is in cache, the forward
+    /// substitution L y = b in place; finish with [`Envelope::solve_backward`]. On false,
+    /// `b` is garbage too.
+    pub fn factorize_forward(&mut self, b: &mut [f64]) -> bool {
+        self.factorize_dispatch(Some(b))
+    }
+
+    fn factorize_dispatch(&mut self, rhs: Option<&mut [f64]>) -> bool {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx512f") {
                 // SAFETY: the CPU supports the features the function is compiled for.
-                return unsafe { self.factorize_avx512() };
+                return unsafe { self.factorize_avx512(rhs) };
             }
             if std::arch::is_x86_feature_detected!("avx2")
                 && std::arch::is_x86_feature_detected!("fma")
             {
                 // SAFETY: as above.
-                return unsafe { self.factorize_avx2() };
+                return unsafe { self.factorize_avx2(rhs) };
             }
         }
-        self.factorize_with::<Plain>()
+        self.factorize_with::<Plain>(rhs)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx2,fma")]
-    unsafe fn factorize_avx512(&mut self) -> bool {
-        self.factorize_with::<Fused>()
+    unsafe fn factorize_avx512(&mut self, rhs: Option<&mut [f64]>) -> bool {
+        self.factorize_with::<Fused>(rhs)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn factorize_avx2(&mut self) -> bool {
-        self.factorize_with::<Fused>()
+    unsafe fn factorize_avx2(&mut self, rhs: Option<&mut [f64]>) -> bool {
+        self.factorize_with::<Fused>(rhs)
     }
 
     #[inline(always)]
-    fn factorize_with<M: MulAdd>(&mut self) -> bool {
+    fn factorize_with<M: MulAdd>(&mut self, mut rhs: Option<&mut [f64]>) -> bool {
         for b in 0..self.strips.len() {
             let s = self.strips[b];
             let (head, tail) = self.val.split_at_mut(s.off + s.cols * s.ld);
@@ -194,6 +205,9 @@ impl Envelope {
                     nrows,
                     ncols,
                 );
+            }
+            if let Some(x) = rhs.as_deref_mut() {
+                forward_strip(&s, strip, x);
             }
         }
         true
@@ -233,17 +247,31 @@ impl Envelope {
     #[inline(always)]
     fn solve_with(&self, b: &mut [f64]) {
         for s in &self.strips {
-            let x = &mut b[s.first..s.first + s.rows];
-            let strip = &self.val[s.off..s.off + s.cols * s.ld];
-            for k in 0..s.cols {
-                let col = &strip[k * s.ld..k * s.ld + s.rows];
-                let yk = x[k] * col[k];
-                x[k] = yk;
-                for (xi, li) in x[k + 1..].iter_mut().zip(&col[k + 1..]) {
-                    *xi -= li * yk;
-                }
+            forward_strip(s, &self.val[s.off..s.off + s.cols * s.ld], b);
+        }
+        self.backward_with(b);
+    }
+
+    /// The back substitution Lᵀ x = y in place, after [`Envelope::factorize_forward`].
+    pub fn solve_backward(&self, b: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU supports the features the function is compiled for.
+                return unsafe { self.backward_avx512(b) };
             }
         }
+        self.backward_with(b);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    unsafe fn backward_avx512(&self, b: &mut [f64]) {
+        self.backward_with(b);
+    }
+
+    #[inline(always)]
+    fn backward_with(&self, b: &mut [f64]) {
         for s in self.strips.iter().rev() {
             let x = &mut b[s.first..s.first + s.rows];
             let strip = &self.val[s.off..s.off + s.cols * s.ld];
@@ -252,6 +280,20 @@ impl Envelope {
                 let t = dot(&x[k + 1..], &col[k + 1..]);
                 x[k] = (x[k] - t) * col[k];
             }
+        }
+    }
+}
+
+/// Forward substitution over one factorized strip (the diagonal holds 1/L_kk).
+#[inline(always)]
+fn forward_strip(s: &Strip, strip: &[f64], b: &mut [f64]) {
+    let x = &mut b[s.first..s.first + s.rows];
+    for k in 0..s.cols {
+        let col = &strip[k * s.ld..k * s.ld + s.rows];
+        let yk = x[k] * col[k];
+        x[k] = yk;
+        for (xi, li) in x[k + 1..].iter_mut().zip(&col[k + 1..]) {
+            *xi -= li * yk;
         }
     }
 }
@@ -498,10 +540,24 @@ mod tests {
             let mut b: Vec<f64> = (0..n)
                 .map(|i| (0..n).map(|j| a[i][j] * x[j]).sum())
                 .collect();
+            let mut b2 = b.clone();
             env.solve(&mut b);
             for (u, v) in b.iter().zip(&x) {
                 assert!((u - v).abs() < 1e-12 * n as f64, "n = {n}: {u} vs {v}");
             }
+            // Factorizing again with the forward substitution on the way: the same solution.
+            env.clear();
+            for c in 0..n {
+                for &r in &ri[cp[c]..cp[c + 1]] {
+                    if r >= c {
+                        let k = env.index(r, c).expect("entry inside the envelope");
+                        env.values_mut()[k] = a[r][c];
+                    }
+                }
+            }
+            assert!(env.factorize_forward(&mut b2));
+            env.solve_backward(&mut b2);
+            assert_eq!(b, b2);
             // −A is negative definite.
             for v in env.values_mut() {
                 *v = 0.0;

@@ -233,6 +233,9 @@ pub struct Solid {
     envelope: Option<EnvelopeSystem>,
     /// Its Cholesky failed once (not positive definite): `jacobian` and LU from then on.
     envelope_failed: bool,
+    /// The right-hand side kept while the envelope solver works on it in place (for the
+    /// general solver, should the envelope Cholesky fail).
+    rhs_copy: Vec<f64>,
     held: Vec<bool>,
     held_entries: Vec<usize>,
     body_force: Vec<f64>,
@@ -390,6 +393,7 @@ impl Solid {
             batch_data,
             envelope,
             envelope_failed: false,
+            rhs_copy: Vec::new(),
             jacobian: vec![0.0; pattern.nnz()],
             linear: LinearSolver::new(),
             held_entries: pattern.held_entries(&held),
@@ -756,32 +760,38 @@ impl Solid {
     }
 
     /// Applies the held DOFs to the Newton matrix just assembled at `u` (with the
-    /// coefficients `jacobian`) and factorizes it. If the envelope Cholesky finds it not
-    /// positive definite, the matrix is assembled again on the pattern (into `f`, as
-    /// [`Solid::assemble`]) and factorized by the general solver (LU) from then on.
-    fn factorize_jacobian(
+    /// coefficients `jacobian`), factorizes it and solves with it for `r` in place. If the
+    /// envelope Cholesky finds it not positive definite, the matrix is assembled again on the
+    /// pattern (into `f`, as [`Solid::assemble`]) and factorized by the general solver (LU)
+    /// from then on.
+    fn factorize_and_solve(
         &mut self,
         u: &[f64],
         f: &mut [f64],
         jacobian: (f64, f64),
+        r: &mut [f64],
     ) -> Result<(), FactorError> {
         if self.newton_in_envelope() {
+            self.rhs_copy.clear();
+            self.rhs_copy.extend_from_slice(r);
             if let Some(sys) = self.envelope.as_mut() {
                 sys.apply_held();
-                if sys.factorize() {
+                if sys.factorize_solve(r) {
                     return Ok(());
                 }
             }
             tracing::debug!("Cholesky failed (not positive definite); switching to LU");
             self.envelope_failed = true;
+            r.copy_from_slice(&self.rhs_copy);
             self.assemble_into(u, f, Some(jacobian), false);
         }
         self.pattern
             .apply_held_at(&mut self.jacobian, &self.held_entries, &self.held);
-        self.linear.factorize(&self.pattern, &self.jacobian)
+        self.linear.factorize(&self.pattern, &self.jacobian)?;
+        self.linear.solve(r)
     }
 
-    /// Solves with the last [`Solid::factorize_jacobian`], in place.
+    /// Solves with the last [`Solid::factorize_and_solve`], in place.
     fn solve_jacobian(&mut self, r: &mut [f64]) -> Result<(), FactorError> {
         match (&self.envelope, self.envelope_failed) {
             (Some(sys), false) => {
@@ -964,11 +974,11 @@ impl Solid {
                 time: t1,
                 message: e.to_string(),
             };
-            if let Some(jac) = jac {
-                self.factorize_jacobian(&u_alpha, &mut f_int, jac)
-                    .map_err(lin_err)?;
+            match jac {
+                Some(jac) => self.factorize_and_solve(&u_alpha, &mut f_int, jac, &mut r),
+                None => self.solve_jacobian(&mut r),
             }
-            self.solve_jacobian(&mut r).map_err(lin_err)?;
+            .map_err(lin_err)?;
             for d in 0..n {
                 u1[d] -= r[d];
             }
@@ -1086,9 +1096,8 @@ impl Solid {
                 time: load_factor,
                 message: format!("{e} (is the body held against rigid motion?)"),
             };
-            self.factorize_jacobian(&u, &mut f_int, (0.0, 1.0))
+            self.factorize_and_solve(&u, &mut f_int, (0.0, 1.0), &mut r)
                 .map_err(lin_err)?;
-            self.solve_jacobian(&mut r).map_err(lin_err)?;
             for d in 0..n {
                 u[d] -= r[d];
             }

@@ -255,6 +255,17 @@ impl EnvelopeSystem {
     pub fn solve(&self, b: &mut [f64]) {
         self.env.solve(b);
     }
+
+    /// [`EnvelopeSystem::factorize`] and [`EnvelopeSystem::solve`] of A x = b in place, with
+    /// the forward substitution done strip by strip during the factorization (one pass over
+    /// the factor fewer). On false, `b` is garbage too.
+    pub fn factorize_solve(&mut self, b: &mut [f64]) -> bool {
+        if !self.env.factorize_forward(b) {
+            return false;
+        }
+        self.env.solve_backward(b);
+        true
+    }
 }
 
 /// The linear system could not be factorized.
