@@ -1291,3 +1291,51 @@ fn interface_of(mesh: &Mesh, patches: &[String]) -> (Vec<usize>, InterfaceGeomet
     geo.points = nodes.iter().map(|&n| mesh.nodes[n]).collect();
     (nodes, geo)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Fixed, Traction};
+
+    /// A clamped column under an end compression of four times its Euler load: the tangent
+    /// of the compressed straight state is indefinite, the envelope Cholesky finds a
+    /// non-positive pivot, and the general solver (LU) takes over for the rest of the run;
+    /// Newton still converges, to the straight (unstable) equilibrium.
+    #[test]
+    fn indefinite_tangent_falls_back_to_lu() {
+        let mut cfg = SolidConfig::rectangle(1.0, 0.01, [20, 2], 905.0, 1.6e9, 0.4);
+        cfg.fixed.push(Fixed {
+            patch: Some("left".into()),
+            point: None,
+            components: "xy".into(),
+        });
+        let p_euler = std::f64::consts::PI.powi(2) * cfg.bending_stiffness() / 4.0;
+        cfg.traction.push(Traction {
+            patch: "right".into(),
+            x: format!("{}", -4.0 * p_euler / cfg.thickness),
+            y: "0".into(),
+        });
+        let mut solid = Solid::new(cfg).unwrap();
+        assert!(solid.envelope.is_some() && !solid.envelope_failed);
+        let report = solid.static_step(1.0).unwrap();
+        assert!(
+            solid.envelope_failed && solid.linear.uses_lu(),
+            "{report:?}"
+        );
+        let u = &solid.state().u;
+        let ux_max = u.iter().step_by(2).fold(0.0f64, |m, v| m.max(v.abs()));
+        let uy_max = u
+            .iter()
+            .skip(1)
+            .step_by(2)
+            .fold(0.0f64, |m, v| m.max(v.abs()));
+        // Shortening P L / (E' t) with E' = E / (1 − ν²) in plane strain.
+        let shortening = 4.0 * p_euler / (1.6e9 / (1.0 - 0.16) * 0.01);
+        assert!(
+            (ux_max / shortening - 1.0).abs() < 0.05,
+            "{ux_max} {shortening}"
+        );
+        // Only the Poisson thickening, no buckling sideways.
+        assert!(uy_max < 1e-2 * ux_max, "{uy_max}");
+    }
+}
