@@ -35,9 +35,9 @@
 //! max_courant = 0.5       # optional: adaptive step for this largest Courant number (-), > 0;
 //!                         # absent: the fixed step dt
 //! end_time = 10.0         # simulated time (s), > 0; default 10
-//! time_scheme = "euler"  # momentum time derivative: "euler" (default) or "backward" (BDF2;
-//!                         # with the explicit α transport it amplifies waves: ~+40% height
-//!                         # 1 m after the generation zone in tank_case01, so not for waves yet)
+//! time_scheme = "euler"  # momentum time derivative: "euler" (default, the verified one) or
+//!                         # "backward" (BDF2, with the α flux extrapolated to mid-step; checked
+//!                         # on a coarse tank only)
 //! [fluid.tank.ice]        # optional: the ice sheet as a hole at its equilibrium draft
 //! x0 = 5.0                # x of the leading edge (m); the sheet must lie inside the tank
 //! length = 1.0            # L (m), > 0

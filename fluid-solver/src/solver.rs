@@ -534,6 +534,18 @@ impl Solver {
         }
         let mut rho_phi: Vec<f64>;
         if self.settings.two_phase {
+            // With BDF2 momentum the explicit α step takes the flux extrapolated to the
+            // middle of the step, φⁿ + (ω/2)(φⁿ − φⁿ⁻¹) (Adams–Bashforth): with φⁿ alone the
+            // free surface (explicit) and momentum (BDF2) together amplify an oscillation by
+            // ~3% per wave period at 160 steps per period; Euler momentum with φⁿ is the
+            // neutral symplectic pair.
+            let extrapolate = ddt.prev.is_some() && self.state.phi_prev.len() == phi_old.len();
+            if extrapolate {
+                let r = 0.5 * dt / self.state.dt_prev;
+                for (p, q) in self.state.phi.iter_mut().zip(&self.state.phi_prev) {
+                    *p += r * (*p - q);
+                }
+            }
             let alpha_phi = self.advect_alpha(dt);
             let ph = self.settings.phases;
             rho_phi = (0..self.mesh.n_faces())
@@ -542,6 +554,9 @@ impl Solver {
                         + (self.state.phi[f] - self.mesh_phi[f]) * ph.rho_air
                 })
                 .collect();
+            if extrapolate {
+                self.state.phi.clone_from(&phi_old);
+            }
             self.update_properties();
         } else {
             let r = self.settings.phases.rho_water;
