@@ -13,8 +13,12 @@ use serde::{Deserialize, Serialize};
 /// which is the secant step of the scalar model r(x) along the last direction,
 /// ωᵏ = −ωᵏ⁻¹ (rᵏ⁻¹ · Δrᵏ)/|Δrᵏ|².
 ///
-/// Bounds: |ω| is kept in [`min_relaxation`, `max_relaxation`] with its sign (a negative factor
-/// is the right answer for a map that amplifies the residual with the same sign).
+/// Bounds: ω is kept in [`min_relaxation`, `max_relaxation`], positive. In Dirichlet–Neumann
+/// coupling with added mass the interface map's eigenvalues λ are ≤ 0 and the optimal factor
+/// 1/(1 − λ) lies in (0, 1]; a negative secant estimate comes from noise or from mixing
+/// modes, and stepping with it amplifies the residual. (Keeping the sign, as an earlier
+/// version did, made the coarse case 19 cycle through ω ≈ −0.8 every six iterations and
+/// not converge in 50.)
 ///
 /// First coupling iteration of a time window: in the first window ω = `initial_relaxation`;
 /// in later windows the last factor of the previous window, its magnitude capped at
@@ -47,11 +51,10 @@ impl Aitken {
     }
 
     fn bounded(&self, omega: f64) -> f64 {
-        let magnitude = omega.abs().clamp(self.min_relaxation, self.max_relaxation);
         if omega.is_nan() {
             self.initial_relaxation
         } else {
-            magnitude.copysign(omega)
+            omega.clamp(self.min_relaxation, self.max_relaxation)
         }
     }
 }
@@ -79,8 +82,7 @@ impl Acceleration for Aitken {
 
     fn end_time_window(&mut self) {
         self.previous_residual = None;
-        let magnitude = self.omega.abs().min(self.initial_relaxation);
-        self.omega = magnitude.copysign(self.omega);
+        self.omega = self.omega.min(self.initial_relaxation);
     }
 
     fn info(&self) -> AccelerationInfo {
@@ -132,12 +134,12 @@ mod tests {
         assert_eq!(aitken.info().relaxation, Some(1.0));
         aitken.end_time_window();
         assert_eq!(aitken.info().relaxation, Some(0.5));
-        // a negative optimum keeps its sign, within the bounds
+        // a negative secant estimate is cut to the smallest factor
         let mut aitken = Aitken::new(0.5, 1e-4, 1.0);
         let map = |x: f64| 3.0 * x + 1.0;
         let x1 = aitken.update(&[0.0], &[map(0.0)])[0];
         aitken.update(&[x1], &[map(x1)]);
-        assert_eq!(aitken.info().relaxation, Some(-0.5));
+        assert_eq!(aitken.info().relaxation, Some(1e-4));
     }
 
     /// n-dimensional linear map with the spectrum of an added-mass-dominated interface
