@@ -15,7 +15,9 @@
 //! block tridiagonal, about 2.6 M multiply-adds, with no index lookups in the inner loops.
 //!
 //! Entries above the diagonal inside a strip's top block are work space: kernels that run
-//! over whole tiles write values there that nothing reads.
+//! over whole tiles write values there that nothing reads. The diagonal of the factor holds
+//! 1/L_kk (the solve multiplies). The forward substitution can run strip by strip inside
+//! the factorization ([`Envelope::factorize_forward`]), while each strip is in cache.
 
 /// Strip of consecutive columns `first..first + cols` over rows `first..first + rows`.
 #[derive(Debug, Clone, Copy)]

@@ -6,6 +6,12 @@
 //! entries in the value array, so assembly is a scatter-add with no search. Held DOFs keep
 //! their entries in the pattern (so the pattern never changes) but get a zero row and column
 //! and a unit diagonal.
+//!
+//! A narrow band (half-bandwidth up to 96, the ice sheet numbered across its thickness) is
+//! factorized by the blocked envelope Cholesky of [`crate::envelope`]; the Newton matrix is
+//! then assembled straight into that factor's storage ([`EnvelopeSystem`]), the pattern's
+//! values being used only for the general solver (faer's supernodal Cholesky with AMD for a
+//! wide band, and LU once a matrix is not positive definite).
 
 use crate::element::{UPPER, UPPER_PQ};
 use crate::envelope::Envelope;
