@@ -16,9 +16,10 @@ use serde::{Deserialize, Serialize};
 /// Bounds: ω is kept in [`min_relaxation`, `max_relaxation`], positive. In Dirichlet–Neumann
 /// coupling with added mass the interface map's eigenvalues λ are ≤ 0 and the optimal factor
 /// 1/(1 − λ) lies in (0, 1]; a negative secant estimate comes from noise or from mixing
-/// modes, and stepping with it amplifies the residual. (Keeping the sign, as an earlier
-/// version did, made the coarse case 19 cycle through ω ≈ −0.8 every six iterations and
-/// not converge in 50.)
+/// modes, and stepping with it amplifies the residual. A non-positive estimate restarts the
+/// secant from `initial_relaxation`. (Keeping the sign, as an earlier version did, made the
+/// coarse case 19 cycle through ω ≈ −0.8 every six iterations; clamping it to
+/// `min_relaxation` instead stalled the iteration at ω = 1e-4; neither converged in 50.)
 ///
 /// First coupling iteration of a time window: in the first window ω = `initial_relaxation`;
 /// in later windows the last factor of the previous window, its magnitude capped at
@@ -51,7 +52,7 @@ impl Aitken {
     }
 
     fn bounded(&self, omega: f64) -> f64 {
-        if omega.is_nan() {
+        if omega.is_nan() || omega <= 0.0 {
             self.initial_relaxation
         } else {
             omega.clamp(self.min_relaxation, self.max_relaxation)
@@ -134,12 +135,12 @@ mod tests {
         assert_eq!(aitken.info().relaxation, Some(1.0));
         aitken.end_time_window();
         assert_eq!(aitken.info().relaxation, Some(0.5));
-        // a negative secant estimate is cut to the smallest factor
-        let mut aitken = Aitken::new(0.5, 1e-4, 1.0);
+        // a negative secant estimate restarts from the initial factor
+        let mut aitken = Aitken::new(0.3, 1e-4, 1.0);
         let map = |x: f64| 3.0 * x + 1.0;
         let x1 = aitken.update(&[0.0], &[map(0.0)])[0];
         aitken.update(&[x1], &[map(x1)]);
-        assert_eq!(aitken.info().relaxation, Some(1e-4));
+        assert_eq!(aitken.info().relaxation, Some(0.3));
     }
 
     /// n-dimensional linear map with the spectrum of an added-mass-dominated interface
