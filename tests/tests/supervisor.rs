@@ -119,10 +119,13 @@ fn fsi_run_of_the_dummy_case_succeeds() {
     }
     let steps = std::fs::read_to_string(folder.join("coupling_steps.csv")).unwrap();
     assert_eq!(steps.lines().count(), 51, "header + 50 windows");
+    // the coupler's lines are echoed; the participants' routine INFO lines stay in their logs
     assert!(
-        text.contains("[coupler]") && text.contains("[fluid]") && text.contains("finished"),
+        text.contains("[coupler]") && text.contains("finished"),
         "{text}"
     );
+    let fluid_log = std::fs::read_to_string(folder.join("fluid.log")).unwrap();
+    assert!(fluid_log.contains("accepted by the coupler"), "{fluid_log}");
 }
 
 #[test]
