@@ -128,6 +128,21 @@ pub fn read_case(path: &Path) -> Result<CoupledCase, CaseError> {
         }
         None => (0.9 * bottom).min(0.5),
     };
+    // gauge columns are precomputed on the fixed part of the mesh
+    for (k, g) in probes.gauges.iter().enumerate() {
+        let gap = (ice.x0 - g.x).max(g.x - ice.x0 - ice.length);
+        require(
+            gap > radius,
+            &format!("probes.gauges[{k}].x"),
+            g.x,
+            &format!(
+                "must lie farther than the mesh-motion radius {radius} m from the ice \
+                 (x0 = {}, length = {}); lower fluid.participant.motion_radius or move the gauge",
+                ice.x0, ice.length
+            ),
+        )
+        .map_err(in_file)?;
+    }
     require(
         f.participant.vtk_interval.is_finite() && f.participant.vtk_interval >= 0.0,
         "fluid.participant.vtk_interval",
@@ -466,5 +481,49 @@ impl Participant for CoupledFluidParticipant {
             v.write(s, s.state.time)?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write(text: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("fluid-participant-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join(format!("case-{}.toml", text.len()));
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    const CASE: &str = "[fluid.tank]\nlength = 4.0\nheight = 0.5\ndepth = 0.3\ndx = 0.05\n\
+        dy_surface = 0.004\nband_half_height = 0.02\n\
+        [fluid.tank.ice]\nx0 = 1.5\nlength = 1.0\nthickness = 0.01\ndensity = 910.0\n";
+
+    #[test]
+    fn coupled_case_errors_name_the_field() {
+        let ok = read_case(&write(CASE)).unwrap();
+        assert!((ok.motion_radius - 0.9 * (0.3 - 0.0091)).abs() < 1e-12);
+        let e = read_case(&write(&format!(
+            "{CASE}[probes]\ngauges = [{{ name = \"front\", x = 1.4 }}]\n"
+        )))
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("probes.gauges[0].x = 1.4: must lie farther"),
+            "{e}"
+        );
+        let e = read_case(&write(&format!(
+            "{CASE}[fluid.participant]\nmotion_radius = 2.0\n"
+        )))
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("fluid.participant.motion_radius = 2"), "{e}");
+        let e = read_case(&write(
+            &CASE.replace("[fluid.tank.ice]", "[fluid.tank.icee]"),
+        ))
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("icee"), "{e}");
     }
 }
