@@ -25,8 +25,9 @@ type BoxError = Box<dyn std::error::Error>;
 
 /// Copies `case_dir/case.toml` to `dest/case.toml` with `[coupling]` changed: end time
 /// `end_time` (if given), acceleration `acceleration` ("aitken" or "iqn-ils", keeping the
-/// case's initial relaxation and its IQN-ILS settings), and no VTK output; with `analyse`
-/// the case's `analysis.toml` goes along.
+/// case's initial relaxation and its IQN-ILS settings), non-converged windows counted
+/// rather than fatal, and no VTK output; with `analyse` the case's `analysis.toml` goes
+/// along.
 fn variant(
     case_dir: &Path,
     dest: &Path,
@@ -67,6 +68,9 @@ fn variant(
         }
     }
     coupling.insert("acceleration".into(), toml::Value::Table(acc));
+    // a window that does not converge within max_iterations is counted (and its iterations
+    // go into the mean), not fatal: the comparison needs both runs to finish
+    coupling.insert("non_converged_fatal".into(), toml::Value::Boolean(false));
     // the fluid's VTK output is not part of the benchmark
     if let Some(p) = doc
         .get_mut("fluid")
