@@ -724,33 +724,6 @@ mod tests {
         assert!(its[1] <= 2 * its[0] + 4, "{its:?}");
     }
 
-    /// Timing of the pressure-type solve (run with `--ignored --nocapture`, release).
-    #[test]
-    #[ignore]
-    fn time_pcg_amg() {
-        let (pat, b) = poisson(320);
-        let mut amg = Amg::new(&pat.csr);
-        for threads in [1, 2] {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            pool.install(|| {
-                let t0 = std::time::Instant::now();
-                let mut its = 0;
-                for _ in 0..5 {
-                    let mut x = vec![0.0; b.len()];
-                    its += pcg_amg(&pat.csr, &mut amg, &mut x, &b, 1e-8, 0.0, 200).iterations;
-                }
-                let el = t0.elapsed().as_secs_f64();
-                println!(
-                    "threads {threads}: {its} iterations, {:.1} ns per cell-iteration",
-                    el * 1e9 / (its * b.len()) as f64
-                );
-            });
-        }
-    }
-
     #[test]
     fn gauss_seidel_solves_diagonally_dominant() {
         let (mut pat, b) = poisson(16);
