@@ -174,9 +174,18 @@ fn exe_dir() -> Result<PathBuf, BoxError> {
 
 fn bench(out: &Path, samples: usize, cases: &str, end_time: Option<f64>) -> Result<(), BoxError> {
     let exe = std::env::current_exe()?;
-    let p = time_loop::bench_round_trip(1000, samples, time_loop::EchoIn::Process(exe))?;
-    let t = time_loop::bench_round_trip(1000, samples, time_loop::EchoIn::Thread)?;
-    for (what, r) in [("separate process", &p), ("thread of the coupler", &t)] {
+    let process = || time_loop::EchoIn::Process(exe.clone());
+    let p = time_loop::bench_round_trip(1000, samples, Duration::ZERO, process())?;
+    let t = time_loop::bench_round_trip(1000, samples, Duration::ZERO, time_loop::EchoIn::Thread)?;
+    // As in a coupled run, where the solid sleeps through the fluid's solve: both sides
+    // have slept 15 ms before each round trip.
+    let idle = Duration::from_millis(15);
+    let s = time_loop::bench_round_trip(1000, samples.min(300), idle, process())?;
+    for (what, r) in [
+        ("separate process", &p),
+        ("thread of the coupler", &t),
+        ("separate process, after 15 ms asleep", &s),
+    ] {
         tracing::info!(
             "round trip to a {what} (header + {} values out, {} back): median {:.1} µs, p90 {:.1} µs, min {:.1} µs",
             r.values_out,
@@ -194,6 +203,7 @@ fn bench(out: &Path, samples: usize, cases: &str, end_time: Option<f64>) -> Resu
         "round_trip_values_out": p.values_out,
         "round_trip_values_back": p.values_back,
         "round_trip_in_process_us_median": t.median_us,
+        "round_trip_after_15ms_asleep_us_median": s.median_us,
     });
     write_json(out, &json)?;
     if cases == "none" {

@@ -59,17 +59,89 @@ pub enum CouplerError {
 /// Wall-time split, s.
 #[derive(Debug, Clone, Copy, Default, Serialize)]
 pub struct WallTimes {
-    /// Waiting for the fluid's replies (its solves and checkpoints).
+    /// The fluid's own time in its callbacks (solves, checkpoints), as its replies report it.
     pub fluid: f64,
-    /// Waiting for the solid's replies.
+    /// The solid's own time in its callbacks.
     pub solid: f64,
     /// Mapping, convergence measure and acceleration in the coupler.
     pub numerics: f64,
-    /// Loaning, filling and sending samples and reading replies.
+    /// The rest of every request's round trip: loaning, filling and sending samples, waking
+    /// the participant and the coupler, reading replies.
     pub transport: f64,
 }
 
+/// Commands without payload (checkpoint, restore, advance) sent to both participants whose
+/// replies are still to be read, oldest first. They are pipelined: a restore and the solve
+/// behind it go out back to back, a window's advance and the next window's checkpoint wait
+/// in the participant's queue, so that neither costs a round trip of its own. Replies are
+/// always read in order.
+#[derive(Debug, Default)]
+struct Pending {
+    fluid: Vec<u32>,
+    solid: Vec<u32>,
+}
+
+impl Pending {
+    fn send(
+        &mut self,
+        parts: &mut Participants,
+        command: Command,
+        window: &Window,
+    ) -> Result<(), CouplerError> {
+        let ok = ipc_schema::Status::Ok;
+        self.fluid
+            .push(parts.fluid.send(command, window, ok, |_| {})?);
+        self.solid
+            .push(parts.solid.send(command, window, ok, |_| {})?);
+        Ok(())
+    }
+
+    /// Reads the fluid's pending replies; the sum of its busy times, s.
+    fn collect_fluid(&mut self, parts: &mut Participants) -> Result<f64, CouplerError> {
+        collect(&mut parts.fluid, &mut self.fluid, &mut parts.solid)
+    }
+
+    /// Reads the solid's pending replies; the sum of its busy times, s.
+    fn collect_solid(&mut self, parts: &mut Participants) -> Result<f64, CouplerError> {
+        collect(&mut parts.solid, &mut self.solid, &mut parts.fluid)
+    }
+}
+
+fn collect(
+    link: &mut ParticipantLink,
+    pending: &mut Vec<u32>,
+    also: &mut ParticipantLink,
+) -> Result<f64, CouplerError> {
+    let mut busy = 0.0;
+    for seq in pending.drain(..) {
+        let timeout = link.timeout;
+        busy += link
+            .wait_reply_watching(seq, timeout, Some(&mut *also))?
+            .header()
+            .busy_s;
+    }
+    Ok(busy)
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Side {
+    Fluid,
+    Solid,
+}
+
 impl WallTimes {
+    /// Books one request whose round trip began at `t0`: the participant's own time `busy`
+    /// (from its reply) to its side, `map` s of mapping to numerics, the rest to transport.
+    fn book(&mut self, side: Side, t0: Instant, map: f64, busy: f64) {
+        let round_trip = t0.elapsed().as_secs_f64();
+        match side {
+            Side::Fluid => self.fluid += busy,
+            Side::Solid => self.solid += busy,
+        }
+        self.numerics += map;
+        self.transport += (round_trip - map - busy).max(0.0);
+    }
+
     fn add(&mut self, o: &WallTimes) {
         self.fluid += o.fluid;
         self.solid += o.solid;
@@ -92,7 +164,9 @@ pub struct Summary {
     pub end_time: f64,
     pub acceleration: String,
     pub wall: WallTimes,
-    /// (numerics + transport) / total wall time of the loop.
+    /// The share of the loop's wall time not spent in the participants' callbacks:
+    /// 1 − (fluid + solid) / wall. It covers numerics and transport and whatever else the
+    /// coupler does between requests (history files, progress lines).
     pub coupler_share: f64,
 }
 
@@ -234,6 +308,7 @@ fn run_inner(
     let loop_start = Instant::now();
     let mut face_forces = vec![0.0; parts.fluid.output_len()];
     let mut x_tilde = vec![0.0; 4 * sg.points.len()];
+    let mut pending = Pending::default();
     for step in 0..windows {
         let time = step as f64 * config.dt;
         *window = Window {
@@ -243,16 +318,9 @@ fn run_inner(
             dt: config.dt,
         };
         let mut step_wall = WallTimes::default();
-        let w0 = Instant::now();
-        parts
-            .fluid
-            .request_watching(Command::WriteCheckpoint, window, |_| {}, &mut parts.solid)?;
-        step_wall.fluid += w0.elapsed().as_secs_f64();
-        let w0 = Instant::now();
-        parts
-            .solid
-            .request_watching(Command::WriteCheckpoint, window, |_| {}, &mut parts.fluid)?;
-        step_wall.solid += w0.elapsed().as_secs_f64();
+        // Queued behind the previous window's advance; read before this window's first
+        // solve reply.
+        pending.send(parts, Command::WriteCheckpoint, window)?;
         if let Some(p) = predictor.predict(time + config.dt) {
             x = p;
         }
@@ -262,20 +330,13 @@ fn run_inner(
         loop {
             window.iteration = k;
             let mut it = WallTimes::default();
-            if k > 0 {
-                let w0 = Instant::now();
-                parts
-                    .fluid
-                    .request_watching(Command::Restore, window, |_| {}, &mut parts.solid)?;
-                it.fluid += w0.elapsed().as_secs_f64();
-                let w0 = Instant::now();
-                parts
-                    .solid
-                    .request_watching(Command::Restore, window, |_| {}, &mut parts.fluid)?;
-                it.solid += w0.elapsed().as_secs_f64();
-            }
-            // 1–2: x -> fluid points, written straight into the fluid's shared-memory sample.
             let t0 = Instant::now();
+            if k > 0 {
+                // The solid restores while the fluid restores and solves.
+                pending.send(parts, Command::Restore, window)?;
+            }
+            // 1–2: x -> fluid points, written straight into the fluid's shared-memory sample,
+            // queued behind the fluid's restore (or checkpoint).
             let mut map_time = 0.0;
             let mut map_result = Ok(());
             let seq = parts.fluid.send(
@@ -294,22 +355,22 @@ fn run_inner(
                 },
             )?;
             std::mem::replace(&mut map_result, Ok(()))?;
-            it.numerics += map_time;
-            it.transport += t0.elapsed().as_secs_f64() - map_time;
-            let t0 = Instant::now();
+            let busy_before = pending.collect_fluid(parts)?;
             let reply = parts.fluid.wait_reply_watching(
                 seq,
                 parts.fluid.timeout,
                 Some(&mut parts.solid),
             )?;
-            let t1 = Instant::now();
-            it.fluid += (t1 - t0).as_secs_f64();
             face_forces.copy_from_slice(reply.payload());
+            let busy = reply.header().busy_s;
             drop(reply);
-            it.transport += t1.elapsed().as_secs_f64();
+            it.book(Side::Fluid, t0, map_time, busy_before + busy);
 
-            // 3–4: face forces -> nodal forces (Hᵀ), straight into the solid's sample.
+            // 3–4: face forces -> nodal forces (Hᵀ), straight into the solid's sample. The
+            // solid's restore (checkpoint, advance) ran during the fluid's solve: its time is
+            // not on the critical path and not booked.
             let t0 = Instant::now();
+            pending.collect_solid(parts)?;
             let mut map_time = 0.0;
             let seq = parts.solid.send(
                 Command::SolveIteration,
@@ -322,19 +383,15 @@ fn run_inner(
                 },
             )?;
             map_result?;
-            it.numerics += map_time;
-            it.transport += t0.elapsed().as_secs_f64() - map_time;
-            let t0 = Instant::now();
             let reply = parts.solid.wait_reply_watching(
                 seq,
                 parts.solid.timeout,
                 Some(&mut parts.fluid),
             )?;
-            let t1 = Instant::now();
-            it.solid += (t1 - t0).as_secs_f64();
             x_tilde.copy_from_slice(reply.payload());
+            let busy = reply.header().busy_s;
             drop(reply);
-            it.transport += t1.elapsed().as_secs_f64();
+            it.book(Side::Solid, t0, map_time, busy);
 
             // 5: residual on the displacement part, then acceleration.
             let t0 = Instant::now();
@@ -392,16 +449,7 @@ fn run_inner(
         }
         // The window's result is the solid's answer to the last forces.
         x.copy_from_slice(&x_tilde);
-        let w0 = Instant::now();
-        parts
-            .fluid
-            .request_watching(Command::Advance, window, |_| {}, &mut parts.solid)?;
-        step_wall.fluid += w0.elapsed().as_secs_f64();
-        let w0 = Instant::now();
-        parts
-            .solid
-            .request_watching(Command::Advance, window, |_| {}, &mut parts.fluid)?;
-        step_wall.solid += w0.elapsed().as_secs_f64();
+        pending.send(parts, Command::Advance, window)?;
         predictor.push_converged(time + config.dt, &x);
 
         iterations_total += u64::from(iterations);
@@ -437,6 +485,11 @@ fn run_inner(
         );
         let _ = std::io::stdout().flush();
     }
+    // The last window's advance.
+    let t0 = Instant::now();
+    let busy = pending.collect_fluid(parts)?;
+    total.book(Side::Fluid, t0, 0.0, busy);
+    pending.collect_solid(parts)?;
     window.time = windows as f64 * config.dt;
     let wall = loop_start.elapsed().as_secs_f64();
     let summary = Summary {
@@ -449,7 +502,7 @@ fn run_inner(
         acceleration: acc.name().to_string(),
         wall: total,
         coupler_share: if wall > 0.0 {
-            (total.numerics + total.transport) / wall
+            1.0 - (total.fluid + total.solid) / wall
         } else {
             0.0
         },
@@ -534,6 +587,7 @@ pub enum EchoIn {
 pub fn bench_round_trip(
     points: usize,
     samples: usize,
+    gap: Duration,
     echo: EchoIn,
 ) -> Result<RoundTrip, CouplerError> {
     let tag = match echo {
@@ -589,6 +643,9 @@ pub fn bench_round_trip(
     let mut sink = 0.0;
     for i in 0..warmup + samples {
         w.iteration = i as u32;
+        if !gap.is_zero() {
+            std::thread::sleep(gap);
+        }
         let t0 = Instant::now();
         let reply = fluid.request(Command::SolveIteration, &w, |buf| {
             for (j, v) in buf.iter_mut().enumerate() {

@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 
 /// Version of everything in this module and of the service layout in [`crate::transport`].
 /// Bump it when a message, a payload layout or a service QoS changes.
-pub const SCHEMA_VERSION: u32 = 1;
+pub const SCHEMA_VERSION: u32 = 2;
 
 /// The two solver roles of a coupled run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -135,7 +135,7 @@ impl Status {
 /// Fixed-layout header of every command and reply sample (shared memory, `#[repr(C)]`).
 /// The type name carries the schema version, so two layouts can never be confused.
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("fsi::StepHeader.v1")]
+#[type_name("fsi::StepHeader.v2")]
 #[repr(C)]
 pub struct StepHeader {
     /// Time-window index, 0 for the first window.
@@ -152,6 +152,10 @@ pub struct StepHeader {
     pub status: u32,
     /// Sequence number of the request this sample answers (replies echo it).
     pub sequence: u32,
+    /// In a reply: the wall time the participant spent in its callback (solve, checkpoint,
+    /// restore, advance), s; 0 in commands. The coupler counts the rest of a request's
+    /// round trip as transport.
+    pub busy_s: f64,
 }
 
 impl StepHeader {
@@ -246,6 +250,6 @@ mod tests {
             assert_eq!(Command::from_u32(c as u32), Some(c));
         }
         assert_eq!(Command::from_u32(0), None);
-        assert_eq!(std::mem::size_of::<StepHeader>(), 40);
+        assert_eq!(std::mem::size_of::<StepHeader>(), 48);
     }
 }

@@ -196,7 +196,12 @@ fn drive<P: Participant + ?Sized>(
 
     // Receivers first: they must exist before the coupler sends anything.
     let welcome_rx = BytesReceiver::open(&node, &link.service_name(r, "welcome"), Open::OrCreate)?;
-    let commands = DataReceiver::open(&node, &link.service_name(r, "command"), Open::OrCreate)?;
+    let commands = DataReceiver::open(
+        &node,
+        &link.service_name(r, "command"),
+        Open::OrCreate,
+        link.spin,
+    )?;
     let replies = DataSender::open(&node, &link.service_name(r, "reply"), n_out, Open::OrCreate)?;
     let hello = Hello {
         role,
@@ -265,9 +270,14 @@ fn drive<P: Participant + ?Sized>(
     welcome.map_err(TransportError::Protocol)?;
     tracing::info!("{} ({r}): accepted by the coupler", hello.name);
 
-    let reply = |h: &StepHeader, status: Status, len: usize, fill: &mut dyn FnMut(&mut [f64])| {
+    let reply = |h: &StepHeader,
+                 status: Status,
+                 busy: Duration,
+                 len: usize,
+                 fill: &mut dyn FnMut(&mut [f64])| {
         let header = StepHeader {
             status: status as u32,
+            busy_s: busy.as_secs_f64(),
             ..*h
         };
         let mut sample = replies.loan(header, len)?;
@@ -291,6 +301,7 @@ fn drive<P: Participant + ?Sized>(
             )));
         };
         tracing::debug!(step = h.step, iteration = h.iteration, "{}", cmd.as_str());
+        let started = Instant::now();
         let result: Result<(), BoxError> = match cmd {
             Command::Initialize | Command::SolveIteration => {
                 if cmd == Command::SolveIteration && sample.payload().len() != n_in {
@@ -298,7 +309,7 @@ fn drive<P: Participant + ?Sized>(
                         "solve-iteration input has {} values, expected {n_in}",
                         sample.payload().len()
                     );
-                    reply(&h, Status::Failed, 0, &mut |_| {})?;
+                    reply(&h, Status::Failed, Duration::ZERO, 0, &mut |_| {})?;
                     return Err(TransportError::Protocol(msg));
                 }
                 // The output is written straight into the loaned shared-memory sample.
@@ -314,6 +325,7 @@ fn drive<P: Participant + ?Sized>(
                 match res {
                     Ok(()) => {
                         out.user_header_mut().status = Status::Ok as u32;
+                        out.user_header_mut().busy_s = started.elapsed().as_secs_f64();
                         replies.send(out)?;
                         continue;
                     }
@@ -334,7 +346,7 @@ fn drive<P: Participant + ?Sized>(
                 } else {
                     Status::Failed
                 };
-                reply(&h, status, 0, &mut |_| {})?;
+                reply(&h, status, started.elapsed(), 0, &mut |_| {})?;
                 // Our ports must outlive the coupler's read of that reply.
                 linger(&mut coupler, &config, Duration::from_secs(1));
                 if let Err(e) = fin {
@@ -348,16 +360,16 @@ fn drive<P: Participant + ?Sized>(
             }
         };
         match result {
-            Ok(()) => reply(&h, Status::Ok, 0, &mut |_| {})?,
+            Ok(()) => reply(&h, Status::Ok, started.elapsed(), 0, &mut |_| {})?,
             Err(e) => {
-                reply(&h, Status::Failed, 0, &mut |_| {})?;
+                reply(&h, Status::Failed, started.elapsed(), 0, &mut |_| {})?;
                 // Answer the coupler's stop (abort) so it reads our failure, not our death.
                 if let Ok(s) =
                     commands.receive(&mut coupler, &config, Duration::from_secs(2), "the stop")
                 {
                     let h = *s.user_header();
                     drop(s);
-                    let _ = reply(&h, Status::Ok, 0, &mut |_| {});
+                    let _ = reply(&h, Status::Ok, Duration::ZERO, 0, &mut |_| {});
                     linger(&mut coupler, &config, Duration::from_secs(1));
                 }
                 return Err(TransportError::Participant(format!(
@@ -500,7 +512,12 @@ impl ParticipantLink {
             }
             std::thread::sleep(Duration::from_millis(10));
         };
-        let replies = DataReceiver::open(node, &link.service_name(r, "reply"), Open::Existing)?;
+        let replies = DataReceiver::open(
+            node,
+            &link.service_name(r, "reply"),
+            Open::Existing,
+            link.spin,
+        )?;
         let welcome_tx =
             BytesSender::open(node, &link.service_name(r, "welcome"), 4096, Open::Existing)?;
         let refuse = |e: TransportError| -> TransportError {
@@ -627,6 +644,7 @@ impl ParticipantLink {
             dt: window.dt,
             status: status as u32,
             sequence: self.sequence,
+            busy_s: 0.0,
         };
         let len = if command == Command::SolveIteration {
             self.input_len

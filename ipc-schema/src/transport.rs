@@ -43,6 +43,11 @@ pub const COUPLER_NODE: &str = "coupler";
 pub const LIVENESS_POLL: Duration = Duration::from_millis(100);
 /// Default upper bound of any single wait (a solve of the other participant included), s.
 pub const DEFAULT_TIMEOUT_S: f64 = 3600.0;
+/// Environment variable overriding [`Link::spin`] (microseconds, 0: never spin).
+pub const ENV_SPIN_US: &str = "FSI_SPIN_US";
+/// Default [`Link::spin`]: long enough to catch a solid solve of the paper's ice mesh
+/// (≈ 2 ms) and the fluid's next command after it, short against a fluid solve.
+pub const DEFAULT_SPIN: Duration = Duration::from_millis(3);
 
 /// Errors of the transport; their text is what a user reads when a run stops.
 #[derive(Debug, thiserror::Error)]
@@ -96,6 +101,11 @@ pub struct Link {
     run_id: String,
     /// Upper bound of any single wait for a peer (default [`DEFAULT_TIMEOUT_S`]).
     pub timeout: Duration,
+    /// How long a receiver polls (yielding the CPU between polls) before it sleeps on the
+    /// sender's notification (default [`DEFAULT_SPIN`]). Waking a sleeping process costs
+    /// about 45 µs on this project's 2-core VM against 5 µs for a polling one; a coupling
+    /// iteration has four such hand-overs.
+    pub spin: Duration,
 }
 
 impl Link {
@@ -112,10 +122,12 @@ impl Link {
         Ok(Link {
             run_id: run_id.to_string(),
             timeout: Duration::from_secs_f64(DEFAULT_TIMEOUT_S),
+            spin: DEFAULT_SPIN,
         })
     }
 
-    /// The link of the run this process was started for ([`ENV_RUN_ID`], [`ENV_TIMEOUT`]).
+    /// The link of the run this process was started for ([`ENV_RUN_ID`], [`ENV_TIMEOUT`],
+    /// [`ENV_SPIN_US`]).
     pub fn from_env() -> Result<Link, TransportError> {
         let id = std::env::var(ENV_RUN_ID).map_err(|_| TransportError::NoRunId)?;
         let mut link = Link::new(&id)?;
@@ -125,6 +137,12 @@ impl Link {
             .filter(|t| t.is_finite() && *t > 0.0)
         {
             link.timeout = Duration::from_secs_f64(t);
+        }
+        if let Some(us) = std::env::var(ENV_SPIN_US)
+            .ok()
+            .and_then(|s| s.parse::<u64>().ok())
+        {
+            link.spin = Duration::from_micros(us);
         }
         Ok(link)
     }
@@ -392,7 +410,8 @@ fn open_data(
         .max_publishers(1)
         .max_subscribers(1)
         .history_size(0)
-        .subscriber_max_buffer_size(2)
+        // the coupler pipelines up to three commands (advance, checkpoint, solve)
+        .subscriber_max_buffer_size(4)
         .subscriber_max_borrowed_samples(1)
         .enable_safe_overflow(false);
     let data = match mode {
@@ -489,16 +508,24 @@ impl DataSender {
 pub struct DataReceiver {
     subscriber: Subscriber<Svc, [f64], StepHeader>,
     listener: Listener<Svc>,
+    spin: Duration,
 }
 
 impl DataReceiver {
-    pub fn open(node: &Node<Svc>, name: &str, mode: Open) -> Result<Self, TransportError> {
+    /// `spin`: see [`Link::spin`].
+    pub fn open(
+        node: &Node<Svc>,
+        name: &str,
+        mode: Open,
+        spin: Duration,
+    ) -> Result<Self, TransportError> {
         let (data, events) = open_data(node, name, mode)?;
         let subscriber = data.subscriber_builder().create().map_err(ipc(name))?;
         let listener = events.listener_builder().create().map_err(ipc(name))?;
         Ok(DataReceiver {
             subscriber,
             listener,
+            spin,
         })
     }
 
@@ -532,6 +559,11 @@ impl DataReceiver {
         let mut last_check = start;
         loop {
             if let Some(sample) = self.try_receive()? {
+                // Notifications of samples taken while polling are not waited for; drop
+                // them so that they do not end a later sleep at once.
+                self.listener
+                    .try_wait(|_| {})
+                    .map_err(ipc("listener drain"))?;
                 return Ok(sample);
             }
             let now = Instant::now();
@@ -546,6 +578,10 @@ impl DataReceiver {
                     what: what.to_string(),
                     secs: timeout.as_secs_f64(),
                 });
+            }
+            if now.duration_since(start) < self.spin {
+                std::thread::yield_now();
+                continue;
             }
             // Sleeps until the sender's notify, or the next liveness check.
             let slice = LIVENESS_POLL.min(timeout.saturating_sub(now.duration_since(start)));

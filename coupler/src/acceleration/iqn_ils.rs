@@ -2,7 +2,6 @@
 //! Degroote, Bathe & Vierendeels 2009).
 
 use super::{Acceleration, AccelerationInfo, StateError, check_lengths, relax, residual};
-use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
@@ -28,7 +27,7 @@ use std::collections::VecDeque;
 ///
 /// QR filter: columns are orthogonalised newest first; a column whose diagonal entry of R is
 /// below `filter` × its own norm (|Rⱼⱼ| < ε ‖vⱼ‖, preCICE's "QR2" criterion) is left out of
-/// this update and the QR is recomputed. Older, near-dependent information is thus dropped in
+/// this update (it stays stored). Older, near-dependent information is thus dropped in
 /// favour of newer. At most as many columns as the interface vector has entries are used.
 ///
 /// The converged coupling iteration of a window adds no column (no update is asked for it);
@@ -75,52 +74,111 @@ impl IqnIls {
     }
 
     /// Quasi-Newton step, or `None` when no usable column is left after filtering.
+    ///
+    /// The thin QR of V is built column by column, newest first, by Gram–Schmidt with a
+    /// re-orthogonalisation wherever the first pass cancelled more than half the norm
+    /// (CGS2, as accurate as Householder for this least-squares problem). A column is filtered when what is left of it after the projection,
+    /// |Rⱼⱼ|, is below `filter` × ‖vⱼ‖; the columns before it do not depend on it, so one
+    /// pass gives the same selection as "drop the first dependent column, refactor, repeat"
+    /// at the cost of a single factorisation.
     fn quasi_newton(&mut self, r: &[f64], x_tilde: &[f64]) -> Option<Vec<f64>> {
         let m = r.len();
-        let mut columns: Vec<&(Vec<f64>, Vec<f64>)> = self
+        let stored = self
             .current
             .iter()
             .chain(self.past.iter().flatten())
             .take(m)
-            .collect();
-        let stored = columns.len();
-        let mut v = DMatrix::from_fn(m, columns.len(), |i, j| columns[j].0[i]);
-        let (qr, rr) = loop {
-            if columns.is_empty() {
-                self.info.filtered = Some(stored);
-                return None;
+            .count();
+        // Orthonormal columns q, the upper triangle of R by columns, the kept (v, w) pairs.
+        let mut q: Vec<Vec<f64>> = Vec::new();
+        let mut r_cols: Vec<Vec<f64>> = Vec::new();
+        let mut kept: Vec<&[f64]> = Vec::new();
+        let mut coef = Vec::new();
+        for (v, w) in self
+            .current
+            .iter()
+            .chain(self.past.iter().flatten())
+            .take(m)
+        {
+            let norm = dot(v, v).sqrt();
+            if norm == 0.0 {
+                continue;
             }
-            let qr = v.clone().qr();
-            let rr = qr.r();
-            let dependent = (0..columns.len()).find(|&j| {
-                let norm = v.column(j).norm();
-                norm == 0.0 || rr[(j, j)].abs() < self.filter * norm
-            });
-            match dependent {
-                Some(j) => {
-                    columns.remove(j);
-                    v = v.remove_column(j);
+            let mut u = v.clone();
+            let mut rj = vec![0.0; q.len() + 1];
+            for pass in 0..2 {
+                // "twice is enough" (Kahan–Parlett): a second pass only after cancellation
+                if pass == 1 && dot(&u, &u) > 0.5 * norm * norm {
+                    break;
                 }
-                None => break (qr, rr),
+                coef.clear();
+                coef.extend(q.iter().map(|qi| dot(qi, &u)));
+                for (qi, &c) in q.iter().zip(&coef) {
+                    axpy(-c, qi, &mut u);
+                }
+                for (acc, c) in rj.iter_mut().zip(&coef) {
+                    *acc += c;
+                }
             }
-        };
-        let k = columns.len();
+            let rjj = dot(&u, &u).sqrt();
+            if rjj.is_nan() || rjj < self.filter * norm {
+                continue;
+            }
+            u.iter_mut().for_each(|e| *e /= rjj);
+            rj[q.len()] = rjj;
+            q.push(u);
+            r_cols.push(rj);
+            kept.push(w);
+        }
+        let k = q.len();
         self.info.filtered = Some(stored - k);
         self.info.columns = Some(k);
-        // α = −R⁻¹ Qᵀ r, with Qᵀ applied as Householder reflections (Q never formed)
-        let mut rhs = -DVector::from_column_slice(r);
-        qr.q_tr_mul(&mut rhs);
-        let alpha = rr.solve_upper_triangular(&rhs.rows(0, k))?;
+        if k == 0 {
+            return None;
+        }
+        // α = −R⁻¹ Qᵀ r by back substitution.
+        let mut alpha: Vec<f64> = q.iter().map(|qi| -dot(qi, r)).collect();
+        for j in (0..k).rev() {
+            alpha[j] /= r_cols[j][j];
+            let aj = alpha[j];
+            for (i, a) in alpha.iter_mut().enumerate().take(j) {
+                *a -= r_cols[j][i] * aj;
+            }
+        }
         if alpha.iter().any(|a| !a.is_finite()) {
             return None;
         }
         let mut next = x_tilde.to_vec();
-        for (a, (_, w)) in alpha.iter().zip(&columns) {
-            for (n, wi) in next.iter_mut().zip(w) {
-                *n += a * wi;
-            }
+        for (&a, w) in alpha.iter().zip(&kept) {
+            axpy(a, w, &mut next);
         }
         Some(next)
+    }
+}
+
+/// a · b, with eight independent partial sums so that the compiler can vectorise it (a
+/// single running sum is a chain of dependent additions).
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for i in 0..8 {
+            acc[i] += x[i] * y[i];
+        }
+    }
+    acc.iter().sum::<f64>() + tail
+}
+
+/// y += a x
+fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi += a * xi;
     }
 }
 
