@@ -357,10 +357,13 @@ fn tile<M: MulAdd, const W: usize>(
     for kk in 0..k {
         let o = kk * lda;
         // SAFETY: o + arow + 7 and o + brow + W − 1 are below the bound asserted above.
+        // (Whole-array reads: one vector load for `a`, where element-wise reads of the same
+        // values were compiled into a gather.)
         let (a, b): ([f64; 8], [f64; W]) = unsafe {
+            let p = src.as_ptr();
             (
-                std::array::from_fn(|r| *src.get_unchecked(o + arow + r)),
-                std::array::from_fn(|q| *src.get_unchecked(o + brow + q)),
+                p.add(o + arow).cast::<[f64; 8]>().read_unaligned(),
+                p.add(o + brow).cast::<[f64; W]>().read_unaligned(),
             )
         };
         for q in 0..W {
