@@ -376,9 +376,9 @@ impl GeometryBatch {
 
 /// [`internal`] for a batch of elements at once, one per lane: the same operations in the
 /// same order on each lane (force and energy equal those of [`internal`] to the last bit; the
-/// tangent's sums are fused multiply-adds where the CPU has them), with
-/// the lanes in the innermost loops, which the compiler turns into SIMD instructions. The
-/// tangent is the packed upper triangle ([`UPPER_PQ`]). Returns the energy per lane.
+/// tangent's sums are fused multiply-adds where the CPU has them), with the lanes in SIMD
+/// registers (AVX-512 intrinsics, or arrays the compiler vectorizes). The tangent is the
+/// packed upper triangle ([`UPPER_PQ`]). Returns the energy per lane.
 pub fn internal_batch(
     geo: &GeometryBatch,
     m: Material,
@@ -398,7 +398,7 @@ pub fn internal_batch(
             return unsafe { internal_batch_avx2(geo, m, ue, fe, ke) };
         }
     }
-    internal_batch_kernel::<false>(geo, m, ue, fe, ke)
+    internal_batch_kernel::<V<false>>(geo, m, ue, fe, ke)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -410,7 +410,7 @@ unsafe fn internal_batch_avx512(
     fe: &mut [Lanes; 18],
     ke: Option<&mut [Lanes; UPPER]>,
 ) -> Lanes {
-    internal_batch_kernel::<true>(geo, m, ue, fe, ke)
+    internal_batch_kernel::<Z>(geo, m, ue, fe, ke)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -422,23 +422,44 @@ unsafe fn internal_batch_avx2(
     fe: &mut [Lanes; 18],
     ke: Option<&mut [Lanes; UPPER]>,
 ) -> Lanes {
-    internal_batch_kernel::<true>(geo, m, ue, fe, ke)
+    internal_batch_kernel::<V<true>>(geo, m, ue, fe, ke)
 }
 
-/// One value per lane, with the arithmetic done lane by lane (each operator is one SIMD
-/// instruction once inlined into a function compiled for AVX-512 or AVX2).
-#[derive(Clone, Copy)]
-struct V(Lanes);
+/// One value per lane of a batch, with lane-by-lane arithmetic: `+` and `*` each one
+/// rounding, [`Simd::mul_add`] fused or not by the implementation.
+trait Simd:
+    Copy + std::ops::Add<Output = Self> + std::ops::Mul<Output = Self> + std::ops::AddAssign
+{
+    fn splat(v: f64) -> Self;
+    fn load(x: &Lanes) -> Self;
+    fn store(self, x: &mut Lanes);
+    /// self · b + c.
+    fn mul_add(self, b: Self, c: Self) -> Self;
+}
 
-impl V {
+/// Lanes as an array, the arithmetic as loops over the lanes (vectorized by the compiler
+/// where it can); `mul_add` in one rounding when `FUSED` (only where compiled for FMA).
+#[derive(Clone, Copy)]
+struct V<const FUSED: bool>(Lanes);
+
+impl<const FUSED: bool> Simd for V<FUSED> {
     #[inline(always)]
-    fn splat(v: f64) -> V {
+    fn splat(v: f64) -> Self {
         V([v; LANES])
     }
 
-    /// self · b + c, in one rounding when `FUSED` (only where compiled for FMA).
     #[inline(always)]
-    fn mul_add<const FUSED: bool>(self, b: V, c: V) -> V {
+    fn load(x: &Lanes) -> Self {
+        V(*x)
+    }
+
+    #[inline(always)]
+    fn store(self, x: &mut Lanes) {
+        *x = self.0;
+    }
+
+    #[inline(always)]
+    fn mul_add(self, b: Self, c: Self) -> Self {
         let mut r = [0.0; LANES];
         for x in 0..LANES {
             r[x] = if FUSED {
@@ -453,10 +474,10 @@ impl V {
 
 macro_rules! lane_op {
     ($tr:ident, $f:ident, $op:tt) => {
-        impl std::ops::$tr for V {
-            type Output = V;
+        impl<const FUSED: bool> std::ops::$tr for V<FUSED> {
+            type Output = Self;
             #[inline(always)]
-            fn $f(self, o: V) -> V {
+            fn $f(self, o: Self) -> Self {
                 let mut r = [0.0; LANES];
                 for x in 0..LANES {
                     r[x] = self.0[x] $op o.0[x];
@@ -469,40 +490,102 @@ macro_rules! lane_op {
 lane_op!(Add, add, +);
 lane_op!(Mul, mul, *);
 
-impl std::ops::AddAssign for V {
+impl<const FUSED: bool> std::ops::AddAssign for V<FUSED> {
     #[inline(always)]
-    fn add_assign(&mut self, o: V) {
+    fn add_assign(&mut self, o: Self) {
         *self = *self + o;
     }
 }
 
-/// The operations of [`internal_kernel`], term for term and in the same order, on [`V`]; with
-/// `FUSED`, the tangent's sums are fused multiply-adds (the force and energy stay the same
-/// to the last bit).
+/// Lanes in an AVX-512 register: used only inside [`internal_batch_avx512`], which runs only
+/// on CPUs with AVX-512F (the intrinsics are inlined into it). The compiler's vectorization of
+/// the array lanes [`V`] spilled, gathered and fell back to scalar code there.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+struct Z(std::arch::x86_64::__m512d);
+
+#[cfg(target_arch = "x86_64")]
+impl Simd for Z {
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        // SAFETY: only used where AVX-512F is available (see the type).
+        Z(unsafe { std::arch::x86_64::_mm512_set1_pd(v) })
+    }
+
+    #[inline(always)]
+    fn load(x: &Lanes) -> Self {
+        // SAFETY: 8 readable values; AVX-512F as above.
+        Z(unsafe { std::arch::x86_64::_mm512_loadu_pd(x.as_ptr()) })
+    }
+
+    #[inline(always)]
+    fn store(self, x: &mut Lanes) {
+        // SAFETY: 8 writable values; AVX-512F as above.
+        unsafe { std::arch::x86_64::_mm512_storeu_pd(x.as_mut_ptr(), self.0) }
+    }
+
+    #[inline(always)]
+    fn mul_add(self, b: Self, c: Self) -> Self {
+        // SAFETY: AVX-512F as above.
+        Z(unsafe { std::arch::x86_64::_mm512_fmadd_pd(self.0, b.0, c.0) })
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl std::ops::Add for Z {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        // SAFETY: AVX-512F as above.
+        Z(unsafe { std::arch::x86_64::_mm512_add_pd(self.0, o.0) })
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl std::ops::Mul for Z {
+    type Output = Self;
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        // SAFETY: AVX-512F as above.
+        Z(unsafe { std::arch::x86_64::_mm512_mul_pd(self.0, o.0) })
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl std::ops::AddAssign for Z {
+    #[inline(always)]
+    fn add_assign(&mut self, o: Self) {
+        *self = *self + o;
+    }
+}
+
+/// The operations of [`internal_kernel`], term for term and in the same order, on lanes `S`;
+/// the tangent's sums are `S::mul_add` (the force and energy stay the same to the last bit).
 #[inline(always)]
-fn internal_batch_kernel<const FUSED: bool>(
+fn internal_batch_kernel<S: Simd>(
     geo: &GeometryBatch,
     m: Material,
     ue: &[Lanes; 18],
     fe: &mut [Lanes; 18],
     mut ke: Option<&mut [Lanes; UPPER]>,
 ) -> Lanes {
-    let l = V::splat(m.lambda);
-    let mu = V::splat(m.mu);
-    let two_mu = V::splat(2.0 * m.mu);
-    let half = V::splat(0.5);
-    let half_l = V::splat(0.5 * m.lambda);
-    let one = V::splat(1.0);
-    let two = V::splat(2.0);
-    let mut energy = V::splat(0.0);
+    let l = S::splat(m.lambda);
+    let mu = S::splat(m.mu);
+    let two_mu = S::splat(2.0 * m.mu);
+    let half = S::splat(0.5);
+    let half_l = S::splat(0.5 * m.lambda);
+    let one = S::splat(1.0);
+    let two = S::splat(2.0);
+    let zero = S::splat(0.0);
+    let mut energy = zero;
     for g in 0..9 {
-        let grad: [[V; 2]; 9] =
-            std::array::from_fn(|a| [V(geo.grad[g][a][0]), V(geo.grad[g][a][1])]);
-        let w = V(geo.weight[g]);
+        let grad: [[S; 2]; 9] =
+            std::array::from_fn(|a| [S::load(&geo.grad[g][a][0]), S::load(&geo.grad[g][a][1])]);
+        let w = S::load(&geo.weight[g]);
         // H = Σ_a u_a ⊗ ∇N_a (displacement_gradient).
-        let mut h = [[V::splat(0.0); 2]; 2];
+        let mut h = [[zero; 2]; 2];
         for (a, dn) in grad.iter().enumerate() {
-            let (ux, uy) = (V(ue[2 * a]), V(ue[2 * a + 1]));
+            let (ux, uy) = (S::load(&ue[2 * a]), S::load(&ue[2 * a + 1]));
             h[0][0] += ux * dn[0];
             h[0][1] += ux * dn[1];
             h[1][0] += uy * dn[0];
@@ -534,8 +617,9 @@ fn internal_batch_kernel<const FUSED: bool>(
             ],
         ];
         for (a, dn) in grad.iter().enumerate() {
-            fe[2 * a] = (V(fe[2 * a]) + w * (p[0][0] * dn[0] + p[0][1] * dn[1])).0;
-            fe[2 * a + 1] = (V(fe[2 * a + 1]) + w * (p[1][0] * dn[0] + p[1][1] * dn[1])).0;
+            (S::load(&fe[2 * a]) + w * (p[0][0] * dn[0] + p[0][1] * dn[1])).store(&mut fe[2 * a]);
+            (S::load(&fe[2 * a + 1]) + w * (p[1][0] * dn[0] + p[1][1] * dn[1]))
+                .store(&mut fe[2 * a + 1]);
         }
         let Some(k) = ke.as_deref_mut() else {
             continue;
@@ -552,7 +636,7 @@ fn internal_batch_kernel<const FUSED: bool>(
         ];
         let sm = [[s[0], s[2]], [s[2], s[1]]];
         // at[i][jj][kk][ll] = w A_{iJ,kL}
-        let mut at = [[[[V::splat(0.0); 2]; 2]; 2]; 2];
+        let mut at = [[[[zero; 2]; 2]; 2]; 2];
         for i in 0..2 {
             for jj in 0..2 {
                 for kk in 0..2 {
@@ -572,19 +656,18 @@ fn internal_batch_kernel<const FUSED: bool>(
         for a in 0..9 {
             let ga = grad[a];
             // q[i][kk][ll] = Σ_J ∇N_aJ A_{iJ,kL}
-            let mut q = [[[V::splat(0.0); 2]; 2]; 2];
+            let mut q = [[[zero; 2]; 2]; 2];
             for i in 0..2 {
                 for kk in 0..2 {
                     for ll in 0..2 {
-                        q[i][kk][ll] =
-                            ga[1].mul_add::<FUSED>(at[i][1][kk][ll], ga[0] * at[i][0][kk][ll]);
+                        q[i][kk][ll] = ga[1].mul_add(at[i][1][kk][ll], ga[0] * at[i][0][kk][ll]);
                     }
                 }
             }
             // K_ab^{ik} += Σ_L q[i][k][L] ∇N_bL
-            let term = |i: usize, kk: usize, gb: &[V; 2], k: &mut Lanes| {
-                let v = q[i][kk][0].mul_add::<FUSED>(gb[0], V(*k));
-                *k = q[i][kk][1].mul_add::<FUSED>(gb[1], v).0;
+            let term = |i: usize, kk: usize, gb: &[S; 2], k: &mut Lanes| {
+                let v = q[i][kk][0].mul_add(gb[0], S::load(k));
+                q[i][kk][1].mul_add(gb[1], v).store(k);
             };
             // Rows 2a and 2a + 1 of the packed upper triangle, from their diagonals: row 2a
             // holds (2a, 2a), (2a, 2a + 1), then two entries per later node; row 2a + 1
@@ -609,7 +692,9 @@ fn internal_batch_kernel<const FUSED: bool>(
             }
         }
     }
-    energy.0
+    let mut out = [0.0; LANES];
+    energy.store(&mut out);
+    out
 }
 
 /// Consistent mass per unit density, M_ab = ∫ N_a N_b dV (the same for both components).
@@ -723,6 +808,16 @@ mod tests {
                 assert!(d <= 1e-14 * scale, "lane {x} entry ({p}, {q}): {d}");
                 assert_eq!(upper_index(p, q), t);
             }
+        }
+        // The portable lanes (the path of a CPU without AVX-512): the same force and energy,
+        // the tangent equal to rounding.
+        let (mut fp, mut kp) = ([[0.0; LANES]; 18], [[0.0; LANES]; UPPER]);
+        let ep = internal_batch_kernel::<V<false>>(&batch, m, &ue, &mut fp, Some(&mut kp));
+        assert_eq!(ep, eb);
+        assert_eq!(fp, fb);
+        let scale = kb.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (a, b) in kp.iter().flatten().zip(kb.iter().flatten()) {
+            assert!((a - b).abs() <= 1e-14 * scale);
         }
         let x = LANES - 1;
         assert!(eb[x] == 0.0 && fb.iter().all(|r| r[x] == 0.0) && kb.iter().all(|r| r[x] == 0.0));
