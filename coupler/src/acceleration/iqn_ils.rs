@@ -77,8 +77,8 @@ impl IqnIls {
     ///
     /// The thin QR of V is built column by column, newest first, by Gram–Schmidt with a
     /// re-orthogonalisation wherever the first pass cancelled more than half the norm
-    /// (CGS2, as accurate as Householder for this least-squares problem). A column is filtered when what is left of it after the projection,
-    /// |Rⱼⱼ|, is below `filter` × ‖vⱼ‖; the columns before it do not depend on it, so one
+    /// (CGS2, as accurate as Householder for this least-squares problem). A column is
+    /// filtered when what is left of it after the projection, |Rⱼⱼ|, is below `filter` × ‖vⱼ‖; the columns before it do not depend on it, so one
     /// pass gives the same selection as "drop the first dependent column, refactor, repeat"
     /// at the cost of a single factorisation.
     fn quasi_newton(&mut self, r: &[f64], x_tilde: &[f64]) -> Option<Vec<f64>> {
@@ -106,9 +106,12 @@ impl IqnIls {
             }
             let mut u = v.clone();
             let mut rj = vec![0.0; q.len() + 1];
+            let floor = self.filter * norm;
             for pass in 0..2 {
-                // "twice is enough" (Kahan–Parlett): a second pass only after cancellation
-                if pass == 1 && dot(&u, &u) > 0.5 * norm * norm {
+                // "twice is enough" (Kahan–Parlett): a second pass only after cancellation,
+                // and not for a column already below the filter (a projection only shortens)
+                let left = dot(&u, &u);
+                if pass == 1 && (left > 0.5 * norm * norm || left < floor * floor) {
                     break;
                 }
                 coef.clear();
@@ -121,7 +124,7 @@ impl IqnIls {
                 }
             }
             let rjj = dot(&u, &u).sqrt();
-            if rjj.is_nan() || rjj < self.filter * norm {
+            if rjj.is_nan() || rjj < floor {
                 continue;
             }
             u.iter_mut().for_each(|e| *e /= rjj);
