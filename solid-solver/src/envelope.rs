@@ -230,28 +230,28 @@ impl Envelope {
                 return unsafe { self.solve_avx2(b) };
             }
         }
-        self.solve_with(b);
+        self.solve_with::<Plain>(b);
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx2,fma")]
     unsafe fn solve_avx512(&self, b: &mut [f64]) {
-        self.solve_with(b);
+        self.solve_with::<Fused>(b);
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     unsafe fn solve_avx2(&self, b: &mut [f64]) {
-        self.solve_with(b);
+        self.solve_with::<Fused>(b);
     }
 
     /// Forward and back substitution, strip by strip (the diagonal holds 1/L_kk).
     #[inline(always)]
-    fn solve_with(&self, b: &mut [f64]) {
+    fn solve_with<M: MulAdd>(&self, b: &mut [f64]) {
         for s in &self.strips {
             forward_strip(s, &self.val[s.off..s.off + s.cols * s.ld], b);
         }
-        self.backward_with(b);
+        self.backward_with::<M>(b);
     }
 
     /// The back substitution Lᵀ x = y in place, after [`Envelope::factorize_forward`].
@@ -262,27 +262,99 @@ impl Envelope {
                 // SAFETY: the CPU supports the features the function is compiled for.
                 return unsafe { self.backward_avx512(b) };
             }
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                // SAFETY: as above.
+                return unsafe { self.backward_avx2(b) };
+            }
         }
-        self.backward_with(b);
+        self.backward_with::<Plain>(b);
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx2,fma")]
     unsafe fn backward_avx512(&self, b: &mut [f64]) {
-        self.backward_with(b);
+        self.backward_with::<Fused>(b);
     }
 
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn backward_avx2(&self, b: &mut [f64]) {
+        self.backward_with::<Fused>(b);
+    }
+
+    /// Strip by strip from the last, in groups of 4 columns from the strip's last: the
+    /// group's 4 dot products with the rows below it at once (independent sums), then the
+    /// 4 x 4 triangle. (Column by column, each dot product waited for the previous one.)
     #[inline(always)]
-    fn backward_with(&self, b: &mut [f64]) {
+    fn backward_with<M: MulAdd>(&self, b: &mut [f64]) {
         for s in self.strips.iter().rev() {
             let x = &mut b[s.first..s.first + s.rows];
             let strip = &self.val[s.off..s.off + s.cols * s.ld];
-            for k in (0..s.cols).rev() {
-                let col = &strip[k * s.ld..k * s.ld + s.rows];
-                let t = dot(&x[k + 1..], &col[k + 1..]);
-                x[k] = (x[k] - t) * col[k];
+            let mut end = s.cols;
+            while end > 0 {
+                let k0 = (end - 1) & !7;
+                match end - k0 {
+                    8 => backward_group::<M, 8>(strip, s.ld, s.rows, k0, x),
+                    7 => backward_group::<M, 7>(strip, s.ld, s.rows, k0, x),
+                    6 => backward_group::<M, 6>(strip, s.ld, s.rows, k0, x),
+                    5 => backward_group::<M, 5>(strip, s.ld, s.rows, k0, x),
+                    4 => backward_group::<M, 4>(strip, s.ld, s.rows, k0, x),
+                    3 => backward_group::<M, 3>(strip, s.ld, s.rows, k0, x),
+                    2 => backward_group::<M, 2>(strip, s.ld, s.rows, k0, x),
+                    _ => backward_group::<M, 1>(strip, s.ld, s.rows, k0, x),
+                }
+                end = k0;
             }
         }
+    }
+}
+
+/// Back substitution of the columns k0..k0 + W of a factorized strip (`rows` rows, leading
+/// dimension `ld`, 1/L_kk on the diagonal), x holding the final values below them.
+#[inline(always)]
+fn backward_group<M: MulAdd, const W: usize>(
+    strip: &[f64],
+    ld: usize,
+    rows: usize,
+    k0: usize,
+    x: &mut [f64],
+) {
+    let below = k0 + W;
+    let cols: [&[f64]; W] = std::array::from_fn(|q| &strip[(k0 + q) * ld..(k0 + q) * ld + rows]);
+    let mut acc = [[0.0f64; 8]; W];
+    let xs = &x[below..rows];
+    let chunks = xs.chunks_exact(8);
+    let tail = chunks.remainder();
+    let n8 = xs.len() - tail.len();
+    // From the bottom up: the chunk holding the values just computed comes last.
+    for (i, xc) in chunks.enumerate().rev() {
+        let xv: [f64; 8] = xc.try_into().unwrap_or([0.0; 8]);
+        let o = below + 8 * i;
+        for q in 0..W {
+            let lc: [f64; 8] = cols[q][o..o + 8].try_into().unwrap_or([0.0; 8]);
+            for r in 0..8 {
+                acc[q][r] = M::mul_add(lc[r], xv[r], acc[q][r]);
+            }
+        }
+    }
+    let mut t = [0.0f64; W];
+    for q in 0..W {
+        let a = &acc[q];
+        let mut v = ((a[0] + a[1]) + (a[2] + a[3])) + ((a[4] + a[5]) + (a[6] + a[7]));
+        for (j, xv) in tail.iter().enumerate() {
+            v = M::mul_add(cols[q][below + n8 + j], *xv, v);
+        }
+        t[q] = v;
+    }
+    for q in (0..W).rev() {
+        let mut v = x[k0 + q] - t[q];
+        // The value just computed last (one multiply-add on the chain per column).
+        for p in (q + 1..W).rev() {
+            v = M::mul_add(-cols[q][k0 + p], x[k0 + p], v);
+        }
+        x[k0 + q] = v * cols[q][k0 + q];
     }
 }
 
@@ -298,21 +370,6 @@ fn forward_strip(s: &Strip, strip: &[f64], b: &mut [f64]) {
             *xi -= li * yk;
         }
     }
-}
-
-/// Σ a_i b_i in 8 partial sums (a single running sum waits on each addition's latency).
-#[inline(always)]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 8];
-    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        for r in 0..8 {
-            acc[r] += x[r] * y[r];
-        }
-    }
-    let tail: f64 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
-    acc.iter().sum::<f64>() + tail
 }
 
 /// a·b + c, fused where the caller is compiled for FMA.
@@ -336,11 +393,12 @@ impl MulAdd for Plain {
     }
 }
 
-/// dst[q·ldd + r] −= Σ_k src[k·lda + arow + r] · src[k·lda + brow + q] for r < 8, q < W:
-/// an 8 x W tile of C −= A Bᵀ, accumulated in registers.
+/// dst[q·ldd + r] −= Σ_k src[k·lda + arow + r] · src[k·lda + brow + q] for r < R, q < W:
+/// an R x W tile of C −= A Bᵀ, accumulated in registers (R = 16: 8 independent chains of
+/// fused multiply-adds for W = 4, enough to hide their latency).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn tile<M: MulAdd, const W: usize>(
+fn tile<M: MulAdd, const R: usize, const W: usize>(
     src: &[f64],
     lda: usize,
     arow: usize,
@@ -351,36 +409,37 @@ fn tile<M: MulAdd, const W: usize>(
     drow: usize,
 ) {
     // All reads and writes in bounds, checked once here rather than per load.
-    assert!(k == 0 || (k - 1) * lda + (arow + 8).max(brow + W) <= src.len());
-    assert!((W - 1) * ldd + drow + 8 <= dst.len());
-    let mut acc = [[0.0f64; 8]; W];
+    assert!(k == 0 || (k - 1) * lda + (arow + R).max(brow + W) <= src.len());
+    assert!((W - 1) * ldd + drow + R <= dst.len());
+    let mut acc = [[0.0f64; R]; W];
     for kk in 0..k {
         let o = kk * lda;
-        // SAFETY: o + arow + 7 and o + brow + W − 1 are below the bound asserted above.
-        // (Whole-array reads: one vector load for `a`, where element-wise reads of the same
+        // SAFETY: o + arow + R − 1 and o + brow + W − 1 are below the bound asserted above.
+        // (Whole-array reads: vector loads for `a`, where element-wise reads of the same
         // values were compiled into a gather.)
-        let (a, b): ([f64; 8], [f64; W]) = unsafe {
+        let (a, b): ([f64; R], [f64; W]) = unsafe {
             let p = src.as_ptr();
             (
-                p.add(o + arow).cast::<[f64; 8]>().read_unaligned(),
+                p.add(o + arow).cast::<[f64; R]>().read_unaligned(),
                 p.add(o + brow).cast::<[f64; W]>().read_unaligned(),
             )
         };
         for q in 0..W {
-            for r in 0..8 {
+            for r in 0..R {
                 acc[q][r] = M::mul_add(a[r], b[q], acc[q][r]);
             }
         }
     }
     for q in 0..W {
-        let d = &mut dst[q * ldd + drow..q * ldd + drow + 8];
-        for r in 0..8 {
+        let d = &mut dst[q * ldd + drow..q * ldd + drow + R];
+        for r in 0..R {
             d[r] -= acc[q][r];
         }
     }
 }
 
-/// Columns `w` wide of C −= A Bᵀ over row tiles `rows` (step 8).
+/// Columns `w` wide of C −= A Bᵀ over the rows `0..nrows` rounded up to a multiple of 8, in
+/// tiles of 16 rows and, for an odd number of 8-row tiles, one of 8.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn update_cols<M: MulAdd>(
@@ -395,16 +454,27 @@ fn update_cols<M: MulAdd>(
     drow0: usize,
     nrows: usize,
 ) {
+    let end = nrows.next_multiple_of(8);
     let mut r = 0;
-    while r < nrows {
+    while r < end {
         let (a, d) = (arow0 + r, drow0 + r);
-        match w {
-            4 => tile::<M, 4>(src, lda, a, brow, k, dst, ldd, d),
-            3 => tile::<M, 3>(src, lda, a, brow, k, dst, ldd, d),
-            2 => tile::<M, 2>(src, lda, a, brow, k, dst, ldd, d),
-            _ => tile::<M, 1>(src, lda, a, brow, k, dst, ldd, d),
+        if r + 16 <= end {
+            match w {
+                4 => tile::<M, 16, 4>(src, lda, a, brow, k, dst, ldd, d),
+                3 => tile::<M, 16, 3>(src, lda, a, brow, k, dst, ldd, d),
+                2 => tile::<M, 16, 2>(src, lda, a, brow, k, dst, ldd, d),
+                _ => tile::<M, 16, 1>(src, lda, a, brow, k, dst, ldd, d),
+            }
+            r += 16;
+        } else {
+            match w {
+                4 => tile::<M, 8, 4>(src, lda, a, brow, k, dst, ldd, d),
+                3 => tile::<M, 8, 3>(src, lda, a, brow, k, dst, ldd, d),
+                2 => tile::<M, 8, 2>(src, lda, a, brow, k, dst, ldd, d),
+                _ => tile::<M, 8, 1>(src, lda, a, brow, k, dst, ldd, d),
+            }
+            r += 8;
         }
-        r += 8;
     }
 }
 
