@@ -729,14 +729,7 @@ impl Solid {
                 }
             }
             match env.as_mut() {
-                Some(sys) => {
-                    let (val, scatter) = sys.parts_mut();
-                    for (x, s) in scatter[batch.elements.clone()].iter().enumerate() {
-                        for (k, &pos) in ke.iter().zip(s) {
-                            val[pos as usize] += k[x];
-                        }
-                    }
-                }
+                Some(sys) => sys.add_batch(batch.elements.clone(), &ke),
                 None => {
                     for (x, s) in self.pattern.scatter[batch.elements.clone()]
                         .iter()

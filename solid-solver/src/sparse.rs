@@ -13,7 +13,7 @@
 //! values being used only for the general solver (faer's supernodal Cholesky with AMD for a
 //! wide band, and LU once a matrix is not positive definite).
 
-use crate::element::{UPPER, UPPER_PQ};
+use crate::element::{Lanes, UPPER, UPPER_PQ};
 use crate::envelope::Envelope;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::solvers::Solve;
@@ -176,7 +176,7 @@ impl Pattern {
 /// envelope factor (no compressed-column copy) and factorized in place.
 ///
 /// Protocol per matrix: [`EnvelopeSystem::clear`], add the element matrices through
-/// [`EnvelopeSystem::parts_mut`], [`EnvelopeSystem::apply_held`], then
+/// [`EnvelopeSystem::add_batch`], [`EnvelopeSystem::apply_held`], then
 /// [`EnvelopeSystem::factorize`] (the values become the factor) and any number of
 /// [`EnvelopeSystem::solve`].
 pub struct EnvelopeSystem {
@@ -235,9 +235,18 @@ impl EnvelopeSystem {
         self.env.clear();
     }
 
-    /// The values (to add to) and, per element, where each packed upper-triangle entry goes.
-    pub fn parts_mut(&mut self) -> (&mut [f64], &[[u32; UPPER]]) {
-        (self.env.values_mut(), &self.scatter)
+    /// Adds the packed upper triangles of the consecutive `elements`, lane `x` of `ke`
+    /// being element `elements.start + x`, element by element.
+    #[inline]
+    pub fn add_batch(&mut self, elements: std::ops::Range<usize>, ke: &[Lanes; UPPER]) {
+        let val = self.env.values_mut();
+        for (x, s) in self.scatter[elements].iter().enumerate() {
+            for (k, &pos) in ke.iter().zip(s) {
+                // SAFETY: every scatter index is an index of the envelope (from
+                // `Envelope::index` in `new`), whose value array never changes length.
+                unsafe { *val.get_unchecked_mut(pos as usize) += k[x] };
+            }
+        }
     }
 
     /// Zero rows and columns with a unit diagonal for the held DOFs.
