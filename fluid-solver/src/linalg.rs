@@ -6,16 +6,18 @@
 
 use crate::mesh::Mesh;
 
-/// A square sparse matrix in compressed-row form.
+/// A square sparse matrix in compressed-row form, columns sorted within each row.
 #[derive(Debug, Clone)]
 pub struct Csr {
     pub n: usize,
-    pub row_ptr: Vec<usize>,
-    /// Column of each entry (u32: less memory traffic in the bandwidth-bound kernels).
+    /// u32 offsets and columns: less memory traffic in the bandwidth-bound kernels.
+    pub row_ptr: Vec<u32>,
     pub col: Vec<u32>,
     pub val: Vec<f64>,
     /// Position of the diagonal entry of each row in `col`/`val`.
-    pub diag_pos: Vec<usize>,
+    pub diag_pos: Vec<u32>,
+    /// Largest |column − row|: the rows a block of rows reads from the blocks beside it.
+    pub bandwidth: usize,
 }
 
 /// Rows per parallel task of the row-wise kernels.
@@ -28,15 +30,69 @@ fn parallel(n: usize) -> bool {
     n >= PAR_MIN && rayon::current_num_threads() > 1
 }
 
+/// A Gauss–Seidel sweep.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sweep {
+    Forward,
+    /// Forward from x = 0 (x need not be zeroed: only the rows above are read).
+    ForwardFromZero,
+    Backward,
+}
+
 impl Csr {
+    /// A matrix from its rows (columns sorted within each row, every diagonal present).
+    pub fn from_rows(n: usize, row_ptr: Vec<u32>, col: Vec<u32>, val: Vec<f64>) -> Csr {
+        assert!(
+            col.len() < u32::MAX as usize,
+            "{} entries: at most 2^32 - 1",
+            col.len()
+        );
+        let mut diag_pos = vec![u32::MAX; n];
+        let mut bandwidth = 0;
+        for i in 0..n {
+            let (s, e) = (row_ptr[i] as usize, row_ptr[i + 1] as usize);
+            debug_assert!(
+                col[s..e].windows(2).all(|w| w[0] < w[1]),
+                "row {i} unsorted"
+            );
+            for k in s..e {
+                let c = col[k] as usize;
+                if c == i {
+                    diag_pos[i] = k as u32;
+                }
+                bandwidth = bandwidth.max(c.abs_diff(i));
+            }
+            assert!(diag_pos[i] != u32::MAX, "row {i} has no diagonal entry");
+        }
+        Csr {
+            n,
+            row_ptr,
+            col,
+            val,
+            diag_pos,
+            bandwidth,
+        }
+    }
+
+    #[inline(always)]
+    fn range(&self, i: usize) -> (usize, usize) {
+        (self.row_ptr[i] as usize, self.row_ptr[i + 1] as usize)
+    }
+
     #[inline(always)]
     fn row_dot(&self, i: usize, x: &[f64]) -> f64 {
-        let (s, e) = (self.row_ptr[i], self.row_ptr[i + 1]);
+        let (s, e) = self.range(i);
         let mut acc = 0.0;
         for (v, &c) in self.val[s..e].iter().zip(&self.col[s..e]) {
             acc += v * x[c as usize];
         }
         acc
+    }
+
+    /// The reciprocal of each diagonal entry.
+    pub fn inv_diag(&self, out: &mut Vec<f64>) {
+        out.clear();
+        out.extend(self.diag_pos.iter().map(|&k| 1.0 / self.val[k as usize]));
     }
 
     /// y = A x
@@ -58,85 +114,150 @@ impl Csr {
         }
     }
 
-    /// One forward (or backward) Gauss–Seidel sweep on A x = b. On several threads the
+    /// y = A x, returns x·y.
+    pub fn mul_dot(&self, x: &[f64], y: &mut [f64]) -> f64 {
+        if parallel(self.n) {
+            use rayon::prelude::*;
+            y[..self.n]
+                .par_chunks_mut(CHUNK)
+                .enumerate()
+                .map(|(k, yc)| {
+                    let mut s = 0.0;
+                    for (j, yi) in yc.iter_mut().enumerate() {
+                        let i = k * CHUNK + j;
+                        *yi = self.row_dot(i, x);
+                        s += x[i] * *yi;
+                    }
+                    s
+                })
+                .sum()
+        } else {
+            let mut s = 0.0;
+            for i in 0..self.n {
+                y[i] = self.row_dot(i, x);
+                s += x[i] * y[i];
+            }
+            s
+        }
+    }
+
+    /// One Gauss–Seidel sweep on A x = b (`inv`: [`Csr::inv_diag`]). On several threads the
     /// rows are split into one contiguous block per thread, each swept by Gauss–Seidel with
     /// the other blocks' values from before the sweep (hybrid Gauss–Seidel / block Jacobi):
     /// the forward and backward sweeps stay each other's transpose, so a V-cycle with them
-    /// remains a symmetric preconditioner.
-    pub fn gs_sweep(&self, x: &mut [f64], b: &[f64], backward: bool) {
+    /// remains a symmetric preconditioner. `halo` is scratch space for those values.
+    pub fn gs_sweep(
+        &self,
+        inv: &[f64],
+        x: &mut [f64],
+        b: &[f64],
+        sweep: Sweep,
+        halo: &mut Vec<f64>,
+    ) {
         let n = self.n;
         if !parallel(n) {
-            self.gs_block(x, None, b, 0, n, backward);
+            self.gs_block(inv, x, halo, b, 0, n, sweep);
             return;
         }
         use rayon::prelude::*;
         let nt = rayon::current_num_threads();
         let len = n.div_ceil(nt);
-        let old = x[..n].to_vec();
+        if sweep != Sweep::ForwardFromZero {
+            // the values the blocks read from each other: the rows within the bandwidth of
+            // each block boundary
+            halo.resize(n, 0.0);
+            let bw = self.bandwidth;
+            let mut s = len;
+            while s < n {
+                let r = s.saturating_sub(bw)..(s + bw).min(n);
+                halo[r.clone()].copy_from_slice(&x[r]);
+                s += len;
+            }
+        }
+        let old = &halo[..];
         x[..n].par_chunks_mut(len).enumerate().for_each(|(k, xc)| {
             let start = k * len;
-            self.gs_block(xc, Some(&old), b, start, start + xc.len(), backward);
+            self.gs_block(inv, xc, old, b, start, start + xc.len(), sweep);
         });
     }
 
     /// Gauss–Seidel over rows `start..end`; `xb` holds x of those rows (index from
-    /// `start`), `old` (if any) the values of all other rows.
+    /// `start`), `old` the values of all other rows (unused when the block is all rows).
+    #[allow(clippy::too_many_arguments)]
     fn gs_block(
         &self,
+        inv: &[f64],
         xb: &mut [f64],
-        old: Option<&[f64]>,
+        old: &[f64],
         b: &[f64],
         start: usize,
         end: usize,
-        backward: bool,
+        sweep: Sweep,
     ) {
-        match old {
-            None => {
-                // serial sweep: xb is all of x
-                debug_assert!(start == 0 && end == self.n);
-                if backward {
-                    for i in (start..end).rev() {
-                        {
-                            // the reciprocal is off the loop-carried dependency chain
-                            let inv = 1.0 / self.val[self.diag_pos[i]];
-                            xb[i] += (b[i] - self.row_dot(i, xb)) * inv;
-                        }
+        if start == 0 && end == self.n {
+            // serial sweep: xb is all of x
+            match sweep {
+                Sweep::Forward => {
+                    for i in 0..end {
+                        xb[i] += (b[i] - self.row_dot(i, xb)) * inv[i];
                     }
-                } else {
-                    for i in start..end {
-                        {
-                            // the reciprocal is off the loop-carried dependency chain
-                            let inv = 1.0 / self.val[self.diag_pos[i]];
-                            xb[i] += (b[i] - self.row_dot(i, xb)) * inv;
+                }
+                Sweep::ForwardFromZero => {
+                    for i in 0..end {
+                        let (s, d) = (self.row_ptr[i] as usize, self.diag_pos[i] as usize);
+                        let mut acc = 0.0;
+                        for (v, &c) in self.val[s..d].iter().zip(&self.col[s..d]) {
+                            acc += v * xb[c as usize];
                         }
+                        xb[i] = (b[i] - acc) * inv[i];
+                    }
+                }
+                Sweep::Backward => {
+                    for i in (0..end).rev() {
+                        xb[i] += (b[i] - self.row_dot(i, xb)) * inv[i];
                     }
                 }
             }
-            Some(o) => {
-                let row = |i: usize, xb: &mut [f64]| {
-                    let (s, e) = (self.row_ptr[i], self.row_ptr[i + 1]);
-                    let mut acc = b[i];
-                    for (v, &c) in self.val[s..e].iter().zip(&self.col[s..e]) {
-                        let c = c as usize;
-                        let xc = if (start..end).contains(&c) {
-                            xb[c - start]
-                        } else {
-                            o[c]
-                        };
-                        acc -= v * xc;
-                    }
-                    // acc = b − A x with the current x_i included: x_i += acc / a_ii
-                    let inv = 1.0 / self.val[self.diag_pos[i]];
-                    xb[i - start] += acc * inv;
-                };
-                if backward {
-                    for i in (start..end).rev() {
-                        row(i, xb);
-                    }
+            return;
+        }
+        let row = |i: usize, xb: &mut [f64]| {
+            let (s, e) = self.range(i);
+            let mut acc = b[i];
+            for (v, &c) in self.val[s..e].iter().zip(&self.col[s..e]) {
+                let c = c as usize;
+                let xc = if (start..end).contains(&c) {
+                    xb[c - start]
                 } else {
-                    for i in start..end {
-                        row(i, xb);
+                    old[c]
+                };
+                acc -= v * xc;
+            }
+            // acc = b − A x with the current x_i included: x_i += acc / a_ii
+            xb[i - start] += acc * inv[i];
+        };
+        match sweep {
+            Sweep::Forward => {
+                for i in start..end {
+                    row(i, xb);
+                }
+            }
+            Sweep::ForwardFromZero => {
+                for i in start..end {
+                    // only the rows of this block above i are non-zero
+                    let (s, d) = (self.row_ptr[i] as usize, self.diag_pos[i] as usize);
+                    let mut acc = b[i];
+                    for (v, &c) in self.val[s..d].iter().zip(&self.col[s..d]) {
+                        let c = c as usize;
+                        if c >= start {
+                            acc -= v * xb[c - start];
+                        }
                     }
+                    xb[i - start] = acc * inv[i];
+                }
+            }
+            Sweep::Backward => {
+                for i in (start..end).rev() {
+                    row(i, xb);
                 }
             }
         }
@@ -194,9 +315,8 @@ impl MeshPattern {
             nbrs[o].push((nb, f, true));
             nbrs[nb].push((o, f, false));
         }
-        let mut row_ptr = vec![0; n + 1];
+        let mut row_ptr = vec![0u32; n + 1];
         let mut col = Vec::with_capacity(n + 2 * ni);
-        let mut diag_pos = vec![0; n];
         let mut upper_pos = vec![0; ni];
         let mut lower_pos = vec![0; ni];
         for i in 0..n {
@@ -206,25 +326,19 @@ impl MeshPattern {
             for (c, f, up) in list {
                 let k = col.len();
                 col.push(c as u32);
-                if c == i {
-                    diag_pos[i] = k;
-                } else if up {
-                    upper_pos[f] = k;
-                } else {
-                    lower_pos[f] = k;
+                if c != i {
+                    if up {
+                        upper_pos[f] = k;
+                    } else {
+                        lower_pos[f] = k;
+                    }
                 }
             }
-            row_ptr[i + 1] = col.len();
+            row_ptr[i + 1] = col.len() as u32;
         }
         let nnz = col.len();
         MeshPattern {
-            csr: Csr {
-                n,
-                row_ptr,
-                col,
-                val: vec![0.0; nnz],
-                diag_pos,
-            },
+            csr: Csr::from_rows(n, row_ptr, col, vec![0.0; nnz]),
             upper_pos,
             lower_pos,
         }
@@ -235,7 +349,7 @@ impl MeshPattern {
     pub fn fill(&mut self, diag: &[f64], upper: &[f64], lower: &[f64]) {
         let csr = &mut self.csr;
         for (i, &d) in diag.iter().enumerate() {
-            csr.val[csr.diag_pos[i]] = d;
+            csr.val[csr.diag_pos[i] as usize] = d;
         }
         for f in 0..upper.len() {
             csr.val[self.upper_pos[f]] = upper[f];
@@ -267,8 +381,18 @@ pub fn gauss_seidel(
     let target = (rel * r0).max(abs);
     let mut res = r0;
     let mut it = 0;
+    let mut inv = Vec::new();
+    let mut halo = Vec::new();
+    if res > target && max_iter > 0 {
+        a.inv_diag(&mut inv);
+    }
     while res > target && it < max_iter {
-        a.gs_sweep(x, b, it % 2 == 1);
+        let sweep = if it % 2 == 1 {
+            Sweep::Backward
+        } else {
+            Sweep::Forward
+        };
+        a.gs_sweep(&inv, x, b, sweep, &mut halo);
         it += 1;
         if it % 2 == 0 || it == max_iter {
             res = a.residual(x, b, &mut r);
@@ -285,21 +409,48 @@ pub fn gauss_seidel(
     }
 }
 
-struct Level {
-    a: Csr,
+/// Transfer from one level to the next coarser one.
+struct Transfer {
     /// Coarse aggregate of each fine row.
-    agg: Vec<usize>,
-    /// Coarse entry receiving each fine entry of `a`.
-    map: Vec<usize>,
+    agg: Vec<u32>,
+    /// Coarse entry receiving each fine entry.
+    map: Vec<u32>,
+    /// Reciprocal diagonal of the fine level (smoother).
+    inv: Vec<f64>,
+}
+
+/// Work vectors of the V-cycle on one level.
+#[derive(Default)]
+struct VWork {
+    res: Vec<f64>,
+    bc: Vec<f64>,
+    xc: Vec<f64>,
+    halo: Vec<f64>,
+}
+
+/// Work vectors of the K-cycle on one level.
+#[derive(Default)]
+struct KWork {
+    x1: Vec<f64>,
+    v1: Vec<f64>,
+    r2: Vec<f64>,
+    x2: Vec<f64>,
+    v2: Vec<f64>,
 }
 
 /// Aggregation AMG hierarchy; the aggregates are fixed at construction, the values can be
-/// refreshed with [`Amg::update`] when only the coefficients change.
+/// refreshed with [`Amg::update`] when only the coefficients change. The finest level is
+/// the caller's matrix (passed to each solve, not copied).
 pub struct Amg {
-    levels: Vec<Level>,
-    coarse: Csr,
+    n: usize,
+    /// Transfer from level l to l + 1.
+    transfers: Vec<Transfer>,
+    /// Operators of levels 1..; the last is the coarsest (a copy of the fine matrix when
+    /// there are no transfers).
+    ops: Vec<Csr>,
     coarse_lu: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
-    work: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)>,
+    vwork: Vec<VWork>,
+    kwork: Vec<KWork>,
 }
 
 /// Pairwise matching by the strongest negative connection.
@@ -313,8 +464,9 @@ fn pairwise(a: &Csr) -> (Vec<usize>, usize) {
         }
         let mut best = usize::MAX;
         let mut best_v = 0.0;
-        let dii = a.val[a.diag_pos[i]].abs();
-        for k in a.row_ptr[i]..a.row_ptr[i + 1] {
+        let dii = a.val[a.diag_pos[i] as usize].abs();
+        let (s, e) = a.range(i);
+        for k in s..e {
             let j = a.col[k] as usize;
             if j != i && agg[j] == usize::MAX {
                 let v = -a.val[k];
@@ -334,56 +486,43 @@ fn pairwise(a: &Csr) -> (Vec<usize>, usize) {
 }
 
 /// Coarse pattern and fine→coarse entry map for aggregates `agg`.
-fn galerkin_pattern(a: &Csr, agg: &[usize], nc: usize) -> (Csr, Vec<usize>) {
+fn galerkin_pattern(a: &Csr, agg: &[usize], nc: usize) -> (Csr, Vec<u32>) {
     let mut rows: Vec<Vec<usize>> = vec![Vec::new(); nc];
     for i in 0..a.n {
         let ci = agg[i];
-        for k in a.row_ptr[i]..a.row_ptr[i + 1] {
+        let (s, e) = a.range(i);
+        for k in s..e {
             rows[ci].push(agg[a.col[k] as usize]);
         }
     }
-    let mut row_ptr = vec![0; nc + 1];
+    let mut row_ptr = vec![0u32; nc + 1];
     let mut col = Vec::new();
-    let mut diag_pos = vec![0; nc];
     for (ci, r) in rows.iter_mut().enumerate() {
         r.push(ci);
         r.sort_unstable();
         r.dedup();
-        for &c in r.iter() {
-            if c == ci {
-                diag_pos[ci] = col.len();
-            }
-            col.push(c as u32);
-        }
-        row_ptr[ci + 1] = col.len();
+        col.extend(r.iter().map(|&c| c as u32));
+        row_ptr[ci + 1] = col.len() as u32;
     }
     let mut map = vec![0; a.val.len()];
     for i in 0..a.n {
         let ci = agg[i];
-        let (s, e) = (row_ptr[ci], row_ptr[ci + 1]);
-        for k in a.row_ptr[i]..a.row_ptr[i + 1] {
+        let (s, e) = (row_ptr[ci] as usize, row_ptr[ci + 1] as usize);
+        let (fs, fe) = a.range(i);
+        for k in fs..fe {
             let cj = agg[a.col[k] as usize] as u32;
             let pos = col[s..e].binary_search(&cj).unwrap_or(0);
-            map[k] = s + pos;
+            map[k] = (s + pos) as u32;
         }
     }
     let nnz = col.len();
-    (
-        Csr {
-            n: nc,
-            row_ptr,
-            col,
-            val: vec![0.0; nnz],
-            diag_pos,
-        },
-        map,
-    )
+    (Csr::from_rows(nc, row_ptr, col, vec![0.0; nnz]), map)
 }
 
-fn restrict_values(fine: &Csr, map: &[usize], coarse: &mut Csr) {
+fn restrict_values(fine: &Csr, map: &[u32], coarse: &mut Csr) {
     coarse.val.iter_mut().for_each(|v| *v = 0.0);
-    for (k, &m) in map.iter().enumerate() {
-        coarse.val[m] += fine.val[k];
+    for (&v, &m) in fine.val.iter().zip(map) {
+        coarse.val[m as usize] += v;
     }
 }
 
@@ -391,31 +530,43 @@ const COARSEST: usize = 200;
 
 impl Amg {
     pub fn new(a: &Csr) -> Amg {
-        let mut levels = Vec::new();
-        let mut cur = a.clone();
-        while cur.n > COARSEST && levels.len() < 30 {
-            let (agg1, nc1) = pairwise(&cur);
-            let (mut c1, m1) = galerkin_pattern(&cur, &agg1, nc1);
-            restrict_values(&cur, &m1, &mut c1);
+        let mut transfers = Vec::new();
+        let mut ops: Vec<Csr> = Vec::new();
+        while transfers.len() < 30 {
+            let cur = ops.last().unwrap_or(a);
+            if cur.n <= COARSEST {
+                break;
+            }
+            let (agg1, nc1) = pairwise(cur);
+            let (mut c1, m1) = galerkin_pattern(cur, &agg1, nc1);
+            restrict_values(cur, &m1, &mut c1);
             let (agg2, nc2) = pairwise(&c1);
             let agg: Vec<usize> = agg1.iter().map(|&g| agg2[g]).collect();
             if nc2 as f64 > 0.9 * cur.n as f64 {
                 break;
             }
-            let (mut coarse, map) = galerkin_pattern(&cur, &agg, nc2);
-            restrict_values(&cur, &map, &mut coarse);
-            levels.push(Level { a: cur, agg, map });
-            cur = coarse;
+            let (mut coarse, map) = galerkin_pattern(cur, &agg, nc2);
+            restrict_values(cur, &map, &mut coarse);
+            let mut inv = Vec::new();
+            cur.inv_diag(&mut inv);
+            transfers.push(Transfer {
+                agg: agg.iter().map(|&g| g as u32).collect(),
+                map,
+                inv,
+            });
+            ops.push(coarse);
         }
-        let work = levels
-            .iter()
-            .map(|l| (vec![0.0; l.a.n], vec![0.0; l.a.n], vec![0.0; l.a.n]))
-            .collect();
+        if ops.is_empty() {
+            ops.push(a.clone());
+        }
+        let nl = transfers.len();
         let mut amg = Amg {
-            levels,
-            coarse: cur,
+            n: a.n,
+            transfers,
+            ops,
             coarse_lu: None,
-            work,
+            vwork: (0..nl).map(|_| VWork::default()).collect(),
+            kwork: (0..=nl).map(|_| KWork::default()).collect(),
         };
         amg.factor_coarse();
         amg
@@ -423,33 +574,31 @@ impl Amg {
 
     /// Number of levels including the coarsest.
     pub fn n_levels(&self) -> usize {
-        self.levels.len() + 1
+        self.transfers.len() + 1
     }
 
     /// Refreshes all coarse values from a fine matrix of the same pattern.
     pub fn update(&mut self, a: &Csr) {
-        if let Some(l0) = self.levels.first_mut() {
-            l0.a.val.copy_from_slice(&a.val);
-        } else {
-            self.coarse.val.copy_from_slice(&a.val);
+        assert_eq!(a.n, self.n, "AMG hierarchy of another matrix");
+        if self.transfers.is_empty() {
+            self.ops[0].val.copy_from_slice(&a.val);
         }
-        for k in 0..self.levels.len() {
-            let (head, tail) = self.levels.split_at_mut(k + 1);
-            let fine = &head[k];
-            let target = match tail.first_mut() {
-                Some(l) => &mut l.a,
-                None => &mut self.coarse,
-            };
-            restrict_values(&fine.a, &fine.map, target);
+        for k in 0..self.transfers.len() {
+            let (head, tail) = self.ops.split_at_mut(k);
+            let fine = head.last().unwrap_or(a);
+            let t = &mut self.transfers[k];
+            fine.inv_diag(&mut t.inv);
+            restrict_values(fine, &t.map, &mut tail[0]);
         }
         self.factor_coarse();
     }
 
     fn factor_coarse(&mut self) {
-        let c = &self.coarse;
+        let c = self.ops.last().expect("a coarsest level");
         let mut m = nalgebra::DMatrix::<f64>::zeros(c.n, c.n);
         for i in 0..c.n {
-            for k in c.row_ptr[i]..c.row_ptr[i + 1] {
+            let (s, e) = c.range(i);
+            for k in s..e {
                 m[(i, c.col[k] as usize)] = c.val[k];
             }
         }
@@ -462,112 +611,142 @@ impl Amg {
             Some(sol) => x.copy_from_slice(sol.as_slice()),
             None => {
                 // singular coarse operator: a few smoothing sweeps instead
+                let c = self.ops.last().expect("a coarsest level");
+                let mut inv = Vec::new();
+                c.inv_diag(&mut inv);
+                let mut halo = Vec::new();
                 x.iter_mut().for_each(|v| *v = 0.0);
                 for s in 0..20 {
-                    self.coarse.gs_sweep(x, b, s % 2 == 1);
+                    let sweep = if s % 2 == 1 {
+                        Sweep::Backward
+                    } else {
+                        Sweep::Forward
+                    };
+                    c.gs_sweep(&inv, x, b, sweep, &mut halo);
                 }
             }
         }
     }
 
-    /// z = M⁻¹ r: one V-cycle from a zero initial guess.
-    pub fn apply(&mut self, r: &[f64], z: &mut [f64]) {
-        self.vcycle(0, r, z);
+    /// The operator of level `lev` (0: the fine matrix `a`).
+    fn op<'a>(&'a self, a: &'a Csr, lev: usize) -> &'a Csr {
+        if lev == 0 { a } else { &self.ops[lev - 1] }
     }
 
-    fn vcycle(&mut self, lev: usize, b: &[f64], x: &mut [f64]) {
-        if lev == self.levels.len() {
+    /// z = M⁻¹ r for the fine matrix `a` the hierarchy was built or updated from: one cycle
+    /// from a zero initial guess.
+    pub fn apply(&mut self, a: &Csr, r: &[f64], z: &mut [f64]) {
+        let mut vw = std::mem::take(&mut self.vwork);
+        let mut kw = std::mem::take(&mut self.kwork);
+        self.vcycle(a, 0, r, z, &mut vw, &mut kw[1..]);
+        self.vwork = vw;
+        self.kwork = kw;
+    }
+
+    /// One cycle on level `lev`; `vw` holds the V-cycle work of levels lev.., `kw` the
+    /// K-cycle work of levels lev + 1...
+    fn vcycle(
+        &self,
+        a: &Csr,
+        lev: usize,
+        b: &[f64],
+        x: &mut [f64],
+        vw: &mut [VWork],
+        kw: &mut [KWork],
+    ) {
+        if lev == self.transfers.len() {
             self.coarse_solve(b, x);
             return;
         }
-        let (mut res, mut bc, mut xc) = std::mem::take(&mut self.work[lev]);
-        let nc = if lev + 1 < self.levels.len() {
-            self.levels[lev + 1].a.n
+        let (w, vrest) = vw.split_first_mut().expect("work of each level");
+        let m = self.op(a, lev);
+        let t = &self.transfers[lev];
+        let nc = self.ops[lev].n;
+        w.bc.resize(nc, 0.0);
+        w.xc.resize(nc, 0.0);
+        m.gs_sweep(&t.inv, x, b, Sweep::ForwardFromZero, &mut w.halo);
+        w.bc.iter_mut().for_each(|v| *v = 0.0);
+        if parallel(m.n) {
+            w.res.resize(m.n, 0.0);
+            m.residual(x, b, &mut w.res);
+            for (&r, &g) in w.res.iter().zip(&t.agg) {
+                w.bc[g as usize] += r;
+            }
         } else {
-            self.coarse.n
-        };
-        bc.resize(nc, 0.0);
-        xc.resize(nc, 0.0);
-        {
-            let l = &self.levels[lev];
-            x.iter_mut().for_each(|v| *v = 0.0);
-            l.a.gs_sweep(x, b, false);
-            bc.iter_mut().for_each(|v| *v = 0.0);
-            if parallel(l.a.n) {
-                l.a.residual(x, b, &mut res);
-                for (i, &g) in l.agg.iter().enumerate() {
-                    bc[g] += res[i];
-                }
-            } else {
-                // residual and restriction in one pass
-                for (i, &g) in l.agg.iter().enumerate() {
-                    bc[g] += b[i] - l.a.row_dot(i, x);
-                }
+            // residual and restriction in one pass
+            for (i, &g) in t.agg.iter().enumerate() {
+                w.bc[g as usize] += b[i] - m.row_dot(i, x);
             }
         }
-        if lev + 1 < self.levels.len() {
+        if lev + 1 < self.transfers.len() {
             // K-cycle (Notay): two coarse cycles combined by two steps of flexible CG on
             // the coarse level; unsmoothed aggregation needs it to keep the iteration count
             // independent of the number of levels
-            self.kcycle(lev + 1, &bc, &mut xc);
+            self.kcycle(a, lev + 1, &w.bc, &mut w.xc, vrest, kw);
         } else {
-            self.vcycle(lev + 1, &bc, &mut xc);
+            self.vcycle(a, lev + 1, &w.bc, &mut w.xc, vrest, kw);
         }
-        {
-            let l = &self.levels[lev];
-            for (i, &g) in l.agg.iter().enumerate() {
-                x[i] += xc[g];
-            }
-            l.a.gs_sweep(x, b, true);
+        for (xi, &g) in x.iter_mut().zip(&t.agg) {
+            *xi += w.xc[g as usize];
         }
-        self.work[lev] = (res, bc, xc);
+        m.gs_sweep(&t.inv, x, b, Sweep::Backward, &mut w.halo);
     }
-}
 
-impl Amg {
     /// Approximate solution of `A_lev x = b` by two cycles on level `lev`, accelerated by
-    /// two steps of flexible conjugate gradients (Notay's K-cycle).
-    fn kcycle(&mut self, lev: usize, b: &[f64], x: &mut [f64]) {
+    /// two steps of flexible conjugate gradients (Notay's K-cycle). `vw` holds the V-cycle
+    /// work of levels lev.., `kw` the K-cycle work of levels lev...
+    fn kcycle(
+        &self,
+        a: &Csr,
+        lev: usize,
+        b: &[f64],
+        x: &mut [f64],
+        vw: &mut [VWork],
+        kw: &mut [KWork],
+    ) {
         let n = b.len();
-        let mut x1 = vec![0.0; n];
-        self.vcycle(lev, b, &mut x1);
-        let mut v1 = vec![0.0; n];
-        self.levels[lev].a.mul(&x1, &mut v1);
-        let rho1 = dot(&x1, &v1);
-        let alpha1 = dot(&x1, b);
+        let (k, krest) = kw.split_first_mut().expect("work of each level");
+        let m = self.op(a, lev);
+        for v in [&mut k.x1, &mut k.v1, &mut k.r2, &mut k.x2, &mut k.v2] {
+            v.resize(n, 0.0);
+        }
+        self.vcycle(a, lev, b, &mut k.x1, vw, krest);
+        let rho1 = m.mul_dot(&k.x1, &mut k.v1);
+        let alpha1 = dot(&k.x1, b);
         if rho1 <= 0.0 || !rho1.is_finite() {
-            x.copy_from_slice(&x1);
+            x.copy_from_slice(&k.x1);
             return;
         }
         let t = alpha1 / rho1;
-        let r2: Vec<f64> = b.iter().zip(&v1).map(|(b, v)| b - t * v).collect();
-        let res2 = dot(&r2, &r2).sqrt();
+        let mut res2 = 0.0;
+        for ((r2, b), v) in k.r2.iter_mut().zip(b).zip(&k.v1) {
+            *r2 = b - t * v;
+            res2 += *r2 * *r2;
+        }
+        let res2 = res2.sqrt();
         let res1 = dot(b, b).sqrt();
         // the first cycle already reduced the residual enough (Notay's t = 0.25)
         if res2 <= 0.25 * res1 {
-            for i in 0..n {
-                x[i] = t * x1[i];
+            for (x, x1) in x.iter_mut().zip(&k.x1) {
+                *x = t * x1;
             }
             return;
         }
-        let mut x2 = vec![0.0; n];
-        self.vcycle(lev, &r2, &mut x2);
-        let mut v2 = vec![0.0; n];
-        self.levels[lev].a.mul(&x2, &mut v2);
-        let gamma = dot(&x2, &v1);
-        let beta = dot(&x2, &v2);
-        let alpha2 = dot(&x2, &r2);
+        self.vcycle(a, lev, &k.r2, &mut k.x2, vw, krest);
+        let beta = m.mul_dot(&k.x2, &mut k.v2);
+        let gamma = dot(&k.x2, &k.v1);
+        let alpha2 = dot(&k.x2, &k.r2);
         let rho2 = beta - gamma * gamma / rho1;
         if rho2 <= 0.0 || !rho2.is_finite() {
-            for i in 0..n {
-                x[i] = t * x1[i];
+            for (x, x1) in x.iter_mut().zip(&k.x1) {
+                *x = t * x1;
             }
             return;
         }
         let c1 = t - gamma * alpha2 / (rho1 * rho2);
         let c2 = alpha2 / rho2;
-        for i in 0..n {
-            x[i] = c1 * x1[i] + c2 * x2[i];
+        for ((x, x1), x2) in x.iter_mut().zip(&k.x1).zip(&k.x2) {
+            *x = c1 * x1 + c2 * x2;
         }
     }
 }
@@ -582,6 +761,28 @@ fn pdot(a: &[f64], b: &[f64]) -> f64 {
         .zip(b.par_chunks(CHUNK))
         .map(|(a, b)| dot(a, b))
         .sum()
+}
+
+/// (r·z, q·z) in one pass.
+fn dot2(r: &[f64], q: &[f64], z: &[f64], par: bool) -> (f64, f64) {
+    let kernel = |r: &[f64], q: &[f64], z: &[f64]| {
+        let (mut a, mut b) = (0.0, 0.0);
+        for i in 0..z.len() {
+            a += r[i] * z[i];
+            b += q[i] * z[i];
+        }
+        (a, b)
+    };
+    if par {
+        use rayon::prelude::*;
+        r.par_chunks(CHUNK)
+            .zip(q.par_chunks(CHUNK))
+            .zip(z.par_chunks(CHUNK))
+            .map(|((r, q), z)| kernel(r, q, z))
+            .reduce(|| (0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
+    } else {
+        kernel(r, q, z)
+    }
 }
 
 /// Flexible conjugate gradient preconditioned by one AMG K-cycle, until
@@ -604,22 +805,21 @@ pub fn pcg_amg(
     let mut p = vec![0.0; n];
     let mut q = vec![0.0; n];
     let mut rz_old = 0.0;
-    let mut r_prev = vec![0.0; n];
+    let mut alpha = 0.0;
     let mut it = 0;
     let par = parallel(n);
     while res > target && it < max_iter {
-        amg.apply(&r, &mut z);
-        let rz = if par { pdot(&r, &z) } else { dot(&r, &z) };
+        amg.apply(a, &r, &mut z);
+        let rz;
         if it == 0 {
+            rz = if par { pdot(&r, &z) } else { dot(&r, &z) };
             p.copy_from_slice(&z);
         } else {
-            // flexible (Polak–Ribière) β: the K-cycle preconditioner varies slightly
-            let zr_prev = if par {
-                pdot(&r_prev, &z)
-            } else {
-                dot(&r_prev, &z)
-            };
-            let beta = (rz - zr_prev) / rz_old;
+            // flexible (Polak–Ribière) β = (r − r_prev)·z / (r_prev·z_prev), with
+            // r − r_prev = −α q (q = A p of the last step)
+            let (rz_new, qz) = dot2(&r, &q, &z, par);
+            rz = rz_new;
+            let beta = -alpha * qz / rz_old;
             if par {
                 use rayon::prelude::*;
                 p.par_iter_mut()
@@ -633,13 +833,11 @@ pub fn pcg_amg(
             }
         }
         rz_old = rz;
-        a.mul(&p, &mut q);
-        let pq = if par { pdot(&p, &q) } else { dot(&p, &q) };
+        let pq = a.mul_dot(&p, &mut q);
         if pq.abs() < 1e-300 {
             break;
         }
-        let alpha = rz / pq;
-        r_prev.copy_from_slice(&r);
+        alpha = rz / pq;
         let s2 = if par {
             use rayon::prelude::*;
             x[..n]
@@ -728,7 +926,7 @@ mod tests {
     fn gauss_seidel_solves_diagonally_dominant() {
         let (mut pat, b) = poisson(16);
         for i in 0..pat.csr.n {
-            let k = pat.csr.diag_pos[i];
+            let k = pat.csr.diag_pos[i] as usize;
             pat.csr.val[k] *= 2.0;
         }
         let mut x = vec![0.0; b.len()];
