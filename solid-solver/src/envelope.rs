@@ -487,9 +487,9 @@ fn factor_strip<M: MulAdd>(strip: &mut [f64], ld: usize, rows: usize, cols: usiz
     while c < cols {
         let w = (cols - c).min(4);
         if c > 0 {
-            // Columns c..c+w −= L[:, 0..c] L[c..c+w, 0..c]ᵀ from the tile row holding the
-            // diagonal down.
-            let r0 = c & !7;
+            // Columns c..c+w −= L[:, 0..c] L[c..c+w, 0..c]ᵀ from row c down (the tiles
+            // end at most 7 rows below the strip, in its zero padding).
+            let r0 = c;
             let (src, dst) = strip.split_at_mut(c * ld);
             update_cols::<M>(w, src, ld, r0, c, c, dst, ld, r0, rows - r0);
         }
@@ -541,8 +541,9 @@ fn push_update<M: MulAdd>(
     let mut c = 0;
     while c < ncols {
         let w = (ncols - c).min(4);
-        // Row tiles from the one holding the diagonal (c) down.
-        let r0 = c & !7;
+        // Row tiles from the diagonal (c) down, ending at most 7 rows below the source's
+        // rows (zero padding: adds nothing).
+        let r0 = c;
         update_cols::<M>(
             w,
             src,
