@@ -195,69 +195,87 @@ impl Csr {
         sweep: Sweep,
     ) {
         if start == 0 && end == self.n {
-            // serial sweep: xb is all of x
-            match sweep {
-                Sweep::Forward => {
-                    for i in 0..end {
-                        xb[i] += (b[i] - self.row_dot(i, xb)) * inv[i];
-                    }
-                }
-                Sweep::ForwardFromZero => {
-                    for i in 0..end {
-                        let (s, d) = (self.row_ptr[i] as usize, self.diag_pos[i] as usize);
-                        let mut acc = 0.0;
-                        for (v, &c) in self.val[s..d].iter().zip(&self.col[s..d]) {
-                            acc += v * xb[c as usize];
-                        }
-                        xb[i] = (b[i] - acc) * inv[i];
-                    }
-                }
-                Sweep::Backward => {
-                    for i in (0..end).rev() {
-                        xb[i] += (b[i] - self.row_dot(i, xb)) * inv[i];
-                    }
-                }
-            }
-            return;
+            self.gs_kernel::<true>(inv, xb, old, b, start, end, sweep);
+        } else {
+            self.gs_kernel::<false>(inv, xb, old, b, start, end, sweep);
         }
-        let row = |i: usize, xb: &mut [f64]| {
-            let (s, e) = self.range(i);
-            let mut acc = b[i];
-            for (v, &c) in self.val[s..e].iter().zip(&self.col[s..e]) {
-                let c = c as usize;
-                let xc = if (start..end).contains(&c) {
-                    xb[c - start]
-                } else {
-                    old[c]
-                };
-                acc -= v * xc;
+    }
+
+    /// The sweep of [`Csr::gs_block`]. The term of the row swept just before (i − 1
+    /// forward, i + 1 backward) is taken out of the row sum and applied last,
+    /// `x_i = (x_i + (b_i − Σ' a_ij x_j)/a_ii) − (a_i,i∓1/a_ii) x_i∓1`: the loop-carried
+    /// dependency is then one multiply-subtract instead of the whole row sum.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn gs_kernel<const SERIAL: bool>(
+        &self,
+        inv: &[f64],
+        xb: &mut [f64],
+        old: &[f64],
+        b: &[f64],
+        start: usize,
+        end: usize,
+        sweep: Sweep,
+    ) {
+        let (val, col) = (&self.val[..], &self.col[..]);
+        let x_at = |c: usize, xb: &[f64]| -> f64 {
+            if SERIAL || (start..end).contains(&c) {
+                xb[c - start]
+            } else {
+                old[c]
             }
-            // acc = b − A x with the current x_i included: x_i += acc / a_ii
-            xb[i - start] += acc * inv[i];
         };
         match sweep {
-            Sweep::Forward => {
+            Sweep::Forward | Sweep::ForwardFromZero => {
+                let zero = sweep == Sweep::ForwardFromZero;
+                let mut prev = 0.0;
                 for i in start..end {
-                    row(i, xb);
-                }
-            }
-            Sweep::ForwardFromZero => {
-                for i in start..end {
-                    // only the rows of this block above i are non-zero
-                    let (s, d) = (self.row_ptr[i] as usize, self.diag_pos[i] as usize);
-                    let mut acc = b[i];
-                    for (v, &c) in self.val[s..d].iter().zip(&self.col[s..d]) {
-                        let c = c as usize;
-                        if c >= start {
-                            acc -= v * xb[c - start];
+                    let (s, e) = self.range(i);
+                    let d = self.diag_pos[i] as usize;
+                    let chained = i > start && d > s && col[d - 1] as usize + 1 == i;
+                    let lower_end = if chained { d - 1 } else { d };
+                    let mut acc = 0.0;
+                    if zero {
+                        // from x = 0: only the rows of this block swept before are non-zero
+                        for k in s..lower_end {
+                            let c = col[k] as usize;
+                            if SERIAL || c >= start {
+                                acc += val[k] * xb[c - start];
+                            }
+                        }
+                    } else {
+                        for k in (s..lower_end).chain(d..e) {
+                            acc += val[k] * x_at(col[k] as usize, xb);
                         }
                     }
-                    xb[i - start] = acc * inv[i];
+                    let w = inv[i];
+                    let base = if zero { 0.0 } else { xb[i - start] };
+                    let mut xi = base + (b[i] - acc) * w;
+                    if chained {
+                        xi -= val[d - 1] * w * prev;
+                    }
+                    xb[i - start] = xi;
+                    prev = xi;
                 }
             }
             Sweep::Backward => {
+                let mut prev = 0.0;
                 for i in (start..end).rev() {
-                    row(i, xb);
+                    let (s, e) = self.range(i);
+                    let d = self.diag_pos[i] as usize;
+                    let chained = i + 1 < end && d + 1 < e && col[d + 1] as usize == i + 1;
+                    let upper_start = if chained { d + 2 } else { d + 1 };
+                    let mut acc = 0.0;
+                    for k in (s..d + 1).chain(upper_start..e) {
+                        acc += val[k] * x_at(col[k] as usize, xb);
+                    }
+                    let w = inv[i];
+                    let mut xi = xb[i - start] + (b[i] - acc) * w;
+                    if chained {
+                        xi -= val[d + 1] * w * prev;
+                    }
+                    xb[i - start] = xi;
+                    prev = xi;
                 }
             }
         }
