@@ -45,9 +45,11 @@ pub const LIVENESS_POLL: Duration = Duration::from_millis(100);
 pub const DEFAULT_TIMEOUT_S: f64 = 3600.0;
 /// Environment variable overriding [`Link::spin`] (microseconds, 0: never spin).
 pub const ENV_SPIN_US: &str = "FSI_SPIN_US";
-/// Default [`Link::spin`]: long enough to catch a solid solve of the paper's ice mesh
-/// (≈ 2 ms) and the fluid's next command after it, short against a fluid solve.
-pub const DEFAULT_SPIN: Duration = Duration::from_millis(3);
+/// Default [`Link::spin`]: a coupling iteration of the coarse cases (a fluid solve of
+/// 12–25 ms) is waited for polling; beyond it the wake-up (≈ 45 µs) is small against the
+/// solve. Polling yields the CPU at every turn: with a 2-thread fluid on 2 cores (case
+/// 19 medium) the fluid's solve time did not change (87 ms polling, 91 ms sleeping).
+pub const DEFAULT_SPIN: Duration = Duration::from_millis(25);
 
 /// Errors of the transport; their text is what a user reads when a run stops.
 #[derive(Debug, thiserror::Error)]

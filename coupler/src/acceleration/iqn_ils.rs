@@ -3,7 +3,23 @@
 
 use super::{Acceleration, AccelerationInfo, StateError, check_lengths, relax, residual};
 use serde::{Deserialize, Serialize};
-use std::collections::VecDeque;
+use std::collections::{HashMap, VecDeque};
+
+/// Filters from which the least squares are solved from the Gram matrix VᵀV (cached across
+/// iterations) instead of a QR of V: with every kept column at least `filter` × its norm
+/// out of the span of the columns before it, the squared |Rⱼⱼ| from the Gram matrix has a
+/// relative error below ε_mach / filter² ≤ 1e-6, so the filter selects the same columns.
+const GRAM_MIN_FILTER: f64 = 1e-5;
+
+/// One secant pair with an id (for the Gram cache).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Column {
+    id: u64,
+    /// Residual difference.
+    v: Vec<f64>,
+    /// Output difference.
+    w: Vec<f64>,
+}
 
 /// IQN-ILS.
 ///
@@ -28,7 +44,8 @@ use std::collections::VecDeque;
 /// QR filter: columns are orthogonalised newest first; a column whose diagonal entry of R is
 /// below `filter` × its own norm (|Rⱼⱼ| < ε ‖vⱼ‖, preCICE's "QR2" criterion) is left out of
 /// this update (it stays stored). Older, near-dependent information is thus dropped in
-/// favour of newer. At most as many columns as the interface vector has entries are used.
+/// favour of newer. For filters ≥ 1e-5 the factorisation comes from the cached Gram matrix
+/// VᵀV (O(m k) per iteration), below from Gram–Schmidt on V (O(m k²)). At most as many columns as the interface vector has entries are used.
 ///
 /// The converged coupling iteration of a window adds no column (no update is asked for it);
 /// adding its pair was tried on the multi-window model problem and cost iterations
@@ -43,9 +60,15 @@ pub struct IqnIls {
     reuse: usize,
     filter: f64,
     /// (v, w) columns of the current time window, newest first.
-    current: Vec<(Vec<f64>, Vec<f64>)>,
+    current: Vec<Column>,
     /// Columns of past time windows, newest window first.
-    past: VecDeque<Vec<(Vec<f64>, Vec<f64>)>>,
+    past: VecDeque<Vec<Column>>,
+    #[serde(default)]
+    next_id: u64,
+    /// vᵢ · vⱼ of stored columns by (smaller, larger) id; an optimisation only (not saved,
+    /// filled on demand).
+    #[serde(skip)]
+    gram: HashMap<(u64, u64), f64>,
     /// (rᵏ⁻¹, x̃ᵏ⁻¹) of the previous coupling iteration of this window.
     previous: Option<(Vec<f64>, Vec<f64>)>,
     info: AccelerationInfo,
@@ -62,6 +85,8 @@ impl IqnIls {
             filter,
             current: Vec::new(),
             past: VecDeque::new(),
+            next_id: 0,
+            gram: HashMap::new(),
             previous: None,
             info: AccelerationInfo::default(),
             len: None,
@@ -74,73 +99,39 @@ impl IqnIls {
     }
 
     /// Quasi-Newton step, or `None` when no usable column is left after filtering.
-    ///
-    /// The thin QR of V is built column by column, newest first, by Gram–Schmidt with a
-    /// re-orthogonalisation wherever the first pass cancelled more than half the norm
-    /// (CGS2, as accurate as Householder for this least-squares problem). A column is
-    /// filtered when what is left of it after the projection, |Rⱼⱼ|, is below `filter` × ‖vⱼ‖; the columns before it do not depend on it, so one
-    /// pass gives the same selection as "drop the first dependent column, refactor, repeat"
-    /// at the cost of a single factorisation.
     fn quasi_newton(&mut self, r: &[f64], x_tilde: &[f64]) -> Option<Vec<f64>> {
+        let use_gram = self.filter >= GRAM_MIN_FILTER;
+        self.step(r, x_tilde, use_gram)
+    }
+
+    /// [`IqnIls::quasi_newton`] through the Gram matrix or through Gram–Schmidt.
+    fn step(&mut self, r: &[f64], x_tilde: &[f64], use_gram: bool) -> Option<Vec<f64>> {
         let m = r.len();
-        let stored = self
-            .current
+        let IqnIls {
+            current,
+            past,
+            gram,
+            filter,
+            ..
+        } = self;
+        let columns: Vec<&Column> = current
             .iter()
-            .chain(self.past.iter().flatten())
+            .chain(past.iter().flatten())
             .take(m)
-            .count();
-        // Orthonormal columns q, the upper triangle of R by columns, the kept (v, w) pairs.
-        let mut q: Vec<Vec<f64>> = Vec::new();
-        let mut r_cols: Vec<Vec<f64>> = Vec::new();
-        let mut kept: Vec<&[f64]> = Vec::new();
-        let mut coef = Vec::new();
-        for (v, w) in self
-            .current
-            .iter()
-            .chain(self.past.iter().flatten())
-            .take(m)
-        {
-            let norm = dot(v, v).sqrt();
-            if norm == 0.0 {
-                continue;
-            }
-            let mut u = v.clone();
-            let mut rj = vec![0.0; q.len() + 1];
-            let floor = self.filter * norm;
-            for pass in 0..2 {
-                // "twice is enough" (Kahan–Parlett): a second pass only after cancellation,
-                // and not for a column already below the filter (a projection only shortens)
-                let left = dot(&u, &u);
-                if pass == 1 && (left > 0.5 * norm * norm || left < floor * floor) {
-                    break;
-                }
-                coef.clear();
-                coef.extend(q.iter().map(|qi| dot(qi, &u)));
-                for (qi, &c) in q.iter().zip(&coef) {
-                    axpy(-c, qi, &mut u);
-                }
-                for (acc, c) in rj.iter_mut().zip(&coef) {
-                    *acc += c;
-                }
-            }
-            let rjj = dot(&u, &u).sqrt();
-            if rjj.is_nan() || rjj < floor {
-                continue;
-            }
-            u.iter_mut().for_each(|e| *e /= rjj);
-            rj[q.len()] = rjj;
-            q.push(u);
-            r_cols.push(rj);
-            kept.push(w);
-        }
-        let k = q.len();
-        self.info.filtered = Some(stored - k);
+            .collect();
+        let (kept, r_cols, minus_qt_r) = if use_gram {
+            factor_gram(&columns, gram, *filter, r)
+        } else {
+            factor_gram_schmidt(&columns, *filter, r)
+        };
+        let k = kept.len();
+        self.info.filtered = Some(columns.len() - k);
         self.info.columns = Some(k);
         if k == 0 {
             return None;
         }
         // α = −R⁻¹ Qᵀ r by back substitution.
-        let mut alpha: Vec<f64> = q.iter().map(|qi| -dot(qi, r)).collect();
+        let mut alpha = minus_qt_r;
         for j in (0..k).rev() {
             alpha[j] /= r_cols[j][j];
             let aj = alpha[j];
@@ -152,11 +143,116 @@ impl IqnIls {
             return None;
         }
         let mut next = x_tilde.to_vec();
-        for (&a, w) in alpha.iter().zip(&kept) {
-            axpy(a, w, &mut next);
+        for (&a, &j) in alpha.iter().zip(&kept) {
+            axpy(a, &columns[j].w, &mut next);
         }
         Some(next)
     }
+}
+
+/// What a factorisation of the filtered V returns: the kept columns (indices into the
+/// candidates), R by columns (column p holds R₀ₚ … Rₚₚ) and −Qᵀr.
+type Factor = (Vec<usize>, Vec<Vec<f64>>, Vec<f64>);
+
+/// Thin QR of V by Gram–Schmidt, newest column first, with a re-orthogonalisation wherever
+/// the first pass cancelled more than half the norm (CGS2, as accurate as Householder for
+/// this least-squares problem). A column is filtered when what is left of it after the
+/// projection, |Rⱼⱼ|, is below `filter` × ‖vⱼ‖; the columns before it do not depend on it,
+/// so one pass gives the same selection as "drop the first dependent column, refactor,
+/// repeat" at the cost of a single factorisation.
+fn factor_gram_schmidt(columns: &[&Column], filter: f64, r: &[f64]) -> Factor {
+    let mut q: Vec<Vec<f64>> = Vec::new();
+    let mut r_cols: Vec<Vec<f64>> = Vec::new();
+    let mut kept = Vec::new();
+    let mut coef = Vec::new();
+    for (j, c) in columns.iter().enumerate() {
+        let norm = dot(&c.v, &c.v).sqrt();
+        if norm == 0.0 {
+            continue;
+        }
+        let mut u = c.v.clone();
+        let mut rj = vec![0.0; q.len() + 1];
+        let floor = filter * norm;
+        for pass in 0..2 {
+            // "twice is enough" (Kahan–Parlett): a second pass only after cancellation,
+            // and not for a column already below the filter (a projection only shortens)
+            let left = dot(&u, &u);
+            if pass == 1 && (left > 0.5 * norm * norm || left < floor * floor) {
+                break;
+            }
+            coef.clear();
+            coef.extend(q.iter().map(|qi| dot(qi, &u)));
+            for (qi, &c) in q.iter().zip(&coef) {
+                axpy(-c, qi, &mut u);
+            }
+            for (acc, c) in rj.iter_mut().zip(&coef) {
+                *acc += c;
+            }
+        }
+        let rjj = dot(&u, &u).sqrt();
+        if rjj.is_nan() || rjj < floor {
+            continue;
+        }
+        u.iter_mut().for_each(|e| *e /= rjj);
+        rj[q.len()] = rjj;
+        q.push(u);
+        r_cols.push(rj);
+        kept.push(j);
+    }
+    let minus_qt_r = q.iter().map(|qi| -dot(qi, r)).collect();
+    (kept, r_cols, minus_qt_r)
+}
+
+/// The same factorisation from the Gram matrix G = VᵀV = RᵀR (Cholesky in the columns'
+/// order, a column filtered when Rⱼⱼ² = Gⱼⱼ − Σᵢ Rᵢⱼ² < filter² Gⱼⱼ), and Qᵀr = R⁻ᵀ Vᵀr.
+/// Only the new column's products are computed per iteration (the rest is cached), so the
+/// cost is O(m k) instead of O(m k²). Used for filters ≥ [`GRAM_MIN_FILTER`].
+fn factor_gram(
+    columns: &[&Column],
+    gram: &mut HashMap<(u64, u64), f64>,
+    filter: f64,
+    r: &[f64],
+) -> Factor {
+    let mut g = |a: &Column, b: &Column| -> f64 {
+        let key = (a.id.min(b.id), a.id.max(b.id));
+        *gram.entry(key).or_insert_with(|| dot(&a.v, &b.v))
+    };
+    let mut r_cols: Vec<Vec<f64>> = Vec::new();
+    let mut kept: Vec<usize> = Vec::new();
+    for (j, c) in columns.iter().enumerate() {
+        let gjj = g(c, c);
+        if gjj == 0.0 {
+            continue;
+        }
+        let mut rj: Vec<f64> = Vec::with_capacity(kept.len() + 1);
+        for (p, &i) in kept.iter().enumerate() {
+            let rp = &r_cols[p];
+            let mut x = g(columns[i], c);
+            for l in 0..p {
+                x -= rp[l] * rj[l];
+            }
+            rj.push(x / rp[p]);
+        }
+        let rjj2 = gjj - rj.iter().map(|x| x * x).sum::<f64>();
+        if rjj2.is_nan() || rjj2 < filter * filter * gjj {
+            continue;
+        }
+        rj.push(rjj2.sqrt());
+        r_cols.push(rj);
+        kept.push(j);
+    }
+    // Rᵀ y = Vᵀ r (forward substitution), y = Qᵀ r
+    let mut y: Vec<f64> = kept.iter().map(|&i| dot(&columns[i].v, r)).collect();
+    for p in 0..y.len() {
+        let rp = &r_cols[p];
+        let mut x = y[p];
+        for l in 0..p {
+            x -= rp[l] * y[l];
+        }
+        y[p] = x / rp[p];
+    }
+    y.iter_mut().for_each(|e| *e = -*e);
+    (kept, r_cols, y)
 }
 
 /// a · b, with eight independent partial sums so that the compiler can vectorise it (a
@@ -197,7 +293,16 @@ impl Acceleration for IqnIls {
             let v = residual(&r_prev, &r);
             // a repeated evaluation carries no secant information
             if v.iter().any(|&e| e != 0.0) {
-                self.current.insert(0, (v, residual(&xt_prev, x_tilde)));
+                let w = residual(&xt_prev, x_tilde);
+                self.current.insert(
+                    0,
+                    Column {
+                        id: self.next_id,
+                        v,
+                        w,
+                    },
+                );
+                self.next_id += 1;
             }
         }
         self.info = AccelerationInfo {
@@ -224,6 +329,10 @@ impl Acceleration for IqnIls {
             self.past.push_front(window);
         }
         self.past.truncate(self.reuse);
+        let live: std::collections::HashSet<u64> =
+            self.past.iter().flatten().map(|c| c.id).collect();
+        self.gram
+            .retain(|(a, b), _| live.contains(a) && live.contains(b));
     }
 
     fn info(&self) -> AccelerationInfo {
@@ -287,11 +396,17 @@ mod tests {
     fn filter_drops_dependent_columns() {
         let mut iqn = IqnIls::new(0.5, 0, 1e-8);
         // duplicate secant pairs: same v twice (dependent), one kept
+        let col = |id, v: [f64; 3], w: [f64; 3]| Column {
+            id,
+            v: v.to_vec(),
+            w: w.to_vec(),
+        };
         iqn.current = vec![
-            (vec![1.0, 0.0, 0.0], vec![0.5, 0.0, 0.0]),
-            (vec![2.0, 0.0, 1e-12], vec![1.0, 0.0, 0.0]),
-            (vec![0.0, 1.0, 0.0], vec![0.0, 0.5, 0.0]),
+            col(0, [1.0, 0.0, 0.0], [0.5, 0.0, 0.0]),
+            col(1, [2.0, 0.0, 1e-12], [1.0, 0.0, 0.0]),
+            col(2, [0.0, 1.0, 0.0], [0.0, 0.5, 0.0]),
         ];
+        iqn.next_id = 3;
         iqn.previous = None;
         iqn.len = Some(3);
         let next = iqn.update(&[0.0; 3], &[1.0, 1.0, 0.0]);
@@ -301,6 +416,44 @@ mod tests {
         // V α = −r with α = (−1, −1) on the kept columns, x = x̃ + W α
         assert!((next[0] - 0.5).abs() < 1e-15 && (next[1] - 0.5).abs() < 1e-15);
         assert_eq!(iqn.stored_columns(), 3);
+    }
+
+    /// The Gram-matrix factorisation (filters ≥ 1e-5) selects the same columns and takes the
+    /// same step as Gram–Schmidt, over windows with reuse on a linear map.
+    #[test]
+    fn gram_and_gram_schmidt_agree() {
+        let n = 40;
+        let p = LinearProblem::added_mass_like(n, 7);
+        for filter in [1e-5, 1e-3, 1e-2, 1e-1] {
+            let mut a = IqnIls::new(0.1, 3, filter);
+            let mut x = vec![0.0; n];
+            let mut filtered = 0;
+            for window in 0..4 {
+                let q = p.shifted(0.1 * window as f64);
+                for _ in 0..12 {
+                    let x_tilde = q.apply(&x);
+                    // the same state through the other factorisation
+                    let mut b = a.clone();
+                    let r = residual(&x, &x_tilde);
+                    let ga = a.step(&r, &x_tilde, true);
+                    let gb = b.step(&r, &x_tilde, false);
+                    assert_eq!(a.info().columns, b.info().columns, "filter {filter}");
+                    filtered += a.info().filtered.unwrap_or(0);
+                    if let (Some(ga), Some(gb)) = (&ga, &gb) {
+                        let scale = ga.iter().map(|e| e.abs()).fold(1.0, f64::max);
+                        for (u, v) in ga.iter().zip(gb) {
+                            assert!((u - v).abs() < 1e-8 * scale, "filter {filter}: {u} {v}");
+                        }
+                    }
+                    x = a.update(&x, &x_tilde);
+                }
+                a.end_time_window();
+            }
+            assert!(
+                filter < 1e-2 || filtered > 0,
+                "filter {filter}: nothing filtered"
+            );
+        }
     }
 
     #[test]
