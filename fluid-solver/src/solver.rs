@@ -359,41 +359,46 @@ impl Solver {
         phig
     }
 
-    /// Solves the p_rgh equation `Σ_f (V/A)_f δ_f (p_N − p_P) = Σ_f φ*_f` and returns the
-    /// conservative fluxes `φ = φ* − (V/A)_f δ_f Δp` and the face pressure-force flux
-    /// `(φ_g − (V/A)_f δ_f Δp)/(V/A)_f` used to correct the cell velocity.
-    fn solve_pressure(&mut self, rau: &[f64], phi_star: &[f64]) -> (Vec<f64>, SolveStats) {
+    /// Solves `Σ_f a_f δ_f (x_N − x_P) = Σ_f φ_f` for `x` (initial guess on entry) with the
+    /// AMG-preconditioned CG: `a_f` per face, `boundary(f)` the value of x on open boundary
+    /// faces (zero gradient at walls); in a closed box the level stays at x[0]'s. The
+    /// matrix goes into the shared pattern and AMG. Used by the pressure equation and by
+    /// the flux correction after mesh motion.
+    fn solve_face_laplacian(
+        &mut self,
+        coeff: &[f64],
+        phi: &[f64],
+        boundary: impl Fn(&Self, usize) -> f64,
+        x: &mut [f64],
+        rel_tol: f64,
+    ) -> SolveStats {
         let m = &self.mesh;
         let ni = m.n_internal();
         let nc = m.n_cells;
         let mut diag = vec![0.0; nc];
         let mut up = vec![0.0; ni];
         let mut rhs = vec![0.0; nc];
-        let mut rauf = vec![0.0; m.n_faces()];
         for f in 0..ni {
             let (o, n) = (m.owner[f], m.neighbour[f]);
-            let w = m.weights[f];
-            rauf[f] = w * rau[o] + (1.0 - w) * rau[n];
-            let c = rauf[f] * m.delta_coeff[f];
+            let c = coeff[f] * m.delta_coeff[f];
             up[f] = -c;
             diag[o] += c;
             diag[n] += c;
-            rhs[o] -= phi_star[f];
-            rhs[n] += phi_star[f];
+            rhs[o] -= phi[f];
+            rhs[n] += phi[f];
         }
         for f in ni..m.n_faces() {
             let o = m.owner[f];
-            rauf[f] = rau[o];
-            rhs[o] -= phi_star[f];
+            rhs[o] -= phi[f];
             if !self.is_wall(f) {
-                let c = rauf[f] * m.delta_coeff[f];
+                let c = coeff[f] * m.delta_coeff[f];
                 diag[o] += c;
-                rhs[o] += c * self.p_rgh_boundary(f);
+                rhs[o] += c * boundary(self, f);
             }
         }
         if self.closed {
             // fix the level in cell 0 (consistent: the rhs sums to zero)
-            rhs[0] += diag[0] * self.state.p_rgh[0];
+            rhs[0] += diag[0] * x[0];
             diag[0] *= 2.0;
         }
         self.pattern.fill(&diag, &up, &up);
@@ -401,18 +406,38 @@ impl Solver {
             Some(a) => a.update(&self.pattern.csr),
             None => self.amg = Some(Amg::new(&self.pattern.csr)),
         }
-        let mut p = self.state.p_rgh.clone();
         let amg = self.amg.as_mut().expect("built above");
-        let stats = linalg::pcg_amg(
+        linalg::pcg_amg(
             &self.pattern.csr,
             amg,
-            &mut p,
+            x,
             &rhs,
-            self.p_rel,
+            rel_tol,
             // p_tol is a velocity: the RMS continuity error per cell over a mean face area
             self.settings.p_tol * (nc as f64).sqrt() * self.mean_face,
             500,
-        );
+        )
+    }
+
+    /// Solves the p_rgh equation `Σ_f (V/A)_f δ_f (p_N − p_P) = Σ_f φ*_f` and returns the
+    /// conservative fluxes `φ = φ* − (V/A)_f δ_f Δp` and the face pressure-force flux
+    /// `(φ_g − (V/A)_f δ_f Δp)/(V/A)_f` used to correct the cell velocity.
+    fn solve_pressure(&mut self, rau: &[f64], phi_star: &[f64]) -> (Vec<f64>, SolveStats) {
+        let m = &self.mesh;
+        let ni = m.n_internal();
+        let mut rauf = vec![0.0; m.n_faces()];
+        for f in 0..ni {
+            let (o, n) = (m.owner[f], m.neighbour[f]);
+            let w = m.weights[f];
+            rauf[f] = w * rau[o] + (1.0 - w) * rau[n];
+        }
+        for f in ni..m.n_faces() {
+            rauf[f] = rau[m.owner[f]];
+        }
+        let mut p = self.state.p_rgh.clone();
+        let stats =
+            self.solve_face_laplacian(&rauf, phi_star, Self::p_rgh_boundary, &mut p, self.p_rel);
+        let m = &self.mesh;
         self.state.p_rgh = p;
         let mut flux = vec![0.0; m.n_faces()];
         let mut phi = phi_star.to_vec();

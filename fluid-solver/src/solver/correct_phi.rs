@@ -10,55 +10,19 @@
 //! ∂ψ/∂n = 0 on walls (whose flux stays the wall's own).
 
 use super::Solver;
-use crate::linalg::{self, Amg};
 
 impl Solver {
     /// Makes `state.phi` divergence-free on the current mesh, wall fluxes unchanged.
     pub(super) fn correct_moved_flux(&mut self) {
-        let m = &self.mesh;
-        let ni = m.n_internal();
-        let nc = m.n_cells;
-        let mut diag = vec![0.0; nc];
-        let mut up = vec![0.0; ni];
-        let mut rhs = vec![0.0; nc];
-        let phi = &self.state.phi;
-        for f in 0..ni {
-            let (o, n) = (m.owner[f], m.neighbour[f]);
-            let c = m.delta_coeff[f];
-            up[f] = -c;
-            diag[o] += c;
-            diag[n] += c;
-            rhs[o] -= phi[f];
-            rhs[n] += phi[f];
-        }
-        for f in ni..m.n_faces() {
-            let o = m.owner[f];
-            rhs[o] -= phi[f];
-            if !self.is_wall(f) {
-                diag[o] += m.delta_coeff[f];
-            }
-        }
-        if self.closed {
-            // a closed box: the level of ψ is free (the rhs sums to zero when the walls'
-            // swept volumes do, as they must for incompressible water)
-            diag[0] *= 2.0;
-        }
-        self.pattern.fill(&diag, &up, &up);
-        match &mut self.amg {
-            Some(a) => a.update(&self.pattern.csr),
-            None => self.amg = Some(Amg::new(&self.pattern.csr)),
-        }
+        let nc = self.mesh.n_cells;
+        let ni = self.mesh.n_internal();
+        // ψ = 0 on open boundaries; in a closed box the level of ψ is free (the rhs sums
+        // to zero when the walls' swept volumes do, as they must for incompressible water)
+        let ones = vec![1.0; self.mesh.n_faces()];
+        let phi = self.state.phi.clone();
         let mut psi = vec![0.0; nc];
-        let amg = self.amg.as_mut().expect("built above");
-        let _ = linalg::pcg_amg(
-            &self.pattern.csr,
-            amg,
-            &mut psi,
-            &rhs,
-            self.settings.p_final_rel_tol,
-            self.settings.p_tol * (nc as f64).sqrt() * self.mean_face,
-            500,
-        );
+        let rel = self.settings.p_final_rel_tol;
+        let _ = self.solve_face_laplacian(&ones, &phi, |_, _| 0.0, &mut psi, rel);
         let open: Vec<bool> = (ni..self.mesh.n_faces())
             .map(|f| !self.is_wall(f))
             .collect();
