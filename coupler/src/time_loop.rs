@@ -22,7 +22,7 @@ use crate::convergence::displacement_part;
 use crate::mapping::{InterfaceMaps, MappingError};
 use crate::predictor::Predictor;
 use ipc_schema::participant::ParticipantLink;
-use ipc_schema::{Command, Link, TransportError, Window};
+use ipc_schema::{Command, Link, StepHeader, TransportError, Window, monotonic_ns};
 use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -68,6 +68,60 @@ pub struct WallTimes {
     /// The rest of every request's round trip: loaning, filling and sending samples, waking
     /// the participant and the coupler, reading replies.
     pub transport: f64,
+    /// The coupler's time outside the round trips and the numerics: history files,
+    /// progress lines, the predictor, the checkpoint and advance requests. The five parts
+    /// add up to the loop's wall time.
+    pub other: f64,
+}
+
+/// Where the time of one coupling iteration went, µs (the `leg_*` columns of
+/// `coupling_iterations.csv`), from the time stamps of the coupler and the participants on
+/// the one system-wide monotonic clock. `f_*` is the fluid's request, `s_*` the solid's.
+#[derive(Debug, Clone, Copy, Default)]
+struct Legs {
+    /// Start of the request to the solve command's publication, without the mapping
+    /// (restore requests, loaning; for the solid also reading its pending replies).
+    send: [f64; 2],
+    /// The command queued before the fluid's solve (checkpoint or restore): published to
+    /// taken by the fluid.
+    f_prev_wake: f64,
+    /// That command in the fluid: taken to its reply published, without its callback.
+    f_prev: f64,
+    /// Solve command published (or, if later, the participant's previous reply) to taken.
+    wake: [f64; 2],
+    /// Solve command taken to the callback's start.
+    input: [f64; 2],
+    /// Callback's end to the reply's publication.
+    output: [f64; 2],
+    /// Reply published to taken by the coupler.
+    back: [f64; 2],
+}
+
+/// `a − b`, ns stamps, in µs.
+fn us(a: u64, b: u64) -> f64 {
+    (a as f64 - b as f64) * 1e-3
+}
+
+impl Legs {
+    /// The legs of one solve request started at `start` (ns), published at `sent`, with
+    /// `map` s of mapping, answered by `reply` taken at `taken` (ns); `prev`: the
+    /// participant's reply to the command queued before it, if any.
+    fn record(
+        &mut self,
+        side: Side,
+        (start, sent): (u64, u64),
+        map: f64,
+        (reply, taken): (&StepHeader, u64),
+        prev: Option<&StepHeader>,
+    ) {
+        let i = side as usize;
+        self.send[i] = us(sent, start) - map * 1e6;
+        let ready = prev.map_or(sent, |p| p.sent_ns.max(sent));
+        self.wake[i] = us(reply.received_ns, ready);
+        self.input[i] = us(reply.started_ns, reply.received_ns);
+        self.output[i] = us(reply.sent_ns, reply.started_ns) - reply.busy_s * 1e6;
+        self.back[i] = us(taken, reply.sent_ns);
+    }
 }
 
 /// Commands without payload (checkpoint, restore, advance) sent to both participants whose
@@ -79,6 +133,8 @@ pub struct WallTimes {
 struct Pending {
     fluid: Vec<u32>,
     solid: Vec<u32>,
+    /// When the last of them was published to the fluid (ns).
+    fluid_sent_ns: u64,
 }
 
 impl Pending {
@@ -91,19 +147,24 @@ impl Pending {
         let ok = ipc_schema::Status::Ok;
         self.fluid
             .push(parts.fluid.send(command, window, ok, |_| {})?);
+        self.fluid_sent_ns = parts.fluid.last_sent_ns();
         self.solid
             .push(parts.solid.send(command, window, ok, |_| {})?);
         Ok(())
     }
 
-    /// Reads the fluid's pending replies; the sum of its busy times, s.
-    fn collect_fluid(&mut self, parts: &mut Participants) -> Result<f64, CouplerError> {
+    /// Reads the fluid's pending replies; the sum of its busy times, s, and the header of
+    /// the last.
+    fn collect_fluid(
+        &mut self,
+        parts: &mut Participants,
+    ) -> Result<(f64, Option<StepHeader>), CouplerError> {
         collect(&mut parts.fluid, &mut self.fluid, &mut parts.solid)
     }
 
     /// Reads the solid's pending replies; the sum of its busy times, s.
     fn collect_solid(&mut self, parts: &mut Participants) -> Result<f64, CouplerError> {
-        collect(&mut parts.solid, &mut self.solid, &mut parts.fluid)
+        Ok(collect(&mut parts.solid, &mut self.solid, &mut parts.fluid)?.0)
     }
 }
 
@@ -111,16 +172,18 @@ fn collect(
     link: &mut ParticipantLink,
     pending: &mut Vec<u32>,
     also: &mut ParticipantLink,
-) -> Result<f64, CouplerError> {
+) -> Result<(f64, Option<StepHeader>), CouplerError> {
     let mut busy = 0.0;
+    let mut last = None;
     for seq in pending.drain(..) {
         let timeout = link.timeout;
-        busy += link
+        let h = *link
             .wait_reply_watching(seq, timeout, Some(&mut *also))?
-            .header()
-            .busy_s;
+            .header();
+        busy += h.busy_s;
+        last = Some(h);
     }
-    Ok(busy)
+    Ok((busy, last))
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -147,9 +210,10 @@ impl WallTimes {
         self.solid += o.solid;
         self.numerics += o.numerics;
         self.transport += o.transport;
+        self.other += o.other;
     }
     pub fn total(&self) -> f64 {
-        self.fluid + self.solid + self.numerics + self.transport
+        self.fluid + self.solid + self.numerics + self.transport + self.other
     }
 }
 
@@ -191,11 +255,13 @@ impl History {
         Ok(History {
             steps: open(
                 "coupling_steps.csv",
-                "step,time,dt,iterations,converged,relative_residual,wall_fluid_s,wall_solid_s,wall_numerics_s,wall_transport_s,wall_total_s",
+                "step,time,dt,iterations,converged,relative_residual,wall_fluid_s,wall_solid_s,wall_numerics_s,wall_transport_s,wall_other_s,wall_total_s",
             )?,
             iterations: open(
                 "coupling_iterations.csv",
-                "step,iteration,time,residual_norm,reference_norm,relative_residual,converged,relaxation,qn_columns,qn_filtered,wall_fluid_s,wall_solid_s,wall_numerics_s,wall_transport_s",
+                "step,iteration,time,residual_norm,reference_norm,relative_residual,converged,relaxation,qn_columns,qn_filtered,wall_fluid_s,wall_solid_s,wall_numerics_s,wall_transport_s,\
+                 leg_f_send_us,leg_f_prev_wake_us,leg_f_prev_us,leg_f_wake_us,leg_f_in_us,leg_f_out_us,leg_f_back_us,\
+                 leg_s_send_us,leg_s_wake_us,leg_s_in_us,leg_s_out_us,leg_s_back_us",
             )?,
             dir: dir.to_path_buf(),
         })
@@ -317,6 +383,7 @@ fn run_inner(
             time,
             dt: config.dt,
         };
+        let window_start = Instant::now();
         let mut step_wall = WallTimes::default();
         // Queued behind the previous window's advance; read before this window's first
         // solve reply.
@@ -330,7 +397,9 @@ fn run_inner(
         loop {
             window.iteration = k;
             let mut it = WallTimes::default();
+            let mut legs = Legs::default();
             let t0 = Instant::now();
+            let start_ns = monotonic_ns();
             if k > 0 {
                 // The solid restores while the fluid restores and solves.
                 pending.send(parts, Command::Restore, window)?;
@@ -355,21 +424,35 @@ fn run_inner(
                 },
             )?;
             std::mem::replace(&mut map_result, Ok(()))?;
-            let busy_before = pending.collect_fluid(parts)?;
+            let sent_ns = parts.fluid.last_sent_ns();
+            let prev_sent_ns = pending.fluid_sent_ns;
+            let (busy_before, prev) = pending.collect_fluid(parts)?;
             let reply = parts.fluid.wait_reply_watching(
                 seq,
                 parts.fluid.timeout,
                 Some(&mut parts.solid),
             )?;
             face_forces.copy_from_slice(reply.payload());
-            let busy = reply.header().busy_s;
+            let (h, taken) = (*reply.header(), reply.received_ns());
             drop(reply);
-            it.book(Side::Fluid, t0, map_time, busy_before + busy);
+            it.book(Side::Fluid, t0, map_time, busy_before + h.busy_s);
+            legs.record(
+                Side::Fluid,
+                (start_ns, sent_ns),
+                map_time,
+                (&h, taken),
+                prev.as_ref(),
+            );
+            if let Some(p) = &prev {
+                legs.f_prev_wake = us(p.received_ns, prev_sent_ns);
+                legs.f_prev = us(p.sent_ns, p.received_ns) - p.busy_s * 1e6;
+            }
 
             // 3–4: face forces -> nodal forces (Hᵀ), straight into the solid's sample. The
             // solid's restore (checkpoint, advance) ran during the fluid's solve: its time is
             // not on the critical path and not booked.
             let t0 = Instant::now();
+            let start_ns = monotonic_ns();
             pending.collect_solid(parts)?;
             let mut map_time = 0.0;
             let seq = parts.solid.send(
@@ -383,15 +466,23 @@ fn run_inner(
                 },
             )?;
             map_result?;
+            let sent_ns = parts.solid.last_sent_ns();
             let reply = parts.solid.wait_reply_watching(
                 seq,
                 parts.solid.timeout,
                 Some(&mut parts.fluid),
             )?;
             x_tilde.copy_from_slice(reply.payload());
-            let busy = reply.header().busy_s;
+            let (h, taken) = (*reply.header(), reply.received_ns());
             drop(reply);
-            it.book(Side::Solid, t0, map_time, busy);
+            it.book(Side::Solid, t0, map_time, h.busy_s);
+            legs.record(
+                Side::Solid,
+                (start_ns, sent_ns),
+                map_time,
+                (&h, taken),
+                None,
+            );
 
             // 5: residual on the displacement part, then acceleration.
             let t0 = Instant::now();
@@ -410,7 +501,8 @@ fn run_inner(
             it.numerics += t0.elapsed().as_secs_f64();
             writeln!(
                 history.iterations,
-                "{step},{k},{time},{:e},{:e},{:e},{},{},{},{},{:e},{:e},{:e},{:e}",
+                "{step},{k},{time},{:e},{:e},{:e},{},{},{},{},{:e},{:e},{:e},{:e},\
+                 {:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1}",
                 check.residual_norm,
                 check.reference_norm,
                 check.relative,
@@ -421,7 +513,19 @@ fn run_inner(
                 it.fluid,
                 it.solid,
                 it.numerics,
-                it.transport
+                it.transport,
+                legs.send[0],
+                legs.f_prev_wake,
+                legs.f_prev,
+                legs.wake[0],
+                legs.input[0],
+                legs.output[0],
+                legs.back[0],
+                legs.send[1],
+                legs.wake[1],
+                legs.input[1],
+                legs.output[1],
+                legs.back[1],
             )
             .map_err(|e| history.err(e))?;
             step_wall.add(&it);
@@ -454,10 +558,13 @@ fn run_inner(
 
         iterations_total += u64::from(iterations);
         max_it = max_it.max(iterations);
+        // Up to here; the history lines and the progress line below are booked with the
+        // next window (or in the loop's remainder).
+        step_wall.other = (window_start.elapsed().as_secs_f64() - step_wall.total()).max(0.0);
         total.add(&step_wall);
         writeln!(
             history.steps,
-            "{step},{},{},{iterations},{},{last_relative:e},{:e},{:e},{:e},{:e},{:e}",
+            "{step},{},{},{iterations},{},{last_relative:e},{:e},{:e},{:e},{:e},{:e},{:e}",
             time + config.dt,
             config.dt,
             u8::from(converged),
@@ -465,6 +572,7 @@ fn run_inner(
             step_wall.solid,
             step_wall.numerics,
             step_wall.transport,
+            step_wall.other,
             step_wall.total()
         )
         .map_err(|e| history.err(e))?;
@@ -487,11 +595,13 @@ fn run_inner(
     }
     // The last window's advance.
     let t0 = Instant::now();
-    let busy = pending.collect_fluid(parts)?;
+    let (busy, _) = pending.collect_fluid(parts)?;
     total.book(Side::Fluid, t0, 0.0, busy);
     pending.collect_solid(parts)?;
     window.time = windows as f64 * config.dt;
     let wall = loop_start.elapsed().as_secs_f64();
+    // Everything not booked so far: the history and progress lines after each window.
+    total.other += (wall - total.total()).max(0.0);
     let summary = Summary {
         windows,
         iterations: iterations_total,

@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 
 /// Version of everything in this module and of the service layout in [`crate::transport`].
 /// Bump it when a message, a payload layout or a service QoS changes.
-pub const SCHEMA_VERSION: u32 = 2;
+pub const SCHEMA_VERSION: u32 = 3;
 
 /// The two solver roles of a coupled run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -135,7 +135,7 @@ impl Status {
 /// Fixed-layout header of every command and reply sample (shared memory, `#[repr(C)]`).
 /// The type name carries the schema version, so two layouts can never be confused.
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("fsi::StepHeader.v2")]
+#[type_name("fsi::StepHeader.v3")]
 #[repr(C)]
 pub struct StepHeader {
     /// Time-window index, 0 for the first window.
@@ -156,6 +156,32 @@ pub struct StepHeader {
     /// restore, advance), s; 0 in commands. The coupler counts the rest of a request's
     /// round trip as transport.
     pub busy_s: f64,
+    /// [`monotonic_ns`] when the sender published this sample (stamped by the transport).
+    pub sent_ns: u64,
+    /// In a reply: [`monotonic_ns`] when the participant took the command from its queue;
+    /// 0 in commands.
+    pub received_ns: u64,
+    /// In a reply: [`monotonic_ns`] when the participant's callback began (it ended
+    /// `busy_s` later); 0 in commands. With `sent_ns` and `received_ns` the coupler splits a
+    /// round trip into its legs (`coupling_iterations.csv`).
+    pub started_ns: u64,
+}
+
+/// The system-wide monotonic clock (`CLOCK_MONOTONIC`), ns: the same clock in every process
+/// of a run, so that time stamps of the coupler and the participants can be subtracted.
+pub fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime only writes the timespec we own.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    if rc != 0 {
+        return 0;
+    }
+    (ts.tv_sec as u64)
+        .saturating_mul(1_000_000_000)
+        .saturating_add(ts.tv_nsec as u64)
 }
 
 impl StepHeader {
@@ -250,6 +276,8 @@ mod tests {
             assert_eq!(Command::from_u32(c as u32), Some(c));
         }
         assert_eq!(Command::from_u32(0), None);
-        assert_eq!(std::mem::size_of::<StepHeader>(), 48);
+        assert_eq!(std::mem::size_of::<StepHeader>(), 72);
+        let (a, b) = (monotonic_ns(), monotonic_ns());
+        assert!(a > 0 && b >= a);
     }
 }

@@ -54,7 +54,7 @@
 use crate::geometry::InterfaceGeometry;
 use crate::messages::{
     Command, Hello, Role, SCHEMA_VERSION, Status, StepHeader, Welcome, decode_versioned,
-    encode_versioned, peek_version,
+    encode_versioned, monotonic_ns, peek_version,
 };
 use crate::transport::{
     BytesReceiver, BytesSender, COUPLER_NODE, DataReceiver, DataSender, LIVENESS_POLL, Link, Open,
@@ -270,6 +270,7 @@ fn drive<P: Participant + ?Sized>(
     welcome.map_err(TransportError::Protocol)?;
     tracing::info!("{} ({r}): accepted by the coupler", hello.name);
 
+    // `h`: the command's header with the participant's time stamps (received, started).
     let reply = |h: &StepHeader,
                  status: Status,
                  busy: Duration,
@@ -282,7 +283,7 @@ fn drive<P: Participant + ?Sized>(
         };
         let mut sample = replies.loan(header, len)?;
         fill(sample.payload_mut());
-        replies.send(sample)
+        replies.send(sample).map(|_| ())
     };
     let watchdog = Watchdog::start(
         &config,
@@ -292,7 +293,9 @@ fn drive<P: Participant + ?Sized>(
     loop {
         let sample: Received =
             commands.receive(&mut coupler, &config, link.timeout, "the next command")?;
-        let h = *sample.user_header();
+        let received_ns = monotonic_ns();
+        let mut h = *sample.user_header();
+        h.received_ns = received_ns;
         let w = Window::of(&h);
         let Some(cmd) = h.command() else {
             return Err(TransportError::Protocol(format!(
@@ -302,6 +305,7 @@ fn drive<P: Participant + ?Sized>(
         };
         tracing::debug!(step = h.step, iteration = h.iteration, "{}", cmd.as_str());
         let started = Instant::now();
+        h.started_ns = monotonic_ns();
         let result: Result<(), BoxError> = match cmd {
             Command::Initialize | Command::SolveIteration => {
                 if cmd == Command::SolveIteration && sample.payload().len() != n_in {
@@ -441,7 +445,7 @@ fn linger(coupler: &mut PeerWatch, config: &Config, limit: Duration) {
 }
 
 /// A reply of a participant, read in place from shared memory.
-pub struct Reply(Received);
+pub struct Reply(Received, u64);
 
 impl Reply {
     pub fn payload(&self) -> &[f64] {
@@ -449,6 +453,10 @@ impl Reply {
     }
     pub fn header(&self) -> &StepHeader {
         self.0.user_header()
+    }
+    /// [`monotonic_ns`] when the coupler took the reply from its queue.
+    pub fn received_ns(&self) -> u64 {
+        self.1
     }
 }
 
@@ -464,6 +472,8 @@ pub struct ParticipantLink {
     watch: PeerWatch,
     config: Config,
     sequence: u32,
+    /// [`monotonic_ns`] when the last command was published.
+    last_sent_ns: u64,
     input_len: usize,
     output_len: usize,
     /// Upper bound of one wait for a reply (a solve included).
@@ -595,6 +605,7 @@ impl ParticipantLink {
             watch,
             config,
             sequence: 0,
+            last_sent_ns: 0,
             input_len,
             output_len,
             timeout: link.timeout,
@@ -644,7 +655,7 @@ impl ParticipantLink {
             dt: window.dt,
             status: status as u32,
             sequence: self.sequence,
-            busy_s: 0.0,
+            ..StepHeader::default()
         };
         let len = if command == Command::SolveIteration {
             self.input_len
@@ -653,8 +664,13 @@ impl ParticipantLink {
         };
         let mut sample = self.commands.loan(header, len)?;
         fill(sample.payload_mut());
-        self.commands.send(sample)?;
+        self.last_sent_ns = self.commands.send(sample)?;
         Ok(self.sequence)
+    }
+
+    /// [`monotonic_ns`] when the last command was published.
+    pub fn last_sent_ns(&self) -> u64 {
+        self.last_sent_ns
     }
 
     /// Waits for the reply to request `sequence`; a failure status, a dead participant or
@@ -693,6 +709,7 @@ impl ParticipantLink {
                     },
                     e => e,
                 })?;
+            let received_ns = monotonic_ns();
             let h = *sample.user_header();
             if h.sequence != sequence {
                 tracing::warn!("{role}: discarding stale reply {}", h.sequence);
@@ -716,7 +733,7 @@ impl ParticipantLink {
                     sample.payload().len()
                 )));
             }
-            return Ok(Reply(sample));
+            return Ok(Reply(sample, received_ns));
         }
     }
 

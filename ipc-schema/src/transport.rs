@@ -17,7 +17,7 @@
 //! ([`LIVENESS_POLL`]) that asks, in between, whether the peer's node is still alive
 //! ([`PeerWatch`]), and that gives up at a deadline.
 
-use crate::messages::StepHeader;
+use crate::messages::{StepHeader, monotonic_ns};
 use iceoryx2::node::NodeView;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -498,11 +498,14 @@ impl DataSender {
         Ok(sample)
     }
 
-    /// Publishes a filled sample and wakes the receiver.
-    pub fn send(&self, sample: Loan) -> Result<(), TransportError> {
+    /// Publishes a filled sample, stamped with the time ([`StepHeader::sent_ns`]), and
+    /// wakes the receiver. Returns the stamp.
+    pub fn send(&self, mut sample: Loan) -> Result<u64, TransportError> {
+        let now = monotonic_ns();
+        sample.user_header_mut().sent_ns = now;
         sample.send().map_err(ipc("send"))?;
         self.notifier.notify().map_err(ipc("notify"))?;
-        Ok(())
+        Ok(now)
     }
 }
 
