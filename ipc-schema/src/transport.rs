@@ -563,12 +563,11 @@ impl DataReceiver {
         let start = Instant::now();
         let mut last_check = start;
         loop {
+            // A sample taken while polling leaves its notification unread: iceoryx2 then
+            // skips the system call of every further notify until the listener is read,
+            // which happens only before a sleep (below). A receiver that always catches
+            // its samples polling costs neither side a system call.
             if let Some(sample) = self.try_receive()? {
-                // Notifications of samples taken while polling are not waited for; drop
-                // them so that they do not end a later sleep at once.
-                self.listener
-                    .try_wait(|_| {})
-                    .map_err(ipc("listener drain"))?;
                 return Ok(sample);
             }
             let now = Instant::now();
@@ -587,6 +586,14 @@ impl DataReceiver {
             if now.duration_since(start) < self.spin {
                 std::thread::yield_now();
                 continue;
+            }
+            // Read the notifications of samples already taken, so that they do not end the
+            // sleep at once; one that came with a sample not yet taken is taken now.
+            self.listener
+                .try_wait(|_| {})
+                .map_err(ipc("listener drain"))?;
+            if let Some(sample) = self.try_receive()? {
+                return Ok(sample);
             }
             // Sleeps until the sender's notify, or the next liveness check.
             let slice = LIVENESS_POLL.min(timeout.saturating_sub(now.duration_since(start)));
