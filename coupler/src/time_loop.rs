@@ -11,8 +11,9 @@
 //! ```
 //!
 //! The coupler owns all coupling state (acceleration history, predictor history). Both
-//! participants get `write-checkpoint` at the start of a window, `restore` before every
-//! further iteration and `advance` at its end. Every window and every iteration is written to
+//! participants get `write-checkpoint` before the first window, a restore with every
+//! further iteration's solve (`flags::RESTORE`) and `advance` at a window's end, with the
+//! next window's checkpoint folded in (`flags::CHECKPOINT`). Every window and every iteration is written to
 //! the convergence history (`coupling_steps.csv`, `coupling_iterations.csv`) with the wall
 //! time split into fluid, solid, numerics (mapping + acceleration) and transport.
 
@@ -22,7 +23,7 @@ use crate::convergence::displacement_part;
 use crate::mapping::{InterfaceMaps, MappingError};
 use crate::predictor::Predictor;
 use ipc_schema::participant::ParticipantLink;
-use ipc_schema::{Command, Link, StepHeader, TransportError, Window, monotonic_ns};
+use ipc_schema::{Command, Link, StepHeader, TransportError, Window, flags, monotonic_ns};
 use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -124,11 +125,10 @@ impl Legs {
     }
 }
 
-/// Commands without payload (checkpoint, restore, advance) sent to both participants whose
-/// replies are still to be read, oldest first. They are pipelined: a restore and the solve
-/// behind it go out back to back, a window's advance and the next window's checkpoint wait
-/// in the participant's queue, so that neither costs a round trip of its own. Replies are
-/// always read in order.
+/// Commands without payload (the first checkpoint, advance) sent to both participants
+/// whose replies are still to be read, oldest first. They are pipelined: a window's advance
+/// (with the next window's checkpoint) waits in the participant's queue ahead of the next
+/// solve, so that it costs no round trip of its own. Replies are always read in order.
 #[derive(Debug, Default)]
 struct Pending {
     fluid: Vec<u32>,
@@ -143,13 +143,20 @@ impl Pending {
         parts: &mut Participants,
         command: Command,
         window: &Window,
+        flags: u32,
     ) -> Result<(), CouplerError> {
         let ok = ipc_schema::Status::Ok;
-        self.fluid
-            .push(parts.fluid.send(command, window, ok, |_| {})?);
+        self.fluid.push(
+            parts
+                .fluid
+                .send_with_flags(command, window, ok, flags, |_| {})?,
+        );
         self.fluid_sent_ns = parts.fluid.last_sent_ns();
-        self.solid
-            .push(parts.solid.send(command, window, ok, |_| {})?);
+        self.solid.push(
+            parts
+                .solid
+                .send_with_flags(command, window, ok, flags, |_| {})?,
+        );
         Ok(())
     }
 
@@ -234,15 +241,52 @@ pub struct Summary {
     pub coupler_share: f64,
 }
 
-/// The two CSV files of the convergence history.
+/// The two CSV files of the convergence history. Rows are kept and written while the
+/// fluid solves (after its next solve command went out), not between a reply and the next
+/// request.
 struct History {
     steps: std::io::BufWriter<std::fs::File>,
     iterations: std::io::BufWriter<std::fs::File>,
     dir: PathBuf,
+    rows: Vec<IterationRow>,
+    window: Option<WindowRow>,
+    /// For the progress line: window size, end time, windows, start of the loop.
+    dt: f64,
+    end_time: f64,
+    windows: u64,
+    loop_start: Instant,
+}
+
+impl Drop for History {
+    /// A run that stops early keeps the rows of its last iterations.
+    fn drop(&mut self) {
+        let _ = self.write_kept();
+    }
+}
+
+/// One row of `coupling_iterations.csv`.
+struct IterationRow {
+    step: u64,
+    k: u32,
+    time: f64,
+    check: crate::convergence::ConvergenceCheck,
+    info: Option<crate::acceleration::AccelerationInfo>,
+    wall: WallTimes,
+    legs: Legs,
+}
+
+/// One row of `coupling_steps.csv` and the progress line.
+struct WindowRow {
+    step: u64,
+    time: f64,
+    iterations: u32,
+    converged: bool,
+    relative: f64,
+    wall: WallTimes,
 }
 
 impl History {
-    fn create(dir: &Path) -> Result<History, CouplerError> {
+    fn create(dir: &Path, config: &CouplingConfig) -> Result<History, CouplerError> {
         let io = |path: PathBuf| move |source| CouplerError::Io { path, source };
         std::fs::create_dir_all(dir).map_err(io(dir.to_path_buf()))?;
         let open = |name: &str, header: &str| -> Result<_, CouplerError> {
@@ -264,7 +308,94 @@ impl History {
                  leg_s_send_us,leg_s_wake_us,leg_s_in_us,leg_s_out_us,leg_s_back_us",
             )?,
             dir: dir.to_path_buf(),
+            rows: Vec::new(),
+            window: None,
+            dt: config.dt,
+            end_time: config.end_time,
+            windows: config.windows(),
+            loop_start: Instant::now(),
         })
+    }
+
+    /// Writes the rows kept so far; after a window's row, flushes both files and prints the
+    /// progress line.
+    fn write_kept(&mut self) -> Result<(), CouplerError> {
+        for r in self.rows.drain(..) {
+            let (it, legs, check, info) = (&r.wall, &r.legs, &r.check, r.info);
+            writeln!(
+                self.iterations,
+                "{},{},{},{:e},{:e},{:e},{},{},{},{},{:e},{:e},{:e},{:e},\
+                 {:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1}",
+                r.step,
+                r.k,
+                r.time,
+                check.residual_norm,
+                check.reference_norm,
+                check.relative,
+                u8::from(check.converged),
+                opt(info.and_then(|i| i.relaxation)),
+                opt(info.and_then(|i| i.columns)),
+                opt(info.and_then(|i| i.filtered)),
+                it.fluid,
+                it.solid,
+                it.numerics,
+                it.transport,
+                legs.send[0],
+                legs.f_prev_wake,
+                legs.f_prev,
+                legs.wake[0],
+                legs.input[0],
+                legs.output[0],
+                legs.back[0],
+                legs.send[1],
+                legs.wake[1],
+                legs.input[1],
+                legs.output[1],
+                legs.back[1],
+            )
+            .map_err(|e| CouplerError::Io {
+                path: self.dir.clone(),
+                source: e,
+            })?;
+        }
+        let Some(w) = self.window.take() else {
+            return Ok(());
+        };
+        let end = w.time + self.dt;
+        let sw = &w.wall;
+        writeln!(
+            self.steps,
+            "{},{end},{},{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
+            w.step,
+            self.dt,
+            w.iterations,
+            u8::from(w.converged),
+            w.relative,
+            sw.fluid,
+            sw.solid,
+            sw.numerics,
+            sw.transport,
+            sw.other,
+            sw.total()
+        )
+        .map_err(|e| self.err(e))?;
+        self.steps.flush().map_err(|e| self.err(e))?;
+        self.iterations.flush().map_err(|e| self.err(e))?;
+        // A progress line on stdout for the supervisor (`fsi run`) to show.
+        let elapsed = self.loop_start.elapsed().as_secs_f64();
+        let done = (w.step + 1) as f64 / self.windows as f64;
+        println!(
+            "progress time={end:.6} end={:.6} dt={} step={} windows={} iterations={} converged={} elapsed={elapsed:.1} remaining={:.1}",
+            self.end_time,
+            self.dt,
+            w.step + 1,
+            self.windows,
+            w.iterations,
+            u8::from(w.converged),
+            elapsed / done - elapsed
+        );
+        let _ = std::io::stdout().flush();
+        Ok(())
     }
 
     fn err(&self, source: std::io::Error) -> CouplerError {
@@ -350,7 +481,7 @@ fn run_inner(
         fg.segments.len(),
         t.elapsed().as_secs_f64() * 1e3
     );
-    let mut history = History::create(out)?;
+    let mut history = History::create(out, config)?;
     let mut acc: Box<dyn Acceleration> = config.acceleration.build();
     let mut predictor = Predictor::new(config.predictor);
     let residual = config.residual();
@@ -372,6 +503,7 @@ fn run_inner(
     let mut total = WallTimes::default();
     let (mut iterations_total, mut max_it, mut non_converged) = (0u64, 0u32, 0u64);
     let loop_start = Instant::now();
+    history.loop_start = loop_start;
     let mut face_forces = vec![0.0; parts.fluid.output_len()];
     let mut x_tilde = vec![0.0; 4 * sg.points.len()];
     let mut pending = Pending::default();
@@ -385,9 +517,10 @@ fn run_inner(
         };
         let window_start = Instant::now();
         let mut step_wall = WallTimes::default();
-        // Queued behind the previous window's advance; read before this window's first
-        // solve reply.
-        pending.send(parts, Command::WriteCheckpoint, window)?;
+        // Later windows' checkpoints come with the previous advance.
+        if step == 0 {
+            pending.send(parts, Command::WriteCheckpoint, window, 0)?;
+        }
         if let Some(p) = predictor.predict(time + config.dt) {
             x = p;
         }
@@ -400,18 +533,17 @@ fn run_inner(
             let mut legs = Legs::default();
             let t0 = Instant::now();
             let start_ns = monotonic_ns();
-            if k > 0 {
-                // The solid restores while the fluid restores and solves.
-                pending.send(parts, Command::Restore, window)?;
-            }
+            // After the first iteration both restore their checkpoint first.
+            let restore = if k > 0 { flags::RESTORE } else { 0 };
             // 1–2: x -> fluid points, written straight into the fluid's shared-memory sample,
-            // queued behind the fluid's restore (or checkpoint).
+            // queued behind the previous advance and checkpoint (first iteration).
             let mut map_time = 0.0;
             let mut map_result = Ok(());
-            let seq = parts.fluid.send(
+            let seq = parts.fluid.send_with_flags(
                 Command::SolveIteration,
                 window,
                 ipc_schema::Status::Ok,
+                restore,
                 |buf| {
                     let tm = Instant::now();
                     let (d, v) = x.split_at(ns);
@@ -425,6 +557,8 @@ fn run_inner(
             )?;
             std::mem::replace(&mut map_result, Ok(()))?;
             let sent_ns = parts.fluid.last_sent_ns();
+            // While the fluid solves: the history of the iterations before.
+            history.write_kept()?;
             let prev_sent_ns = pending.fluid_sent_ns;
             let (busy_before, prev) = pending.collect_fluid(parts)?;
             let reply = parts.fluid.wait_reply_watching(
@@ -449,16 +583,17 @@ fn run_inner(
             }
 
             // 3–4: face forces -> nodal forces (Hᵀ), straight into the solid's sample. The
-            // solid's restore (checkpoint, advance) ran during the fluid's solve: its time is
-            // not on the critical path and not booked.
+            // solid's advance and checkpoint ran during the fluid's solve: their time is not
+            // on the critical path and not booked.
             let t0 = Instant::now();
             let start_ns = monotonic_ns();
             pending.collect_solid(parts)?;
             let mut map_time = 0.0;
-            let seq = parts.solid.send(
+            let seq = parts.solid.send_with_flags(
                 Command::SolveIteration,
                 window,
                 ipc_schema::Status::Ok,
+                restore,
                 |buf| {
                     let tm = Instant::now();
                     map_result = maps.forces().map_conservative_into(&face_forces, buf);
@@ -499,35 +634,15 @@ fn run_inner(
                 info = Some(acc.info());
             }
             it.numerics += t0.elapsed().as_secs_f64();
-            writeln!(
-                history.iterations,
-                "{step},{k},{time},{:e},{:e},{:e},{},{},{},{},{:e},{:e},{:e},{:e},\
-                 {:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1},{:.1}",
-                check.residual_norm,
-                check.reference_norm,
-                check.relative,
-                u8::from(check.converged),
-                opt(info.and_then(|i| i.relaxation)),
-                opt(info.and_then(|i| i.columns)),
-                opt(info.and_then(|i| i.filtered)),
-                it.fluid,
-                it.solid,
-                it.numerics,
-                it.transport,
-                legs.send[0],
-                legs.f_prev_wake,
-                legs.f_prev,
-                legs.wake[0],
-                legs.input[0],
-                legs.output[0],
-                legs.back[0],
-                legs.send[1],
-                legs.wake[1],
-                legs.input[1],
-                legs.output[1],
-                legs.back[1],
-            )
-            .map_err(|e| history.err(e))?;
+            history.rows.push(IterationRow {
+                step,
+                k,
+                time,
+                check,
+                info,
+                wall: it,
+                legs,
+            });
             step_wall.add(&it);
             k += 1;
             if last {
@@ -553,48 +668,32 @@ fn run_inner(
         }
         // The window's result is the solid's answer to the last forces.
         x.copy_from_slice(&x_tilde);
-        pending.send(parts, Command::Advance, window)?;
+        let checkpoint = if step + 1 < windows {
+            flags::CHECKPOINT
+        } else {
+            0
+        };
+        pending.send(parts, Command::Advance, window, checkpoint)?;
         predictor.push_converged(time + config.dt, &x);
 
         iterations_total += u64::from(iterations);
         max_it = max_it.max(iterations);
-        // Up to here; the history lines and the progress line below are booked with the
-        // next window (or in the loop's remainder).
+        // Up to here; its history lines and progress line are written while the fluid
+        // solves the next window.
         step_wall.other = (window_start.elapsed().as_secs_f64() - step_wall.total()).max(0.0);
         total.add(&step_wall);
-        writeln!(
-            history.steps,
-            "{step},{},{},{iterations},{},{last_relative:e},{:e},{:e},{:e},{:e},{:e},{:e}",
-            time + config.dt,
-            config.dt,
-            u8::from(converged),
-            step_wall.fluid,
-            step_wall.solid,
-            step_wall.numerics,
-            step_wall.transport,
-            step_wall.other,
-            step_wall.total()
-        )
-        .map_err(|e| history.err(e))?;
-        history.steps.flush().map_err(|e| history.err(e))?;
-        history.iterations.flush().map_err(|e| history.err(e))?;
-        // A progress line on stdout for the supervisor (`fsi run`) to show.
-        let elapsed = loop_start.elapsed().as_secs_f64();
-        let done = (step + 1) as f64 / windows as f64;
-        println!(
-            "progress time={:.6} end={:.6} dt={} step={} windows={} iterations={iterations} converged={} elapsed={elapsed:.1} remaining={:.1}",
-            time + config.dt,
-            config.end_time,
-            config.dt,
-            step + 1,
-            windows,
-            u8::from(converged),
-            elapsed / done - elapsed
-        );
-        let _ = std::io::stdout().flush();
+        history.window = Some(WindowRow {
+            step,
+            time,
+            iterations,
+            converged,
+            relative: last_relative,
+            wall: step_wall,
+        });
     }
-    // The last window's advance.
+    // The last window's advance, and its history.
     let t0 = Instant::now();
+    history.write_kept()?;
     let (busy, _) = pending.collect_fluid(parts)?;
     total.book(Side::Fluid, t0, 0.0, busy);
     pending.collect_solid(parts)?;

@@ -23,6 +23,6 @@ pub mod report;
 pub mod transport;
 
 pub use geometry::InterfaceGeometry;
-pub use messages::{Command, Role, SCHEMA_VERSION, Status, StepHeader, monotonic_ns};
+pub use messages::{Command, Role, SCHEMA_VERSION, Status, StepHeader, flags, monotonic_ns};
 pub use participant::{BoxError, Participant, ParticipantLink, Window};
 pub use transport::{Link, TransportError};

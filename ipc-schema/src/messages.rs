@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 
 /// Version of everything in this module and of the service layout in [`crate::transport`].
 /// Bump it when a message, a payload layout or a service QoS changes.
-pub const SCHEMA_VERSION: u32 = 3;
+pub const SCHEMA_VERSION: u32 = 4;
 
 /// The two solver roles of a coupled run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -75,9 +75,11 @@ pub enum Command {
     SolveIteration = 2,
     /// The window converged: commit the last solve, time becomes `time + dt`.
     Advance = 3,
-    /// Save the start-of-window state (sent before the first iteration of each window).
+    /// Save the start-of-window state (sent before the first iteration of the first
+    /// window; later windows' checkpoints ride on the advance, [`flags::CHECKPOINT`]).
     WriteCheckpoint = 4,
-    /// Go back to the saved start-of-window state (sent before every further iteration).
+    /// Go back to the saved start-of-window state. The coupler asks for it with
+    /// [`flags::RESTORE`] on the solve instead; the command stays for other drivers.
     Restore = 5,
     /// Finish: `status` is [`Status::Ok`] for a normal end, [`Status::Abort`] when the run
     /// failed elsewhere.
@@ -135,7 +137,7 @@ impl Status {
 /// Fixed-layout header of every command and reply sample (shared memory, `#[repr(C)]`).
 /// The type name carries the schema version, so two layouts can never be confused.
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("fsi::StepHeader.v3")]
+#[type_name("fsi::StepHeader.v4")]
 #[repr(C)]
 pub struct StepHeader {
     /// Time-window index, 0 for the first window.
@@ -165,6 +167,24 @@ pub struct StepHeader {
     /// `busy_s` later); 0 in commands. With `sent_ns` and `received_ns` the coupler splits a
     /// round trip into its legs (`coupling_iterations.csv`).
     pub started_ns: u64,
+    /// In a command: [`flags`] bits, further work the participant does in the same
+    /// request (restore before a solve, checkpoint after an advance); 0 in replies.
+    pub flags: u32,
+    /// Zero (keeps the layout free of padding).
+    pub reserved: u32,
+}
+
+/// Bits of [`StepHeader::flags`]: work folded into one request, so that it costs no
+/// message of its own.
+pub mod flags {
+    /// On [`SolveIteration`](super::Command::SolveIteration): restore the start-of-window
+    /// checkpoint first (every iteration after a window's first).
+    pub const RESTORE: u32 = 1;
+    /// On [`Advance`](super::Command::Advance): write the next window's checkpoint right
+    /// after committing (every window but the last); its window is step + 1 at time + dt.
+    pub const CHECKPOINT: u32 = 2;
+    /// Every bit defined.
+    pub const ALL: u32 = RESTORE | CHECKPOINT;
 }
 
 /// The system-wide monotonic clock (`CLOCK_MONOTONIC`), ns: the same clock in every process
@@ -276,7 +296,7 @@ mod tests {
             assert_eq!(Command::from_u32(c as u32), Some(c));
         }
         assert_eq!(Command::from_u32(0), None);
-        assert_eq!(std::mem::size_of::<StepHeader>(), 72);
+        assert_eq!(std::mem::size_of::<StepHeader>(), 80);
         let (a, b) = (monotonic_ns(), monotonic_ns());
         assert!(a > 0 && b >= a);
     }

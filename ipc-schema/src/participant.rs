@@ -5,16 +5,19 @@
 //!
 //! ```text
 //! initialize                                   once, reply = initial output
-//! write-checkpoint                             start of every window
+//! write-checkpoint                             start of the first window
 //! solve-iteration(input) -> output             iteration 0
-//! restore, solve-iteration(input) -> output    iterations 1, 2, ... until converged
-//! advance                                      window converged: commit
-//! ...
+//! solve-iteration[restore](input) -> output    iterations 1, 2, ... until converged
+//! advance[checkpoint]                          window converged: commit, then save the
+//! ...                                          next window's start (not after the last)
 //! stop                                         end of run (or abort)
 //! ```
 //!
-//! Each command gets exactly one reply with the same step, iteration, command and sequence
-//! number. A participant whose call fails replies with [`Status::Failed`], logs the reason and
+//! The bracketed [`flags`](crate::messages::flags) fold a restore into the solve and a
+//! checkpoint into the advance, so that neither costs a message; the driver calls
+//! [`Participant::restore_checkpoint`] and [`Participant::write_checkpoint`] for them
+//! (separate `restore` and `write-checkpoint` commands are answered too). Each command gets
+//! exactly one reply with the same step, iteration, command and sequence number. A participant whose call fails replies with [`Status::Failed`], logs the reason and
 //! returns the error, so its executable exits non-zero.
 //!
 //! # Plugging in a solver
@@ -54,7 +57,7 @@
 use crate::geometry::InterfaceGeometry;
 use crate::messages::{
     Command, Hello, Role, SCHEMA_VERSION, Status, StepHeader, Welcome, decode_versioned,
-    encode_versioned, monotonic_ns, peek_version,
+    encode_versioned, flags, monotonic_ns, peek_version,
 };
 use crate::transport::{
     BytesReceiver, BytesSender, COUPLER_NODE, DataReceiver, DataSender, LIVENESS_POLL, Link, Open,
@@ -303,6 +306,19 @@ fn drive<P: Participant + ?Sized>(
                 h.command
             )));
         };
+        if h.flags & !flags::ALL != 0 {
+            reply(&h, Status::Failed, Duration::ZERO, 0, &mut |_| {})?;
+            return Err(TransportError::Protocol(format!(
+                "unknown flags {:#x} on {} from the coupler",
+                h.flags,
+                cmd.as_str()
+            )));
+        }
+        let (restore, checkpoint) = (
+            cmd == Command::SolveIteration && h.flags & flags::RESTORE != 0,
+            cmd == Command::Advance && h.flags & flags::CHECKPOINT != 0,
+        );
+        h.flags = 0;
         tracing::debug!(step = h.step, iteration = h.iteration, "{}", cmd.as_str());
         let started = Instant::now();
         h.started_ns = monotonic_ns();
@@ -322,7 +338,13 @@ fn drive<P: Participant + ?Sized>(
                 let res = if cmd == Command::Initialize {
                     p.initialize(&w, out.payload_mut())
                 } else {
-                    p.solve(&w, sample.payload(), out.payload_mut())
+                    let restored = if restore {
+                        p.restore_checkpoint(&w)
+                            .map_err(|e| format!("restore before the solve: {e}").into())
+                    } else {
+                        Ok(())
+                    };
+                    restored.and_then(|()| p.solve(&w, sample.payload(), out.payload_mut()))
                 };
                 watchdog.busy(false);
                 drop(sample);
@@ -341,7 +363,20 @@ fn drive<P: Participant + ?Sized>(
             }
             Command::WriteCheckpoint => watchdog.during(|| p.write_checkpoint(&w)),
             Command::Restore => watchdog.during(|| p.restore_checkpoint(&w)),
-            Command::Advance => watchdog.during(|| p.advance(&w)),
+            Command::Advance => watchdog.during(|| {
+                p.advance(&w)?;
+                if checkpoint {
+                    let next = Window {
+                        step: w.step + 1,
+                        iteration: 0,
+                        time: w.time + w.dt,
+                        dt: w.dt,
+                    };
+                    p.write_checkpoint(&next)
+                        .map_err(|e| format!("checkpoint after the advance: {e}"))?;
+                }
+                Ok(())
+            }),
             Command::Stop => {
                 drop(sample);
                 let fin = watchdog.during(|| p.finalize());
@@ -387,26 +422,38 @@ fn drive<P: Participant + ?Sized>(
     }
 }
 
-/// Watches the coupler from a thread while a participant callback runs.
+/// Watches the coupler from a thread while a participant callback runs. It looks at the
+/// coupler's node only when one callback has run for a whole [`LIVENESS_POLL`] (a look
+/// costs a directory listing; the callbacks of a coupled run mostly take milliseconds, and
+/// between them the driver's own waits watch the coupler).
 struct Watchdog {
-    busy: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    /// Callbacks begun and ended: odd while one runs.
+    busy: std::sync::Arc<std::sync::atomic::AtomicU64>,
     done: std::sync::Arc<std::sync::atomic::AtomicBool>,
 }
 
 impl Watchdog {
     fn start(config: &Config, who: &str, armed: bool) -> Watchdog {
         use std::sync::Arc;
-        use std::sync::atomic::{AtomicBool, Ordering};
-        let busy = Arc::new(AtomicBool::new(false));
+        use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+        let busy = Arc::new(AtomicU64::new(0));
         let done = Arc::new(AtomicBool::new(!armed));
         if armed {
             let (b, d, config, who) = (busy.clone(), done.clone(), config.clone(), who.to_string());
             std::thread::spawn(move || {
                 let mut coupler = PeerWatch::new(COUPLER_NODE);
+                // The node is followed by its id from the first look on.
+                let _ = coupler.check(&config);
+                let mut seen = 0;
                 while !d.load(Ordering::SeqCst) {
                     std::thread::sleep(LIVENESS_POLL);
-                    let state = coupler.check(&config);
-                    if b.load(Ordering::SeqCst) && matches!(state, Ok(PeerState::Gone)) {
+                    let now = b.load(Ordering::SeqCst);
+                    let long_callback = now % 2 == 1 && now == seen;
+                    seen = now;
+                    if long_callback
+                        && matches!(coupler.check(&config), Ok(PeerState::Gone))
+                        && b.load(Ordering::SeqCst) == now
+                    {
                         tracing::error!("{who}: coupler died during a callback; exiting");
                         eprintln!("error: {who}: coupler died during a callback");
                         std::process::exit(1);
@@ -418,7 +465,10 @@ impl Watchdog {
     }
 
     fn busy(&self, on: bool) {
-        self.busy.store(on, std::sync::atomic::Ordering::SeqCst);
+        let odd = self.busy.load(std::sync::atomic::Ordering::SeqCst) % 2 == 1;
+        if on != odd {
+            self.busy.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        }
     }
 
     fn during<T>(&self, f: impl FnOnce() -> T) -> T {
@@ -474,6 +524,9 @@ pub struct ParticipantLink {
     sequence: u32,
     /// [`monotonic_ns`] when the last command was published.
     last_sent_ns: u64,
+    /// [`ParticipantLink::describe`] and "the reply of" it, for the waits' errors.
+    described: String,
+    what_reply: String,
     input_len: usize,
     output_len: usize,
     /// Upper bound of one wait for a reply (a solve included).
@@ -596,7 +649,7 @@ impl ParticipantLink {
             hello.geometry.segments.len()
         );
         watch.set_label(format!("{r} ({}, pid {})", hello.name, hello.pid));
-        Ok(ParticipantLink {
+        let mut link = ParticipantLink {
             role,
             hello,
             commands,
@@ -606,10 +659,15 @@ impl ParticipantLink {
             config,
             sequence: 0,
             last_sent_ns: 0,
+            described: String::new(),
+            what_reply: String::new(),
             input_len,
             output_len,
             timeout: link.timeout,
-        })
+        };
+        link.described = link.describe();
+        link.what_reply = format!("the reply of {}", link.described);
+        Ok(link)
     }
 
     pub fn role(&self) -> Role {
@@ -646,6 +704,19 @@ impl ParticipantLink {
         status: Status,
         fill: impl FnOnce(&mut [f64]),
     ) -> Result<u32, TransportError> {
+        self.send_with_flags(command, window, status, 0, fill)
+    }
+
+    /// [`ParticipantLink::send`] with [`flags`] bits (restore before a solve, checkpoint
+    /// after an advance).
+    pub fn send_with_flags(
+        &mut self,
+        command: Command,
+        window: &Window,
+        status: Status,
+        flags: u32,
+        fill: impl FnOnce(&mut [f64]),
+    ) -> Result<u32, TransportError> {
         self.sequence = self.sequence.wrapping_add(1);
         let header = StepHeader {
             step: window.step,
@@ -655,6 +726,7 @@ impl ParticipantLink {
             dt: window.dt,
             status: status as u32,
             sequence: self.sequence,
+            flags,
             ..StepHeader::default()
         };
         let len = if command == Command::SolveIteration {
@@ -691,17 +763,23 @@ impl ParticipantLink {
         timeout: Duration,
         also: Option<&mut ParticipantLink>,
     ) -> Result<Reply, TransportError> {
-        let me = self.describe();
         let (role, output_len) = (self.role, self.output_len);
-        let what = format!("the reply of {me}");
-        let mut peers: Vec<&mut PeerWatch> = vec![&mut self.watch];
-        if let Some(o) = also {
-            peers.push(&mut o.watch);
-        }
+        let mut both;
+        let mut one;
+        let peers: &mut [&mut PeerWatch] = match also {
+            Some(o) => {
+                both = [&mut self.watch, &mut o.watch];
+                &mut both
+            }
+            None => {
+                one = [&mut self.watch];
+                &mut one
+            }
+        };
         loop {
             let sample = self
                 .replies
-                .receive_watching(&mut peers, &self.config, timeout, &what)
+                .receive_watching(peers, &self.config, timeout, &self.what_reply)
                 .map_err(|e| match e {
                     TransportError::PeerDied { peer, .. } => TransportError::PeerDied {
                         peer,
@@ -717,7 +795,7 @@ impl ParticipantLink {
             }
             if h.status() != Some(Status::Ok) {
                 return Err(TransportError::PeerFailed {
-                    who: me.clone(),
+                    who: self.described.clone(),
                     step: h.step,
                     iteration: h.iteration,
                     command: h.command().map(Command::as_str).unwrap_or("?").into(),
@@ -729,7 +807,8 @@ impl ParticipantLink {
             };
             if sample.payload().len() != expected {
                 return Err(TransportError::Protocol(format!(
-                    "{me} replied with {} values, expected {expected}",
+                    "{} replied with {} values, expected {expected}",
+                    self.described,
                     sample.payload().len()
                 )));
             }

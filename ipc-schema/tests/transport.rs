@@ -3,7 +3,7 @@
 
 use ipc_schema::participant::{self, DriverOptions, Participant, Window};
 use ipc_schema::{
-    BoxError, Command, InterfaceGeometry, Link, ParticipantLink, Role, TransportError,
+    BoxError, Command, InterfaceGeometry, Link, ParticipantLink, Role, TransportError, flags,
 };
 use std::time::Duration;
 
@@ -131,6 +131,57 @@ fn round_trip_of_a_10000_value_payload() {
         ["checkpoint", "restore", "restore", "advance"],
         "command sequence seen by the participant"
     );
+}
+
+/// Restore folded into the solve, checkpoint into the advance: the participant runs them
+/// in the same request, in order; undefined flag bits are refused, not ignored.
+#[test]
+fn flags_fold_restore_and_checkpoint_into_one_request() {
+    let run = Run::new("fl");
+    let handle = spawn_echo(&run.0, 4, DriverOptions::default());
+    let node = run.0.create_node("coupler").unwrap();
+    let mut solid =
+        ParticipantLink::accept(&node, &run.0, Role::Solid, Duration::from_secs(10)).unwrap();
+    let mut w = Window {
+        step: 0,
+        iteration: 0,
+        time: 0.0,
+        dt: 0.01,
+    };
+    let ok = ipc_schema::Status::Ok;
+    let wait = |link: &mut ParticipantLink, seq| {
+        let r = link.wait_reply(seq, Duration::from_secs(10)).unwrap();
+        let h = *r.header();
+        assert!(h.received_ns > 0 && h.started_ns >= h.received_ns);
+        assert!(h.sent_ns >= h.started_ns && r.received_ns() >= h.sent_ns);
+    };
+    let seq = solid.send(Command::Initialize, &w, ok, |_| {}).unwrap();
+    wait(&mut solid, seq);
+    for it in 0..2u32 {
+        w.iteration = it;
+        let restore = if it > 0 { flags::RESTORE } else { 0 };
+        let seq = solid
+            .send_with_flags(Command::SolveIteration, &w, ok, restore, |x| x.fill(1.0))
+            .unwrap();
+        wait(&mut solid, seq);
+    }
+    let seq = solid
+        .send_with_flags(Command::Advance, &w, ok, flags::CHECKPOINT, |_| {})
+        .unwrap();
+    wait(&mut solid, seq);
+    let seq = solid
+        .send_with_flags(Command::Advance, &w, ok, 0x80, |_| {})
+        .unwrap();
+    let e = solid
+        .wait_reply(seq, Duration::from_secs(10))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("failed in step 0"), "{e}");
+    let (result, log) = handle.join().unwrap();
+    let e = result.unwrap_err().to_string();
+    assert!(e.contains("unknown flags 0x80 on advance"), "{e}");
+    assert_eq!(log, ["restore", "advance", "checkpoint"]);
 }
 
 #[test]
