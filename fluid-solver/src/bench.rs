@@ -34,6 +34,7 @@ pub fn tank_config(dx: f64) -> TankConfig {
         max_courant: None,
         end_time: 1.0,
         time_scheme: "euler".into(),
+        alpha_subcycles: 1,
         ice: Some(IceConfig {
             x0: 5.0,
             length: 1.0,

@@ -38,6 +38,7 @@
 //! time_scheme = "euler"  # momentum time derivative: "euler" (default, the verified one) or
 //!                         # "backward" (BDF2, with the α flux extrapolated to mid-step; checked
 //!                         # on a coarse tank only)
+//! alpha_subcycles = 1     # explicit α sub-steps per time step (-), 1..=20; default 1
 //! [fluid.tank.ice]        # optional: the ice sheet as a hole at its equilibrium draft
 //! x0 = 5.0                # x of the leading edge (m); the sheet must lie inside the tank
 //! length = 1.0            # L (m), > 0
@@ -102,6 +103,9 @@ pub struct TankConfig {
     /// Time scheme of momentum: "euler" or "backward" (BDF2); default "euler".
     #[serde(default = "d_scheme")]
     pub time_scheme: String,
+    /// Explicit α sub-steps per time step (-), default 1.
+    #[serde(default = "d_subcycles")]
+    pub alpha_subcycles: usize,
     /// The ice sheet.
     pub ice: Option<IceConfig>,
 }
@@ -146,6 +150,9 @@ fn d_tank_dt() -> f64 {
 }
 fn d_end() -> f64 {
     10.0
+}
+fn d_subcycles() -> usize {
+    1
 }
 fn d_scheme() -> String {
     "euler".into()
@@ -209,6 +216,12 @@ impl TankConfig {
             "fluid.tank.time_scheme",
             &self.time_scheme,
             "must be \"backward\" or \"euler\"",
+        )?;
+        require(
+            (1..=20).contains(&self.alpha_subcycles),
+            "fluid.tank.alpha_subcycles",
+            self.alpha_subcycles,
+            "must be 1..=20",
         )?;
         if let Some(ice) = &self.ice {
             ice.validate(self)?;
@@ -533,6 +546,13 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("fluid.tank.max_courant = 0: must be > 0"), "{e}");
+        let e = parse(&format!("{tank}alpha_subcycles = 0\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("fluid.tank.alpha_subcycles = 0: must be 1..=20"),
+            "{e}"
+        );
         let e = parse("[fluid]\n").unwrap_err().to_string();
         assert!(e.contains("exactly one"), "{e}");
     }

@@ -128,6 +128,7 @@ mod tests {
             max_courant: None,
             end_time: 1.0,
             time_scheme: "backward".into(),
+            alpha_subcycles: 1,
             ice: Some(crate::config::IceConfig {
                 x0: 1.5,
                 length: 1.0,

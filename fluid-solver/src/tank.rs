@@ -87,7 +87,7 @@ pub fn solver(cfg: &TankConfig) -> Solver {
     let settings = Settings {
         convection: Convection::LinearUpwind,
         n_corr: 3,
-        alpha_subcycles: 1,
+        alpha_subcycles: cfg.alpha_subcycles,
         // hydrostatic part measured from the still-water level
         x_ref: [0.0, cfg.depth],
         p_tol: 1e-13,
@@ -242,6 +242,7 @@ mod tests {
             max_courant: None,
             end_time: 0.5,
             time_scheme: "backward".into(),
+            alpha_subcycles: 1,
             ice: Some(IceConfig {
                 x0: 0.6,
                 length: 0.8,

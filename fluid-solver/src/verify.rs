@@ -289,6 +289,23 @@ pub fn tank_entries(
     let rec = wave_tank::run(&tank, &w, &gauges, Some(&csv)).map_err(|e| e.to_string())?;
     let t_fit = tank.end_time - 4.0 * w.period;
     let c = wave_tank::analyse(&rec, wave.omega, wave.k, t_fit);
+    // the same figures over successive 2-period windows: a wavelength that drifts with time
+    // (a mean current spinning up) or a reflection that grows shows here
+    let mut t_win = w.ramp_time.unwrap_or(2.0 * w.period);
+    while t_win + 2.0 * w.period <= tank.end_time + 1e-9 {
+        let cw = wave_tank::analyse_window(&rec, wave.omega, wave.k, t_win, t_win + 2.0 * w.period);
+        tracing::info!(
+            case = name,
+            from = t_win,
+            to = t_win + 2.0 * w.period,
+            h_gauge1 = cw.h_gauge1,
+            h_gauge2 = cw.h_gauge2,
+            wavelength = cw.wavelength,
+            reflection = cw.reflection,
+            "wave tank window"
+        );
+        t_win += 2.0 * w.period;
+    }
     tracing::info!(
         case = name, wall_s = t0.elapsed().as_secs_f64(), gauges = %csv.display(),
         analysed_from = t_fit, "wave tank done"

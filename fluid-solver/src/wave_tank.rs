@@ -55,10 +55,15 @@ impl GaugeRecord {
 
     /// Samples (t, η) of gauge `g` with t ≥ t0.
     pub fn series(&self, g: usize, t0: f64) -> Vec<(f64, f64)> {
+        self.window(g, t0, f64::INFINITY)
+    }
+
+    /// Samples (t, η) of gauge `g` with t0 ≤ t < t1.
+    pub fn window(&self, g: usize, t0: f64, t1: f64) -> Vec<(f64, f64)> {
         self.time
             .iter()
             .zip(&self.eta)
-            .filter(|(t, _)| **t >= t0)
+            .filter(|(t, _)| **t >= t0 && **t < t1)
             .map(|(t, e)| (*t, e[g]))
             .collect()
     }
@@ -220,8 +225,13 @@ pub struct TankCheck {
 /// spacing below λ/2 between them (for the phase slope and the incident/reflected split,
 /// least squares on Z(x) = a_I e^{ikx} + a_R e^{−ikx}).
 pub fn analyse(rec: &GaugeRecord, omega: f64, k_theory: f64, t0: f64) -> TankCheck {
+    analyse_window(rec, omega, k_theory, t0, f64::INFINITY)
+}
+
+/// [`analyse`] on the samples with t0 ≤ t < t1.
+pub fn analyse_window(rec: &GaugeRecord, omega: f64, k_theory: f64, t0: f64, t1: f64) -> TankCheck {
     let z: Vec<(f64, f64)> = (0..rec.names.len())
-        .map(|g| complex_amplitude(&rec.series(g, t0), omega))
+        .map(|g| complex_amplitude(&rec.window(g, t0, t1), omega))
         .collect();
     let h = |g: usize| 2.0 * z[g].0.hypot(z[g].1);
     // phase slope over the array: η ~ cos(kx − ωt) → Z = A e^{ikx}, arg Z grows with k x
