@@ -45,11 +45,14 @@ pub const LIVENESS_POLL: Duration = Duration::from_millis(100);
 pub const DEFAULT_TIMEOUT_S: f64 = 3600.0;
 /// Environment variable overriding [`Link::spin`] (microseconds, 0: never spin).
 pub const ENV_SPIN_US: &str = "FSI_SPIN_US";
-/// Default [`Link::spin`]: a coupling iteration of the coarse cases (a fluid solve of
-/// 12–25 ms) is waited for polling; beyond it the wake-up (≈ 45 µs) is small against the
-/// solve. Polling yields the CPU at every turn: with a 2-thread fluid on 2 cores (case
-/// 19 medium) the fluid's solve time did not change (87 ms polling, 91 ms sleeping).
-pub const DEFAULT_SPIN: Duration = Duration::from_millis(25);
+/// Default [`Link::spin`]: every wait of the coarse cases (fluid solves of 10–40 ms, a
+/// window's first one with the advance before it) and of case 19 medium (≈ 90 ms) is
+/// waited for polling. With 25 ms, the 15–30 % of case 1's solves beyond it cost two
+/// wake-ups of sleeping processes each (coarse case 1, 300 windows, same load: median
+/// transport per iteration 286–334 µs for 25–35 ms solves against 105–108 µs with 60 ms).
+/// Polling yields the CPU at every turn: with a 2-thread fluid on 2 cores (case 19 medium)
+/// the fluid's solve time did not change (87 ms polling, 91 ms sleeping).
+pub const DEFAULT_SPIN: Duration = Duration::from_millis(100);
 
 /// Errors of the transport; their text is what a user reads when a run stops.
 #[derive(Debug, thiserror::Error)]
