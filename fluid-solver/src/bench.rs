@@ -75,7 +75,6 @@ pub fn process_cpu_seconds() -> Option<f64> {
 pub fn time_tank(dx: f64, warmup: usize, steps: usize) -> Result<Timing, SolveError> {
     let cfg = tank_config(dx);
     let mut s = tank::solver(&cfg);
-    s.settings.bdf2 = cfg.time_scheme == "backward";
     let relax = Relaxation::new(&s, &waves_config(), cfg.depth);
     let mut its = 0;
     let mut t0 = std::time::Instant::now();

@@ -37,7 +37,9 @@
 //! end_time = 10.0         # simulated time (s), > 0; default 10
 //! time_scheme = "euler"  # momentum time derivative: "euler" (default, the verified one) or
 //!                         # "backward" (BDF2, with the α flux extrapolated to mid-step; checked
-//!                         # on a coarse tank only)
+//!                         # on a coarse tank only) or "euler-cn" (Euler in convective form with
+//!                         # Crank–Nicolson convection: far less spurious wave-driven surface
+//!                         # current, see Settings::euler_cn; checked on a coarse tank only)
 //! alpha_subcycles = 1     # explicit α sub-steps per time step (-), 1..=20; default 1
 //! [fluid.tank.ice]        # optional: the ice sheet as a hole at its equilibrium draft
 //! x0 = 5.0                # x of the leading edge (m); the sheet must lie inside the tank
@@ -100,7 +102,7 @@ pub struct TankConfig {
     /// Simulated time (s), default 10.
     #[serde(default = "d_end")]
     pub end_time: f64,
-    /// Time scheme of momentum: "euler" or "backward" (BDF2); default "euler".
+    /// Time scheme of momentum: "euler", "euler-cn" or "backward" (BDF2); default "euler".
     #[serde(default = "d_scheme")]
     pub time_scheme: String,
     /// Explicit α sub-steps per time step (-), default 1.
@@ -212,10 +214,10 @@ impl TankConfig {
         }
         pos(self.end_time, "fluid.tank.end_time")?;
         require(
-            self.time_scheme == "backward" || self.time_scheme == "euler",
+            ["euler", "euler-cn", "backward"].contains(&self.time_scheme.as_str()),
             "fluid.tank.time_scheme",
             &self.time_scheme,
-            "must be \"backward\" or \"euler\"",
+            "must be \"euler\", \"euler-cn\" or \"backward\"",
         )?;
         require(
             (1..=20).contains(&self.alpha_subcycles),

@@ -237,8 +237,7 @@ fn csv(dir: &Path, name: &str, header: &str) -> std::io::Result<BufWriter<File>>
 impl CoupledFluidParticipant {
     pub fn new(case: &CoupledCase, out: &Path) -> Result<Self, BoxError> {
         std::fs::create_dir_all(out)?;
-        let mut solver = tank::solver(&case.tank);
-        solver.settings.bdf2 = case.tank.time_scheme == "backward";
+        let solver = tank::solver(&case.tank);
         let relax = case
             .waves
             .as_ref()

@@ -87,6 +87,13 @@ pub struct Settings {
     /// Second-order backward (BDF2) time derivative of momentum on a static mesh (Euler on
     /// the first step and while the mesh moves).
     pub bdf2: bool,
+    /// Euler time derivative in convective form, ρⁿ⁺¹ (Uⁿ⁺¹ − Uⁿ)/Δt, with the convection
+    /// Crank–Nicolson-centred, ½ (Uⁿ + Uⁿ⁺¹), on the mass flux of the α step (ignored while
+    /// BDF2 is on). The conservative Euler form leaves a first-order term
+    /// (Uⁿ⁺¹ − Uⁿ) ∇·(ρφ) = −Δt ∂U/∂t ∂ρ/∂t at the free surface whose mean over a wave period
+    /// is a forward stress: a surface current spins up that lengthens the waves by ~3 % at
+    /// Co 0.3 in 15 s. This form takes most of it out.
+    pub euler_cn: bool,
 }
 
 impl Default for Settings {
@@ -107,6 +114,7 @@ impl Default for Settings {
             p_final_rel_tol: 1e-6,
             u_tol: 1e-9,
             bdf2: false,
+            euler_cn: false,
         }
     }
 }
@@ -742,20 +750,31 @@ impl Solver {
                 for d in 0..2 {
                     b[d][c] -= self.rho[c] * v * (a1 * u_old[c][d] + a2 * u_prev[c][d]) / dt;
                 }
+            } else if self.settings.euler_cn {
+                for d in 0..2 {
+                    b[d][c] -= a1 * self.rho[c] * v * u_old[c][d] / dt;
+                }
             } else {
                 for d in 0..2 {
                     b[d][c] -= a1 * rho_old[c] * v_old * u_old[c][d] / dt;
                 }
             }
         }
-        let convective = ddt.prev.is_some();
+        let convective = ddt.prev.is_some() || self.settings.euler_cn;
+        // implicit share of the convection: ½ with Crank–Nicolson, else all
+        let theta = if ddt.prev.is_none() && self.settings.euler_cn {
+            0.5
+        } else {
+            1.0
+        };
         let u = &self.state.u;
         let gu = self.grad_u(u);
         let conv = self.settings.convection;
         for f in 0..ni {
             let (o, n) = (m.owner[f], m.neighbour[f]);
             let w = m.weights[f];
-            let fl = rho_phi[f];
+            let fl_all = rho_phi[f];
+            let fl = theta * fl_all;
             let muf = w * self.mu[o] + (1.0 - w) * self.mu[n];
             let dcoef = muf * m.delta_coeff[f];
             diag[o] += fl.max(0.0) + dcoef;
@@ -773,7 +792,8 @@ impl Solver {
                         u[c][d] + dot(gu[d][c], sub(xf, m.cell_centres[c]))
                     }
                 };
-                let corr = fl * (uho - uud);
+                // implicit θ F u_upwind(new); explicit θ F (u_HO − u_upwind) + (1 − θ) F u_HO
+                let corr = fl * (uho - uud) + (fl_all - fl) * uho;
                 b[d][o] -= corr;
                 b[d][n] += corr;
                 // transpose part ∇·(μ ∇Uᵀ), explicit
@@ -811,8 +831,15 @@ impl Solver {
             // convective form ρ DU/Dt: subtract U_P Σ_f F_f (zero-gradient atmosphere faces
             // then contribute nothing)
             for f in 0..ni {
-                diag[m.owner[f]] -= rho_phi[f];
-                diag[m.neighbour[f]] += rho_phi[f];
+                let (o, n) = (m.owner[f], m.neighbour[f]);
+                diag[o] -= theta * rho_phi[f];
+                diag[n] += theta * rho_phi[f];
+                if theta < 1.0 {
+                    for d in 0..2 {
+                        b[d][o] += (1.0 - theta) * rho_phi[f] * u[o][d];
+                        b[d][n] -= (1.0 - theta) * rho_phi[f] * u[n][d];
+                    }
+                }
             }
         }
         pat.fill(&diag, &up, &lo);

@@ -91,6 +91,8 @@ pub fn solver(cfg: &TankConfig) -> Solver {
         // hydrostatic part measured from the still-water level
         x_ref: [0.0, cfg.depth],
         p_tol: 1e-13,
+        bdf2: cfg.time_scheme == "backward",
+        euler_cn: cfg.time_scheme == "euler-cn",
         ..Settings::default()
     };
     let mut s = Solver::new(mesh, kinds, settings);

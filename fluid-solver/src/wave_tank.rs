@@ -118,7 +118,6 @@ pub fn run(
     csv: Option<&Path>,
 ) -> Result<GaugeRecord, SolveError> {
     let mut s = tank::solver(cfg);
-    s.settings.bdf2 = cfg.time_scheme == "backward";
     let relax = Relaxation::new(&s, waves, cfg.depth);
     let xs: Vec<f64> = gauges.iter().map(|g| g.x).collect();
     let cols = Columns::new(&s, &xs);
