@@ -56,6 +56,7 @@ pub fn waves_config() -> WavesConfig {
         ramp_time: Some(1.6),
         generation_zone: [0.0, 2.0],
         absorption_zone: [9.0, 12.0],
+        generation_fields: "velocity".into(),
     }
 }
 

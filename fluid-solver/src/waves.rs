@@ -1,8 +1,13 @@
 //! Relaxation-zone wave generation and absorption (waves2Foam, paper eq. 1–5).
 //!
-//! In a zone, after each step, `φ = w φ_computed + (1 − w) φ_target` for U and α, with
+//! In a zone, after each step, `φ = w φ_computed + (1 − w) φ_target`, with
 //! `w(σ) = 1 − (exp(σ^3.5) − 1)/(e − 1)`, σ = 0 at the zone's edge towards the computed
-//! domain and σ = 1 at the tank end. Generation target: Stokes waves (first or second order)
+//! domain and σ = 1 at the tank end. The absorption zone relaxes U and α. The generation
+//! zone relaxes U only by default (`generation_fields = "velocity"`): relaxing α there too,
+//! as waves2Foam does (`"velocity+alpha"`), was measured to leave a standing pattern in the
+//! tank that grows towards the generation zone and with the zone's strength (coarse case-1
+//! tank at Co 0.3: R 0.09 and gauge heights alternating ±8 % λ/4 apart, against R 0.035 and
+//! smooth heights with U alone; the wave height is met either way). Generation target: Stokes waves (first or second order)
 //! with a ramp `r(t) = ½(1 − cos(π t / t_ramp))`; absorption target: still water.
 //!
 //! Linear Stokes (z = y − h from the still-water level, θ = kx − ωt):
@@ -25,6 +30,8 @@ use serde::Deserialize;
 /// ramp_time = 1.6               # ramp-up time (s), >= 0; default 2 T
 /// generation_zone = [0.0, 2.0]  # x range (m), starting at the tank's left end
 /// absorption_zone = [9.0, 12.0] # x range (m), ending at the tank's right end
+/// generation_fields = "velocity" # relaxed in the generation zone: "velocity" or
+///                               # "velocity+alpha" (waves2Foam); default "velocity"
 /// ```
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -42,10 +49,16 @@ pub struct WavesConfig {
     pub generation_zone: [f64; 2],
     /// Absorption zone [x0, x1] (m).
     pub absorption_zone: [f64; 2],
+    /// Fields relaxed in the generation zone: "velocity" (default) or "velocity+alpha".
+    #[serde(default = "d_generation_fields")]
+    pub generation_fields: String,
 }
 
 fn d_theory() -> String {
     "stokes1".into()
+}
+fn d_generation_fields() -> String {
+    "velocity".into()
 }
 
 impl WavesConfig {
@@ -56,6 +69,12 @@ impl WavesConfig {
             "waves.theory",
             &self.theory,
             "must be \"stokes1\" or \"stokes2\"",
+        )?;
+        require(
+            self.generation_fields == "velocity" || self.generation_fields == "velocity+alpha",
+            "waves.generation_fields",
+            &self.generation_fields,
+            "must be \"velocity\" or \"velocity+alpha\"",
         )?;
         let pos = |v: f64, f: &str| require(v.is_finite() && v > 0.0, f, v, "must be > 0");
         pos(self.height, "waves.height")?;
@@ -188,6 +207,8 @@ pub struct Relaxation {
     cells: Vec<(usize, f64, bool)>,
     /// y range of each zone cell (rectangular cells of the block mesh).
     yrange: Vec<[f64; 2]>,
+    /// α is relaxed in the generation zone too.
+    generation_alpha: bool,
 }
 
 impl Relaxation {
@@ -231,6 +252,7 @@ impl Relaxation {
             wave,
             cells,
             yrange,
+            generation_alpha: cfg.generation_fields == "velocity+alpha",
         }
     }
 
@@ -248,8 +270,10 @@ impl Relaxation {
             };
             let a_t = ((level - y0) / (y1 - y0)).clamp(0.0, 1.0);
             let u_t = [a_t * vel[0], a_t * vel[1]];
-            let a = &mut s.state.alpha[c];
-            *a = w * *a + (1.0 - w) * a_t;
+            if !generating || self.generation_alpha {
+                let a = &mut s.state.alpha[c];
+                *a = w * *a + (1.0 - w) * a_t;
+            }
             let u = &mut s.state.u[c];
             u[0] = w * u[0] + (1.0 - w) * u_t[0];
             u[1] = w * u[1] + (1.0 - w) * u_t[1];
@@ -287,6 +311,7 @@ mod tests {
             ramp_time: None,
             generation_zone: [0.0, 2.0],
             absorption_zone: [9.0, 12.0],
+            generation_fields: "velocity".into(),
         };
         c.validate(12.0, Some((5.0, 6.0))).unwrap();
         let e = c.validate(12.0, Some((1.5, 2.5))).unwrap_err().to_string();
@@ -301,5 +326,12 @@ mod tests {
         c.theory = "airy".into();
         let e = c.validate(12.0, None).unwrap_err().to_string();
         assert!(e.contains("waves.theory = airy"), "{e}");
+        c.theory = "stokes1".into();
+        c.generation_fields = "alpha".into();
+        let e = c.validate(12.0, None).unwrap_err().to_string();
+        assert!(
+            e.contains("waves.generation_fields = alpha: must be \"velocity\" or"),
+            "{e}"
+        );
     }
 }
