@@ -7,8 +7,10 @@
 //! as waves2Foam does (`"velocity+alpha"`), was measured to leave a standing pattern in the
 //! tank that grows towards the generation zone and with the zone's strength (coarse case-1
 //! tank at Co 0.3: R 0.09 and gauge heights alternating ±8 % λ/4 apart, against R 0.035 and
-//! smooth heights with U alone; the wave height is met either way). Generation target: Stokes waves (first or second order)
-//! with a ramp `r(t) = ½(1 − cos(π t / t_ramp))`; absorption target: still water.
+//! smooth heights with U alone; the wave height is met either way).
+//!
+//! Generation target: Stokes waves (first or second order) with a ramp
+//! `r(t) = ½(1 − cos(π t / t_ramp))`; absorption target: still water.
 //!
 //! Linear Stokes (z = y − h from the still-water level, θ = kx − ωt):
 //! `η = H/2 cos θ`, `u = (πH/T) cosh k(z+h)/sinh kh cos θ`, `v = (πH/T) sinh k(z+h)/sinh kh sin θ`,
