@@ -53,11 +53,6 @@ impl GaugeRecord {
         writeln!(w, "{:.9e},{}", self.time[k], row.join(","))
     }
 
-    /// Samples (t, η) of gauge `g` with t ≥ t0.
-    pub fn series(&self, g: usize, t0: f64) -> Vec<(f64, f64)> {
-        self.window(g, t0, f64::INFINITY)
-    }
-
     /// Samples (t, η) of gauge `g` with t0 ≤ t < t1.
     pub fn window(&self, g: usize, t0: f64, t1: f64) -> Vec<(f64, f64)> {
         self.time

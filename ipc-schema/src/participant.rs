@@ -17,7 +17,8 @@
 //! checkpoint into the advance, so that neither costs a message; the driver calls
 //! [`Participant::restore_checkpoint`] and [`Participant::write_checkpoint`] for them
 //! (separate `restore` and `write-checkpoint` commands are answered too). Each command gets
-//! exactly one reply with the same step, iteration, command and sequence number. A participant whose call fails replies with [`Status::Failed`], logs the reason and
+//! exactly one reply with the same step, iteration, command and sequence number.
+//! A participant whose call fails replies with [`Status::Failed`], logs the reason and
 //! returns the error, so its executable exits non-zero.
 //!
 //! # Plugging in a solver
