@@ -57,6 +57,7 @@ pub fn waves_config() -> WavesConfig {
         generation_zone: [0.0, 2.0],
         absorption_zone: [9.0, 12.0],
         generation_fields: "velocity".into(),
+        relaxation_time: None,
     }
 }
 
@@ -88,7 +89,7 @@ pub fn time_tank(dx: f64, warmup: usize, steps: usize) -> Result<Timing, SolveEr
         }
         let r = s.step(cfg.dt)?;
         let t = s.state.time;
-        relax.apply(&mut s, t);
+        relax.apply(&mut s, t, cfg.dt);
         its += r.pressure_iterations;
     }
     let el = t0.elapsed().as_secs_f64();

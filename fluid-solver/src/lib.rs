@@ -11,6 +11,7 @@ pub mod config;
 pub mod dam_break;
 pub mod forced_heave;
 pub mod fvm;
+pub mod gauge;
 pub mod linalg;
 pub mod mesh;
 pub mod motion;

@@ -33,7 +33,7 @@
 
 use crate::api::FluidParticipant;
 use crate::config::TankConfig;
-use crate::solver::Solver;
+use crate::gauge::Column;
 use crate::tank::{self, ICE_PATCHES};
 use crate::wave_tank::ProbesConfig;
 use crate::waves::{Relaxation, WavesConfig};
@@ -157,52 +157,6 @@ pub fn read_case(path: &Path) -> Result<CoupledCase, CaseError> {
         participant: f.participant,
         motion_radius: radius,
     })
-}
-
-/// Column of cells over a wave gauge: (cell, V / Δx); the mesh does not move there.
-struct Column(Vec<(usize, f64)>);
-
-/// x-range of every cell from its face points.
-fn cell_ranges(s: &Solver, axis: usize) -> (Vec<f64>, Vec<f64>) {
-    let m = &s.mesh;
-    let mut lo = vec![f64::INFINITY; m.n_cells];
-    let mut hi = vec![f64::NEG_INFINITY; m.n_cells];
-    for f in 0..m.n_faces() {
-        for &p in &m.faces[f] {
-            let v = m.points[p][axis];
-            for c in [Some(m.owner[f]), m.neighbour.get(f).copied()]
-                .into_iter()
-                .flatten()
-            {
-                lo[c] = lo[c].min(v);
-                hi[c] = hi[c].max(v);
-            }
-        }
-    }
-    (lo, hi)
-}
-
-impl Column {
-    /// Cells whose x-range holds `x` and, if `above` is given, whose centre is above it.
-    fn new(s: &Solver, x: f64, above: Option<f64>) -> Column {
-        let (lo, hi) = cell_ranges(s, 0);
-        let m = &s.mesh;
-        Column(
-            (0..m.n_cells)
-                .filter(|&c| lo[c] <= x && x < hi[c])
-                .filter(|&c| above.is_none_or(|y| m.cell_centres[c][1] > y))
-                .map(|c| (c, hi[c] - lo[c]))
-                .collect(),
-        )
-    }
-
-    /// Height of water in the column (m): Σ α V / Δx with the current volumes.
-    fn water(&self, s: &Solver) -> f64 {
-        self.0
-            .iter()
-            .map(|&(c, w)| s.state.alpha[c] * s.mesh.volumes[c] / w)
-            .sum()
-    }
 }
 
 /// The fluid participant.
@@ -452,7 +406,7 @@ impl Participant for CoupledFluidParticipant {
         self.fp.set_interface_motion(&input[..n], &input[n..])?;
         let r = self.fp.solve_step(window.dt)?;
         if let Some(relax) = &self.relax {
-            relax.apply(&mut self.fp.solver, window.time + window.dt);
+            relax.apply(&mut self.fp.solver, window.time + window.dt, window.dt);
         }
         tracing::debug!(
             step = window.step,

@@ -5,6 +5,7 @@
 
 use crate::blockmesh::{self, IceGeometry, TankGeometry};
 use crate::config::TankConfig;
+use crate::gauge;
 use crate::solver::{Convection, PatchKind, Settings, SolveError, Solver};
 
 /// Names of the ice patches (the fluid–solid interface).
@@ -180,31 +181,9 @@ pub fn still_water(cfg: &TankConfig) -> Result<StillWaterResult, SolveError> {
     })
 }
 
-/// Free-surface elevation above the still-water level at `x`: α integrated over the column
-/// of cells whose x-range holds `x`, minus the depth (m).
+/// Free-surface elevation above the still-water level at `x` (m): see [`gauge::Column`].
 pub fn gauge_elevation(s: &Solver, x: f64, depth: f64) -> f64 {
-    let m = &s.mesh;
-    let mut lo = vec![f64::INFINITY; m.n_cells];
-    let mut hi = vec![f64::NEG_INFINITY; m.n_cells];
-    for f in 0..m.n_faces() {
-        for &p in &m.faces[f] {
-            let px = m.points[p][0];
-            for c in [Some(m.owner[f]), m.neighbour.get(f).copied()]
-                .into_iter()
-                .flatten()
-            {
-                lo[c] = lo[c].min(px);
-                hi[c] = hi[c].max(px);
-            }
-        }
-    }
-    let mut col = 0.0;
-    for c in 0..m.n_cells {
-        if lo[c] <= x && x < hi[c] {
-            col += s.state.alpha[c] * m.volumes[c] / (hi[c] - lo[c]);
-        }
-    }
-    col - depth
+    gauge::Column::new(s, x, None).water(s) - depth
 }
 
 /// Amplitude of the harmonic of angular frequency `omega` in samples (t, y), least squares

@@ -2,6 +2,7 @@
 //! (wave height at two gauges, wavelength, reflection from the absorption zone).
 
 use crate::config::TankConfig;
+use crate::gauge::{self, Column};
 use crate::solver::{SolveError, Solver};
 use crate::tank;
 use crate::waves::{Relaxation, WavesConfig};
@@ -64,43 +65,21 @@ impl GaugeRecord {
     }
 }
 
-/// Precomputed gauge columns: (cell, α-to-height factor V / Δx) per gauge.
-struct Columns(Vec<Vec<(usize, f64)>>);
+/// Precomputed gauge columns.
+struct Columns(Vec<Column>);
 
 impl Columns {
     fn new(s: &Solver, xs: &[f64]) -> Columns {
-        let m = &s.mesh;
-        let mut lo = vec![f64::INFINITY; m.n_cells];
-        let mut hi = vec![f64::NEG_INFINITY; m.n_cells];
-        for f in 0..m.n_faces() {
-            for &p in &m.faces[f] {
-                let px = m.points[p][0];
-                for c in [Some(m.owner[f]), m.neighbour.get(f).copied()]
-                    .into_iter()
-                    .flatten()
-                {
-                    lo[c] = lo[c].min(px);
-                    hi[c] = hi[c].max(px);
-                }
-            }
-        }
+        let ranges = gauge::cell_ranges(s, 0);
         Columns(
             xs.iter()
-                .map(|&x| {
-                    (0..m.n_cells)
-                        .filter(|&c| lo[c] <= x && x < hi[c])
-                        .map(|c| (c, m.volumes[c] / (hi[c] - lo[c])))
-                        .collect()
-                })
+                .map(|&x| Column::with_ranges(s, &ranges, x, None))
                 .collect(),
         )
     }
 
     fn eta(&self, s: &Solver, depth: f64) -> Vec<f64> {
-        self.0
-            .iter()
-            .map(|col| col.iter().map(|&(c, f)| s.state.alpha[c] * f).sum::<f64>() - depth)
-            .collect()
+        self.0.iter().map(|col| col.water(s) - depth).collect()
     }
 }
 
@@ -165,7 +144,7 @@ pub fn run(
         p_its += r.pressure_iterations;
         u_its += r.momentum_iterations;
         let t_now = s.state.time;
-        relax.apply(&mut s, t_now);
+        relax.apply(&mut s, t_now, dt);
         steps += 1;
         rec.time.push(s.state.time);
         rec.eta.push(cols.eta(&s, cfg.depth));

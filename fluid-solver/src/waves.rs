@@ -1,13 +1,22 @@
 //! Relaxation-zone wave generation and absorption (waves2Foam, paper eq. 1–5).
 //!
-//! In a zone, after each step, `φ = w φ_computed + (1 − w) φ_target`, with
+//! In a zone, after each step of length Δt,
+//! `φ = w^(Δt/τ) φ_computed + (1 − w^(Δt/τ)) φ_target`, with
 //! `w(σ) = 1 − (exp(σ^3.5) − 1)/(e − 1)`, σ = 0 at the zone's edge towards the computed
-//! domain and σ = 1 at the tank end. The absorption zone relaxes U and α. The generation
-//! zone relaxes U only by default (`generation_fields = "velocity"`): relaxing α there too,
-//! as waves2Foam does (`"velocity+alpha"`), was measured to leave a standing pattern in the
-//! tank that grows towards the generation zone and with the zone's strength (coarse case-1
-//! tank at Co 0.3: R 0.09 and gauge heights alternating ±8 % λ/4 apart, against R 0.035 and
-//! smooth heights with U alone; the wave height is met either way).
+//! domain and σ = 1 at the tank end, and τ the relaxation time (`relaxation_time`, default
+//! T/100). waves2Foam applies w itself each step (τ = Δt): its zones then stiffen as Δt
+//! shrinks, and reflect more; with a fixed τ they act the same at any Δt (coarse case-1 tank,
+//! 2 m generation zone: R 0.023 / 0.021 at Co 0.3 / 0.15 with τ = 8 ms; per step, on an 8 m
+//! tank: 0.017 / 0.030).
+//!
+//! The absorption zone relaxes U and α. The generation zone relaxes U only by default
+//! (`generation_fields = "velocity"`), towards the target velocity times the computed α:
+//! relaxing α there too, as waves2Foam does (`"velocity+alpha"`), was measured to leave a
+//! standing pattern in the tank that grows towards the generation zone and with the zone's
+//! strength (coarse case-1 tank at Co 0.3: R 0.09 and gauge heights alternating ±8 % λ/4
+//! apart, against R 0.035 and smooth heights with U alone; the wave height is met either
+//! way). Masking the target velocity with the target α instead of the computed one left a
+//! disturbance 1 m after the zone that reads as R 0.025 there (0.004 with the computed α).
 //!
 //! Generation target: Stokes waves (first or second order) with a ramp
 //! `r(t) = ½(1 − cos(π t / t_ramp))`; absorption target: still water.
@@ -34,6 +43,7 @@ use serde::Deserialize;
 /// absorption_zone = [9.0, 12.0] # x range (m), ending at the tank's right end
 /// generation_fields = "velocity" # relaxed in the generation zone: "velocity" or
 ///                               # "velocity+alpha" (waves2Foam); default "velocity"
+/// relaxation_time = 0.008       # τ (s), > 0: a step of Δt relaxes by w^(Δt/τ); default T/100
 /// ```
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -54,6 +64,8 @@ pub struct WavesConfig {
     /// Fields relaxed in the generation zone: "velocity" (default) or "velocity+alpha".
     #[serde(default = "d_generation_fields")]
     pub generation_fields: String,
+    /// Relaxation time τ (s) of both zones, default T/100.
+    pub relaxation_time: Option<f64>,
 }
 
 fn d_theory() -> String {
@@ -81,6 +93,9 @@ impl WavesConfig {
         let pos = |v: f64, f: &str| require(v.is_finite() && v > 0.0, f, v, "must be > 0");
         pos(self.height, "waves.height")?;
         pos(self.period, "waves.period")?;
+        if let Some(tau) = self.relaxation_time {
+            pos(tau, "waves.relaxation_time")?;
+        }
         if let Some(r) = self.ramp_time {
             require(
                 r.is_finite() && r >= 0.0,
@@ -211,6 +226,8 @@ pub struct Relaxation {
     yrange: Vec<[f64; 2]>,
     /// α is relaxed in the generation zone too.
     generation_alpha: bool,
+    /// Relaxation time τ (s).
+    tau: f64,
 }
 
 impl Relaxation {
@@ -255,13 +272,16 @@ impl Relaxation {
             cells,
             yrange,
             generation_alpha: cfg.generation_fields == "velocity+alpha",
+            tau: cfg.relaxation_time.unwrap_or(cfg.period / 100.0),
         }
     }
 
-    /// Relaxes U and α towards their targets at time t.
-    pub fn apply(&self, s: &mut Solver, t: f64) {
+    /// Relaxes U and α towards their targets at time t, after a step of `dt`.
+    pub fn apply(&self, s: &mut Solver, t: f64, dt: f64) {
         let depth = self.wave.depth;
+        let e = dt / self.tau;
         for (k, &(c, w, generating)) in self.cells.iter().enumerate() {
+            let w = w.powf(e);
             let x = s.mesh.cell_centres[c];
             let [y0, y1] = self.yrange[k];
             let (level, vel) = if generating {
@@ -271,7 +291,15 @@ impl Relaxation {
                 (depth, [0.0, 0.0])
             };
             let a_t = ((level - y0) / (y1 - y0)).clamp(0.0, 1.0);
-            let u_t = [a_t * vel[0], a_t * vel[1]];
+            // the target velocity applies to the water in the cell: the target's where α is
+            // relaxed too, the computed one where it is not (masking with the target α there
+            // relaxes a computed crest that stands above the target surface towards rest)
+            let water = if generating && !self.generation_alpha {
+                s.state.alpha[c].clamp(0.0, 1.0)
+            } else {
+                a_t
+            };
+            let u_t = [water * vel[0], water * vel[1]];
             if !generating || self.generation_alpha {
                 let a = &mut s.state.alpha[c];
                 *a = w * *a + (1.0 - w) * a_t;
@@ -314,6 +342,7 @@ mod tests {
             generation_zone: [0.0, 2.0],
             absorption_zone: [9.0, 12.0],
             generation_fields: "velocity".into(),
+            relaxation_time: None,
         };
         c.validate(12.0, Some((5.0, 6.0))).unwrap();
         let e = c.validate(12.0, Some((1.5, 2.5))).unwrap_err().to_string();
@@ -325,6 +354,10 @@ mod tests {
         let e = c.validate(12.0, None).unwrap_err().to_string();
         assert!(e.contains("waves.absorption_zone = [9, 11]"), "{e}");
         c.absorption_zone = [9.0, 12.0];
+        c.relaxation_time = Some(0.0);
+        let e = c.validate(12.0, None).unwrap_err().to_string();
+        assert!(e.contains("waves.relaxation_time = 0: must be > 0"), "{e}");
+        c.relaxation_time = None;
         c.theory = "airy".into();
         let e = c.validate(12.0, None).unwrap_err().to_string();
         assert!(e.contains("waves.theory = airy"), "{e}");

@@ -1,0 +1,129 @@
+//! Wave gauges on the block mesh: the free-surface elevation at x is the water height
+//! Σ α V / Δx of a mesh column (the cells sharing one x-range), linearly interpolated
+//! between the two columns whose centres bracket x.
+//!
+//! Taking the one column whose x-range holds x instead puts the gauge at that column's
+//! centre, up to Δx/2 from where it was asked for: on a λ/4 gauge array that alternating
+//! offset reads as a reflected wave (coarse case-1 tank, Δx = 0.02 m: R 0.035 from the
+//! containing columns, 0.005 interpolated, with the same fields).
+
+use crate::solver::Solver;
+
+/// Weights of the cells over one gauge: (cell, interpolation weight / column width).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Column(Vec<(usize, f64)>);
+
+/// Range of every cell along `axis`, from its face points.
+pub fn cell_ranges(s: &Solver, axis: usize) -> (Vec<f64>, Vec<f64>) {
+    let m = &s.mesh;
+    let mut lo = vec![f64::INFINITY; m.n_cells];
+    let mut hi = vec![f64::NEG_INFINITY; m.n_cells];
+    for f in 0..m.n_faces() {
+        for &p in &m.faces[f] {
+            let v = m.points[p][axis];
+            for c in [Some(m.owner[f]), m.neighbour.get(f).copied()]
+                .into_iter()
+                .flatten()
+            {
+                lo[c] = lo[c].min(v);
+                hi[c] = hi[c].max(v);
+            }
+        }
+    }
+    (lo, hi)
+}
+
+impl Column {
+    /// The gauge at `x` on the current mesh; with `above`, only cells whose centre is
+    /// above that height count (the water on top of the ice).
+    pub fn new(s: &Solver, x: f64, above: Option<f64>) -> Column {
+        Self::with_ranges(s, &cell_ranges(s, 0), x, above)
+    }
+
+    /// [`Column::new`] with the cell x-ranges computed once for many gauges.
+    pub fn with_ranges(
+        s: &Solver,
+        ranges: &(Vec<f64>, Vec<f64>),
+        x: f64,
+        above: Option<f64>,
+    ) -> Column {
+        let (lo, hi) = ranges;
+        let m = &s.mesh;
+        let range_at = |x: f64| {
+            (0..m.n_cells)
+                .find(|&c| lo[c] <= x && x < hi[c])
+                .map(|c| (lo[c], hi[c]))
+        };
+        let Some((l0, h0)) = range_at(x) else {
+            return Column(Vec::new());
+        };
+        let centre = 0.5 * (l0 + h0);
+        let eps = 1e-6 * (h0 - l0);
+        let other = if x >= centre {
+            range_at(h0 + eps)
+        } else {
+            range_at(l0 - eps)
+        };
+        let mut cols = vec![((l0, h0), 1.0)];
+        if let Some((l1, h1)) = other {
+            let c1 = 0.5 * (l1 + h1);
+            let w1 = (x - centre) / (c1 - centre);
+            cols = vec![((l0, h0), 1.0 - w1), ((l1, h1), w1)];
+        }
+        let mut cells = Vec::new();
+        for ((l, h), w) in cols {
+            let mid = 0.5 * (l + h);
+            cells.extend(
+                (0..m.n_cells)
+                    .filter(|&c| lo[c] <= mid && mid < hi[c])
+                    .filter(|&c| above.is_none_or(|y| m.cell_centres[c][1] > y))
+                    .map(|c| (c, w / (hi[c] - lo[c]))),
+            );
+        }
+        Column(cells)
+    }
+
+    /// Height of water over the gauge (m) with the current volumes.
+    pub fn water(&self, s: &Solver) -> f64 {
+        self.0
+            .iter()
+            .map(|&(c, f)| s.state.alpha[c] * s.mesh.volumes[c] * f)
+            .sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::TankConfig;
+
+    /// A linear free surface η = a x + b is read exactly between column centres.
+    #[test]
+    fn interpolates_between_column_centres() {
+        let cfg = TankConfig {
+            length: 2.0,
+            height: 1.0,
+            depth: 0.5,
+            dx: 0.1,
+            dy_surface: 0.01,
+            band_half_height: 0.1,
+            cells_below: 8,
+            cells_above: 8,
+            grading: 4.0,
+            dt: 0.01,
+            max_courant: None,
+            end_time: 0.1,
+            time_scheme: "euler".into(),
+            alpha_subcycles: 1,
+            ice: None,
+        };
+        let mut s = crate::tank::solver(&cfg);
+        // α = 1 below η(xc) in each column: the column height is η at its centre
+        let eta = |x: f64| 0.5 + 0.02 * x;
+        s.state.alpha = crate::tank::alpha_below(&s, eta);
+        for x in [0.33, 0.37, 0.45, 1.0, 1.62] {
+            let g = Column::new(&s, x, None).water(&s);
+            assert!((g - eta(x)).abs() < 1e-9, "x {x}: {g} against {}", eta(x));
+        }
+    }
+}
