@@ -10,14 +10,16 @@ use crate::mesh::Mesh;
 #[derive(Debug, Clone)]
 pub struct Csr {
     pub n: usize,
-    /// u32 offsets and columns: less memory traffic in the bandwidth-bound kernels.
-    pub row_ptr: Vec<u32>,
-    pub col: Vec<u32>,
+    /// u32 offsets and columns: less memory traffic in the bandwidth-bound kernels. The
+    /// structure is private: the kernels read x and b unchecked at the columns and rows that
+    /// [`Csr::from_rows`] validated.
+    row_ptr: Vec<u32>,
+    col: Vec<u32>,
     pub val: Vec<f64>,
     /// Position of the diagonal entry of each row in `col`/`val`.
     pub diag_pos: Vec<u32>,
     /// Largest |column − row|: the rows a block of rows reads from the blocks beside it.
-    pub bandwidth: usize,
+    bandwidth: usize,
 }
 
 /// Rows per parallel task of the row-wise kernels.
@@ -47,6 +49,17 @@ impl Csr {
             "{} entries: at most 2^32 - 1",
             col.len()
         );
+        // the invariants the unchecked kernels rely on
+        assert!(
+            row_ptr.len() == n + 1 && row_ptr[0] == 0,
+            "row offsets of {n} rows"
+        );
+        assert!(
+            row_ptr.windows(2).all(|w| w[0] <= w[1]) && row_ptr[n] as usize == col.len(),
+            "row offsets not increasing or not ending at the entry count"
+        );
+        assert_eq!(val.len(), col.len(), "one value per column entry");
+        assert!(col.iter().all(|&c| (c as usize) < n), "column out of range");
         let mut diag_pos = vec![u32::MAX; n];
         let mut bandwidth = 0;
         for i in 0..n {
@@ -79,14 +92,39 @@ impl Csr {
         (self.row_ptr[i] as usize, self.row_ptr[i + 1] as usize)
     }
 
+    /// The rows' columns and values, and the structure.
+    pub fn row_ptr(&self) -> &[u32] {
+        &self.row_ptr
+    }
+
+    pub fn col(&self) -> &[u32] {
+        &self.col
+    }
+
+    /// Σ_k a_ik x_k over entries `s..e` of `col`/`val` (within row i).
+    ///
+    /// # Safety
+    /// `s..e` lies in a row's range and `x.len() >= self.n` (then every column indexes x:
+    /// [`Csr::from_rows`] checked them).
+    #[inline(always)]
+    unsafe fn dot_range(&self, s: usize, e: usize, x: &[f64]) -> f64 {
+        let mut acc = 0.0;
+        for k in s..e {
+            // SAFETY: k < nnz (rows lie within col/val) and col[k] < n <= x.len()
+            unsafe {
+                let c = *self.col.get_unchecked(k) as usize;
+                acc += *self.val.get_unchecked(k) * *x.get_unchecked(c);
+            }
+        }
+        acc
+    }
+
     #[inline(always)]
     fn row_dot(&self, i: usize, x: &[f64]) -> f64 {
         let (s, e) = self.range(i);
-        let mut acc = 0.0;
-        for (v, &c) in self.val[s..e].iter().zip(&self.col[s..e]) {
-            acc += v * x[c as usize];
-        }
-        acc
+        assert!(x.len() >= self.n);
+        // SAFETY: s..e is row i and x covers every column
+        unsafe { self.dot_range(s, e, x) }
     }
 
     /// The reciprocal of each diagonal entry.
@@ -146,6 +184,15 @@ impl Csr {
     /// the other blocks' values from before the sweep (hybrid Gauss–Seidel / block Jacobi):
     /// the forward and backward sweeps stay each other's transpose, so a V-cycle with them
     /// remains a symmetric preconditioner. `halo` is scratch space for those values.
+    /// Rows per block of [`Csr::gs_sweep`] (all rows when it runs serially).
+    fn gs_block_len(&self) -> usize {
+        if parallel(self.n) {
+            self.n.div_ceil(rayon::current_num_threads())
+        } else {
+            self.n.max(1)
+        }
+    }
+
     pub fn gs_sweep(
         &self,
         inv: &[f64],
@@ -160,8 +207,7 @@ impl Csr {
             return;
         }
         use rayon::prelude::*;
-        let nt = rayon::current_num_threads();
-        let len = n.div_ceil(nt);
+        let len = self.gs_block_len();
         if sweep != Sweep::ForwardFromZero {
             // the values the blocks read from each other: the rows within the bandwidth of
             // each block boundary
@@ -217,67 +263,138 @@ impl Csr {
         end: usize,
         sweep: Sweep,
     ) {
-        let (val, col) = (&self.val[..], &self.col[..]);
+        let zero = sweep == Sweep::ForwardFromZero;
+        assert!(end <= self.n && start <= end && xb.len() == end - start);
+        assert!(inv.len() >= self.n && b.len() >= self.n);
+        assert!(SERIAL || zero || old.len() >= self.n);
+        let (val, col, rp, dp) = (
+            &self.val[..],
+            &self.col[..],
+            &self.row_ptr[..],
+            &self.diag_pos[..],
+        );
+        // SAFETY (all unchecked reads below): i in start..end < n indexes rp (n + 1
+        // entries), dp, inv and b; k within row i's range indexes col and val; a column c
+        // is < n, so c - start indexes xb when c lies in start..end (always when SERIAL,
+        // the block being all rows) and c indexes old otherwise; the diagonal position d of
+        // row i satisfies s <= d < e.
         let x_at = |c: usize, xb: &[f64]| -> f64 {
-            if SERIAL || (start..end).contains(&c) {
-                xb[c - start]
-            } else {
-                old[c]
+            unsafe {
+                if SERIAL || (start..end).contains(&c) {
+                    *xb.get_unchecked(c - start)
+                } else {
+                    *old.get_unchecked(c)
+                }
             }
         };
         match sweep {
             Sweep::Forward | Sweep::ForwardFromZero => {
-                let zero = sweep == Sweep::ForwardFromZero;
                 let mut prev = 0.0;
                 for i in start..end {
-                    let (s, e) = self.range(i);
-                    let d = self.diag_pos[i] as usize;
-                    let chained = i > start && d > s && col[d - 1] as usize + 1 == i;
+                    let (s, d, e, w, bi) = unsafe {
+                        (
+                            *rp.get_unchecked(i) as usize,
+                            *dp.get_unchecked(i) as usize,
+                            *rp.get_unchecked(i + 1) as usize,
+                            *inv.get_unchecked(i),
+                            *b.get_unchecked(i),
+                        )
+                    };
+                    let chained = i > start
+                        && d > s
+                        && unsafe { *col.get_unchecked(d - 1) } as usize + 1 == i;
                     let lower_end = if chained { d - 1 } else { d };
                     let mut acc = 0.0;
                     if zero {
                         // from x = 0: only the rows of this block swept before are non-zero
                         for k in s..lower_end {
-                            let c = col[k] as usize;
-                            if SERIAL || c >= start {
-                                acc += val[k] * xb[c - start];
+                            unsafe {
+                                let c = *col.get_unchecked(k) as usize;
+                                if SERIAL || c >= start {
+                                    acc += *val.get_unchecked(k) * *xb.get_unchecked(c - start);
+                                }
                             }
                         }
                     } else {
-                        for k in (s..lower_end).chain(d..e) {
-                            acc += val[k] * x_at(col[k] as usize, xb);
+                        for k in s..lower_end {
+                            acc += unsafe { *val.get_unchecked(k) }
+                                * x_at(unsafe { *col.get_unchecked(k) } as usize, xb);
+                        }
+                        for k in d..e {
+                            acc += unsafe { *val.get_unchecked(k) }
+                                * x_at(unsafe { *col.get_unchecked(k) } as usize, xb);
                         }
                     }
-                    let w = inv[i];
-                    let base = if zero { 0.0 } else { xb[i - start] };
-                    let mut xi = base + (b[i] - acc) * w;
+                    let base = if zero {
+                        0.0
+                    } else {
+                        unsafe { *xb.get_unchecked(i - start) }
+                    };
+                    let mut xi = base + (bi - acc) * w;
                     if chained {
-                        xi -= val[d - 1] * w * prev;
+                        xi -= unsafe { *val.get_unchecked(d - 1) } * w * prev;
                     }
-                    xb[i - start] = xi;
+                    unsafe { *xb.get_unchecked_mut(i - start) = xi };
                     prev = xi;
                 }
             }
             Sweep::Backward => {
                 let mut prev = 0.0;
                 for i in (start..end).rev() {
-                    let (s, e) = self.range(i);
-                    let d = self.diag_pos[i] as usize;
-                    let chained = i + 1 < end && d + 1 < e && col[d + 1] as usize == i + 1;
+                    let (s, d, e, w, bi) = unsafe {
+                        (
+                            *rp.get_unchecked(i) as usize,
+                            *dp.get_unchecked(i) as usize,
+                            *rp.get_unchecked(i + 1) as usize,
+                            *inv.get_unchecked(i),
+                            *b.get_unchecked(i),
+                        )
+                    };
+                    let chained = i + 1 < end
+                        && d + 1 < e
+                        && unsafe { *col.get_unchecked(d + 1) } as usize == i + 1;
                     let upper_start = if chained { d + 2 } else { d + 1 };
                     let mut acc = 0.0;
-                    for k in (s..d + 1).chain(upper_start..e) {
-                        acc += val[k] * x_at(col[k] as usize, xb);
+                    for k in s..d + 1 {
+                        acc += unsafe { *val.get_unchecked(k) }
+                            * x_at(unsafe { *col.get_unchecked(k) } as usize, xb);
                     }
-                    let w = inv[i];
-                    let mut xi = xb[i - start] + (b[i] - acc) * w;
+                    for k in upper_start..e {
+                        acc += unsafe { *val.get_unchecked(k) }
+                            * x_at(unsafe { *col.get_unchecked(k) } as usize, xb);
+                    }
+                    let mut xi = unsafe { *xb.get_unchecked(i - start) } + (bi - acc) * w;
                     if chained {
-                        xi -= val[d + 1] * w * prev;
+                        xi -= unsafe { *val.get_unchecked(d + 1) } * w * prev;
                     }
-                    xb[i - start] = xi;
+                    unsafe { *xb.get_unchecked_mut(i - start) = xi };
                     prev = xi;
                 }
             }
+        }
+    }
+
+    /// The residual `b − A x` of rows `start..end` right after a [`Sweep::ForwardFromZero`]
+    /// sweep whose blocks were `len` rows long: the sweep solved each row with the columns
+    /// of its own block up to the diagonal, so only the columns above the diagonal and
+    /// those before the row's block remain, `r_i = −Σ_{j > i or j < block start} a_ij x_j`
+    /// (equal to the full residual up to round-off).
+    #[inline(always)]
+    /// `start` is the first row of row i's block.
+    fn fwd_residual_row(&self, i: usize, start: usize, x: &[f64]) -> f64 {
+        assert!(i < self.n && x.len() >= self.n);
+        let (s, e) = self.range(i);
+        let d = self.diag_pos[i] as usize;
+        // SAFETY: i < n, so its range and diagonal position index col/val; columns < n <= x.len()
+        unsafe {
+            let mut acc = self.dot_range(d + 1, e, x);
+            let mut k = s;
+            while k < d && (*self.col.get_unchecked(k) as usize) < start {
+                acc += *self.val.get_unchecked(k)
+                    * *x.get_unchecked(*self.col.get_unchecked(k) as usize);
+                k += 1;
+            }
+            -acc
         }
     }
 
@@ -431,6 +548,9 @@ pub fn gauss_seidel(
 struct Transfer {
     /// Coarse aggregate of each fine row.
     agg: Vec<u32>,
+    /// The fine rows of each aggregate: `members[member_ptr[c]..member_ptr[c + 1]]`.
+    member_ptr: Vec<u32>,
+    members: Vec<u32>,
     /// Coarse entry receiving each fine entry.
     map: Vec<u32>,
     /// Reciprocal diagonal of the fine level (smoother).
@@ -440,7 +560,6 @@ struct Transfer {
 /// Work vectors of the V-cycle on one level.
 #[derive(Default)]
 struct VWork {
-    res: Vec<f64>,
     bc: Vec<f64>,
     xc: Vec<f64>,
     halo: Vec<f64>,
@@ -469,6 +588,8 @@ pub struct Amg {
     coarse_lu: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
     vwork: Vec<VWork>,
     kwork: Vec<KWork>,
+    /// Work vectors of [`pcg_amg`]: r, z, p, q.
+    pcg: [Vec<f64>; 4],
 }
 
 /// Pairwise matching by the strongest negative connection.
@@ -567,7 +688,22 @@ impl Amg {
             restrict_values(cur, &map, &mut coarse);
             let mut inv = Vec::new();
             cur.inv_diag(&mut inv);
+            let mut member_ptr = vec![0u32; nc2 + 1];
+            for &g in &agg {
+                member_ptr[g + 1] += 1;
+            }
+            for c in 0..nc2 {
+                member_ptr[c + 1] += member_ptr[c];
+            }
+            let mut fill = member_ptr.clone();
+            let mut members = vec![0u32; agg.len()];
+            for (i, &g) in agg.iter().enumerate() {
+                members[fill[g] as usize] = i as u32;
+                fill[g] += 1;
+            }
             transfers.push(Transfer {
+                member_ptr,
+                members,
                 agg: agg.iter().map(|&g| g as u32).collect(),
                 map,
                 inv,
@@ -585,6 +721,7 @@ impl Amg {
             coarse_lu: None,
             vwork: (0..nl).map(|_| VWork::default()).collect(),
             kwork: (0..=nl).map(|_| KWork::default()).collect(),
+            pcg: Default::default(),
         };
         amg.factor_coarse();
         amg
@@ -683,17 +820,31 @@ impl Amg {
         w.bc.resize(nc, 0.0);
         w.xc.resize(nc, 0.0);
         m.gs_sweep(&t.inv, x, b, Sweep::ForwardFromZero, &mut w.halo);
-        w.bc.iter_mut().for_each(|v| *v = 0.0);
+        // residual and restriction in one pass
         if parallel(m.n) {
-            w.res.resize(m.n, 0.0);
-            m.residual(x, b, &mut w.res);
-            for (&r, &g) in w.res.iter().zip(&t.agg) {
-                w.bc[g as usize] += r;
-            }
+            use rayon::prelude::*;
+            let len = m.gs_block_len();
+            let xr: &[f64] = x;
+            let (mp, mem) = (&t.member_ptr, &t.members);
+            w.bc.par_chunks_mut(CHUNK / 4)
+                .enumerate()
+                .for_each(|(k, bc)| {
+                    for (j, v) in bc.iter_mut().enumerate() {
+                        let ci = k * (CHUNK / 4) + j;
+                        let rows = &mem[mp[ci] as usize..mp[ci + 1] as usize];
+                        *v = rows
+                            .iter()
+                            .map(|&i| {
+                                let i = i as usize;
+                                m.fwd_residual_row(i, i / len * len, xr)
+                            })
+                            .sum();
+                    }
+                });
         } else {
-            // residual and restriction in one pass
+            w.bc.iter_mut().for_each(|v| *v = 0.0);
             for (i, &g) in t.agg.iter().enumerate() {
-                w.bc[g as usize] += b[i] - m.row_dot(i, x);
+                w.bc[g as usize] += m.fwd_residual_row(i, 0, x);
             }
         }
         if lev + 1 < self.transfers.len() {
@@ -704,8 +855,20 @@ impl Amg {
         } else {
             self.vcycle(a, lev + 1, &w.bc, &mut w.xc, vrest, kw);
         }
-        for (xi, &g) in x.iter_mut().zip(&t.agg) {
-            *xi += w.xc[g as usize];
+        if parallel(m.n) {
+            use rayon::prelude::*;
+            x[..m.n]
+                .par_chunks_mut(CHUNK)
+                .zip(t.agg.par_chunks(CHUNK))
+                .for_each(|(xc, ag)| {
+                    for (xi, &g) in xc.iter_mut().zip(ag) {
+                        *xi += w.xc[g as usize];
+                    }
+                });
+        } else {
+            for (xi, &g) in x.iter_mut().zip(&t.agg) {
+                *xi += w.xc[g as usize];
+            }
         }
         m.gs_sweep(&t.inv, x, b, Sweep::Backward, &mut w.halo);
     }
@@ -815,13 +978,14 @@ pub fn pcg_amg(
     max_iter: usize,
 ) -> SolveStats {
     let n = a.n;
-    let mut r = vec![0.0; n];
+    // every entry of the work vectors is written before it is read
+    let [mut r, mut z, mut p, mut q] = std::mem::take(&mut amg.pcg);
+    for v in [&mut r, &mut z, &mut p, &mut q] {
+        v.resize(n, 0.0);
+    }
     let r0 = a.residual(x, b, &mut r);
     let target = (rel * r0).max(abs);
     let mut res = r0;
-    let mut z = vec![0.0; n];
-    let mut p = vec![0.0; n];
-    let mut q = vec![0.0; n];
     let mut rz_old = 0.0;
     let mut alpha = 0.0;
     let mut it = 0;
@@ -884,6 +1048,7 @@ pub fn pcg_amg(
         res = s2.sqrt();
         it += 1;
     }
+    amg.pcg = [r, z, p, q];
     SolveStats {
         iterations: it,
         initial_residual: r0,

@@ -187,6 +187,9 @@ pub struct Solver {
     /// Storage of the momentum matrix, reused from step to step.
     mom_pattern: Option<MeshPattern>,
     amg: Option<Amg>,
+    /// Diagonal and upper coefficients (cells, then internal faces) of the matrix last put
+    /// into `pattern` by [`Solver::solve_face_laplacian`].
+    lap_coeffs: Vec<f64>,
     recon_inv: Vec<[f64; 3]>,
     pub state: State,
     /// Mesh flux of each face over the last step (swept volume / dt).
@@ -250,6 +253,7 @@ impl Solver {
             pattern,
             mom_pattern: None,
             amg: None,
+            lap_coeffs: Vec::new(),
             recon_inv,
             state,
             closed,
@@ -409,10 +413,21 @@ impl Solver {
             rhs[0] += diag[0] * x[0];
             diag[0] *= 2.0;
         }
-        self.pattern.fill(&diag, &up, &up);
-        match &mut self.amg {
-            Some(a) => a.update(&self.pattern.csr),
-            None => self.amg = Some(Amg::new(&self.pattern.csr)),
+        // the PISO correctors of a step solve with the same matrix: then the matrix and its
+        // AMG hierarchy stay as they are
+        let same = self.amg.is_some()
+            && self.lap_coeffs.len() == nc + ni
+            && self.lap_coeffs[..nc] == diag[..]
+            && self.lap_coeffs[nc..] == up[..];
+        if !same {
+            self.pattern.fill(&diag, &up, &up);
+            self.lap_coeffs.clear();
+            self.lap_coeffs.extend_from_slice(&diag);
+            self.lap_coeffs.extend_from_slice(&up);
+            match &mut self.amg {
+                Some(a) => a.update(&self.pattern.csr),
+                None => self.amg = Some(Amg::new(&self.pattern.csr)),
+            }
         }
         let amg = self.amg.as_mut().expect("built above");
         linalg::pcg_amg(
