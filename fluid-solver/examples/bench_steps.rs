@@ -36,9 +36,19 @@ fn main() {
         let usum: f64 = s.state.u.iter().map(|u| u[0].abs() + u[1].abs()).sum();
         let psum: f64 = s.state.p_rgh.iter().map(|p| p.abs()).sum();
         let asum: f64 = s.state.alpha.iter().sum();
+        // FNV-1a over the bits of the state: equal only for bitwise equal results
+        let mut hash: u64 = 0xcbf29ce484222325;
+        let u = s.state.u.iter().flatten();
+        for v in u
+            .chain(&s.state.p_rgh)
+            .chain(&s.state.alpha)
+            .chain(&s.state.phi)
+        {
+            hash = (hash ^ v.to_bits()).wrapping_mul(0x100000001b3);
+        }
         println!(
             "cells {n} threads {threads} us_per_cell_step {:.4} p_its_per_step {:.2} \
-             sum|u| {usum:.12e} sum|p| {psum:.12e} sum(alpha) {asum:.12e}",
+             sum|u| {usum:.12e} sum|p| {psum:.12e} sum(alpha) {asum:.12e} hash {hash:016x}",
             el * 1e6 / (n * steps) as f64,
             its as f64 / steps as f64
         );

@@ -3,33 +3,146 @@
 
 use crate::mesh::Mesh;
 
+/// Entries per parallel task of the cell and face loops.
+const CHUNK: usize = 4096;
+
+/// `f(i, &mut out[i])` for every entry, in parallel chunks when the array is large and the
+/// pool has several threads (the entries are independent, so the result does not depend
+/// on the number of threads).
+pub fn for_each_par<T: Send>(out: &mut [T], f: impl Fn(usize, &mut T) + Sync) {
+    if crate::linalg::parallel(out.len()) {
+        use rayon::prelude::*;
+        out.par_chunks_mut(CHUNK).enumerate().for_each(|(k, o)| {
+            for (j, v) in o.iter_mut().enumerate() {
+                f(k * CHUNK + j, v);
+            }
+        });
+    } else {
+        for (i, v) in out.iter_mut().enumerate() {
+            f(i, v);
+        }
+    }
+}
+
+/// A per-cell sum of face contributions.
+pub trait Acc: Copy + Send + Sync {
+    fn add(&mut self, o: Self);
+}
+
+impl Acc for f64 {
+    #[inline(always)]
+    fn add(&mut self, o: f64) {
+        *self += o;
+    }
+}
+
+impl<const N: usize> Acc for [f64; N] {
+    #[inline(always)]
+    fn add(&mut self, o: [f64; N]) {
+        for k in 0..N {
+            self[k] += o[k];
+        }
+    }
+}
+
+/// `out[owner] += a, out[neighbour] += b` with `(a, b) = internal(f)` for every internal
+/// face, then `out[owner] += boundary(f)` for every boundary face, each in face order as a
+/// serial loop would (bitwise so on one thread). On several threads the cells are split
+/// into one block per thread and each thread takes the faces its cells own (the owners of
+/// the internal faces increase); the contributions to neighbours in the next block are
+/// added after the parallel part, so there the sums round differently.
+pub fn scatter_faces<T: Acc>(
+    mesh: &Mesh,
+    out: &mut [T],
+    internal: impl Fn(usize) -> (T, T) + Sync,
+    boundary: Option<&(dyn Fn(usize) -> T + Sync)>,
+) {
+    let n = mesh.n_cells;
+    let ni = mesh.n_internal();
+    let nf = mesh.n_faces();
+    assert_eq!(out.len(), n, "one entry per cell");
+    if !crate::linalg::parallel(n) || !mesh.owners_sorted() {
+        for f in 0..ni {
+            let (a, b) = internal(f);
+            out[mesh.owner[f]].add(a);
+            out[mesh.neighbour[f]].add(b);
+        }
+        if let Some(bd) = boundary {
+            for f in ni..nf {
+                out[mesh.owner[f]].add(bd(f));
+            }
+        }
+        return;
+    }
+    use rayon::prelude::*;
+    let nt = rayon::current_num_threads();
+    let len = n.div_ceil(nt);
+    let owner = &mesh.owner[..ni];
+    let later: Vec<Vec<(usize, T)>> = out
+        .par_chunks_mut(len)
+        .enumerate()
+        .map(|(k, oc)| {
+            let (c0, c1) = (k * len, k * len + oc.len());
+            let f0 = owner.partition_point(|&o| o < c0);
+            let f1 = owner.partition_point(|&o| o < c1);
+            let mut later = Vec::new();
+            for f in f0..f1 {
+                let (a, b) = internal(f);
+                oc[owner[f] - c0].add(a);
+                let nb = mesh.neighbour[f];
+                if nb < c1 {
+                    oc[nb - c0].add(b);
+                } else {
+                    later.push((nb, b));
+                }
+            }
+            if let Some(bd) = boundary {
+                for f in ni..nf {
+                    let o = mesh.owner[f];
+                    if (c0..c1).contains(&o) {
+                        oc[o - c0].add(bd(f));
+                    }
+                }
+            }
+            later
+        })
+        .collect();
+    for (nb, b) in later.into_iter().flatten() {
+        out[nb].add(b);
+    }
+}
+
 /// Gauss gradient `∇φ_P = (1/V) Σ_f φ_f S_f` of a cell field with boundary face values
 /// `bvals` (indexed by boundary face number `f - n_internal`).
 pub fn grad(mesh: &Mesh, phi: &[f64], bvals: &[f64]) -> Vec<[f64; 2]> {
     let ni = mesh.n_internal();
     let mut g = vec![[0.0; 2]; mesh.n_cells];
-    for f in 0..ni {
-        let (o, n) = (mesh.owner[f], mesh.neighbour[f]);
-        let w = mesh.weights[f];
-        let pf = w * phi[o] + (1.0 - w) * phi[n];
-        let s = mesh.face_areas[f];
-        g[o][0] += pf * s[0];
-        g[o][1] += pf * s[1];
-        g[n][0] -= pf * s[0];
-        g[n][1] -= pf * s[1];
-    }
-    for f in ni..mesh.n_faces() {
-        let o = mesh.owner[f];
+    let boundary = |f: usize| {
         let pf = bvals[f - ni];
         let s = mesh.face_areas[f];
-        g[o][0] += pf * s[0];
-        g[o][1] += pf * s[1];
-    }
-    for c in 0..mesh.n_cells {
-        let v = mesh.volumes[c];
-        g[c][0] /= v;
-        g[c][1] /= v;
-    }
+        [pf * s[0], pf * s[1]]
+    };
+    scatter_faces(
+        mesh,
+        &mut g,
+        #[inline(always)]
+        |f| {
+            let (o, n) = (mesh.owner[f], mesh.neighbour[f]);
+            let w = mesh.weights[f];
+            let pf = w * phi[o] + (1.0 - w) * phi[n];
+            let s = mesh.face_areas[f];
+            ([pf * s[0], pf * s[1]], [-(pf * s[0]), -(pf * s[1])])
+        },
+        Some(&boundary),
+    );
+    for_each_par(
+        &mut g,
+        #[inline(always)]
+        |c, gc| {
+            let v = mesh.volumes[c];
+            *gc = [gc[0] / v, gc[1] / v];
+        },
+    );
     g
 }
 
@@ -64,23 +177,30 @@ pub fn reconstruct_inverse(mesh: &Mesh) -> Vec<[f64; 3]> {
 /// owner-to-neighbour sense).
 pub fn reconstruct(mesh: &Mesh, inv: &[[f64; 3]], flux: &[f64]) -> Vec<[f64; 2]> {
     let mut r = vec![[0.0; 2]; mesh.n_cells];
-    for f in 0..mesh.n_faces() {
+    let face = |f: usize| {
         let s = mesh.face_areas[f];
         let q = flux[f] / mesh.face_mag[f];
-        let o = mesh.owner[f];
-        r[o][0] += s[0] * q;
-        r[o][1] += s[1] * q;
-        if f < mesh.n_internal() {
-            let n = mesh.neighbour[f];
-            r[n][0] += s[0] * q;
-            r[n][1] += s[1] * q;
-        }
-    }
-    for c in 0..mesh.n_cells {
-        let [a, b, d] = inv[c];
-        let [x, y] = r[c];
-        r[c] = [a * x + b * y, b * x + d * y];
-    }
+        [s[0] * q, s[1] * q]
+    };
+    scatter_faces(
+        mesh,
+        &mut r,
+        #[inline(always)]
+        |f| {
+            let v = face(f);
+            (v, v)
+        },
+        Some(&face),
+    );
+    for_each_par(
+        &mut r,
+        #[inline(always)]
+        |c, rc| {
+            let [a, b, d] = inv[c];
+            let [x, y] = *rc;
+            *rc = [a * x + b * y, b * x + d * y];
+        },
+    );
     r
 }
 

@@ -28,7 +28,7 @@ const CHUNK: usize = 4096;
 /// Below this size the kernels run serially (the thread hand-over costs more).
 const PAR_MIN: usize = 16_384;
 
-fn parallel(n: usize) -> bool {
+pub(crate) fn parallel(n: usize) -> bool {
     n >= PAR_MIN && rayon::current_num_threads() > 1
 }
 

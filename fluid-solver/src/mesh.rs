@@ -48,6 +48,9 @@ pub struct Mesh {
     /// `|S|² / (S·d)`: orthogonal-part coefficient of a face gradient, `d` between the
     /// two cell centres (or cell centre to face centre on boundary faces).
     pub delta_coeff: Vec<f64>,
+    /// The owners of the internal faces do not decrease (set by [`Mesh::new`]): the face
+    /// loops can then be split by blocks of owner cells ([`crate::fvm::scatter_faces`]).
+    owners_sorted: bool,
 }
 
 /// Mesh quality figures.
@@ -99,9 +102,18 @@ impl Mesh {
             face_mag: vec![0.0; nf],
             weights: Vec::new(),
             delta_coeff: vec![0.0; nf],
+            owners_sorted: false,
         };
+        let ni = m.n_internal();
+        m.owners_sorted = m.owner[..ni].windows(2).all(|w| w[0] <= w[1])
+            && (0..ni).all(|f| m.owner[f] < m.neighbour[f]);
         m.update_geometry();
         m
+    }
+
+    /// See the field `owners_sorted`.
+    pub fn owners_sorted(&self) -> bool {
+        self.owners_sorted
     }
 
     pub fn n_internal(&self) -> usize {

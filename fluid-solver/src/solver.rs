@@ -360,15 +360,23 @@ impl Solver {
     /// Face buoyancy flux φ_g = −(g·x_f)(ρ_N − ρ_P) δ_f (V/A)_f on internal faces.
     fn buoyancy_flux(&self, rau: &[f64]) -> Vec<f64> {
         let m = &self.mesh;
+        let ni = m.n_internal();
         let mut phig = vec![0.0; m.n_faces()];
-        for f in 0..m.n_internal() {
-            let (o, n) = (m.owner[f], m.neighbour[f]);
-            let w = m.weights[f];
-            let rauf = w * rau[o] + (1.0 - w) * rau[n];
-            phig[f] =
-                -self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]) * m.delta_coeff[f] * rauf;
-        }
+        fvm::for_each_par(
+            &mut phig[..ni],
+            #[inline(always)]
+            |f, pg| *pg = self.buoyancy_flux_face(rau, f),
+        );
         phig
+    }
+
+    #[inline]
+    fn buoyancy_flux_face(&self, rau: &[f64], f: usize) -> f64 {
+        let m = &self.mesh;
+        let (o, n) = (m.owner[f], m.neighbour[f]);
+        let w = m.weights[f];
+        let rauf = w * rau[o] + (1.0 - w) * rau[n];
+        -self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]) * m.delta_coeff[f] * rauf
     }
 
     /// Solves `Σ_f a_f δ_f (x_N − x_P) = Σ_f φ_f` for `x` (initial guess on entry) with the
@@ -380,34 +388,41 @@ impl Solver {
         &mut self,
         coeff: &[f64],
         phi: &[f64],
-        boundary: impl Fn(&Self, usize) -> f64,
+        boundary: impl Fn(&Self, usize) -> f64 + Sync,
         x: &mut [f64],
         rel_tol: f64,
     ) -> SolveStats {
         let m = &self.mesh;
         let ni = m.n_internal();
         let nc = m.n_cells;
-        let mut diag = vec![0.0; nc];
         let mut up = vec![0.0; ni];
-        let mut rhs = vec![0.0; nc];
-        for f in 0..ni {
-            let (o, n) = (m.owner[f], m.neighbour[f]);
-            let c = coeff[f] * m.delta_coeff[f];
-            up[f] = -c;
-            diag[o] += c;
-            diag[n] += c;
-            rhs[o] -= phi[f];
-            rhs[n] += phi[f];
-        }
-        for f in ni..m.n_faces() {
-            let o = m.owner[f];
-            rhs[o] -= phi[f];
-            if !self.is_wall(f) {
+        fvm::for_each_par(
+            &mut up,
+            #[inline(always)]
+            |f, u| *u = -(coeff[f] * m.delta_coeff[f]),
+        );
+        // [diagonal, flux sum, open-boundary part of the rhs] of each cell
+        let mut dr = vec![[0.0; 3]; nc];
+        let bnd = |f: usize| {
+            if self.is_wall(f) {
+                [0.0, -phi[f], 0.0]
+            } else {
                 let c = coeff[f] * m.delta_coeff[f];
-                diag[o] += c;
-                rhs[o] += c * boundary(self, f);
+                [c, -phi[f], c * boundary(self, f)]
             }
-        }
+        };
+        fvm::scatter_faces(
+            m,
+            &mut dr,
+            #[inline(always)]
+            |f| {
+                let c = coeff[f] * m.delta_coeff[f];
+                ([c, -phi[f], 0.0], [c, phi[f], 0.0])
+            },
+            Some(&bnd),
+        );
+        let mut diag: Vec<f64> = dr.iter().map(|v| v[0]).collect();
+        let mut rhs: Vec<f64> = dr.iter().map(|v| v[1] + v[2]).collect();
         if self.closed {
             // fix the level in cell 0 (consistent: the rhs sums to zero)
             rhs[0] += diag[0] * x[0];
@@ -449,43 +464,48 @@ impl Solver {
         let m = &self.mesh;
         let ni = m.n_internal();
         let mut rauf = vec![0.0; m.n_faces()];
-        for f in 0..ni {
-            let (o, n) = (m.owner[f], m.neighbour[f]);
-            let w = m.weights[f];
-            rauf[f] = w * rau[o] + (1.0 - w) * rau[n];
-        }
-        for f in ni..m.n_faces() {
-            rauf[f] = rau[m.owner[f]];
-        }
+        fvm::for_each_par(
+            &mut rauf,
+            #[inline(always)]
+            |f, r| {
+                *r = if f < ni {
+                    let (o, n) = (m.owner[f], m.neighbour[f]);
+                    let w = m.weights[f];
+                    w * rau[o] + (1.0 - w) * rau[n]
+                } else {
+                    rau[m.owner[f]]
+                }
+            },
+        );
         let mut p = self.state.p_rgh.clone();
         let stats =
             self.solve_face_laplacian(&rauf, phi_star, Self::p_rgh_boundary, &mut p, self.p_rel);
         let m = &self.mesh;
         self.state.p_rgh = p;
-        let mut flux = vec![0.0; m.n_faces()];
-        let mut phi = phi_star.to_vec();
+        // φ = φ* − (V/A)_f Δp δ and the face force flux −δ Δp − (g·x_f) δ (ρ_N − ρ_P)
+        let mut pf = vec![[0.0; 2]; m.n_faces()];
         let pr = &self.state.p_rgh;
-        for f in 0..ni {
-            let (o, n) = (m.owner[f], m.neighbour[f]);
-            let dp = m.delta_coeff[f] * (pr[n] - pr[o]);
-            phi[f] -= rauf[f] * dp;
-            flux[f] = -dp;
-        }
-        for f in ni..m.n_faces() {
-            if !self.is_wall(f) {
+        fvm::for_each_par(
+            &mut pf,
+            #[inline(always)]
+            |f, v| {
                 let o = m.owner[f];
-                let dp = m.delta_coeff[f] * (self.p_rgh_boundary(f) - pr[o]);
-                phi[f] -= rauf[f] * dp;
-                flux[f] = -dp;
-            }
-        }
-        // buoyancy part of the face force
-        for f in 0..ni {
-            let (o, n) = (m.owner[f], m.neighbour[f]);
-            flux[f] -= self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]) * m.delta_coeff[f];
-        }
-        self.state.phi = phi;
-        (flux, stats)
+                if f < ni {
+                    let n = m.neighbour[f];
+                    let dp = m.delta_coeff[f] * (pr[n] - pr[o]);
+                    let buoy =
+                        self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]) * m.delta_coeff[f];
+                    *v = [phi_star[f] - rauf[f] * dp, -dp - buoy];
+                } else if !self.is_wall(f) {
+                    let dp = m.delta_coeff[f] * (self.p_rgh_boundary(f) - pr[o]);
+                    *v = [phi_star[f] - rauf[f] * dp, -dp];
+                } else {
+                    *v = [phi_star[f], 0.0];
+                }
+            },
+        );
+        self.state.phi = pf.iter().map(|v| v[0]).collect();
+        (pf.iter().map(|v| v[1]).collect(), stats)
     }
 
     /// Saves the complete state.
@@ -911,19 +931,32 @@ impl Solver {
         let ni = m.n_internal();
         let nc = m.n_cells;
         let u = &self.state.u;
-        let rau: Vec<f64> = (0..nc).map(|c| m.volumes[c] / eq.diag[c]).collect();
-        let mut hbya = vec![[0.0; 2]; nc];
-        for d in 0..2 {
-            let mut h = eq.b[d].clone();
-            for f in 0..ni {
+        let mut rau = vec![0.0; nc];
+        fvm::for_each_par(
+            &mut rau,
+            #[inline(always)]
+            |c, r| *r = m.volumes[c] / eq.diag[c],
+        );
+        // H/A per cell
+        let mut hbya: Vec<[f64; 2]> = (0..nc).map(|c| [eq.b[0][c], eq.b[1][c]]).collect();
+        fvm::scatter_faces(
+            m,
+            &mut hbya,
+            #[inline(always)]
+            |f| {
                 let (o, n) = (m.owner[f], m.neighbour[f]);
-                h[o] -= eq.up[f] * u[n][d];
-                h[n] -= eq.lo[f] * u[o][d];
-            }
-            for c in 0..nc {
-                hbya[c][d] = h[c] / eq.diag[c];
-            }
-        }
+                (
+                    [-(eq.up[f] * u[n][0]), -(eq.up[f] * u[n][1])],
+                    [-(eq.lo[f] * u[o][0]), -(eq.lo[f] * u[o][1])],
+                )
+            },
+            None,
+        );
+        fvm::for_each_par(
+            &mut hbya,
+            #[inline(always)]
+            |c, h| *h = [h[0] / eq.diag[c], h[1] / eq.diag[c]],
+        );
         let [_, a1, a2] = ddt.coef;
         let prev = match &ddt.prev {
             Some((u_prev, _)) if self.state.phi_prev.len() == m.n_faces() => {
@@ -932,50 +965,55 @@ impl Solver {
             _ => None,
         };
         let mut phi_star = vec![0.0; m.n_faces()];
-        for f in 0..ni {
-            let (o, n) = (m.owner[f], m.neighbour[f]);
-            let w = m.weights[f];
-            let s = m.face_areas[f];
-            let hf = [
-                w * hbya[o][0] + (1.0 - w) * hbya[n][0],
-                w * hbya[o][1] + (1.0 - w) * hbya[n][1],
-            ];
-            // Rhie–Chow time-derivative correction
-            let uof = [
-                w * u_old[o][0] + (1.0 - w) * u_old[n][0],
-                w * u_old[o][1] + (1.0 - w) * u_old[n][1],
-            ];
-            let diff = phi_old[f] - dot(uof, s);
-            let coupling = 1.0 - (diff.abs() / (phi_old[f].abs() + 1e-300)).min(1.0);
-            let rhorauf = w * self.rho[o] * rau[o] + (1.0 - w) * self.rho[n] * rau[n];
-            let mut corr = -a1 * diff;
-            if let Some((u_prev, phi_prev)) = prev {
-                let upf = [
-                    w * u_prev[o][0] + (1.0 - w) * u_prev[n][0],
-                    w * u_prev[o][1] + (1.0 - w) * u_prev[n][1],
+        fvm::for_each_par(
+            &mut phi_star,
+            #[inline(always)]
+            |f, ps| {
+                let s = m.face_areas[f];
+                if f >= ni {
+                    *ps = if self.is_wall(f) {
+                        // wall: the flux of the wall's own motion
+                        self.mesh_phi[f]
+                    } else {
+                        dot(hbya[m.owner[f]], s)
+                    };
+                    return;
+                }
+                let (o, n) = (m.owner[f], m.neighbour[f]);
+                let w = m.weights[f];
+                let hf = [
+                    w * hbya[o][0] + (1.0 - w) * hbya[n][0],
+                    w * hbya[o][1] + (1.0 - w) * hbya[n][1],
                 ];
-                corr -= a2 * (phi_prev[f] - dot(upf, s));
-            }
-            phi_star[f] = dot(hf, s) + coupling * rhorauf / dt * corr;
-        }
-        for f in ni..m.n_faces() {
-            let s = m.face_areas[f];
-            phi_star[f] = if self.is_wall(f) {
-                // wall: the flux of the wall's own motion
-                self.mesh_phi[f]
-            } else {
-                dot(hbya[m.owner[f]], s)
-            };
-        }
-        let phig = self.buoyancy_flux(&rau);
-        for f in 0..ni {
-            phi_star[f] += phig[f];
-        }
+                // Rhie–Chow time-derivative correction
+                let uof = [
+                    w * u_old[o][0] + (1.0 - w) * u_old[n][0],
+                    w * u_old[o][1] + (1.0 - w) * u_old[n][1],
+                ];
+                let diff = phi_old[f] - dot(uof, s);
+                let coupling = 1.0 - (diff.abs() / (phi_old[f].abs() + 1e-300)).min(1.0);
+                let rhorauf = w * self.rho[o] * rau[o] + (1.0 - w) * self.rho[n] * rau[n];
+                let mut corr = -a1 * diff;
+                if let Some((u_prev, phi_prev)) = prev {
+                    let upf = [
+                        w * u_prev[o][0] + (1.0 - w) * u_prev[n][0],
+                        w * u_prev[o][1] + (1.0 - w) * u_prev[n][1],
+                    ];
+                    corr -= a2 * (phi_prev[f] - dot(upf, s));
+                }
+                let v = dot(hf, s) + coupling * rhorauf / dt * corr;
+                *ps = v + self.buoyancy_flux_face(&rau, f);
+            },
+        );
         let (force, stats) = self.solve_pressure(&rau, &phi_star);
         let g = fvm::reconstruct(&self.mesh, &self.recon_inv, &force);
-        for c in 0..nc {
-            self.state.u[c] = [hbya[c][0] + rau[c] * g[c][0], hbya[c][1] + rau[c] * g[c][1]];
-        }
+        fvm::for_each_par(
+            &mut self.state.u,
+            #[inline(always)]
+            |c, uc| {
+                *uc = [hbya[c][0] + rau[c] * g[c][0], hbya[c][1] + rau[c] * g[c][1]];
+            },
+        );
         stats
     }
 
