@@ -16,7 +16,11 @@ fn main() {
     pool.install(|| {
         use fluid_solver::bench::{tank_config, waves_config};
         use fluid_solver::{tank, waves::Relaxation};
-        let cfg = tank_config(dx);
+        let mut cfg = tank_config(dx);
+        if let Ok(scheme) = std::env::var("SCHEME") {
+            // euler (the bench's), euler-cn or backward
+            cfg.time_scheme = scheme;
+        }
         let mut s = tank::solver(&cfg);
         let relax = Relaxation::new(&s, &waves_config(), cfg.depth);
         let mut its = 0;

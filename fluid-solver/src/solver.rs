@@ -768,33 +768,30 @@ impl Solver {
         let m = &self.mesh;
         let ni = m.n_internal();
         let nc = m.n_cells;
-        let mut diag = vec![0.0; nc];
-        let mut up = vec![0.0; ni];
-        let mut lo = vec![0.0; ni];
-        let mut b = [vec![0.0; nc], vec![0.0; nc]];
-        for c in 0..nc {
-            let v = m.volumes[c];
-            // ALE: ρ V_new U_new − ρ_old V_old U_old (old volume from the swept fluxes)
-            let [a0, a1, a2] = ddt.coef;
-            diag[c] += a0 * self.rho[c] * v / dt;
-            let v_old = self.v_old[c];
-            if let Some((u_prev, _)) = &ddt.prev {
-                // BDF2 in convective form, ρⁿ⁺¹ (a0 Uⁿ⁺¹ + a1 Uⁿ + a2 Uⁿ⁻¹) / dt: the
-                // conservative form with the explicit (Euler) α transport is not
-                // mass-consistent at the interface and amplifies waves
+        let mut acc = vec![MomAcc::default(); nc];
+        fvm::for_each_par(
+            &mut acc,
+            #[inline(always)]
+            |c, acc| {
+                let v = m.volumes[c];
+                // ALE: ρ V_new U_new − ρ_old V_old U_old (old volume from the swept fluxes)
+                let [a0, a1, a2] = ddt.coef;
+                acc.diag = a0 * self.rho[c] * v / dt;
+                let v_old = self.v_old[c];
                 for d in 0..2 {
-                    b[d][c] -= self.rho[c] * v * (a1 * u_old[c][d] + a2 * u_prev[c][d]) / dt;
+                    acc.b[d][0] = if let Some((u_prev, _)) = &ddt.prev {
+                        // BDF2 in convective form, ρⁿ⁺¹ (a0 Uⁿ⁺¹ + a1 Uⁿ + a2 Uⁿ⁻¹) / dt: the
+                        // conservative form with the explicit (Euler) α transport is not
+                        // mass-consistent at the interface and amplifies waves
+                        -(self.rho[c] * v * (a1 * u_old[c][d] + a2 * u_prev[c][d]) / dt)
+                    } else if self.settings.euler_cn {
+                        -(a1 * self.rho[c] * v * u_old[c][d] / dt)
+                    } else {
+                        -(a1 * rho_old[c] * v_old * u_old[c][d] / dt)
+                    };
                 }
-            } else if self.settings.euler_cn {
-                for d in 0..2 {
-                    b[d][c] -= a1 * self.rho[c] * v * u_old[c][d] / dt;
-                }
-            } else {
-                for d in 0..2 {
-                    b[d][c] -= a1 * rho_old[c] * v_old * u_old[c][d] / dt;
-                }
-            }
-        }
+            },
+        );
         let convective = ddt.prev.is_some() || self.settings.euler_cn;
         // implicit share of the convection: ½ with Crank–Nicolson, else all
         let theta = if ddt.prev.is_none() && self.settings.euler_cn {
@@ -805,78 +802,126 @@ impl Solver {
         let u = &self.state.u;
         let gu = self.grad_u(u);
         let conv = self.settings.convection;
-        for f in 0..ni {
+        /// θ F, μ_f and μ_f δ_f of internal face f.
+        #[inline(always)]
+        fn face_coeffs(m: &Mesh, mu: &[f64], rho_phi: &[f64], theta: f64, f: usize) -> [f64; 3] {
             let (o, n) = (m.owner[f], m.neighbour[f]);
             let w = m.weights[f];
-            let fl_all = rho_phi[f];
-            let fl = theta * fl_all;
-            let muf = w * self.mu[o] + (1.0 - w) * self.mu[n];
-            let dcoef = muf * m.delta_coeff[f];
-            diag[o] += fl.max(0.0) + dcoef;
-            diag[n] += (-fl).max(0.0) + dcoef;
-            up[f] = fl.min(0.0) - dcoef;
-            lo[f] = -fl.max(0.0) - dcoef;
-            let xf = m.face_centres[f];
-            for d in 0..2 {
-                let uud = if fl >= 0.0 { u[o][d] } else { u[n][d] };
-                let uho = match conv {
-                    Convection::Upwind => uud,
-                    Convection::Linear => w * u[o][d] + (1.0 - w) * u[n][d],
-                    Convection::LinearUpwind => {
-                        let c = if fl >= 0.0 { o } else { n };
-                        u[c][d] + dot(gu[d][c], sub(xf, m.cell_centres[c]))
-                    }
-                };
-                // implicit θ F u_upwind(new); explicit θ F (u_HO − u_upwind) + (1 − θ) F u_HO
-                let corr = fl * (uho - uud) + (fl_all - fl) * uho;
-                b[d][o] -= corr;
-                b[d][n] += corr;
-                // transpose part ∇·(μ ∇Uᵀ), explicit
-                let s = m.face_areas[f];
-                let gt = [
-                    w * gu[0][o][d] + (1.0 - w) * gu[0][n][d],
-                    w * gu[1][o][d] + (1.0 - w) * gu[1][n][d],
-                ];
-                let t = muf * (gt[0] * s[0] + gt[1] * s[1]);
-                b[d][o] += t;
-                b[d][n] -= t;
-            }
+            let fl = theta * rho_phi[f];
+            let muf = w * mu[o] + (1.0 - w) * mu[n];
+            [fl, muf, muf * m.delta_coeff[f]]
         }
-        for f in ni..m.n_faces() {
+        let coeffs = |f: usize| face_coeffs(m, &self.mu, rho_phi, theta, f);
+        let mut ul = vec![[0.0; 2]; ni];
+        fvm::for_each_par(
+            &mut ul,
+            #[inline(always)]
+            |f, ul| {
+                let [fl, _, dcoef] = coeffs(f);
+                *ul = [fl.min(0.0) - dcoef, -fl.max(0.0) - dcoef];
+            },
+        );
+        let up: Vec<f64> = ul.iter().map(|v| v[0]).collect();
+        let lo: Vec<f64> = ul.iter().map(|v| v[1]).collect();
+        let wall_or_outflow = |f: usize| {
             let o = m.owner[f];
+            let mut a = MomAcc::default();
             if self.is_wall(f) {
                 let dcoef = self.mu[o] * m.delta_coeff[f];
-                diag[o] += dcoef;
+                a.diag = dcoef;
                 let uw = self.wall_u[f - ni];
                 for d in 0..2 {
-                    b[d][o] += dcoef * uw[d];
+                    a.b[d][0] = dcoef * uw[d];
                 }
             } else if !convective {
                 let fl = rho_phi[f];
                 if fl >= 0.0 {
-                    diag[o] += fl;
+                    a.diag = fl;
                 } else {
                     for d in 0..2 {
-                        b[d][o] -= fl * u[o][d];
+                        a.b[d][0] = -(fl * u[o][d]);
                     }
                 }
             }
-        }
+            a
+        };
+        fvm::scatter_faces(
+            m,
+            &mut acc,
+            #[inline(always)]
+            |f| {
+                let (o, n) = (m.owner[f], m.neighbour[f]);
+                let w = m.weights[f];
+                let fl_all = rho_phi[f];
+                let [fl, muf, dcoef] = coeffs(f);
+                let mut ao = MomAcc {
+                    diag: fl.max(0.0) + dcoef,
+                    ..Default::default()
+                };
+                let mut an = MomAcc {
+                    diag: (-fl).max(0.0) + dcoef,
+                    ..Default::default()
+                };
+                let xf = m.face_centres[f];
+                for d in 0..2 {
+                    let uud = if fl >= 0.0 { u[o][d] } else { u[n][d] };
+                    let uho = match conv {
+                        Convection::Upwind => uud,
+                        Convection::Linear => w * u[o][d] + (1.0 - w) * u[n][d],
+                        Convection::LinearUpwind => {
+                            let c = if fl >= 0.0 { o } else { n };
+                            u[c][d] + dot(gu[d][c], sub(xf, m.cell_centres[c]))
+                        }
+                    };
+                    // implicit θ F u_upwind(new); explicit θ F (u_HO − u_upwind) + (1 − θ) F u_HO
+                    let corr = fl * (uho - uud) + (fl_all - fl) * uho;
+                    // transpose part ∇·(μ ∇Uᵀ), explicit
+                    let s = m.face_areas[f];
+                    let gt = [
+                        w * gu[0][o][d] + (1.0 - w) * gu[0][n][d],
+                        w * gu[1][o][d] + (1.0 - w) * gu[1][n][d],
+                    ];
+                    let t = muf * (gt[0] * s[0] + gt[1] * s[1]);
+                    ao.b[d] = [-corr, t];
+                    an.b[d] = [corr, -t];
+                }
+                (ao, an)
+            },
+            Some(&wall_or_outflow),
+        );
         if convective {
             // convective form ρ DU/Dt: subtract U_P Σ_f F_f (zero-gradient atmosphere faces
             // then contribute nothing)
-            for f in 0..ni {
-                let (o, n) = (m.owner[f], m.neighbour[f]);
-                diag[o] -= theta * rho_phi[f];
-                diag[n] += theta * rho_phi[f];
-                if theta < 1.0 {
-                    for d in 0..2 {
-                        b[d][o] += (1.0 - theta) * rho_phi[f] * u[o][d];
-                        b[d][n] -= (1.0 - theta) * rho_phi[f] * u[n][d];
+            fvm::scatter_faces(
+                m,
+                &mut acc,
+                #[inline(always)]
+                |f| {
+                    let (o, n) = (m.owner[f], m.neighbour[f]);
+                    let mut ao = MomAcc {
+                        diag: -(theta * rho_phi[f]),
+                        ..Default::default()
+                    };
+                    let mut an = MomAcc {
+                        diag: theta * rho_phi[f],
+                        ..Default::default()
+                    };
+                    if theta < 1.0 {
+                        for d in 0..2 {
+                            ao.b[d][0] = (1.0 - theta) * rho_phi[f] * u[o][d];
+                            an.b[d][0] = -((1.0 - theta) * rho_phi[f] * u[n][d]);
+                        }
                     }
-                }
-            }
+                    (ao, an)
+                },
+                None,
+            );
         }
+        let diag: Vec<f64> = acc.iter().map(|a| a.diag).collect();
+        let b = [
+            acc.iter().map(|a| a.b[0][0]).collect(),
+            acc.iter().map(|a| a.b[1][0]).collect(),
+        ];
         pat.fill(&diag, &up, &lo);
         MomentumEq {
             a: pat,
@@ -1022,6 +1067,7 @@ impl Solver {
         let nsub = self.settings.alpha_subcycles.max(1);
         let h = dt / nsub as f64;
         let nf = self.mesh.n_faces();
+        let nc = self.mesh.n_cells;
         let mut total = vec![0.0; nf];
         for k in 0..nsub {
             // volumes change linearly over the step (constant mesh flux)
@@ -1029,24 +1075,38 @@ impl Solver {
                 let r = j as f64 / nsub as f64;
                 (1.0 - r) * self.v_old[c] + r * self.mesh.volumes[c]
             };
-            let v0: Vec<f64> = (0..self.mesh.n_cells).map(|c| vol(c, k)).collect();
-            let v1: Vec<f64> = (0..self.mesh.n_cells).map(|c| vol(c, k + 1)).collect();
+            let mut v0 = vec![0.0; nc];
+            fvm::for_each_par(
+                &mut v0,
+                #[inline(always)]
+                |c, v| *v = vol(c, k),
+            );
+            let mut v1 = vec![0.0; nc];
+            fvm::for_each_par(
+                &mut v1,
+                #[inline(always)]
+                |c, v| *v = vol(c, k + 1),
+            );
             let fl = self.alpha_flux_limited(h, &v0, &v1);
             let m = &self.mesh;
-            let a = &mut self.state.alpha;
-            let mut div = vec![0.0; m.n_cells];
-            for f in 0..nf {
-                div[m.owner[f]] += fl[f];
-                if f < m.n_internal() {
-                    div[m.neighbour[f]] -= fl[f];
-                }
-            }
-            for c in 0..m.n_cells {
-                a[c] = (a[c] * v0[c] - h * div[c]) / v1[c];
-            }
-            for f in 0..nf {
-                total[f] += fl[f] / nsub as f64;
-            }
+            let mut div = vec![0.0; nc];
+            fvm::scatter_faces(
+                m,
+                &mut div,
+                #[inline(always)]
+                |f| (fl[f], -fl[f]),
+                Some(&|f: usize| fl[f]),
+            );
+            fvm::for_each_par(
+                &mut self.state.alpha,
+                #[inline(always)]
+                |c, a| *a = (*a * v0[c] - h * div[c]) / v1[c],
+            );
+            fvm::for_each_par(
+                &mut total,
+                #[inline(always)]
+                |f, t| *t += fl[f] / nsub as f64,
+            );
         }
         total
     }
@@ -1059,9 +1119,12 @@ impl Solver {
         let nf = m.n_faces();
         let nc = m.n_cells;
         let a = &self.state.alpha;
-        let phi: Vec<f64> = (0..nf)
-            .map(|f| self.state.phi[f] - self.mesh_phi[f])
-            .collect();
+        let mut phi = vec![0.0; nf];
+        fvm::for_each_par(
+            &mut phi,
+            #[inline(always)]
+            |f, p| *p = self.state.phi[f] - self.mesh_phi[f],
+        );
         // boundary α: inflow air at the atmosphere, zero gradient otherwise
         let ab: Vec<f64> = (ni..nf)
             .map(|f| {
@@ -1073,108 +1136,121 @@ impl Solver {
             })
             .collect();
         let ga = fvm::grad(m, a, &ab);
-        let mut low = vec![0.0; nf];
-        let mut anti = vec![0.0; nf];
-        for f in 0..ni {
-            let (o, n) = (m.owner[f], m.neighbour[f]);
-            let fl = phi[f];
-            let (c, d) = if fl >= 0.0 { (o, n) } else { (n, o) };
-            let au = a[c];
-            low[f] = fl * au;
-            // van Leer TVD face value
-            let dx = sub(m.cell_centres[d], m.cell_centres[c]);
-            let delta = a[d] - au;
-            let r = if delta.abs() > 1e-12 {
-                2.0 * dot(ga[c], dx) / delta - 1.0
-            } else {
-                0.0
-            };
-            let lim = (r + r.abs()) / (1.0 + r.abs());
-            let wc = if c == o {
-                m.weights[f]
-            } else {
-                1.0 - m.weights[f]
-            };
-            let ahigh = au + lim * (1.0 - wc) * delta;
-            // interface compression: φ_r = c_α |φ| n̂·S/|S|
-            let gf = [
-                m.weights[f] * ga[o][0] + (1.0 - m.weights[f]) * ga[n][0],
-                m.weights[f] * ga[o][1] + (1.0 - m.weights[f]) * ga[n][1],
-            ];
-            let gm = gf[0].hypot(gf[1]);
-            let mut comp = 0.0;
-            if gm > 1e-8 / m.face_mag[f] {
-                let nhat = dot(gf, m.face_areas[f]) / (gm * m.face_mag[f]);
-                let phir = self.settings.c_alpha * fl.abs() * nhat;
-                let (ap, am) = if phir >= 0.0 {
-                    (a[o], 1.0 - a[n])
-                } else {
-                    (a[n], 1.0 - a[o])
-                };
-                comp = phir * ap.clamp(0.0, 1.0) * am.clamp(0.0, 1.0);
-            }
-            anti[f] = fl * ahigh + comp - low[f];
-        }
-        for f in ni..nf {
-            low[f] = phi[f] * ab[f - ni];
-        }
-        // Zalesak limiter
-        let mut amax = a.clone();
-        let mut amin = a.clone();
-        for f in 0..ni {
-            let (o, n) = (m.owner[f], m.neighbour[f]);
-            amax[o] = amax[o].max(a[n]);
-            amin[o] = amin[o].min(a[n]);
-            amax[n] = amax[n].max(a[o]);
-            amin[n] = amin[n].min(a[o]);
-        }
-        let mut div_low = vec![0.0; nc];
-        let mut pp = vec![0.0; nc];
-        let mut pm = vec![0.0; nc];
-        for f in 0..nf {
-            let o = m.owner[f];
-            div_low[o] += low[f];
-            if f < ni {
-                let n = m.neighbour[f];
-                div_low[n] -= low[f];
-                // anti > 0 takes α out of o into n
-                if anti[f] > 0.0 {
-                    pm[o] += anti[f];
-                    pp[n] += anti[f];
-                } else {
-                    pp[o] -= anti[f];
-                    pm[n] -= anti[f];
+        // [low-order flux, antidiffusive flux] of each face
+        let mut la = vec![[0.0; 2]; nf];
+        fvm::for_each_par(
+            &mut la,
+            #[inline(always)]
+            |f, la| {
+                if f >= ni {
+                    *la = [phi[f] * ab[f - ni], 0.0];
+                    return;
                 }
-            }
-        }
-        let mut rp = vec![0.0; nc];
-        let mut rm = vec![0.0; nc];
-        for c in 0..nc {
-            let v = v1[c];
-            let alow = (a[c] * v0[c] - h * div_low[c]) / v;
-            let qp = (amax[c].min(1.0) - alow).max(0.0) * v / h;
-            let qm = (alow - amin[c].max(0.0)).max(0.0) * v / h;
-            rp[c] = if pp[c] > 0.0 {
-                (qp / pp[c]).min(1.0)
-            } else {
-                0.0
-            };
-            rm[c] = if pm[c] > 0.0 {
-                (qm / pm[c]).min(1.0)
-            } else {
-                0.0
-            };
-        }
-        let mut out = low;
-        for f in 0..ni {
-            let (o, n) = (m.owner[f], m.neighbour[f]);
-            let lam = if anti[f] > 0.0 {
-                rm[o].min(rp[n])
-            } else {
-                rp[o].min(rm[n])
-            };
-            out[f] += lam * anti[f];
-        }
+                let (o, n) = (m.owner[f], m.neighbour[f]);
+                let fl = phi[f];
+                let (c, d) = if fl >= 0.0 { (o, n) } else { (n, o) };
+                let au = a[c];
+                let low = fl * au;
+                // van Leer TVD face value
+                let dx = sub(m.cell_centres[d], m.cell_centres[c]);
+                let delta = a[d] - au;
+                let r = if delta.abs() > 1e-12 {
+                    2.0 * dot(ga[c], dx) / delta - 1.0
+                } else {
+                    0.0
+                };
+                let lim = (r + r.abs()) / (1.0 + r.abs());
+                let wc = if c == o {
+                    m.weights[f]
+                } else {
+                    1.0 - m.weights[f]
+                };
+                let ahigh = au + lim * (1.0 - wc) * delta;
+                // interface compression: φ_r = c_α |φ| n̂·S/|S|
+                let gf = [
+                    m.weights[f] * ga[o][0] + (1.0 - m.weights[f]) * ga[n][0],
+                    m.weights[f] * ga[o][1] + (1.0 - m.weights[f]) * ga[n][1],
+                ];
+                let gm = gf[0].hypot(gf[1]);
+                let mut comp = 0.0;
+                if gm > 1e-8 / m.face_mag[f] {
+                    let nhat = dot(gf, m.face_areas[f]) / (gm * m.face_mag[f]);
+                    let phir = self.settings.c_alpha * fl.abs() * nhat;
+                    let (ap, am) = if phir >= 0.0 {
+                        (a[o], 1.0 - a[n])
+                    } else {
+                        (a[n], 1.0 - a[o])
+                    };
+                    comp = phir * ap.clamp(0.0, 1.0) * am.clamp(0.0, 1.0);
+                }
+                *la = [low, fl * ahigh + comp - low];
+            },
+        );
+        // Zalesak limiter: the extrema of each cell's neighbourhood
+        let mut ext: Vec<MaxMin> = a.iter().map(|&v| MaxMin([v, v])).collect();
+        fvm::scatter_faces(
+            m,
+            &mut ext,
+            #[inline(always)]
+            |f| {
+                let (o, n) = (m.owner[f], m.neighbour[f]);
+                (MaxMin([a[n], a[n]]), MaxMin([a[o], a[o]]))
+            },
+            None,
+        );
+        // [Σ low-order outflux, Σ antidiffusive influx, Σ antidiffusive outflux]
+        let mut sums = vec![[0.0; 3]; nc];
+        fvm::scatter_faces(
+            m,
+            &mut sums,
+            #[inline(always)]
+            |f| {
+                let [low, anti] = la[f];
+                // anti > 0 takes α out of o into n
+                if anti > 0.0 {
+                    ([low, 0.0, anti], [-low, anti, 0.0])
+                } else {
+                    ([low, -anti, 0.0], [-low, 0.0, -anti])
+                }
+            },
+            Some(&|f: usize| [la[f][0], 0.0, 0.0]),
+        );
+        // [R+, R−] of each cell
+        let mut rpm = vec![[0.0; 2]; nc];
+        fvm::for_each_par(
+            &mut rpm,
+            #[inline(always)]
+            |c, rpm| {
+                let [div_low, pp, pm] = sums[c];
+                let MaxMin([amax, amin]) = ext[c];
+                let v = v1[c];
+                let alow = (a[c] * v0[c] - h * div_low) / v;
+                let qp = (amax.min(1.0) - alow).max(0.0) * v / h;
+                let qm = (alow - amin.max(0.0)).max(0.0) * v / h;
+                let rp = if pp > 0.0 { (qp / pp).min(1.0) } else { 0.0 };
+                let rm = if pm > 0.0 { (qm / pm).min(1.0) } else { 0.0 };
+                *rpm = [rp, rm];
+            },
+        );
+        let mut out = vec![0.0; nf];
+        fvm::for_each_par(
+            &mut out,
+            #[inline(always)]
+            |f, out| {
+                let [low, anti] = la[f];
+                *out = if f < ni {
+                    let (o, n) = (m.owner[f], m.neighbour[f]);
+                    let lam = if anti > 0.0 {
+                        rpm[o][1].min(rpm[n][0])
+                    } else {
+                        rpm[o][0].min(rpm[n][1])
+                    };
+                    low + lam * anti
+                } else {
+                    low
+                };
+            },
+        );
         out
     }
 
@@ -1226,6 +1302,35 @@ impl Solver {
 struct TimeTerms {
     coef: [f64; 3],
     prev: Option<(Vec<[f64; 2]>, Vec<f64>)>,
+}
+
+/// The largest and smallest value of a cell's neighbourhood while a face loop collects them.
+#[derive(Debug, Clone, Copy)]
+struct MaxMin([f64; 2]);
+
+impl fvm::Acc for MaxMin {
+    #[inline(always)]
+    fn add(&mut self, o: MaxMin) {
+        self.0 = [self.0[0].max(o.0[0]), self.0[1].min(o.0[1])];
+    }
+}
+
+/// Momentum matrix diagonal and right-hand side of a cell while the face loops add to it:
+/// `b[d][0]` is the sum; a face's contribution adds its `b[d][0]`, then its `b[d][1]`.
+#[derive(Debug, Clone, Copy, Default)]
+struct MomAcc {
+    diag: f64,
+    b: [[f64; 2]; 2],
+}
+
+impl fvm::Acc for MomAcc {
+    #[inline(always)]
+    fn add(&mut self, o: MomAcc) {
+        self.diag += o.diag;
+        for d in 0..2 {
+            self.b[d][0] = self.b[d][0] + o.b[d][0] + o.b[d][1];
+        }
+    }
 }
 
 struct MomentumEq {
