@@ -119,12 +119,37 @@ impl Csr {
         acc
     }
 
+    /// Calls `f(i, (A x)_i)` for the rows `rows` in order.
     #[inline(always)]
-    fn row_dot(&self, i: usize, x: &[f64]) -> f64 {
-        let (s, e) = self.range(i);
-        assert!(x.len() >= self.n);
-        // SAFETY: s..e is row i and x covers every column
-        unsafe { self.dot_range(s, e, x) }
+    fn for_rows(&self, rows: std::ops::Range<usize>, x: &[f64], mut f: impl FnMut(usize, f64)) {
+        assert!(rows.start <= rows.end && rows.end <= self.n && x.len() >= self.n);
+        let rp = &self.row_ptr[..];
+        let mut s = rp[rows.start] as usize;
+        for i in rows {
+            // SAFETY: i + 1 <= n indexes row_ptr (n + 1 entries); s..e is row i
+            let e = unsafe { *rp.get_unchecked(i + 1) } as usize;
+            let acc = unsafe { self.dot_range(s, e, x) };
+            f(i, acc);
+            s = e;
+        }
+    }
+
+    /// Calls `f(i, r_i)` for every row with the residual `r_i = −Σ_{j > i} a_ij x_j` of a
+    /// serial [`Sweep::ForwardFromZero`] sweep (see [`Csr::fwd_residual_row`]).
+    #[inline(always)]
+    fn for_fwd_residuals(&self, x: &[f64], mut f: impl FnMut(usize, f64)) {
+        assert!(x.len() >= self.n && self.diag_pos.len() == self.n);
+        let rp = &self.row_ptr[..];
+        for i in 0..self.n {
+            // SAFETY: i < n indexes diag_pos, i + 1 row_ptr; d + 1..e lies in row i
+            let (d, e) = unsafe {
+                (
+                    *self.diag_pos.get_unchecked(i) as usize,
+                    *rp.get_unchecked(i + 1) as usize,
+                )
+            };
+            f(i, -unsafe { self.dot_range(d + 1, e, x) });
+        }
     }
 
     /// The reciprocal of each diagonal entry.
@@ -141,14 +166,12 @@ impl Csr {
                 .par_chunks_mut(CHUNK)
                 .enumerate()
                 .for_each(|(k, yc)| {
-                    for (j, yi) in yc.iter_mut().enumerate() {
-                        *yi = self.row_dot(k * CHUNK + j, x);
-                    }
+                    let r0 = k * CHUNK;
+                    self.for_rows(r0..r0 + yc.len(), x, |i, v| yc[i - r0] = v);
                 });
         } else {
-            for i in 0..self.n {
-                y[i] = self.row_dot(i, x);
-            }
+            let y = &mut y[..self.n];
+            self.for_rows(0..self.n, x, |i, v| y[i] = v);
         }
     }
 
@@ -160,21 +183,23 @@ impl Csr {
                 .par_chunks_mut(CHUNK)
                 .enumerate()
                 .map(|(k, yc)| {
+                    let r0 = k * CHUNK;
+                    let xc = &x[r0..r0 + yc.len()];
                     let mut s = 0.0;
-                    for (j, yi) in yc.iter_mut().enumerate() {
-                        let i = k * CHUNK + j;
-                        *yi = self.row_dot(i, x);
-                        s += x[i] * *yi;
-                    }
+                    self.for_rows(r0..r0 + yc.len(), x, |i, v| {
+                        yc[i - r0] = v;
+                        s += xc[i - r0] * v;
+                    });
                     s
                 })
                 .sum()
         } else {
+            let (y, xs) = (&mut y[..self.n], &x[..self.n]);
             let mut s = 0.0;
-            for i in 0..self.n {
-                y[i] = self.row_dot(i, x);
-                s += x[i] * y[i];
-            }
+            self.for_rows(0..self.n, x, |i, v| {
+                y[i] = v;
+                s += xs[i] * v;
+            });
             s
         }
     }
@@ -406,24 +431,26 @@ impl Csr {
                 .par_chunks_mut(CHUNK)
                 .enumerate()
                 .map(|(k, rc)| {
+                    let r0 = k * CHUNK;
+                    let bc = &b[r0..r0 + rc.len()];
                     let mut s2 = 0.0;
-                    for (j, ri) in rc.iter_mut().enumerate() {
-                        let i = k * CHUNK + j;
-                        let s = b[i] - self.row_dot(i, x);
-                        *ri = s;
+                    self.for_rows(r0..r0 + rc.len(), x, |i, v| {
+                        let s = bc[i - r0] - v;
+                        rc[i - r0] = s;
                         s2 += s * s;
-                    }
+                    });
                     s2
                 })
                 .sum();
             return s2.sqrt();
         }
+        let (r, b) = (&mut r[..self.n], &b[..self.n]);
         let mut s2 = 0.0;
-        for i in 0..self.n {
-            let s = b[i] - self.row_dot(i, x);
+        self.for_rows(0..self.n, x, |i, v| {
+            let s = b[i] - v;
             r[i] = s;
             s2 += s * s;
-        }
+        });
         s2.sqrt()
     }
 }
@@ -843,9 +870,8 @@ impl Amg {
                 });
         } else {
             w.bc.iter_mut().for_each(|v| *v = 0.0);
-            for (i, &g) in t.agg.iter().enumerate() {
-                w.bc[g as usize] += m.fwd_residual_row(i, 0, x);
-            }
+            let agg = &t.agg[..m.n];
+            m.for_fwd_residuals(x, |i, r| w.bc[agg[i] as usize] += r);
         }
         if lev + 1 < self.transfers.len() {
             // K-cycle (Notay): two coarse cycles combined by two steps of flexible CG on
