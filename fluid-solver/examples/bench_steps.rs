@@ -24,16 +24,19 @@ fn main() {
         let mut s = tank::solver(&cfg);
         let relax = Relaxation::new(&s, &waves_config(), cfg.depth);
         let mut its = 0;
+        let mut u_its = 0;
         let mut t0 = std::time::Instant::now();
         for k in 0..warmup + steps {
             if k == warmup {
                 t0 = std::time::Instant::now();
                 its = 0;
+                u_its = 0;
             }
             let r = s.step(cfg.dt).expect("step");
             let t = s.state.time;
             relax.apply(&mut s, t);
             its += r.pressure_iterations;
+            u_its += r.momentum_iterations;
         }
         let el = t0.elapsed().as_secs_f64();
         let n = s.mesh.n_cells;
@@ -51,10 +54,11 @@ fn main() {
             hash = (hash ^ v.to_bits()).wrapping_mul(0x100000001b3);
         }
         println!(
-            "cells {n} threads {threads} us_per_cell_step {:.4} p_its_per_step {:.2} \
+            "cells {n} threads {threads} us_per_cell_step {:.4} p_its_per_step {:.2} u_its_per_step {:.2} \
              sum|u| {usum:.12e} sum|p| {psum:.12e} sum(alpha) {asum:.12e} hash {hash:016x}",
             el * 1e6 / (n * steps) as f64,
-            its as f64 / steps as f64
+            its as f64 / steps as f64,
+            u_its as f64 / steps as f64
         );
     });
 }

@@ -292,15 +292,24 @@ impl Solver {
     /// ρ and μ from α.
     pub fn update_properties(&mut self) {
         let ph = self.settings.phases;
-        for c in 0..self.mesh.n_cells {
-            let a = if self.settings.two_phase {
-                self.state.alpha[c].clamp(0.0, 1.0)
+        let (alpha, two_phase) = (&self.state.alpha, self.settings.two_phase);
+        let a = |c: usize| {
+            if two_phase {
+                alpha[c].clamp(0.0, 1.0)
             } else {
                 1.0
-            };
-            self.rho[c] = a * ph.rho_water + (1.0 - a) * ph.rho_air;
-            self.mu[c] = a * ph.mu_water + (1.0 - a) * ph.mu_air;
-        }
+            }
+        };
+        fvm::for_each_par(
+            &mut self.rho,
+            #[inline(always)]
+            |c, r| *r = a(c) * ph.rho_water + (1.0 - a(c)) * ph.rho_air,
+        );
+        fvm::for_each_par(
+            &mut self.mu,
+            #[inline(always)]
+            |c, m| *m = a(c) * ph.mu_water + (1.0 - a(c)) * ph.mu_air,
+        );
     }
 
     /// `g·(x − x_ref)` at a point.
@@ -530,16 +539,20 @@ impl Solver {
     pub fn courant(&self, dt: f64) -> f64 {
         let m = &self.mesh;
         let mut out = vec![0.0; m.n_cells];
-        for f in 0..m.n_faces() {
-            let q = (self.state.phi[f] - self.mesh_phi[f]).abs();
-            out[m.owner[f]] += q;
-            if f < m.n_internal() {
-                out[m.neighbour[f]] += q;
-            }
-        }
-        (0..m.n_cells)
-            .map(|c| 0.5 * out[c] * dt / m.volumes[c])
-            .fold(0.0, f64::max)
+        let q = |f: usize| (self.state.phi[f] - self.mesh_phi[f]).abs();
+        fvm::scatter_faces(
+            m,
+            &mut out,
+            #[inline(always)]
+            |f| (q(f), q(f)),
+            Some(&q),
+        );
+        fvm::for_each_par(
+            &mut out,
+            #[inline(always)]
+            |c, o| *o = 0.5 * *o * dt / m.volumes[c],
+        );
+        out.iter().copied().fold(0.0, f64::max)
     }
 
     /// Advances the solution by `dt`.
@@ -616,12 +629,15 @@ impl Solver {
             }
             let alpha_phi = self.advect_alpha(dt);
             let ph = self.settings.phases;
-            rho_phi = (0..self.mesh.n_faces())
-                .map(|f| {
-                    alpha_phi[f] * (ph.rho_water - ph.rho_air)
+            rho_phi = vec![0.0; self.mesh.n_faces()];
+            fvm::for_each_par(
+                &mut rho_phi,
+                #[inline(always)]
+                |f, r| {
+                    *r = alpha_phi[f] * (ph.rho_water - ph.rho_air)
                         + (self.state.phi[f] - self.mesh_phi[f]) * ph.rho_air
-                })
-                .collect();
+                },
+            );
             if extrapolate {
                 self.state.phi.clone_from(&phi_old);
             }
@@ -657,9 +673,13 @@ impl Solver {
                 let g = fvm::reconstruct(&self.mesh, &self.recon_inv, &force);
                 let mut u = self.state.u.clone();
                 for d in 0..2 {
-                    let b: Vec<f64> = (0..self.mesh.n_cells)
-                        .map(|c| eq.b[d][c] + g[c][d] * self.mesh.volumes[c])
-                        .collect();
+                    let mut b = vec![0.0; self.mesh.n_cells];
+                    let vol = &self.mesh.volumes;
+                    fvm::for_each_par(
+                        &mut b,
+                        #[inline(always)]
+                        |c, b| *b = eq.b[d][c] + g[c][d] * vol[c],
+                    );
                     let mut x: Vec<f64> = u.iter().map(|v| v[d]).collect();
                     let st =
                         linalg::gauss_seidel(&eq.a.csr, &mut x, &b, 1e-4, self.settings.u_tol, 50);
@@ -742,17 +762,21 @@ impl Solver {
         let ni = m.n_internal();
         let pr = &self.state.p_rgh;
         let mut flux = vec![0.0; m.n_faces()];
-        for f in 0..ni {
-            let (o, n) = (m.owner[f], m.neighbour[f]);
-            flux[f] = -m.delta_coeff[f]
-                * ((pr[n] - pr[o]) + self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]));
-        }
-        for f in ni..m.n_faces() {
-            if !self.is_wall(f) {
-                let o = m.owner[f];
-                flux[f] = -m.delta_coeff[f] * (self.p_rgh_boundary(f) - pr[o]);
-            }
-        }
+        fvm::for_each_par(
+            &mut flux,
+            #[inline(always)]
+            |f, fl| {
+                if f < ni {
+                    let (o, n) = (m.owner[f], m.neighbour[f]);
+                    *fl = -m.delta_coeff[f]
+                        * ((pr[n] - pr[o])
+                            + self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]));
+                } else if !self.is_wall(f) {
+                    let o = m.owner[f];
+                    *fl = -m.delta_coeff[f] * (self.p_rgh_boundary(f) - pr[o]);
+                }
+            },
+        );
         flux
     }
 
