@@ -470,6 +470,12 @@ impl Solver {
     /// conservative fluxes `φ = φ* − (V/A)_f δ_f Δp` and the face pressure-force flux
     /// `(φ_g − (V/A)_f δ_f Δp)/(V/A)_f` used to correct the cell velocity.
     fn solve_pressure(&mut self, rau: &[f64], phi_star: &[f64]) -> (Vec<f64>, SolveStats) {
+        let rauf = self.face_rau(rau);
+        self.solve_pressure_faces(&rauf, None, phi_star)
+    }
+
+    /// (V/A)_f: linear interpolation on internal faces, the owner's on boundary faces.
+    fn face_rau(&self, rau: &[f64]) -> Vec<f64> {
         let m = &self.mesh;
         let ni = m.n_internal();
         let mut rauf = vec![0.0; m.n_faces()];
@@ -486,9 +492,36 @@ impl Solver {
                 }
             },
         );
+        rauf
+    }
+
+    /// The buoyancy part `(g·x_f) (ρ_N − ρ_P) δ_f` of the face force of each internal face.
+    fn face_buoyancy(&self) -> Vec<f64> {
+        let m = &self.mesh;
+        let mut buoy = vec![0.0; m.n_internal()];
+        fvm::for_each_par(
+            &mut buoy,
+            #[inline(always)]
+            |f, b| {
+                let (o, n) = (m.owner[f], m.neighbour[f]);
+                *b = self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]) * m.delta_coeff[f];
+            },
+        );
+        buoy
+    }
+
+    /// [`Solver::solve_pressure`] with the face coefficients `rauf` ([`Solver::face_rau`])
+    /// and, if known, the buoyancy parts of the face forces ([`Solver::face_buoyancy`]).
+    fn solve_pressure_faces(
+        &mut self,
+        rauf: &[f64],
+        buoy: Option<&[f64]>,
+        phi_star: &[f64],
+    ) -> (Vec<f64>, SolveStats) {
+        let ni = self.mesh.n_internal();
         let mut p = self.state.p_rgh.clone();
         let stats =
-            self.solve_face_laplacian(&rauf, phi_star, Self::p_rgh_boundary, &mut p, self.p_rel);
+            self.solve_face_laplacian(rauf, phi_star, Self::p_rgh_boundary, &mut p, self.p_rel);
         let m = &self.mesh;
         self.state.p_rgh = p;
         // φ = φ* − (V/A)_f Δp δ and the face force flux −δ Δp − (g·x_f) δ (ρ_N − ρ_P)
@@ -502,8 +535,14 @@ impl Solver {
                 if f < ni {
                     let n = m.neighbour[f];
                     let dp = m.delta_coeff[f] * (pr[n] - pr[o]);
-                    let buoy =
-                        self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]) * m.delta_coeff[f];
+                    let buoy = match buoy {
+                        Some(b) => b[f],
+                        None => {
+                            self.gh(m.face_centres[f])
+                                * (self.rho[n] - self.rho[o])
+                                * m.delta_coeff[f]
+                        }
+                    };
                     *v = [phi_star[f] - rauf[f] * dp, -dp - buoy];
                 } else if !self.is_wall(f) {
                     let dp = m.delta_coeff[f] * (self.p_rgh_boundary(f) - pr[o]);
@@ -690,6 +729,7 @@ impl Solver {
                 }
                 self.state.u = u;
             }
+            let cf = self.corrector_faces(dt, &ddt, &eq, &u_old, &phi_old);
             for corr in 0..self.settings.n_corr {
                 let last = outer + 1 == self.settings.n_outer && corr + 1 == self.settings.n_corr;
                 self.p_rel = if last {
@@ -697,7 +737,7 @@ impl Solver {
                 } else {
                     self.settings.p_rel_tol
                 };
-                let st = self.piso_corrector(dt, &ddt, &eq, &u_old, &phi_old);
+                let st = self.piso_corrector(&eq, &cf);
                 tracing::trace!(
                     step,
                     outer,
@@ -985,27 +1025,80 @@ impl Solver {
         &self.mesh_phi
     }
 
-    /// One pressure correction. The Rhie–Chow time term uses the old levels with the
-    /// weights of the time derivative: `−(a₁ (φⁿ − Uⁿ_f·S) + a₂ (φⁿ⁻¹ − Uⁿ⁻¹_f·S)) (ρ V/A)_f / dt`
-    /// (OpenFOAM's ddtCorr of the backward scheme; Euler: a₁ = −1, a₂ = 0).
-    fn piso_corrector(
-        &mut self,
+    /// The face terms of the PISO correctors that stay the same within an outer iteration:
+    /// they depend on the momentum matrix's diagonal, ρ and the old levels only.
+    fn corrector_faces(
+        &self,
         dt: f64,
         ddt: &TimeTerms,
         eq: &MomentumEq,
         u_old: &[[f64; 2]],
         phi_old: &[f64],
-    ) -> SolveStats {
+    ) -> CorrectorFaces {
         let m = &self.mesh;
         let ni = m.n_internal();
         let nc = m.n_cells;
-        let u = &self.state.u;
         let mut rau = vec![0.0; nc];
         fvm::for_each_par(
             &mut rau,
             #[inline(always)]
             |c, r| *r = m.volumes[c] / eq.diag[c],
         );
+        let [_, a1, a2] = ddt.coef;
+        let prev = match &ddt.prev {
+            Some((u_prev, _)) if self.state.phi_prev.len() == m.n_faces() => {
+                Some((u_prev, &self.state.phi_prev))
+            }
+            _ => None,
+        };
+        // [Rhie–Chow time-derivative term, buoyancy flux φ_g] of each internal face
+        let mut tg = vec![[0.0; 2]; ni];
+        fvm::for_each_par(
+            &mut tg,
+            #[inline(always)]
+            |f, tg| {
+                let s = m.face_areas[f];
+                let (o, n) = (m.owner[f], m.neighbour[f]);
+                let w = m.weights[f];
+                let uof = [
+                    w * u_old[o][0] + (1.0 - w) * u_old[n][0],
+                    w * u_old[o][1] + (1.0 - w) * u_old[n][1],
+                ];
+                let diff = phi_old[f] - dot(uof, s);
+                let coupling = 1.0 - (diff.abs() / (phi_old[f].abs() + 1e-300)).min(1.0);
+                let rhorauf = w * self.rho[o] * rau[o] + (1.0 - w) * self.rho[n] * rau[n];
+                let mut corr = -a1 * diff;
+                if let Some((u_prev, phi_prev)) = prev {
+                    let upf = [
+                        w * u_prev[o][0] + (1.0 - w) * u_prev[n][0],
+                        w * u_prev[o][1] + (1.0 - w) * u_prev[n][1],
+                    ];
+                    corr -= a2 * (phi_prev[f] - dot(upf, s));
+                }
+                *tg = [
+                    coupling * rhorauf / dt * corr,
+                    self.buoyancy_flux_face(&rau, f),
+                ];
+            },
+        );
+        CorrectorFaces {
+            rauf: self.face_rau(&rau),
+            rau,
+            ddt_corr: tg.iter().map(|v| v[0]).collect(),
+            phig: tg.iter().map(|v| v[1]).collect(),
+            buoy: self.face_buoyancy(),
+        }
+    }
+
+    /// One pressure correction. The Rhie–Chow time term uses the old levels with the
+    /// weights of the time derivative: `−(a₁ (φⁿ − Uⁿ_f·S) + a₂ (φⁿ⁻¹ − Uⁿ⁻¹_f·S)) (ρ V/A)_f / dt`
+    /// (OpenFOAM's ddtCorr of the backward scheme; Euler: a₁ = −1, a₂ = 0), in `cf`
+    /// ([`Solver::corrector_faces`]).
+    fn piso_corrector(&mut self, eq: &MomentumEq, cf: &CorrectorFaces) -> SolveStats {
+        let m = &self.mesh;
+        let ni = m.n_internal();
+        let nc = m.n_cells;
+        let u = &self.state.u;
         // H/A per cell
         let mut hbya: Vec<[f64; 2]> = (0..nc).map(|c| [eq.b[0][c], eq.b[1][c]]).collect();
         fvm::scatter_faces(
@@ -1026,13 +1119,6 @@ impl Solver {
             #[inline(always)]
             |c, h| *h = [h[0] / eq.diag[c], h[1] / eq.diag[c]],
         );
-        let [_, a1, a2] = ddt.coef;
-        let prev = match &ddt.prev {
-            Some((u_prev, _)) if self.state.phi_prev.len() == m.n_faces() => {
-                Some((u_prev, &self.state.phi_prev))
-            }
-            _ => None,
-        };
         let mut phi_star = vec![0.0; m.n_faces()];
         fvm::for_each_par(
             &mut phi_star,
@@ -1054,28 +1140,13 @@ impl Solver {
                     w * hbya[o][0] + (1.0 - w) * hbya[n][0],
                     w * hbya[o][1] + (1.0 - w) * hbya[n][1],
                 ];
-                // Rhie–Chow time-derivative correction
-                let uof = [
-                    w * u_old[o][0] + (1.0 - w) * u_old[n][0],
-                    w * u_old[o][1] + (1.0 - w) * u_old[n][1],
-                ];
-                let diff = phi_old[f] - dot(uof, s);
-                let coupling = 1.0 - (diff.abs() / (phi_old[f].abs() + 1e-300)).min(1.0);
-                let rhorauf = w * self.rho[o] * rau[o] + (1.0 - w) * self.rho[n] * rau[n];
-                let mut corr = -a1 * diff;
-                if let Some((u_prev, phi_prev)) = prev {
-                    let upf = [
-                        w * u_prev[o][0] + (1.0 - w) * u_prev[n][0],
-                        w * u_prev[o][1] + (1.0 - w) * u_prev[n][1],
-                    ];
-                    corr -= a2 * (phi_prev[f] - dot(upf, s));
-                }
-                let v = dot(hf, s) + coupling * rhorauf / dt * corr;
-                *ps = v + self.buoyancy_flux_face(&rau, f);
+                let v = dot(hf, s) + cf.ddt_corr[f];
+                *ps = v + cf.phig[f];
             },
         );
-        let (force, stats) = self.solve_pressure(&rau, &phi_star);
+        let (force, stats) = self.solve_pressure_faces(&cf.rauf, Some(&cf.buoy), &phi_star);
         let g = fvm::reconstruct(&self.mesh, &self.recon_inv, &force);
+        let rau = &cf.rau;
         fvm::for_each_par(
             &mut self.state.u,
             #[inline(always)]
@@ -1355,6 +1426,19 @@ impl fvm::Acc for MomAcc {
             self.b[d][0] = self.b[d][0] + o.b[d][0] + o.b[d][1];
         }
     }
+}
+
+/// See [`Solver::corrector_faces`].
+struct CorrectorFaces {
+    /// V/A of each cell and face.
+    rau: Vec<f64>,
+    rauf: Vec<f64>,
+    /// Rhie–Chow time-derivative flux of each internal face.
+    ddt_corr: Vec<f64>,
+    /// Buoyancy flux φ_g of each internal face.
+    phig: Vec<f64>,
+    /// Buoyancy part of the face force of each internal face ([`Solver::face_buoyancy`]).
+    buoy: Vec<f64>,
 }
 
 struct MomentumEq {
