@@ -187,6 +187,9 @@ pub struct Solver {
     /// Storage of the momentum matrix, reused from step to step.
     mom_pattern: Option<MeshPattern>,
     amg: Option<Amg>,
+    /// Diagonal and upper coefficients (cells, then internal faces) of the matrix last put
+    /// into `pattern` by [`Solver::solve_face_laplacian`].
+    lap_coeffs: Vec<f64>,
     recon_inv: Vec<[f64; 3]>,
     pub state: State,
     /// Mesh flux of each face over the last step (swept volume / dt).
@@ -250,6 +253,7 @@ impl Solver {
             pattern,
             mom_pattern: None,
             amg: None,
+            lap_coeffs: Vec::new(),
             recon_inv,
             state,
             closed,
@@ -288,15 +292,24 @@ impl Solver {
     /// ρ and μ from α.
     pub fn update_properties(&mut self) {
         let ph = self.settings.phases;
-        for c in 0..self.mesh.n_cells {
-            let a = if self.settings.two_phase {
-                self.state.alpha[c].clamp(0.0, 1.0)
+        let (alpha, two_phase) = (&self.state.alpha, self.settings.two_phase);
+        let a = |c: usize| {
+            if two_phase {
+                alpha[c].clamp(0.0, 1.0)
             } else {
                 1.0
-            };
-            self.rho[c] = a * ph.rho_water + (1.0 - a) * ph.rho_air;
-            self.mu[c] = a * ph.mu_water + (1.0 - a) * ph.mu_air;
-        }
+            }
+        };
+        fvm::for_each_par(
+            &mut self.rho,
+            #[inline(always)]
+            |c, r| *r = a(c) * ph.rho_water + (1.0 - a(c)) * ph.rho_air,
+        );
+        fvm::for_each_par(
+            &mut self.mu,
+            #[inline(always)]
+            |c, m| *m = a(c) * ph.mu_water + (1.0 - a(c)) * ph.mu_air,
+        );
     }
 
     /// `g·(x − x_ref)` at a point.
@@ -356,15 +369,23 @@ impl Solver {
     /// Face buoyancy flux φ_g = −(g·x_f)(ρ_N − ρ_P) δ_f (V/A)_f on internal faces.
     fn buoyancy_flux(&self, rau: &[f64]) -> Vec<f64> {
         let m = &self.mesh;
+        let ni = m.n_internal();
         let mut phig = vec![0.0; m.n_faces()];
-        for f in 0..m.n_internal() {
-            let (o, n) = (m.owner[f], m.neighbour[f]);
-            let w = m.weights[f];
-            let rauf = w * rau[o] + (1.0 - w) * rau[n];
-            phig[f] =
-                -self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]) * m.delta_coeff[f] * rauf;
-        }
+        fvm::for_each_par(
+            &mut phig[..ni],
+            #[inline(always)]
+            |f, pg| *pg = self.buoyancy_flux_face(rau, f),
+        );
         phig
+    }
+
+    #[inline]
+    fn buoyancy_flux_face(&self, rau: &[f64], f: usize) -> f64 {
+        let m = &self.mesh;
+        let (o, n) = (m.owner[f], m.neighbour[f]);
+        let w = m.weights[f];
+        let rauf = w * rau[o] + (1.0 - w) * rau[n];
+        -self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]) * m.delta_coeff[f] * rauf
     }
 
     /// Solves `Σ_f a_f δ_f (x_N − x_P) = Σ_f φ_f` for `x` (initial guess on entry) with the
@@ -376,43 +397,61 @@ impl Solver {
         &mut self,
         coeff: &[f64],
         phi: &[f64],
-        boundary: impl Fn(&Self, usize) -> f64,
+        boundary: impl Fn(&Self, usize) -> f64 + Sync,
         x: &mut [f64],
         rel_tol: f64,
     ) -> SolveStats {
         let m = &self.mesh;
         let ni = m.n_internal();
         let nc = m.n_cells;
-        let mut diag = vec![0.0; nc];
         let mut up = vec![0.0; ni];
-        let mut rhs = vec![0.0; nc];
-        for f in 0..ni {
-            let (o, n) = (m.owner[f], m.neighbour[f]);
-            let c = coeff[f] * m.delta_coeff[f];
-            up[f] = -c;
-            diag[o] += c;
-            diag[n] += c;
-            rhs[o] -= phi[f];
-            rhs[n] += phi[f];
-        }
-        for f in ni..m.n_faces() {
-            let o = m.owner[f];
-            rhs[o] -= phi[f];
-            if !self.is_wall(f) {
+        fvm::for_each_par(
+            &mut up,
+            #[inline(always)]
+            |f, u| *u = -(coeff[f] * m.delta_coeff[f]),
+        );
+        // [diagonal, flux sum, open-boundary part of the rhs] of each cell
+        let mut dr = vec![[0.0; 3]; nc];
+        let bnd = |f: usize| {
+            if self.is_wall(f) {
+                [0.0, -phi[f], 0.0]
+            } else {
                 let c = coeff[f] * m.delta_coeff[f];
-                diag[o] += c;
-                rhs[o] += c * boundary(self, f);
+                [c, -phi[f], c * boundary(self, f)]
             }
-        }
+        };
+        fvm::scatter_faces(
+            m,
+            &mut dr,
+            #[inline(always)]
+            |f| {
+                let c = coeff[f] * m.delta_coeff[f];
+                ([c, -phi[f], 0.0], [c, phi[f], 0.0])
+            },
+            Some(&bnd),
+        );
+        let mut diag: Vec<f64> = dr.iter().map(|v| v[0]).collect();
+        let mut rhs: Vec<f64> = dr.iter().map(|v| v[1] + v[2]).collect();
         if self.closed {
             // fix the level in cell 0 (consistent: the rhs sums to zero)
             rhs[0] += diag[0] * x[0];
             diag[0] *= 2.0;
         }
-        self.pattern.fill(&diag, &up, &up);
-        match &mut self.amg {
-            Some(a) => a.update(&self.pattern.csr),
-            None => self.amg = Some(Amg::new(&self.pattern.csr)),
+        // the PISO correctors of a step solve with the same matrix: then the matrix and its
+        // AMG hierarchy stay as they are
+        let same = self.amg.is_some()
+            && self.lap_coeffs.len() == nc + ni
+            && self.lap_coeffs[..nc] == diag[..]
+            && self.lap_coeffs[nc..] == up[..];
+        if !same {
+            self.pattern.fill(&diag, &up, &up);
+            self.lap_coeffs.clear();
+            self.lap_coeffs.extend_from_slice(&diag);
+            self.lap_coeffs.extend_from_slice(&up);
+            match &mut self.amg {
+                Some(a) => a.update(&self.pattern.csr),
+                None => self.amg = Some(Amg::new(&self.pattern.csr)),
+            }
         }
         let amg = self.amg.as_mut().expect("built above");
         linalg::pcg_amg(
@@ -431,46 +470,90 @@ impl Solver {
     /// conservative fluxes `φ = φ* − (V/A)_f δ_f Δp` and the face pressure-force flux
     /// `(φ_g − (V/A)_f δ_f Δp)/(V/A)_f` used to correct the cell velocity.
     fn solve_pressure(&mut self, rau: &[f64], phi_star: &[f64]) -> (Vec<f64>, SolveStats) {
+        let rauf = self.face_rau(rau);
+        self.solve_pressure_faces(&rauf, None, phi_star)
+    }
+
+    /// (V/A)_f: linear interpolation on internal faces, the owner's on boundary faces.
+    fn face_rau(&self, rau: &[f64]) -> Vec<f64> {
         let m = &self.mesh;
         let ni = m.n_internal();
         let mut rauf = vec![0.0; m.n_faces()];
-        for f in 0..ni {
-            let (o, n) = (m.owner[f], m.neighbour[f]);
-            let w = m.weights[f];
-            rauf[f] = w * rau[o] + (1.0 - w) * rau[n];
-        }
-        for f in ni..m.n_faces() {
-            rauf[f] = rau[m.owner[f]];
-        }
+        fvm::for_each_par(
+            &mut rauf,
+            #[inline(always)]
+            |f, r| {
+                *r = if f < ni {
+                    let (o, n) = (m.owner[f], m.neighbour[f]);
+                    let w = m.weights[f];
+                    w * rau[o] + (1.0 - w) * rau[n]
+                } else {
+                    rau[m.owner[f]]
+                }
+            },
+        );
+        rauf
+    }
+
+    /// The buoyancy part `(g·x_f) (ρ_N − ρ_P) δ_f` of the face force of each internal face.
+    fn face_buoyancy(&self) -> Vec<f64> {
+        let m = &self.mesh;
+        let mut buoy = vec![0.0; m.n_internal()];
+        fvm::for_each_par(
+            &mut buoy,
+            #[inline(always)]
+            |f, b| {
+                let (o, n) = (m.owner[f], m.neighbour[f]);
+                *b = self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]) * m.delta_coeff[f];
+            },
+        );
+        buoy
+    }
+
+    /// [`Solver::solve_pressure`] with the face coefficients `rauf` ([`Solver::face_rau`])
+    /// and, if known, the buoyancy parts of the face forces ([`Solver::face_buoyancy`]).
+    fn solve_pressure_faces(
+        &mut self,
+        rauf: &[f64],
+        buoy: Option<&[f64]>,
+        phi_star: &[f64],
+    ) -> (Vec<f64>, SolveStats) {
+        let ni = self.mesh.n_internal();
         let mut p = self.state.p_rgh.clone();
         let stats =
-            self.solve_face_laplacian(&rauf, phi_star, Self::p_rgh_boundary, &mut p, self.p_rel);
+            self.solve_face_laplacian(rauf, phi_star, Self::p_rgh_boundary, &mut p, self.p_rel);
         let m = &self.mesh;
         self.state.p_rgh = p;
-        let mut flux = vec![0.0; m.n_faces()];
-        let mut phi = phi_star.to_vec();
+        // φ = φ* − (V/A)_f Δp δ and the face force flux −δ Δp − (g·x_f) δ (ρ_N − ρ_P)
+        let mut pf = vec![[0.0; 2]; m.n_faces()];
         let pr = &self.state.p_rgh;
-        for f in 0..ni {
-            let (o, n) = (m.owner[f], m.neighbour[f]);
-            let dp = m.delta_coeff[f] * (pr[n] - pr[o]);
-            phi[f] -= rauf[f] * dp;
-            flux[f] = -dp;
-        }
-        for f in ni..m.n_faces() {
-            if !self.is_wall(f) {
+        fvm::for_each_par(
+            &mut pf,
+            #[inline(always)]
+            |f, v| {
                 let o = m.owner[f];
-                let dp = m.delta_coeff[f] * (self.p_rgh_boundary(f) - pr[o]);
-                phi[f] -= rauf[f] * dp;
-                flux[f] = -dp;
-            }
-        }
-        // buoyancy part of the face force
-        for f in 0..ni {
-            let (o, n) = (m.owner[f], m.neighbour[f]);
-            flux[f] -= self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]) * m.delta_coeff[f];
-        }
-        self.state.phi = phi;
-        (flux, stats)
+                if f < ni {
+                    let n = m.neighbour[f];
+                    let dp = m.delta_coeff[f] * (pr[n] - pr[o]);
+                    let buoy = match buoy {
+                        Some(b) => b[f],
+                        None => {
+                            self.gh(m.face_centres[f])
+                                * (self.rho[n] - self.rho[o])
+                                * m.delta_coeff[f]
+                        }
+                    };
+                    *v = [phi_star[f] - rauf[f] * dp, -dp - buoy];
+                } else if !self.is_wall(f) {
+                    let dp = m.delta_coeff[f] * (self.p_rgh_boundary(f) - pr[o]);
+                    *v = [phi_star[f] - rauf[f] * dp, -dp];
+                } else {
+                    *v = [phi_star[f], 0.0];
+                }
+            },
+        );
+        self.state.phi = pf.iter().map(|v| v[0]).collect();
+        (pf.iter().map(|v| v[1]).collect(), stats)
     }
 
     /// Saves the complete state.
@@ -495,16 +578,20 @@ impl Solver {
     pub fn courant(&self, dt: f64) -> f64 {
         let m = &self.mesh;
         let mut out = vec![0.0; m.n_cells];
-        for f in 0..m.n_faces() {
-            let q = (self.state.phi[f] - self.mesh_phi[f]).abs();
-            out[m.owner[f]] += q;
-            if f < m.n_internal() {
-                out[m.neighbour[f]] += q;
-            }
-        }
-        (0..m.n_cells)
-            .map(|c| 0.5 * out[c] * dt / m.volumes[c])
-            .fold(0.0, f64::max)
+        let q = |f: usize| (self.state.phi[f] - self.mesh_phi[f]).abs();
+        fvm::scatter_faces(
+            m,
+            &mut out,
+            #[inline(always)]
+            |f| (q(f), q(f)),
+            Some(&q),
+        );
+        fvm::for_each_par(
+            &mut out,
+            #[inline(always)]
+            |c, o| *o = 0.5 * *o * dt / m.volumes[c],
+        );
+        out.iter().copied().fold(0.0, f64::max)
     }
 
     /// Advances the solution by `dt`.
@@ -581,12 +668,15 @@ impl Solver {
             }
             let alpha_phi = self.advect_alpha(dt);
             let ph = self.settings.phases;
-            rho_phi = (0..self.mesh.n_faces())
-                .map(|f| {
-                    alpha_phi[f] * (ph.rho_water - ph.rho_air)
+            rho_phi = vec![0.0; self.mesh.n_faces()];
+            fvm::for_each_par(
+                &mut rho_phi,
+                #[inline(always)]
+                |f, r| {
+                    *r = alpha_phi[f] * (ph.rho_water - ph.rho_air)
                         + (self.state.phi[f] - self.mesh_phi[f]) * ph.rho_air
-                })
-                .collect();
+                },
+            );
             if extrapolate {
                 self.state.phi.clone_from(&phi_old);
             }
@@ -622,9 +712,13 @@ impl Solver {
                 let g = fvm::reconstruct(&self.mesh, &self.recon_inv, &force);
                 let mut u = self.state.u.clone();
                 for d in 0..2 {
-                    let b: Vec<f64> = (0..self.mesh.n_cells)
-                        .map(|c| eq.b[d][c] + g[c][d] * self.mesh.volumes[c])
-                        .collect();
+                    let mut b = vec![0.0; self.mesh.n_cells];
+                    let vol = &self.mesh.volumes;
+                    fvm::for_each_par(
+                        &mut b,
+                        #[inline(always)]
+                        |c, b| *b = eq.b[d][c] + g[c][d] * vol[c],
+                    );
                     let mut x: Vec<f64> = u.iter().map(|v| v[d]).collect();
                     let st =
                         linalg::gauss_seidel(&eq.a.csr, &mut x, &b, 1e-4, self.settings.u_tol, 50);
@@ -635,6 +729,7 @@ impl Solver {
                 }
                 self.state.u = u;
             }
+            let cf = self.corrector_faces(dt, &ddt, &eq, &u_old, &phi_old);
             for corr in 0..self.settings.n_corr {
                 let last = outer + 1 == self.settings.n_outer && corr + 1 == self.settings.n_corr;
                 self.p_rel = if last {
@@ -642,7 +737,7 @@ impl Solver {
                 } else {
                     self.settings.p_rel_tol
                 };
-                let st = self.piso_corrector(dt, &ddt, &eq, &u_old, &phi_old);
+                let st = self.piso_corrector(&eq, &cf);
                 tracing::trace!(
                     step,
                     outer,
@@ -707,17 +802,21 @@ impl Solver {
         let ni = m.n_internal();
         let pr = &self.state.p_rgh;
         let mut flux = vec![0.0; m.n_faces()];
-        for f in 0..ni {
-            let (o, n) = (m.owner[f], m.neighbour[f]);
-            flux[f] = -m.delta_coeff[f]
-                * ((pr[n] - pr[o]) + self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]));
-        }
-        for f in ni..m.n_faces() {
-            if !self.is_wall(f) {
-                let o = m.owner[f];
-                flux[f] = -m.delta_coeff[f] * (self.p_rgh_boundary(f) - pr[o]);
-            }
-        }
+        fvm::for_each_par(
+            &mut flux,
+            #[inline(always)]
+            |f, fl| {
+                if f < ni {
+                    let (o, n) = (m.owner[f], m.neighbour[f]);
+                    *fl = -m.delta_coeff[f]
+                        * ((pr[n] - pr[o])
+                            + self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]));
+                } else if !self.is_wall(f) {
+                    let o = m.owner[f];
+                    *fl = -m.delta_coeff[f] * (self.p_rgh_boundary(f) - pr[o]);
+                }
+            },
+        );
         flux
     }
 
@@ -733,33 +832,30 @@ impl Solver {
         let m = &self.mesh;
         let ni = m.n_internal();
         let nc = m.n_cells;
-        let mut diag = vec![0.0; nc];
-        let mut up = vec![0.0; ni];
-        let mut lo = vec![0.0; ni];
-        let mut b = [vec![0.0; nc], vec![0.0; nc]];
-        for c in 0..nc {
-            let v = m.volumes[c];
-            // ALE: ρ V_new U_new − ρ_old V_old U_old (old volume from the swept fluxes)
-            let [a0, a1, a2] = ddt.coef;
-            diag[c] += a0 * self.rho[c] * v / dt;
-            let v_old = self.v_old[c];
-            if let Some((u_prev, _)) = &ddt.prev {
-                // BDF2 in convective form, ρⁿ⁺¹ (a0 Uⁿ⁺¹ + a1 Uⁿ + a2 Uⁿ⁻¹) / dt: the
-                // conservative form with the explicit (Euler) α transport is not
-                // mass-consistent at the interface and amplifies waves
+        let mut acc = vec![MomAcc::default(); nc];
+        fvm::for_each_par(
+            &mut acc,
+            #[inline(always)]
+            |c, acc| {
+                let v = m.volumes[c];
+                // ALE: ρ V_new U_new − ρ_old V_old U_old (old volume from the swept fluxes)
+                let [a0, a1, a2] = ddt.coef;
+                acc.diag = a0 * self.rho[c] * v / dt;
+                let v_old = self.v_old[c];
                 for d in 0..2 {
-                    b[d][c] -= self.rho[c] * v * (a1 * u_old[c][d] + a2 * u_prev[c][d]) / dt;
+                    acc.b[d][0] = if let Some((u_prev, _)) = &ddt.prev {
+                        // BDF2 in convective form, ρⁿ⁺¹ (a0 Uⁿ⁺¹ + a1 Uⁿ + a2 Uⁿ⁻¹) / dt: the
+                        // conservative form with the explicit (Euler) α transport is not
+                        // mass-consistent at the interface and amplifies waves
+                        -(self.rho[c] * v * (a1 * u_old[c][d] + a2 * u_prev[c][d]) / dt)
+                    } else if self.settings.euler_cn {
+                        -(a1 * self.rho[c] * v * u_old[c][d] / dt)
+                    } else {
+                        -(a1 * rho_old[c] * v_old * u_old[c][d] / dt)
+                    };
                 }
-            } else if self.settings.euler_cn {
-                for d in 0..2 {
-                    b[d][c] -= a1 * self.rho[c] * v * u_old[c][d] / dt;
-                }
-            } else {
-                for d in 0..2 {
-                    b[d][c] -= a1 * rho_old[c] * v_old * u_old[c][d] / dt;
-                }
-            }
-        }
+            },
+        );
         let convective = ddt.prev.is_some() || self.settings.euler_cn;
         // implicit share of the convection: ½ with Crank–Nicolson, else all
         let theta = if ddt.prev.is_none() && self.settings.euler_cn {
@@ -770,78 +866,126 @@ impl Solver {
         let u = &self.state.u;
         let gu = self.grad_u(u);
         let conv = self.settings.convection;
-        for f in 0..ni {
+        /// θ F, μ_f and μ_f δ_f of internal face f.
+        #[inline(always)]
+        fn face_coeffs(m: &Mesh, mu: &[f64], rho_phi: &[f64], theta: f64, f: usize) -> [f64; 3] {
             let (o, n) = (m.owner[f], m.neighbour[f]);
             let w = m.weights[f];
-            let fl_all = rho_phi[f];
-            let fl = theta * fl_all;
-            let muf = w * self.mu[o] + (1.0 - w) * self.mu[n];
-            let dcoef = muf * m.delta_coeff[f];
-            diag[o] += fl.max(0.0) + dcoef;
-            diag[n] += (-fl).max(0.0) + dcoef;
-            up[f] = fl.min(0.0) - dcoef;
-            lo[f] = -fl.max(0.0) - dcoef;
-            let xf = m.face_centres[f];
-            for d in 0..2 {
-                let uud = if fl >= 0.0 { u[o][d] } else { u[n][d] };
-                let uho = match conv {
-                    Convection::Upwind => uud,
-                    Convection::Linear => w * u[o][d] + (1.0 - w) * u[n][d],
-                    Convection::LinearUpwind => {
-                        let c = if fl >= 0.0 { o } else { n };
-                        u[c][d] + dot(gu[d][c], sub(xf, m.cell_centres[c]))
-                    }
-                };
-                // implicit θ F u_upwind(new); explicit θ F (u_HO − u_upwind) + (1 − θ) F u_HO
-                let corr = fl * (uho - uud) + (fl_all - fl) * uho;
-                b[d][o] -= corr;
-                b[d][n] += corr;
-                // transpose part ∇·(μ ∇Uᵀ), explicit
-                let s = m.face_areas[f];
-                let gt = [
-                    w * gu[0][o][d] + (1.0 - w) * gu[0][n][d],
-                    w * gu[1][o][d] + (1.0 - w) * gu[1][n][d],
-                ];
-                let t = muf * (gt[0] * s[0] + gt[1] * s[1]);
-                b[d][o] += t;
-                b[d][n] -= t;
-            }
+            let fl = theta * rho_phi[f];
+            let muf = w * mu[o] + (1.0 - w) * mu[n];
+            [fl, muf, muf * m.delta_coeff[f]]
         }
-        for f in ni..m.n_faces() {
+        let coeffs = |f: usize| face_coeffs(m, &self.mu, rho_phi, theta, f);
+        let mut ul = vec![[0.0; 2]; ni];
+        fvm::for_each_par(
+            &mut ul,
+            #[inline(always)]
+            |f, ul| {
+                let [fl, _, dcoef] = coeffs(f);
+                *ul = [fl.min(0.0) - dcoef, -fl.max(0.0) - dcoef];
+            },
+        );
+        let up: Vec<f64> = ul.iter().map(|v| v[0]).collect();
+        let lo: Vec<f64> = ul.iter().map(|v| v[1]).collect();
+        let wall_or_outflow = |f: usize| {
             let o = m.owner[f];
+            let mut a = MomAcc::default();
             if self.is_wall(f) {
                 let dcoef = self.mu[o] * m.delta_coeff[f];
-                diag[o] += dcoef;
+                a.diag = dcoef;
                 let uw = self.wall_u[f - ni];
                 for d in 0..2 {
-                    b[d][o] += dcoef * uw[d];
+                    a.b[d][0] = dcoef * uw[d];
                 }
             } else if !convective {
                 let fl = rho_phi[f];
                 if fl >= 0.0 {
-                    diag[o] += fl;
+                    a.diag = fl;
                 } else {
                     for d in 0..2 {
-                        b[d][o] -= fl * u[o][d];
+                        a.b[d][0] = -(fl * u[o][d]);
                     }
                 }
             }
-        }
+            a
+        };
+        fvm::scatter_faces(
+            m,
+            &mut acc,
+            #[inline(always)]
+            |f| {
+                let (o, n) = (m.owner[f], m.neighbour[f]);
+                let w = m.weights[f];
+                let fl_all = rho_phi[f];
+                let [fl, muf, dcoef] = coeffs(f);
+                let mut ao = MomAcc {
+                    diag: fl.max(0.0) + dcoef,
+                    ..Default::default()
+                };
+                let mut an = MomAcc {
+                    diag: (-fl).max(0.0) + dcoef,
+                    ..Default::default()
+                };
+                let xf = m.face_centres[f];
+                for d in 0..2 {
+                    let uud = if fl >= 0.0 { u[o][d] } else { u[n][d] };
+                    let uho = match conv {
+                        Convection::Upwind => uud,
+                        Convection::Linear => w * u[o][d] + (1.0 - w) * u[n][d],
+                        Convection::LinearUpwind => {
+                            let c = if fl >= 0.0 { o } else { n };
+                            u[c][d] + dot(gu[d][c], sub(xf, m.cell_centres[c]))
+                        }
+                    };
+                    // implicit θ F u_upwind(new); explicit θ F (u_HO − u_upwind) + (1 − θ) F u_HO
+                    let corr = fl * (uho - uud) + (fl_all - fl) * uho;
+                    // transpose part ∇·(μ ∇Uᵀ), explicit
+                    let s = m.face_areas[f];
+                    let gt = [
+                        w * gu[0][o][d] + (1.0 - w) * gu[0][n][d],
+                        w * gu[1][o][d] + (1.0 - w) * gu[1][n][d],
+                    ];
+                    let t = muf * (gt[0] * s[0] + gt[1] * s[1]);
+                    ao.b[d] = [-corr, t];
+                    an.b[d] = [corr, -t];
+                }
+                (ao, an)
+            },
+            Some(&wall_or_outflow),
+        );
         if convective {
             // convective form ρ DU/Dt: subtract U_P Σ_f F_f (zero-gradient atmosphere faces
             // then contribute nothing)
-            for f in 0..ni {
-                let (o, n) = (m.owner[f], m.neighbour[f]);
-                diag[o] -= theta * rho_phi[f];
-                diag[n] += theta * rho_phi[f];
-                if theta < 1.0 {
-                    for d in 0..2 {
-                        b[d][o] += (1.0 - theta) * rho_phi[f] * u[o][d];
-                        b[d][n] -= (1.0 - theta) * rho_phi[f] * u[n][d];
+            fvm::scatter_faces(
+                m,
+                &mut acc,
+                #[inline(always)]
+                |f| {
+                    let (o, n) = (m.owner[f], m.neighbour[f]);
+                    let mut ao = MomAcc {
+                        diag: -(theta * rho_phi[f]),
+                        ..Default::default()
+                    };
+                    let mut an = MomAcc {
+                        diag: theta * rho_phi[f],
+                        ..Default::default()
+                    };
+                    if theta < 1.0 {
+                        for d in 0..2 {
+                            ao.b[d][0] = (1.0 - theta) * rho_phi[f] * u[o][d];
+                            an.b[d][0] = -((1.0 - theta) * rho_phi[f] * u[n][d]);
+                        }
                     }
-                }
-            }
+                    (ao, an)
+                },
+                None,
+            );
         }
+        let diag: Vec<f64> = acc.iter().map(|a| a.diag).collect();
+        let b = [
+            acc.iter().map(|a| a.b[0][0]).collect(),
+            acc.iter().map(|a| a.b[1][0]).collect(),
+        ];
         pat.fill(&diag, &up, &lo);
         MomentumEq {
             a: pat,
@@ -881,34 +1025,25 @@ impl Solver {
         &self.mesh_phi
     }
 
-    /// One pressure correction. The Rhie–Chow time term uses the old levels with the
-    /// weights of the time derivative: `−(a₁ (φⁿ − Uⁿ_f·S) + a₂ (φⁿ⁻¹ − Uⁿ⁻¹_f·S)) (ρ V/A)_f / dt`
-    /// (OpenFOAM's ddtCorr of the backward scheme; Euler: a₁ = −1, a₂ = 0).
-    fn piso_corrector(
-        &mut self,
+    /// The face terms of the PISO correctors that stay the same within an outer iteration:
+    /// they depend on the momentum matrix's diagonal, ρ and the old levels only.
+    fn corrector_faces(
+        &self,
         dt: f64,
         ddt: &TimeTerms,
         eq: &MomentumEq,
         u_old: &[[f64; 2]],
         phi_old: &[f64],
-    ) -> SolveStats {
+    ) -> CorrectorFaces {
         let m = &self.mesh;
         let ni = m.n_internal();
         let nc = m.n_cells;
-        let u = &self.state.u;
-        let rau: Vec<f64> = (0..nc).map(|c| m.volumes[c] / eq.diag[c]).collect();
-        let mut hbya = vec![[0.0; 2]; nc];
-        for d in 0..2 {
-            let mut h = eq.b[d].clone();
-            for f in 0..ni {
-                let (o, n) = (m.owner[f], m.neighbour[f]);
-                h[o] -= eq.up[f] * u[n][d];
-                h[n] -= eq.lo[f] * u[o][d];
-            }
-            for c in 0..nc {
-                hbya[c][d] = h[c] / eq.diag[c];
-            }
-        }
+        let mut rau = vec![0.0; nc];
+        fvm::for_each_par(
+            &mut rau,
+            #[inline(always)]
+            |c, r| *r = m.volumes[c] / eq.diag[c],
+        );
         let [_, a1, a2] = ddt.coef;
         let prev = match &ddt.prev {
             Some((u_prev, _)) if self.state.phi_prev.len() == m.n_faces() => {
@@ -916,51 +1051,109 @@ impl Solver {
             }
             _ => None,
         };
-        let mut phi_star = vec![0.0; m.n_faces()];
-        for f in 0..ni {
-            let (o, n) = (m.owner[f], m.neighbour[f]);
-            let w = m.weights[f];
-            let s = m.face_areas[f];
-            let hf = [
-                w * hbya[o][0] + (1.0 - w) * hbya[n][0],
-                w * hbya[o][1] + (1.0 - w) * hbya[n][1],
-            ];
-            // Rhie–Chow time-derivative correction
-            let uof = [
-                w * u_old[o][0] + (1.0 - w) * u_old[n][0],
-                w * u_old[o][1] + (1.0 - w) * u_old[n][1],
-            ];
-            let diff = phi_old[f] - dot(uof, s);
-            let coupling = 1.0 - (diff.abs() / (phi_old[f].abs() + 1e-300)).min(1.0);
-            let rhorauf = w * self.rho[o] * rau[o] + (1.0 - w) * self.rho[n] * rau[n];
-            let mut corr = -a1 * diff;
-            if let Some((u_prev, phi_prev)) = prev {
-                let upf = [
-                    w * u_prev[o][0] + (1.0 - w) * u_prev[n][0],
-                    w * u_prev[o][1] + (1.0 - w) * u_prev[n][1],
+        // [Rhie–Chow time-derivative term, buoyancy flux φ_g] of each internal face
+        let mut tg = vec![[0.0; 2]; ni];
+        fvm::for_each_par(
+            &mut tg,
+            #[inline(always)]
+            |f, tg| {
+                let s = m.face_areas[f];
+                let (o, n) = (m.owner[f], m.neighbour[f]);
+                let w = m.weights[f];
+                let uof = [
+                    w * u_old[o][0] + (1.0 - w) * u_old[n][0],
+                    w * u_old[o][1] + (1.0 - w) * u_old[n][1],
                 ];
-                corr -= a2 * (phi_prev[f] - dot(upf, s));
-            }
-            phi_star[f] = dot(hf, s) + coupling * rhorauf / dt * corr;
+                let diff = phi_old[f] - dot(uof, s);
+                let coupling = 1.0 - (diff.abs() / (phi_old[f].abs() + 1e-300)).min(1.0);
+                let rhorauf = w * self.rho[o] * rau[o] + (1.0 - w) * self.rho[n] * rau[n];
+                let mut corr = -a1 * diff;
+                if let Some((u_prev, phi_prev)) = prev {
+                    let upf = [
+                        w * u_prev[o][0] + (1.0 - w) * u_prev[n][0],
+                        w * u_prev[o][1] + (1.0 - w) * u_prev[n][1],
+                    ];
+                    corr -= a2 * (phi_prev[f] - dot(upf, s));
+                }
+                *tg = [
+                    coupling * rhorauf / dt * corr,
+                    self.buoyancy_flux_face(&rau, f),
+                ];
+            },
+        );
+        CorrectorFaces {
+            rauf: self.face_rau(&rau),
+            rau,
+            ddt_corr: tg.iter().map(|v| v[0]).collect(),
+            phig: tg.iter().map(|v| v[1]).collect(),
+            buoy: self.face_buoyancy(),
         }
-        for f in ni..m.n_faces() {
-            let s = m.face_areas[f];
-            phi_star[f] = if self.is_wall(f) {
-                // wall: the flux of the wall's own motion
-                self.mesh_phi[f]
-            } else {
-                dot(hbya[m.owner[f]], s)
-            };
-        }
-        let phig = self.buoyancy_flux(&rau);
-        for f in 0..ni {
-            phi_star[f] += phig[f];
-        }
-        let (force, stats) = self.solve_pressure(&rau, &phi_star);
+    }
+
+    /// One pressure correction. The Rhie–Chow time term uses the old levels with the
+    /// weights of the time derivative: `−(a₁ (φⁿ − Uⁿ_f·S) + a₂ (φⁿ⁻¹ − Uⁿ⁻¹_f·S)) (ρ V/A)_f / dt`
+    /// (OpenFOAM's ddtCorr of the backward scheme; Euler: a₁ = −1, a₂ = 0), in `cf`
+    /// ([`Solver::corrector_faces`]).
+    fn piso_corrector(&mut self, eq: &MomentumEq, cf: &CorrectorFaces) -> SolveStats {
+        let m = &self.mesh;
+        let ni = m.n_internal();
+        let nc = m.n_cells;
+        let u = &self.state.u;
+        // H/A per cell
+        let mut hbya: Vec<[f64; 2]> = (0..nc).map(|c| [eq.b[0][c], eq.b[1][c]]).collect();
+        fvm::scatter_faces(
+            m,
+            &mut hbya,
+            #[inline(always)]
+            |f| {
+                let (o, n) = (m.owner[f], m.neighbour[f]);
+                (
+                    [-(eq.up[f] * u[n][0]), -(eq.up[f] * u[n][1])],
+                    [-(eq.lo[f] * u[o][0]), -(eq.lo[f] * u[o][1])],
+                )
+            },
+            None,
+        );
+        fvm::for_each_par(
+            &mut hbya,
+            #[inline(always)]
+            |c, h| *h = [h[0] / eq.diag[c], h[1] / eq.diag[c]],
+        );
+        let mut phi_star = vec![0.0; m.n_faces()];
+        fvm::for_each_par(
+            &mut phi_star,
+            #[inline(always)]
+            |f, ps| {
+                let s = m.face_areas[f];
+                if f >= ni {
+                    *ps = if self.is_wall(f) {
+                        // wall: the flux of the wall's own motion
+                        self.mesh_phi[f]
+                    } else {
+                        dot(hbya[m.owner[f]], s)
+                    };
+                    return;
+                }
+                let (o, n) = (m.owner[f], m.neighbour[f]);
+                let w = m.weights[f];
+                let hf = [
+                    w * hbya[o][0] + (1.0 - w) * hbya[n][0],
+                    w * hbya[o][1] + (1.0 - w) * hbya[n][1],
+                ];
+                let v = dot(hf, s) + cf.ddt_corr[f];
+                *ps = v + cf.phig[f];
+            },
+        );
+        let (force, stats) = self.solve_pressure_faces(&cf.rauf, Some(&cf.buoy), &phi_star);
         let g = fvm::reconstruct(&self.mesh, &self.recon_inv, &force);
-        for c in 0..nc {
-            self.state.u[c] = [hbya[c][0] + rau[c] * g[c][0], hbya[c][1] + rau[c] * g[c][1]];
-        }
+        let rau = &cf.rau;
+        fvm::for_each_par(
+            &mut self.state.u,
+            #[inline(always)]
+            |c, uc| {
+                *uc = [hbya[c][0] + rau[c] * g[c][0], hbya[c][1] + rau[c] * g[c][1]];
+            },
+        );
         stats
     }
 
@@ -969,6 +1162,7 @@ impl Solver {
         let nsub = self.settings.alpha_subcycles.max(1);
         let h = dt / nsub as f64;
         let nf = self.mesh.n_faces();
+        let nc = self.mesh.n_cells;
         let mut total = vec![0.0; nf];
         for k in 0..nsub {
             // volumes change linearly over the step (constant mesh flux)
@@ -976,24 +1170,38 @@ impl Solver {
                 let r = j as f64 / nsub as f64;
                 (1.0 - r) * self.v_old[c] + r * self.mesh.volumes[c]
             };
-            let v0: Vec<f64> = (0..self.mesh.n_cells).map(|c| vol(c, k)).collect();
-            let v1: Vec<f64> = (0..self.mesh.n_cells).map(|c| vol(c, k + 1)).collect();
+            let mut v0 = vec![0.0; nc];
+            fvm::for_each_par(
+                &mut v0,
+                #[inline(always)]
+                |c, v| *v = vol(c, k),
+            );
+            let mut v1 = vec![0.0; nc];
+            fvm::for_each_par(
+                &mut v1,
+                #[inline(always)]
+                |c, v| *v = vol(c, k + 1),
+            );
             let fl = self.alpha_flux_limited(h, &v0, &v1);
             let m = &self.mesh;
-            let a = &mut self.state.alpha;
-            let mut div = vec![0.0; m.n_cells];
-            for f in 0..nf {
-                div[m.owner[f]] += fl[f];
-                if f < m.n_internal() {
-                    div[m.neighbour[f]] -= fl[f];
-                }
-            }
-            for c in 0..m.n_cells {
-                a[c] = (a[c] * v0[c] - h * div[c]) / v1[c];
-            }
-            for f in 0..nf {
-                total[f] += fl[f] / nsub as f64;
-            }
+            let mut div = vec![0.0; nc];
+            fvm::scatter_faces(
+                m,
+                &mut div,
+                #[inline(always)]
+                |f| (fl[f], -fl[f]),
+                Some(&|f: usize| fl[f]),
+            );
+            fvm::for_each_par(
+                &mut self.state.alpha,
+                #[inline(always)]
+                |c, a| *a = (*a * v0[c] - h * div[c]) / v1[c],
+            );
+            fvm::for_each_par(
+                &mut total,
+                #[inline(always)]
+                |f, t| *t += fl[f] / nsub as f64,
+            );
         }
         total
     }
@@ -1006,9 +1214,12 @@ impl Solver {
         let nf = m.n_faces();
         let nc = m.n_cells;
         let a = &self.state.alpha;
-        let phi: Vec<f64> = (0..nf)
-            .map(|f| self.state.phi[f] - self.mesh_phi[f])
-            .collect();
+        let mut phi = vec![0.0; nf];
+        fvm::for_each_par(
+            &mut phi,
+            #[inline(always)]
+            |f, p| *p = self.state.phi[f] - self.mesh_phi[f],
+        );
         // boundary α: inflow air at the atmosphere, zero gradient otherwise
         let ab: Vec<f64> = (ni..nf)
             .map(|f| {
@@ -1020,108 +1231,121 @@ impl Solver {
             })
             .collect();
         let ga = fvm::grad(m, a, &ab);
-        let mut low = vec![0.0; nf];
-        let mut anti = vec![0.0; nf];
-        for f in 0..ni {
-            let (o, n) = (m.owner[f], m.neighbour[f]);
-            let fl = phi[f];
-            let (c, d) = if fl >= 0.0 { (o, n) } else { (n, o) };
-            let au = a[c];
-            low[f] = fl * au;
-            // van Leer TVD face value
-            let dx = sub(m.cell_centres[d], m.cell_centres[c]);
-            let delta = a[d] - au;
-            let r = if delta.abs() > 1e-12 {
-                2.0 * dot(ga[c], dx) / delta - 1.0
-            } else {
-                0.0
-            };
-            let lim = (r + r.abs()) / (1.0 + r.abs());
-            let wc = if c == o {
-                m.weights[f]
-            } else {
-                1.0 - m.weights[f]
-            };
-            let ahigh = au + lim * (1.0 - wc) * delta;
-            // interface compression: φ_r = c_α |φ| n̂·S/|S|
-            let gf = [
-                m.weights[f] * ga[o][0] + (1.0 - m.weights[f]) * ga[n][0],
-                m.weights[f] * ga[o][1] + (1.0 - m.weights[f]) * ga[n][1],
-            ];
-            let gm = gf[0].hypot(gf[1]);
-            let mut comp = 0.0;
-            if gm > 1e-8 / m.face_mag[f] {
-                let nhat = dot(gf, m.face_areas[f]) / (gm * m.face_mag[f]);
-                let phir = self.settings.c_alpha * fl.abs() * nhat;
-                let (ap, am) = if phir >= 0.0 {
-                    (a[o], 1.0 - a[n])
-                } else {
-                    (a[n], 1.0 - a[o])
-                };
-                comp = phir * ap.clamp(0.0, 1.0) * am.clamp(0.0, 1.0);
-            }
-            anti[f] = fl * ahigh + comp - low[f];
-        }
-        for f in ni..nf {
-            low[f] = phi[f] * ab[f - ni];
-        }
-        // Zalesak limiter
-        let mut amax = a.clone();
-        let mut amin = a.clone();
-        for f in 0..ni {
-            let (o, n) = (m.owner[f], m.neighbour[f]);
-            amax[o] = amax[o].max(a[n]);
-            amin[o] = amin[o].min(a[n]);
-            amax[n] = amax[n].max(a[o]);
-            amin[n] = amin[n].min(a[o]);
-        }
-        let mut div_low = vec![0.0; nc];
-        let mut pp = vec![0.0; nc];
-        let mut pm = vec![0.0; nc];
-        for f in 0..nf {
-            let o = m.owner[f];
-            div_low[o] += low[f];
-            if f < ni {
-                let n = m.neighbour[f];
-                div_low[n] -= low[f];
-                // anti > 0 takes α out of o into n
-                if anti[f] > 0.0 {
-                    pm[o] += anti[f];
-                    pp[n] += anti[f];
-                } else {
-                    pp[o] -= anti[f];
-                    pm[n] -= anti[f];
+        // [low-order flux, antidiffusive flux] of each face
+        let mut la = vec![[0.0; 2]; nf];
+        fvm::for_each_par(
+            &mut la,
+            #[inline(always)]
+            |f, la| {
+                if f >= ni {
+                    *la = [phi[f] * ab[f - ni], 0.0];
+                    return;
                 }
-            }
-        }
-        let mut rp = vec![0.0; nc];
-        let mut rm = vec![0.0; nc];
-        for c in 0..nc {
-            let v = v1[c];
-            let alow = (a[c] * v0[c] - h * div_low[c]) / v;
-            let qp = (amax[c].min(1.0) - alow).max(0.0) * v / h;
-            let qm = (alow - amin[c].max(0.0)).max(0.0) * v / h;
-            rp[c] = if pp[c] > 0.0 {
-                (qp / pp[c]).min(1.0)
-            } else {
-                0.0
-            };
-            rm[c] = if pm[c] > 0.0 {
-                (qm / pm[c]).min(1.0)
-            } else {
-                0.0
-            };
-        }
-        let mut out = low;
-        for f in 0..ni {
-            let (o, n) = (m.owner[f], m.neighbour[f]);
-            let lam = if anti[f] > 0.0 {
-                rm[o].min(rp[n])
-            } else {
-                rp[o].min(rm[n])
-            };
-            out[f] += lam * anti[f];
-        }
+                let (o, n) = (m.owner[f], m.neighbour[f]);
+                let fl = phi[f];
+                let (c, d) = if fl >= 0.0 { (o, n) } else { (n, o) };
+                let au = a[c];
+                let low = fl * au;
+                // van Leer TVD face value
+                let dx = sub(m.cell_centres[d], m.cell_centres[c]);
+                let delta = a[d] - au;
+                let r = if delta.abs() > 1e-12 {
+                    2.0 * dot(ga[c], dx) / delta - 1.0
+                } else {
+                    0.0
+                };
+                let lim = (r + r.abs()) / (1.0 + r.abs());
+                let wc = if c == o {
+                    m.weights[f]
+                } else {
+                    1.0 - m.weights[f]
+                };
+                let ahigh = au + lim * (1.0 - wc) * delta;
+                // interface compression: φ_r = c_α |φ| n̂·S/|S|
+                let gf = [
+                    m.weights[f] * ga[o][0] + (1.0 - m.weights[f]) * ga[n][0],
+                    m.weights[f] * ga[o][1] + (1.0 - m.weights[f]) * ga[n][1],
+                ];
+                let gm = gf[0].hypot(gf[1]);
+                let mut comp = 0.0;
+                if gm > 1e-8 / m.face_mag[f] {
+                    let nhat = dot(gf, m.face_areas[f]) / (gm * m.face_mag[f]);
+                    let phir = self.settings.c_alpha * fl.abs() * nhat;
+                    let (ap, am) = if phir >= 0.0 {
+                        (a[o], 1.0 - a[n])
+                    } else {
+                        (a[n], 1.0 - a[o])
+                    };
+                    comp = phir * ap.clamp(0.0, 1.0) * am.clamp(0.0, 1.0);
+                }
+                *la = [low, fl * ahigh + comp - low];
+            },
+        );
+        // Zalesak limiter: the extrema of each cell's neighbourhood
+        let mut ext: Vec<MaxMin> = a.iter().map(|&v| MaxMin([v, v])).collect();
+        fvm::scatter_faces(
+            m,
+            &mut ext,
+            #[inline(always)]
+            |f| {
+                let (o, n) = (m.owner[f], m.neighbour[f]);
+                (MaxMin([a[n], a[n]]), MaxMin([a[o], a[o]]))
+            },
+            None,
+        );
+        // [Σ low-order outflux, Σ antidiffusive influx, Σ antidiffusive outflux]
+        let mut sums = vec![[0.0; 3]; nc];
+        fvm::scatter_faces(
+            m,
+            &mut sums,
+            #[inline(always)]
+            |f| {
+                let [low, anti] = la[f];
+                // anti > 0 takes α out of o into n
+                if anti > 0.0 {
+                    ([low, 0.0, anti], [-low, anti, 0.0])
+                } else {
+                    ([low, -anti, 0.0], [-low, 0.0, -anti])
+                }
+            },
+            Some(&|f: usize| [la[f][0], 0.0, 0.0]),
+        );
+        // [R+, R−] of each cell
+        let mut rpm = vec![[0.0; 2]; nc];
+        fvm::for_each_par(
+            &mut rpm,
+            #[inline(always)]
+            |c, rpm| {
+                let [div_low, pp, pm] = sums[c];
+                let MaxMin([amax, amin]) = ext[c];
+                let v = v1[c];
+                let alow = (a[c] * v0[c] - h * div_low) / v;
+                let qp = (amax.min(1.0) - alow).max(0.0) * v / h;
+                let qm = (alow - amin.max(0.0)).max(0.0) * v / h;
+                let rp = if pp > 0.0 { (qp / pp).min(1.0) } else { 0.0 };
+                let rm = if pm > 0.0 { (qm / pm).min(1.0) } else { 0.0 };
+                *rpm = [rp, rm];
+            },
+        );
+        let mut out = vec![0.0; nf];
+        fvm::for_each_par(
+            &mut out,
+            #[inline(always)]
+            |f, out| {
+                let [low, anti] = la[f];
+                *out = if f < ni {
+                    let (o, n) = (m.owner[f], m.neighbour[f]);
+                    let lam = if anti > 0.0 {
+                        rpm[o][1].min(rpm[n][0])
+                    } else {
+                        rpm[o][0].min(rpm[n][1])
+                    };
+                    low + lam * anti
+                } else {
+                    low
+                };
+            },
+        );
         out
     }
 
@@ -1173,6 +1397,48 @@ impl Solver {
 struct TimeTerms {
     coef: [f64; 3],
     prev: Option<(Vec<[f64; 2]>, Vec<f64>)>,
+}
+
+/// The largest and smallest value of a cell's neighbourhood while a face loop collects them.
+#[derive(Debug, Clone, Copy)]
+struct MaxMin([f64; 2]);
+
+impl fvm::Acc for MaxMin {
+    #[inline(always)]
+    fn add(&mut self, o: MaxMin) {
+        self.0 = [self.0[0].max(o.0[0]), self.0[1].min(o.0[1])];
+    }
+}
+
+/// Momentum matrix diagonal and right-hand side of a cell while the face loops add to it:
+/// `b[d][0]` is the sum; a face's contribution adds its `b[d][0]`, then its `b[d][1]`.
+#[derive(Debug, Clone, Copy, Default)]
+struct MomAcc {
+    diag: f64,
+    b: [[f64; 2]; 2],
+}
+
+impl fvm::Acc for MomAcc {
+    #[inline(always)]
+    fn add(&mut self, o: MomAcc) {
+        self.diag += o.diag;
+        for d in 0..2 {
+            self.b[d][0] = self.b[d][0] + o.b[d][0] + o.b[d][1];
+        }
+    }
+}
+
+/// See [`Solver::corrector_faces`].
+struct CorrectorFaces {
+    /// V/A of each cell and face.
+    rau: Vec<f64>,
+    rauf: Vec<f64>,
+    /// Rhie–Chow time-derivative flux of each internal face.
+    ddt_corr: Vec<f64>,
+    /// Buoyancy flux φ_g of each internal face.
+    phig: Vec<f64>,
+    /// Buoyancy part of the face force of each internal face ([`Solver::face_buoyancy`]).
+    buoy: Vec<f64>,
 }
 
 struct MomentumEq {
