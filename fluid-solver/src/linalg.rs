@@ -464,6 +464,9 @@ pub struct MeshPattern {
     pub upper_pos: Vec<usize>,
     /// Entry (neighbour row, owner column) of each internal face.
     pub lower_pos: Vec<usize>,
+    /// The coefficient of each entry: `2 f` upper of face f, `2 f + 1` lower of face f,
+    /// `u32::MAX` the diagonal (filled per row in parallel by [`MeshPattern::fill`]).
+    source: Vec<u32>,
 }
 
 impl MeshPattern {
@@ -499,10 +502,20 @@ impl MeshPattern {
             row_ptr[i + 1] = col.len() as u32;
         }
         let nnz = col.len();
+        assert!(
+            2 * ni < u32::MAX as usize,
+            "{ni} internal faces: at most 2^31 - 1"
+        );
+        let mut source = vec![u32::MAX; nnz];
+        for f in 0..ni {
+            source[upper_pos[f]] = 2 * f as u32;
+            source[lower_pos[f]] = 2 * f as u32 + 1;
+        }
         MeshPattern {
             csr: Csr::from_rows(n, row_ptr, col, vec![0.0; nnz]),
             upper_pos,
             lower_pos,
+            source,
         }
     }
 
@@ -510,12 +523,53 @@ impl MeshPattern {
     /// `lower[f]` in the neighbour's row).
     pub fn fill(&mut self, diag: &[f64], upper: &[f64], lower: &[f64]) {
         let csr = &mut self.csr;
-        for (i, &d) in diag.iter().enumerate() {
-            csr.val[csr.diag_pos[i] as usize] = d;
-        }
-        for f in 0..upper.len() {
-            csr.val[self.upper_pos[f]] = upper[f];
-            csr.val[self.lower_pos[f]] = lower[f];
+        assert!(diag.len() == csr.n && upper.len() == self.upper_pos.len());
+        assert!(lower.len() == upper.len());
+        let (rp, src) = (&csr.row_ptr, &self.source);
+        let fill_rows = |r0: usize, vals: &mut [f64]| {
+            let k0 = rp[r0] as usize;
+            let mut i = r0;
+            for (j, v) in vals.iter_mut().enumerate() {
+                let k = k0 + j;
+                while rp[i + 1] as usize <= k {
+                    i += 1;
+                }
+                let s = src[k];
+                *v = if s == u32::MAX {
+                    diag[i]
+                } else if s & 1 == 0 {
+                    upper[(s >> 1) as usize]
+                } else {
+                    lower[(s >> 1) as usize]
+                };
+            }
+        };
+        if parallel(csr.n) {
+            use rayon::prelude::*;
+            // chunks of whole rows
+            let val = &mut csr.val[..];
+            let mut parts: Vec<(usize, &mut [f64])> = Vec::new();
+            let mut rest = val;
+            let mut r0 = 0;
+            while r0 < csr.n {
+                let r1 = (r0 + CHUNK).min(csr.n);
+                let len = (rp[r1] - rp[r0]) as usize;
+                let (head, tail) = rest.split_at_mut(len);
+                parts.push((r0, head));
+                rest = tail;
+                r0 = r1;
+            }
+            parts
+                .into_par_iter()
+                .for_each(|(r0, vals)| fill_rows(r0, vals));
+        } else {
+            for (i, &d) in diag.iter().enumerate() {
+                csr.val[csr.diag_pos[i] as usize] = d;
+            }
+            for f in 0..upper.len() {
+                csr.val[self.upper_pos[f]] = upper[f];
+                csr.val[self.lower_pos[f]] = lower[f];
+            }
         }
     }
 }
@@ -580,6 +634,10 @@ struct Transfer {
     members: Vec<u32>,
     /// Coarse entry receiving each fine entry.
     map: Vec<u32>,
+    /// The fine entries adding to each coarse entry ([`reverse_map`]), for the parallel
+    /// restriction.
+    rmap_ptr: Vec<u32>,
+    rmap: Vec<u32>,
     /// Reciprocal diagonal of the fine level (smoother).
     inv: Vec<f64>,
 }
@@ -692,6 +750,48 @@ fn restrict_values(fine: &Csr, map: &[u32], coarse: &mut Csr) {
     }
 }
 
+/// The fine entries of each coarse entry in increasing order (`rmap[rmap_ptr[c]..
+/// rmap_ptr[c + 1]]`), for [`restrict_gather`].
+fn reverse_map(map: &[u32], coarse_nnz: usize) -> (Vec<u32>, Vec<u32>) {
+    let mut ptr = vec![0u32; coarse_nnz + 1];
+    for &m in map {
+        ptr[m as usize + 1] += 1;
+    }
+    for c in 0..coarse_nnz {
+        ptr[c + 1] += ptr[c];
+    }
+    let mut next = ptr.clone();
+    let mut rmap = vec![0u32; map.len()];
+    for (k, &m) in map.iter().enumerate() {
+        rmap[next[m as usize] as usize] = k as u32;
+        next[m as usize] += 1;
+    }
+    (ptr, rmap)
+}
+
+/// [`restrict_values`] as a gather over the coarse entries, in parallel: the same sums in
+/// the same order.
+fn restrict_gather(fine: &Csr, rptr: &[u32], rmap: &[u32], coarse: &mut Csr) {
+    let fv = &fine.val[..];
+    let sum = |c: usize| -> f64 {
+        let mut acc = 0.0;
+        for &k in &rmap[rptr[c] as usize..rptr[c + 1] as usize] {
+            acc += fv[k as usize];
+        }
+        acc
+    };
+    use rayon::prelude::*;
+    coarse
+        .val
+        .par_chunks_mut(CHUNK)
+        .enumerate()
+        .for_each(|(j, vc)| {
+            for (i, v) in vc.iter_mut().enumerate() {
+                *v = sum(j * CHUNK + i);
+            }
+        });
+}
+
 const COARSEST: usize = 200;
 
 impl Amg {
@@ -728,7 +828,10 @@ impl Amg {
                 members[fill[g] as usize] = i as u32;
                 fill[g] += 1;
             }
+            let (rmap_ptr, rmap) = reverse_map(&map, coarse.val.len());
             transfers.push(Transfer {
+                rmap_ptr,
+                rmap,
                 member_ptr,
                 members,
                 agg: agg.iter().map(|&g| g as u32).collect(),
@@ -770,7 +873,11 @@ impl Amg {
             let fine = head.last().unwrap_or(a);
             let t = &mut self.transfers[k];
             fine.inv_diag(&mut t.inv);
-            restrict_values(fine, &t.map, &mut tail[0]);
+            if parallel(fine.n) {
+                restrict_gather(fine, &t.rmap_ptr, &t.rmap, &mut tail[0]);
+            } else {
+                restrict_values(fine, &t.map, &mut tail[0]);
+            }
         }
         self.factor_coarse();
     }
