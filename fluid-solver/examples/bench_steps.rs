@@ -34,7 +34,7 @@ fn main() {
             }
             let r = s.step(cfg.dt).expect("step");
             let t = s.state.time;
-            relax.apply(&mut s, t);
+            relax.apply(&mut s, t, cfg.dt);
             its += r.pressure_iterations;
             u_its += r.momentum_iterations;
         }
