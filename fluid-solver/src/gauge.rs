@@ -4,8 +4,8 @@
 //!
 //! Taking the one column whose x-range holds x instead puts the gauge at that column's
 //! centre, up to Δx/2 from where it was asked for: on a λ/4 gauge array that alternating
-//! offset reads as a reflected wave (coarse case-1 tank, Δx = 0.02 m: R 0.035 from the
-//! containing columns, 0.005 interpolated, with the same fields).
+//! offset reads as a reflected wave (coarse case-1 tank, Δx = 0.02 m, the same fields:
+//! R 0.035 from the containing columns, 0.017 at the true positions).
 
 use crate::solver::Solver;
 
