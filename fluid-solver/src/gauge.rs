@@ -6,6 +6,8 @@
 //! centre, up to Δx/2 from where it was asked for: on a λ/4 gauge array that alternating
 //! offset reads as a reflected wave (coarse case-1 tank, Δx = 0.02 m, the same fields:
 //! R 0.035 from the containing columns, 0.017 at the true positions).
+//!
+//! A point probe reads U and the total pressure p of the cell that holds the point.
 
 use crate::solver::Solver;
 
@@ -92,6 +94,38 @@ impl Column {
     }
 }
 
+/// A point probe: the cell that holds (x, y) on the mesh it was built on (on a moving mesh
+/// it stays with that cell, so probes belong away from the moving patches).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PointProbe {
+    pub cell: usize,
+}
+
+impl PointProbe {
+    /// The probe at (x, y), `None` if no cell holds the point.
+    pub fn new(s: &Solver, x: f64, y: f64) -> Option<PointProbe> {
+        Self::with_ranges(&cell_ranges(s, 0), &cell_ranges(s, 1), x, y)
+    }
+
+    /// [`PointProbe::new`] with the cell x- and y-ranges computed once for many probes.
+    pub fn with_ranges(
+        xr: &(Vec<f64>, Vec<f64>),
+        yr: &(Vec<f64>, Vec<f64>),
+        x: f64,
+        y: f64,
+    ) -> Option<PointProbe> {
+        (0..xr.0.len())
+            .find(|&c| xr.0[c] <= x && x < xr.1[c] && yr.0[c] <= y && y < yr.1[c])
+            .map(|cell| PointProbe { cell })
+    }
+
+    /// (u_x, u_y, p) with `p` the total pressure of every cell ([`Solver::pressure`]).
+    pub fn sample(&self, s: &Solver, p: &[f64]) -> [f64; 3] {
+        let u = s.state.u[self.cell];
+        [u[0], u[1], p[self.cell]]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -125,5 +159,16 @@ mod tests {
             let g = Column::new(&s, x, None).water(&s);
             assert!((g - eta(x)).abs() < 1e-9, "x {x}: {g} against {}", eta(x));
         }
+        // a point probe reads the cell that holds the point: hydrostatic p below the surface
+        s.update_properties();
+        s.set_hydrostatic_p_rgh();
+        let pr = PointProbe::new(&s, 1.03, 0.2).unwrap();
+        let c = s.mesh.cell_centres[pr.cell];
+        assert!((c[0] - 1.05).abs() < 1e-12, "{c:?}");
+        let [u, v, p] = pr.sample(&s, &s.pressure());
+        assert_eq!([u, v], [0.0, 0.0]);
+        let hydro = s.settings.phases.rho_water * 9.81 * (eta(c[0]) - c[1]);
+        assert!((p / hydro - 1.0).abs() < 0.02, "p {p} against {hydro}");
+        assert!(PointProbe::new(&s, 2.5, 0.2).is_none());
     }
 }

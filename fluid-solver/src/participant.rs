@@ -1,8 +1,8 @@
 //! `fluid-solver couple CASE --out RUN`: the fluid side of a coupled run.
 //!
 //! The participant is the wave tank of `[fluid.tank]` (with its ice sheet as a body-fitted
-//! hole), waves from `[waves]` (optional: still water without it) and gauges from
-//! `[probes]`. Each coupling iteration receives the displacement and velocity of the
+//! hole), waves from `[waves]` (optional: still water without it) and gauges and point
+//! probes from `[probes]`. Each coupling iteration receives the displacement and velocity of the
 //! interface points (`[d | v]`, reference configuration + displacement), moves the mesh
 //! (inverse-distance interior motion, swept-volume mesh fluxes), solves one step of size
 //! `window.dt` from the saved start-of-step state, relaxes the wave zones and returns the
@@ -15,7 +15,7 @@
 //! motion_radius = 0.25       # m: the mesh moves within this distance of the ice (default:
 //!                            # 0.9 x the gap under the ice, at most 0.5 m); must be smaller
 //!                            # than the distance from the ice to the tank bottom, the tank
-//!                            # ends, the wave zones and the gauges
+//!                            # ends, the wave zones and the gauges and points
 //! vtk_interval = 0.1         # s between VTK outputs (fluid_<k>.vtu + fluid.pvd); 0: none
 //!                            # (default 0)
 //! ```
@@ -24,7 +24,9 @@
 //! `max_courant` are not used in a coupled run); `fluid.tank.end_time` is not used either.
 //!
 //! Outputs in the run folder, every committed step, flushed row by row: `gauges.csv`
-//! (`time,<gauge>...`, free-surface elevation in m), `overwash.csv` (`time,overwash`,
+//! (`time,<gauge>...`, free-surface elevation in m), `points.csv` (`time,<point>_ux,
+//! <point>_uy,<point>_p...`: U in m/s and total pressure in Pa of the cell holding each
+//! point), `overwash.csv` (`time,overwash`,
 //! depth of water on the ice top at its middle, m), `fluid_forces.csv` (force on the ice,
 //! pressure and viscous parts, N/m: the total, then per patch), `fluid_steps.csv` (Courant
 //! number, α bounds, pressure iterations of the committed solve, water volume) and, with
@@ -102,15 +104,9 @@ pub fn read_case(path: &Path) -> Result<CoupledCase, CaseError> {
     }
     let probes: ProbesConfig =
         ipc_schema::case::section(&text, "probes", &path)?.unwrap_or_default();
-    for (k, g) in probes.gauges.iter().enumerate() {
-        require(
-            g.x.is_finite() && g.x > 0.0 && g.x < f.tank.length,
-            &format!("probes.gauges[{k}].x"),
-            g.x,
-            &format!("must lie inside the tank (0, {})", f.tank.length),
-        )
+    probes
+        .validate(f.tank.length, f.tank.height)
         .map_err(in_file)?;
-    }
     let bottom = f.tank.depth - ice.draft();
     let gap = bottom.min(ice.x0).min(f.tank.length - ice.x0 - ice.length);
     let radius = match f.participant.motion_radius {
@@ -128,20 +124,25 @@ pub fn read_case(path: &Path) -> Result<CoupledCase, CaseError> {
         }
         None => (0.9 * bottom).min(0.5),
     };
-    // gauge columns are precomputed on the fixed part of the mesh
-    for (k, g) in probes.gauges.iter().enumerate() {
-        let gap = (ice.x0 - g.x).max(g.x - ice.x0 - ice.length);
+    // gauge columns and probe cells are located once, on the fixed part of the mesh
+    let xs = (probes.gauges.iter().map(|g| ("gauges", g.x)))
+        .chain(probes.points.iter().map(|p| ("points", p.x)));
+    let mut count = std::collections::HashMap::new();
+    for (kind, x) in xs {
+        let k = count.entry(kind).or_insert(0usize);
+        let gap = (ice.x0 - x).max(x - ice.x0 - ice.length);
         require(
             gap > radius,
-            &format!("probes.gauges[{k}].x"),
-            g.x,
+            &format!("probes.{kind}[{k}].x"),
+            x,
             &format!(
                 "must lie farther than the mesh-motion radius {radius} m from the ice \
-                 (x0 = {}, length = {}); lower fluid.participant.motion_radius or move the gauge",
+                 (x0 = {}, length = {}); lower fluid.participant.motion_radius or move the probe",
                 ice.x0, ice.length
             ),
         )
         .map_err(in_file)?;
+        *k += 1;
     }
     require(
         f.participant.vtk_interval.is_finite() && f.participant.vtk_interval >= 0.0,
@@ -168,10 +169,12 @@ pub struct CoupledFluidParticipant {
     /// Interface patches present in the mesh.
     ice_patches: Vec<String>,
     gauges: Vec<(String, Column)>,
+    points: crate::wave_tank::Points,
     overwash: Column,
     checkpoint: crate::solver::State,
     out: PathBuf,
     gauges_csv: BufWriter<File>,
+    points_csv: BufWriter<File>,
     overwash_csv: BufWriter<File>,
     forces_csv: BufWriter<File>,
     steps_csv: BufWriter<File>,
@@ -209,6 +212,7 @@ impl CoupledFluidParticipant {
             .ok_or("a coupled run needs the ice sheet")?;
         let top = case.tank.depth - ice.draft() + ice.thickness;
         let overwash = Column::new(&solver, ice.x0 + 0.5 * ice.length, Some(top));
+        let points = crate::wave_tank::Points::new(&solver, &case.probes.points);
         let fp = FluidParticipant::new(solver, &ICE_PATCHES, case.motion_radius);
         let g = fp.interface();
         let geometry = InterfaceGeometry {
@@ -236,9 +240,15 @@ impl CoupledFluidParticipant {
             depth: case.tank.depth,
             ice_patches,
             gauges,
+            points,
             overwash,
             out: out.to_path_buf(),
             gauges_csv: csv(out, "gauges.csv", &format!("time,{}", names.join(",")))?,
+            points_csv: csv(
+                out,
+                "points.csv",
+                &crate::wave_tank::Points::header(&case.probes.points),
+            )?,
             overwash_csv: csv(out, "overwash.csv", "time,overwash")?,
             forces_csv: csv(out, "fluid_forces.csv", &forces_header)?,
             steps_csv: csv(
@@ -262,6 +272,8 @@ impl CoupledFluidParticipant {
         }
         writeln!(self.gauges_csv, "{row}")?;
         self.gauges_csv.flush()?;
+        writeln!(self.points_csv, "{}", self.points.row(s))?;
+        self.points_csv.flush()?;
         writeln!(self.overwash_csv, "{t:.9e},{:.9e}", self.overwash.water(s))?;
         self.overwash_csv.flush()?;
         let mut f = crate::solver::PatchForce::default();
@@ -464,6 +476,21 @@ mod tests {
         .to_string();
         assert!(
             e.contains("probes.gauges[0].x = 1.4: must lie farther"),
+            "{e}"
+        );
+        let points = |p: &str| {
+            read_case(&write(&format!("{CASE}[probes]\npoints = [{p}]\n")))
+                .unwrap_err()
+                .to_string()
+        };
+        let e = points("{ name = \"a\", x = 0.5, y = 0.1 }, { name = \"b\", x = 0.5, y = -1.0 }");
+        assert!(
+            e.contains("probes.points[1].y = -1: must lie inside"),
+            "{e}"
+        );
+        let e = points("{ name = \"a\", x = 1.4, y = 0.1 }");
+        assert!(
+            e.contains("probes.points[0].x = 1.4: must lie farther"),
             "{e}"
         );
         let e = read_case(&write(&format!(

@@ -284,9 +284,33 @@ pub fn tank_entries(
     let (tank, w) = read_wave_case(path)?;
     let wave = waves::StokesWave::new(w.height, w.period, tank.depth, w.theory == "stokes2", 0.0);
     let gauges = wave_tank::verification_gauges(&w, wave.wavelength());
+    // point probes of the case's [probes] (e.g. the mean current under the troughs); the
+    // verification places its own gauges
+    let text = ipc_schema::case::read(path).map_err(|e| e.to_string())?;
+    let probes: wave_tank::ProbesConfig = ipc_schema::case::section(&text, "probes", path)
+        .map_err(|e| e.to_string())?
+        .unwrap_or_default();
+    let in_file = |e: ipc_schema::case::CaseError| e.in_file(path).to_string();
+    ipc_schema::case::require(
+        probes.gauges.is_empty(),
+        "probes.gauges",
+        format!("{} gauges", probes.gauges.len()),
+        "must be absent: the tank verification places its own gauges",
+    )
+    .map_err(in_file)?;
+    probes.validate(tank.length, tank.height).map_err(in_file)?;
     let csv = out_dir.join(format!("fluid_{name}_gauges.csv"));
+    let points_csv = out_dir.join(format!("fluid_{name}_points.csv"));
     let t0 = std::time::Instant::now();
-    let rec = wave_tank::run(&tank, &w, &gauges, Some(&csv)).map_err(|e| e.to_string())?;
+    let rec = wave_tank::run(
+        &tank,
+        &w,
+        &gauges,
+        Some(&csv),
+        &probes.points,
+        Some(&points_csv),
+    )
+    .map_err(|e| e.to_string())?;
     let t_fit = tank.end_time - 4.0 * w.period;
     let c = wave_tank::analyse(&rec, wave.omega, wave.k, t_fit);
     // the same figures over successive 2-period windows: a wavelength that drifts with time

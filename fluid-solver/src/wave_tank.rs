@@ -2,7 +2,7 @@
 //! (wave height at two gauges, wavelength, reflection from the absorption zone).
 
 use crate::config::TankConfig;
-use crate::gauge::{self, Column};
+use crate::gauge::{self, Column, PointProbe};
 use crate::solver::{SolveError, Solver};
 use crate::tank;
 use crate::waves::{Relaxation, WavesConfig};
@@ -20,11 +20,24 @@ pub struct Gauge {
     pub x: f64,
 }
 
+/// A point probe: U and the total pressure p of the cell that holds (x, y).
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Point {
+    /// Name (CSV columns `<name>_ux`, `<name>_uy`, `<name>_p`).
+    pub name: String,
+    /// Position along the tank (m).
+    pub x: f64,
+    /// Height above the tank bottom (m).
+    pub y: f64,
+}
+
 /// `[probes]` of the case file.
 ///
 /// ```toml
 /// [probes]
 /// gauges = [{ name = "gauge1", x = 3.0 }, { name = "gauge2", x = 8.0 }]
+/// points = [{ name = "p1", x = 3.0, y = 0.85 }]   # U (m/s) and total p (Pa)
 /// ```
 #[derive(Debug, Clone, Deserialize, PartialEq, Default)]
 #[serde(deny_unknown_fields)]
@@ -32,6 +45,75 @@ pub struct ProbesConfig {
     /// Wave gauges; default none.
     #[serde(default)]
     pub gauges: Vec<Gauge>,
+    /// Point probes of U and p; default none.
+    #[serde(default)]
+    pub points: Vec<Point>,
+}
+
+impl ProbesConfig {
+    /// Every gauge and point inside a tank of `length` × `height` (m).
+    pub fn validate(&self, length: f64, height: f64) -> Result<(), ipc_schema::case::CaseError> {
+        use ipc_schema::case::require;
+        let inside = format!("must lie inside the tank (0, {length})");
+        for (k, g) in self.gauges.iter().enumerate() {
+            let f = format!("probes.gauges[{k}].x");
+            require(
+                g.x.is_finite() && g.x > 0.0 && g.x < length,
+                &f,
+                g.x,
+                &inside,
+            )?;
+        }
+        for (k, p) in self.points.iter().enumerate() {
+            let f = format!("probes.points[{k}].x");
+            require(
+                p.x.is_finite() && p.x > 0.0 && p.x < length,
+                &f,
+                p.x,
+                &inside,
+            )?;
+            let f = format!("probes.points[{k}].y");
+            let h = format!("must lie inside the tank (0, {height}) above the bottom");
+            require(p.y.is_finite() && p.y > 0.0 && p.y < height, &f, p.y, &h)?;
+        }
+        Ok(())
+    }
+}
+
+/// Point probes located on a mesh, and their CSV header.
+pub struct Points(Vec<PointProbe>);
+
+impl Points {
+    /// Locates every point (validated to lie in the tank, so a cell holds it).
+    pub fn new(s: &Solver, points: &[Point]) -> Points {
+        let (xr, yr) = (gauge::cell_ranges(s, 0), gauge::cell_ranges(s, 1));
+        Points(
+            points
+                .iter()
+                .filter_map(|p| PointProbe::with_ranges(&xr, &yr, p.x, p.y))
+                .collect(),
+        )
+    }
+
+    /// `time,<name>_ux,<name>_uy,<name>_p,...`
+    pub fn header(points: &[Point]) -> String {
+        let mut h = String::from("time");
+        for p in points {
+            h.push_str(&format!(",{0}_ux,{0}_uy,{0}_p", p.name));
+        }
+        h
+    }
+
+    /// One CSV row at the solver's time.
+    pub fn row(&self, s: &Solver) -> String {
+        let p = s.pressure();
+        let mut r = format!("{:.9e}", s.state.time);
+        for pr in &self.0 {
+            let [u, v, p] = pr.sample(s, &p);
+            r.push_str(&format!(",{u:.9e},{v:.9e},{p:.9e}"));
+        }
+        r
+    }
 }
 
 /// Gauge time series.
@@ -84,17 +166,21 @@ impl Columns {
 }
 
 /// Runs the tank with waves until `cfg.end_time`, recording the gauges every step and
-/// writing them to `csv` (header `time,<gauge names>`) as they come.
+/// writing them to `csv` (header `time,<gauge names>`) as they come, and the point probes
+/// to `points_csv` (header [`Points::header`]).
 pub fn run(
     cfg: &TankConfig,
     waves: &WavesConfig,
     gauges: &[Gauge],
     csv: Option<&Path>,
+    points: &[Point],
+    points_csv: Option<&Path>,
 ) -> Result<GaugeRecord, SolveError> {
     let mut s = tank::solver(cfg);
     let relax = Relaxation::new(&s, waves, cfg.depth);
     let xs: Vec<f64> = gauges.iter().map(|g| g.x).collect();
     let cols = Columns::new(&s, &xs);
+    let probes = Points::new(&s, points);
     let mut rec = GaugeRecord {
         names: gauges.iter().map(|g| g.name.clone()).collect(),
         x: xs,
@@ -118,6 +204,15 @@ pub fn run(
         }
         None => None,
     };
+    let mut pfile = match points_csv {
+        Some(p) if !points.is_empty() => {
+            let mut f = std::io::BufWriter::new(std::fs::File::create(p).map_err(io)?);
+            writeln!(f, "{}", Points::header(points)).map_err(io)?;
+            writeln!(f, "{}", probes.row(&s)).map_err(io)?;
+            Some(f)
+        }
+        _ => None,
+    };
     let dx_min = cfg.dy_surface.min(cfg.dx);
     let mut dt = cfg.dt;
     let mut steps = 0;
@@ -138,6 +233,9 @@ pub fn run(
                 if let Some(f) = file.as_mut() {
                     let _ = f.flush();
                 }
+                if let Some(f) = pfile.as_mut() {
+                    let _ = f.flush();
+                }
                 return Err(e);
             }
         };
@@ -150,6 +248,9 @@ pub fn run(
         rec.eta.push(cols.eta(&s, cfg.depth));
         if let Some(f) = file.as_mut() {
             rec.write_row(f, rec.time.len() - 1).map_err(io)?;
+        }
+        if let Some(f) = pfile.as_mut() {
+            writeln!(f, "{}", probes.row(&s)).map_err(io)?;
         }
         if steps % 250 == 0 {
             tracing::info!(
@@ -164,6 +265,9 @@ pub fn run(
         }
     }
     if let Some(mut f) = file {
+        f.flush().map_err(io)?;
+    }
+    if let Some(mut f) = pfile {
         f.flush().map_err(io)?;
     }
     Ok(rec)
