@@ -7,7 +7,7 @@
 //! offset reads as a reflected wave (coarse case-1 tank, Δx = 0.02 m, the same fields:
 //! R 0.035 from the containing columns, 0.017 at the true positions).
 //!
-//! A point probe reads U and the total pressure p of the cell that holds the point.
+//! A point probe reads U, the total pressure p and α of the cell that holds the point.
 
 use crate::solver::Solver;
 
@@ -119,10 +119,10 @@ impl PointProbe {
             .map(|cell| PointProbe { cell })
     }
 
-    /// (u_x, u_y, p) with `p` the total pressure of every cell ([`Solver::pressure`]).
-    pub fn sample(&self, s: &Solver, p: &[f64]) -> [f64; 3] {
+    /// (u_x, u_y, p, α) with `p` the total pressure of every cell ([`Solver::pressure`]).
+    pub fn sample(&self, s: &Solver, p: &[f64]) -> [f64; 4] {
         let u = s.state.u[self.cell];
-        [u[0], u[1], p[self.cell]]
+        [u[0], u[1], p[self.cell], s.state.alpha[self.cell]]
     }
 }
 
@@ -165,8 +165,8 @@ mod tests {
         let pr = PointProbe::new(&s, 1.03, 0.2).unwrap();
         let c = s.mesh.cell_centres[pr.cell];
         assert!((c[0] - 1.05).abs() < 1e-12, "{c:?}");
-        let [u, v, p] = pr.sample(&s, &s.pressure());
-        assert_eq!([u, v], [0.0, 0.0]);
+        let [u, v, p, a] = pr.sample(&s, &s.pressure());
+        assert_eq!([u, v, a], [0.0, 0.0, 1.0]);
         let hydro = s.settings.phases.rho_water * 9.81 * (eta(c[0]) - c[1]);
         assert!((p / hydro - 1.0).abs() < 0.02, "p {p} against {hydro}");
         assert!(PointProbe::new(&s, 2.5, 0.2).is_none());

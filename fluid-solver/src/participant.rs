@@ -25,8 +25,8 @@
 //!
 //! Outputs in the run folder, every committed step, flushed row by row: `gauges.csv`
 //! (`time,<gauge>...`, free-surface elevation in m), `points.csv` (`time,<point>_ux,
-//! <point>_uy,<point>_p...`: U in m/s and total pressure in Pa of the cell holding each
-//! point), `overwash.csv` (`time,overwash`,
+//! <point>_uy,<point>_p,<point>_alpha...`: U in m/s, total pressure in Pa and α of the
+//! cell holding each point), `overwash.csv` (`time,overwash`,
 //! depth of water on the ice top at its middle, m), `fluid_forces.csv` (force on the ice,
 //! pressure and viscous parts, N/m: the total, then per patch), `fluid_steps.csv` (Courant
 //! number, α bounds, pressure iterations of the committed solve, water volume) and, with

@@ -275,12 +275,7 @@ pub fn read_wave_case(path: &Path) -> Result<(config::TankConfig, waves::WavesCo
 }
 
 /// The wave-tank entries of one case: gauge heights, wavelength, reflection.
-pub fn tank_entries(
-    name: &str,
-    path: &Path,
-    out_dir: &Path,
-    report: &mut VerifyReport,
-) -> Result<(), RunError> {
+pub fn tank_entries(name: &str, path: &Path, out_dir: &Path) -> Result<Vec<Entry>, RunError> {
     let (tank, w) = read_wave_case(path)?;
     let wave = waves::StokesWave::new(w.height, w.period, tank.depth, w.theory == "stokes2", 0.0);
     let gauges = wave_tank::verification_gauges(&w, wave.wavelength());
@@ -334,17 +329,9 @@ pub fn tank_entries(
         case = name, wall_s = t0.elapsed().as_secs_f64(), gauges = %csv.display(),
         analysed_from = t_fit, "wave tank done"
     );
-    let push = |rep: &mut VerifyReport, e: Entry| rep.push(e).map_err(|e| e.to_string());
-    push(
-        report,
+    Ok(vec![
         Entry::new(name, "H_gauge1", c.h_gauge1, Some(w.height), "m"),
-    )?;
-    push(
-        report,
         Entry::new(name, "H_gauge2", c.h_gauge2, Some(w.height), "m"),
-    )?;
-    push(
-        report,
         Entry::new(
             name,
             "wavelength",
@@ -352,20 +339,78 @@ pub fn tank_entries(
             Some(c.wavelength_theory),
             "m",
         ),
-    )?;
-    push(
-        report,
         Entry::new(name, "reflection", c.reflection, None, "-"),
-    )?;
-    Ok(())
+    ])
 }
 
-/// Runs every verification case under `cases` (folders `cavity`, ...).
+/// Runs every verification case under `cases` (folders `cavity`, ...), the two wave tanks
+/// side by side on their share of the threads.
 pub fn run_all(out: &Path, quick: bool, cases: &Path, only: Option<&str>) -> Result<(), RunError> {
     let want = |name: &str| only.is_none_or(|o| o.split(',').any(|x| x == name));
-    let mut report =
+    let report =
         VerifyReport::create(out).map_err(|e| format!("cannot write {}: {e}", out.display()))?;
-    let mut failures = Vec::new();
+    let failures: Vec<String> = Vec::new();
+    // the two tank cases are the long ones (tens of minutes each): they run side by side, each
+    // on its share of the threads, while the other cases run here
+    let tanks: Vec<&str> = ["tank_case01", "tank_case19"]
+        .into_iter()
+        .filter(|&n| !quick && want(n))
+        .collect();
+    let threads = (rayon::current_num_threads() / tanks.len().max(1)).max(1);
+    let dir = out.parent().unwrap_or(Path::new("."));
+    let shared = std::sync::Mutex::new((report, failures));
+    let lock = || shared.lock().unwrap_or_else(|e| e.into_inner());
+    std::thread::scope(|scope| -> Result<(), RunError> {
+        for name in &tanks {
+            let path = case_file(&cases.join(name));
+            let lock = &lock;
+            scope.spawn(move || {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build();
+                let r = match pool {
+                    Ok(p) => p.install(|| tank_entries(name, &path, dir)),
+                    Err(e) => Err(format!("cannot start {threads} threads: {e}")),
+                };
+                let mut g = lock();
+                let (report, failures) = &mut *g;
+                let r = r.and_then(|entries| {
+                    entries
+                        .into_iter()
+                        .try_for_each(|e| report.push(e).map_err(|e| e.to_string()))
+                });
+                if let Err(e) = r {
+                    tracing::error!("{name}: {e}");
+                    failures.push(format!("{name}: {e}"));
+                }
+            });
+        }
+        let mut g = lock();
+        let (report, failures) = &mut *g;
+        let mut others = || other_cases(quick, cases, &want, report, failures);
+        if tanks.is_empty() {
+            others()
+        } else {
+            match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
+                Ok(p) => p.install(&mut others),
+                Err(e) => Err(format!("cannot start {threads} threads: {e}")),
+            }
+        }
+    })?;
+    let (_, failures) = shared.into_inner().unwrap_or_else(|e| e.into_inner());
+    if failures.is_empty() {
+        Ok(())
+    } else {
+        Err(failures.join("; "))
+    }
+}
+
+/// Every verification case but the two wave tanks, one after the other.
+fn other_cases(
+    quick: bool,
+    cases: &Path,
+    want: &dyn Fn(&str) -> bool,
+    report: &mut VerifyReport,
+    failures: &mut Vec<String>,
+) -> Result<(), RunError> {
     let cavity = || -> Result<config::CavityConfig, RunError> {
         let path = case_file(&cases.join("cavity"));
         let sec = config::read(&path).map_err(|e| e.to_string())?;
@@ -380,7 +425,7 @@ pub fn run_all(out: &Path, quick: bool, cases: &Path, only: Option<&str>) -> Res
             reynolds: re,
             ..cavity()?
         };
-        if let Err(e) = cavity_entries(&c, &mut report) {
+        if let Err(e) = cavity_entries(&c, report) {
             tracing::error!("{re}: {e}");
             failures.push(format!("{re}: {e}"));
         }
@@ -389,7 +434,7 @@ pub fn run_all(out: &Path, quick: bool, cases: &Path, only: Option<&str>) -> Res
     if want("dam_break") {
         match config::read(&path).map_err(|e| e.to_string())?.dam_break {
             Some(d) => {
-                if let Err(e) = dam_break_entries(&d, &mut report) {
+                if let Err(e) = dam_break_entries(&d, report) {
                     tracing::error!("dam_break: {e}");
                     failures.push(format!("dam_break: {e}"));
                 }
@@ -401,7 +446,7 @@ pub fn run_all(out: &Path, quick: bool, cases: &Path, only: Option<&str>) -> Res
         let path = case_file(&cases.join("still_water"));
         match config::read(&path).map_err(|e| e.to_string())?.tank {
             Some(t) => {
-                if let Err(e) = still_water_entries(&t, &mut report) {
+                if let Err(e) = still_water_entries(&t, report) {
                     tracing::error!("still_water: {e}");
                     failures.push(format!("still_water: {e}"));
                 }
@@ -409,19 +454,8 @@ pub fn run_all(out: &Path, quick: bool, cases: &Path, only: Option<&str>) -> Res
             None => return Err(format!("{}: expected [fluid.tank]", path.display())),
         }
     }
-    for name in ["tank_case01", "tank_case19"] {
-        if quick || !want(name) {
-            continue;
-        }
-        let path = case_file(&cases.join(name));
-        let dir = out.parent().unwrap_or(Path::new("."));
-        if let Err(e) = tank_entries(name, &path, dir, &mut report) {
-            tracing::error!("{name}: {e}");
-            failures.push(format!("{name}: {e}"));
-        }
-    }
     if want("moving_mesh_gcl")
-        && let Err(e) = gcl_entries(&mut report)
+        && let Err(e) = gcl_entries(report)
     {
         failures.push(format!("moving_mesh_gcl: {e}"));
     }
@@ -429,7 +463,7 @@ pub fn run_all(out: &Path, quick: bool, cases: &Path, only: Option<&str>) -> Res
         let path = case_file(&cases.join("forced_heave"));
         match config::read(&path).map_err(|e| e.to_string())?.tank {
             Some(t) => {
-                if let Err(e) = forced_heave_entries(&t, &mut report) {
+                if let Err(e) = forced_heave_entries(&t, report) {
                     tracing::error!("forced_heave: {e}");
                     failures.push(format!("forced_heave: {e}"));
                 }
@@ -437,11 +471,7 @@ pub fn run_all(out: &Path, quick: bool, cases: &Path, only: Option<&str>) -> Res
             None => return Err(format!("{}: expected [fluid.tank]", path.display())),
         }
     }
-    if failures.is_empty() {
-        Ok(())
-    } else {
-        Err(failures.join("; "))
-    }
+    Ok(())
 }
 
 /// Runs one case folder and prints its entries.

@@ -20,11 +20,11 @@ pub struct Gauge {
     pub x: f64,
 }
 
-/// A point probe: U and the total pressure p of the cell that holds (x, y).
+/// A point probe: U, the total pressure p and α of the cell that holds (x, y).
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Point {
-    /// Name (CSV columns `<name>_ux`, `<name>_uy`, `<name>_p`).
+    /// Name (CSV columns `<name>_ux`, `<name>_uy`, `<name>_p`, `<name>_alpha`).
     pub name: String,
     /// Position along the tank (m).
     pub x: f64,
@@ -37,7 +37,7 @@ pub struct Point {
 /// ```toml
 /// [probes]
 /// gauges = [{ name = "gauge1", x = 3.0 }, { name = "gauge2", x = 8.0 }]
-/// points = [{ name = "p1", x = 3.0, y = 0.85 }]   # U (m/s) and total p (Pa)
+/// points = [{ name = "p1", x = 3.0, y = 0.85 }]   # U (m/s), total p (Pa) and α
 /// ```
 #[derive(Debug, Clone, Deserialize, PartialEq, Default)]
 #[serde(deny_unknown_fields)]
@@ -95,11 +95,11 @@ impl Points {
         )
     }
 
-    /// `time,<name>_ux,<name>_uy,<name>_p,...`
+    /// `time,<name>_ux,<name>_uy,<name>_p,<name>_alpha,...`
     pub fn header(points: &[Point]) -> String {
         let mut h = String::from("time");
         for p in points {
-            h.push_str(&format!(",{0}_ux,{0}_uy,{0}_p", p.name));
+            h.push_str(&format!(",{0}_ux,{0}_uy,{0}_p,{0}_alpha", p.name));
         }
         h
     }
@@ -109,8 +109,8 @@ impl Points {
         let p = s.pressure();
         let mut r = format!("{:.9e}", s.state.time);
         for pr in &self.0 {
-            let [u, v, p] = pr.sample(s, &p);
-            r.push_str(&format!(",{u:.9e},{v:.9e},{p:.9e}"));
+            let [u, v, p, a] = pr.sample(s, &p);
+            r.push_str(&format!(",{u:.9e},{v:.9e},{p:.9e},{a:.9e}"));
         }
         r
     }
