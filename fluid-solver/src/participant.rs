@@ -24,7 +24,7 @@
 //! `max_courant` are not used in a coupled run); `fluid.tank.end_time` is not used either.
 //!
 //! Outputs in the run folder, every committed step, flushed row by row: `gauges.csv`
-//! (`time,<gauge>...`, free-surface elevation in m), `points.csv` (`time,<point>_ux,
+//! (`time,<gauge>...`, free-surface elevation in m), `fluid_points.csv` (`time,<point>_ux,
 //! <point>_uy,<point>_p,<point>_alpha...`: U in m/s, total pressure in Pa and α of the
 //! cell holding each point), `overwash.csv` (`time,overwash`,
 //! depth of water on the ice top at its middle, m), `fluid_forces.csv` (force on the ice,
@@ -246,7 +246,7 @@ impl CoupledFluidParticipant {
             gauges_csv: csv(out, "gauges.csv", &format!("time,{}", names.join(",")))?,
             points_csv: csv(
                 out,
-                "points.csv",
+                "fluid_points.csv",
                 &crate::wave_tank::Points::header(&case.probes.points),
             )?,
             overwash_csv: csv(out, "overwash.csv", "time,overwash")?,

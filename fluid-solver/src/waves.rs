@@ -18,6 +18,17 @@
 //! way). Masking the target velocity with the target α instead of the computed one left a
 //! disturbance 1 m after the zone that reads as R 0.025 there (0.004 with the computed α).
 //!
+//! The height a U-only zone of 1 λ generates depends on the Courant number and on τ (case-1
+//! waves, euler-cn, measured 1 m after the zone): paper-resolution tank +2.7, +3.1, +3.6 % at
+//! Co 0.2, 0.15, 0.1 (case-19 waves at Co 0.2: +6 to +9 %); coarse tank (Δx 0.02 m) at Co 0.1
+//! +1.3, −2.0, −3.9 % for τ = T/100, T/400, T/25, and −4.8 % from a 2 λ zone. Inside the zone
+//! the elevation rises to a hump of +5 to +7 % where the relaxation rate −ln w / τ falls below
+//! ω (σ ≈ 0.1–0.3), with U alone, with U and α, and with waves2Foam's unmasked target velocity
+//! (wet-part centroid; +3.7 % after the zone). Outside the zone the computed wave's vertical
+//! velocity matches linear theory for its measured η within 0.5 %, its horizontal velocity is
+//! 1 % low 2.8 cm below the still-water level and 6 % low 1.8 cm below (coarse tank): the
+//! relaxation imposes a U that the discrete free wave only carries with a higher η.
+//!
 //! Generation target: Stokes waves (first or second order) with a ramp
 //! `r(t) = ½(1 − cos(π t / t_ramp))`; absorption target: still water.
 //!

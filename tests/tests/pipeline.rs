@@ -468,6 +468,7 @@ fn real_fluid_and_solid() {
     for (f, rows) in [
         ("gauges.csv", 11),
         ("overwash.csv", 11),
+        ("fluid_points.csv", 11),
         ("fluid_steps.csv", 10),
         ("energy.csv", 11),
     ] {
