@@ -58,6 +58,8 @@ pub fn waves_config() -> WavesConfig {
         absorption_zone: [9.0, 12.0],
         generation_fields: "velocity".into(),
         relaxation_time: None,
+        absorption_fields: "velocity+alpha".into(),
+        absorption_relaxation_time: None,
     }
 }
 

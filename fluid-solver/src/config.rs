@@ -40,6 +40,9 @@
 //!                         # on a coarse tank only) or "euler-cn" (Euler in convective form with
 //!                         # Crank–Nicolson convection: far less spurious wave-driven surface
 //!                         # current, see Settings::euler_cn; checked on a coarse tank only)
+//!                         # or "trapezoidal" (second order: euler-cn with α, the buoyancy
+//!                         # and the ddt density time-centred, two outer iterations; no
+//!                         # standing component in the tank, see Settings::trapezoidal)
 //! alpha_subcycles = 1     # explicit α sub-steps per time step (-), 1..=20; default 1
 //! [fluid.tank.ice]        # optional: the ice sheet as a hole at its equilibrium draft
 //! x0 = 5.0                # x of the leading edge (m); the sheet must lie inside the tank
@@ -102,7 +105,7 @@ pub struct TankConfig {
     /// Simulated time (s), default 10.
     #[serde(default = "d_end")]
     pub end_time: f64,
-    /// Time scheme of momentum: "euler", "euler-cn" or "backward" (BDF2); default "euler".
+    /// Time scheme: "euler", "euler-cn", "trapezoidal" or "backward" (BDF2); default "euler".
     #[serde(default = "d_scheme")]
     pub time_scheme: String,
     /// Explicit α sub-steps per time step (-), default 1.
@@ -214,10 +217,10 @@ impl TankConfig {
         }
         pos(self.end_time, "fluid.tank.end_time")?;
         require(
-            ["euler", "euler-cn", "backward"].contains(&self.time_scheme.as_str()),
+            ["euler", "euler-cn", "trapezoidal", "backward"].contains(&self.time_scheme.as_str()),
             "fluid.tank.time_scheme",
             &self.time_scheme,
-            "must be \"euler\", \"euler-cn\" or \"backward\"",
+            "must be \"euler\", \"euler-cn\", \"trapezoidal\" or \"backward\"",
         )?;
         require(
             (1..=20).contains(&self.alpha_subcycles),

@@ -94,6 +94,16 @@ pub struct Settings {
     /// is a forward stress: a surface current spins up that lengthens the waves by ~3 % at
     /// Co 0.3 in 15 s. This form takes most of it out.
     pub euler_cn: bool,
+    /// Second-order trapezoidal step (with `euler_cn`): a first iterate as above, then α
+    /// again from αⁿ with the mean flux ½ (φⁿ + φⁿ⁺¹), and momentum with the density
+    /// ½ (ρⁿ + ρⁿ⁺¹) in its time derivative and in the buoyancy (two outer iterations).
+    /// The first iterate alone (α with φⁿ, buoyancy on ρⁿ⁺¹) is the neutral symplectic
+    /// Euler pair of the free surface: first order, its O(Δt) error at the surface leaves a
+    /// standing component in the tank (coarse case-1 tank, 8 m, 2–4 m array at 14.4–16 s:
+    /// R 0.010 against 0.0016 trapezoidal); the trapezoidal α with the buoyancy on ρⁿ⁺¹
+    /// damps the waves (0.81 and 0.62 of the target height 1 and 3 m after the generation
+    /// zone: the trapezoidal–implicit pair loses amplitude at ~(ωΔt)²/4 per step).
+    pub trapezoidal: bool,
 }
 
 impl Default for Settings {
@@ -115,6 +125,7 @@ impl Default for Settings {
             u_tol: 1e-9,
             bdf2: false,
             euler_cn: false,
+            trapezoidal: false,
         }
     }
 }
@@ -647,7 +658,11 @@ impl Solver {
                 .collect();
             (self.state.u_prev.clone(), rp)
         });
-        let ddt = TimeTerms { coef, prev };
+        let mut ddt = TimeTerms {
+            coef,
+            prev,
+            rho: Vec::new(),
+        };
         let courant = self.courant(dt);
         if !courant.is_finite() || courant > 50.0 {
             return Err(bad(step, time, format!("Courant number {courant} blew up")));
@@ -687,6 +702,31 @@ impl Solver {
                 .map(|f| r * (self.state.phi[f] - self.mesh_phi[f]))
                 .collect();
         }
+        // density of the time derivative: ρⁿ⁺¹, or in the trapezoidal step the mean
+        // ½ (ρⁿ + ρⁿ⁺¹), with which the convective form is the conservative one exactly
+        // (discrete continuity of the α step). With the symplectic Euler pair the mean made
+        // things worse (coarse case-1 tank: R 0.021 against 0.010 with ρⁿ⁺¹).
+        let cn_alpha = self.settings.two_phase
+            && self.settings.trapezoidal
+            && self.settings.euler_cn
+            && ddt.prev.is_none();
+        let ddt_rho = |s: &Solver| -> Vec<f64> {
+            if cn_alpha {
+                rho_old
+                    .iter()
+                    .zip(&s.rho)
+                    .map(|(a, b)| 0.5 * (a + b))
+                    .collect()
+            } else {
+                s.rho.clone()
+            }
+        };
+        ddt.rho = ddt_rho(self);
+        let n_outer = if cn_alpha {
+            self.settings.n_outer.max(2)
+        } else {
+            self.settings.n_outer
+        };
         let mut pstats = SolveStats {
             iterations: 0,
             initial_residual: 0.0,
@@ -695,7 +735,32 @@ impl Solver {
         };
         let mut p_its = 0;
         let mut u_its = 0;
-        for outer in 0..self.settings.n_outer {
+        for outer in 0..n_outer {
+            if outer > 0 && cn_alpha {
+                // α again from αⁿ with the mean flux ½ (φⁿ + φⁿ⁺¹) of the last iterate
+                self.state.alpha.clone_from(&alpha_old);
+                let latest = self.state.phi.clone();
+                for (p, q) in self.state.phi.iter_mut().zip(&phi_old) {
+                    *p = 0.5 * (*p + q);
+                }
+                let alpha_phi = self.advect_alpha(dt);
+                let ph = self.settings.phases;
+                fvm::for_each_par(
+                    &mut rho_phi,
+                    #[inline(always)]
+                    |f, r| {
+                        *r = alpha_phi[f] * (ph.rho_water - ph.rho_air)
+                            + (self.state.phi[f] - self.mesh_phi[f]) * ph.rho_air
+                    },
+                );
+                self.state.phi = latest;
+                self.update_properties();
+                ddt.rho = ddt_rho(self);
+                // the buoyancy on the mid-step density (ρⁿ⁺¹ comes back after the loop)
+                for (r, o) in self.rho.iter_mut().zip(&rho_old) {
+                    *r = 0.5 * (*r + o);
+                }
+            }
             if outer > 0 && !self.settings.two_phase {
                 let r = self.settings.phases.rho_water;
                 rho_phi = (0..self.mesh.n_faces())
@@ -731,7 +796,7 @@ impl Solver {
             }
             let cf = self.corrector_faces(dt, &ddt, &eq, &u_old, &phi_old);
             for corr in 0..self.settings.n_corr {
-                let last = outer + 1 == self.settings.n_outer && corr + 1 == self.settings.n_corr;
+                let last = outer + 1 == n_outer && corr + 1 == self.settings.n_corr;
                 self.p_rel = if last {
                     self.settings.p_final_rel_tol
                 } else {
@@ -751,6 +816,9 @@ impl Solver {
                 pstats = st;
             }
             self.mom_pattern = Some(eq.a);
+        }
+        if cn_alpha {
+            self.update_properties();
         }
         let mut amin = f64::INFINITY;
         let mut amax = f64::NEG_INFINITY;
@@ -838,18 +906,19 @@ impl Solver {
             #[inline(always)]
             |c, acc| {
                 let v = m.volumes[c];
+                let rho_t = &ddt.rho;
                 // ALE: ρ V_new U_new − ρ_old V_old U_old (old volume from the swept fluxes)
                 let [a0, a1, a2] = ddt.coef;
-                acc.diag = a0 * self.rho[c] * v / dt;
+                acc.diag = a0 * rho_t[c] * v / dt;
                 let v_old = self.v_old[c];
                 for d in 0..2 {
                     acc.b[d][0] = if let Some((u_prev, _)) = &ddt.prev {
                         // BDF2 in convective form, ρⁿ⁺¹ (a0 Uⁿ⁺¹ + a1 Uⁿ + a2 Uⁿ⁻¹) / dt: the
                         // conservative form with the explicit (Euler) α transport is not
                         // mass-consistent at the interface and amplifies waves
-                        -(self.rho[c] * v * (a1 * u_old[c][d] + a2 * u_prev[c][d]) / dt)
+                        -(rho_t[c] * v * (a1 * u_old[c][d] + a2 * u_prev[c][d]) / dt)
                     } else if self.settings.euler_cn {
-                        -(a1 * self.rho[c] * v * u_old[c][d] / dt)
+                        -(a1 * rho_t[c] * v * u_old[c][d] / dt)
                     } else {
                         -(a1 * rho_old[c] * v_old * u_old[c][d] / dt)
                     };
@@ -1066,7 +1135,8 @@ impl Solver {
                 ];
                 let diff = phi_old[f] - dot(uof, s);
                 let coupling = 1.0 - (diff.abs() / (phi_old[f].abs() + 1e-300)).min(1.0);
-                let rhorauf = w * self.rho[o] * rau[o] + (1.0 - w) * self.rho[n] * rau[n];
+                let rho_t = &ddt.rho;
+                let rhorauf = w * rho_t[o] * rau[o] + (1.0 - w) * rho_t[n] * rau[n];
                 let mut corr = -a1 * diff;
                 if let Some((u_prev, phi_prev)) = prev {
                     let upf = [
@@ -1397,6 +1467,8 @@ impl Solver {
 struct TimeTerms {
     coef: [f64; 3],
     prev: Option<(Vec<[f64; 2]>, Vec<f64>)>,
+    /// Density of the time derivative, per cell.
+    rho: Vec<f64>,
 }
 
 /// The largest and smallest value of a cell's neighbourhood while a face loop collects them.

@@ -93,7 +93,8 @@ pub fn solver(cfg: &TankConfig) -> Solver {
         x_ref: [0.0, cfg.depth],
         p_tol: 1e-13,
         bdf2: cfg.time_scheme == "backward",
-        euler_cn: cfg.time_scheme == "euler-cn",
+        euler_cn: cfg.time_scheme == "euler-cn" || cfg.time_scheme == "trapezoidal",
+        trapezoidal: cfg.time_scheme == "trapezoidal",
         ..Settings::default()
     };
     let mut s = Solver::new(mesh, kinds, settings);
@@ -246,5 +247,62 @@ mod tests {
             (r.buoyancy_balance - r.buoyancy_balance_exact).abs() < 1e-8,
             "{r:?}"
         );
+    }
+
+    /// Mode-1 sloshing in a closed 1 m box (h = 0.5 m, amplitude 5 mm, ωΔt = 0.027): the
+    /// elevation at the left wall (first column, 12.5 mm from it) around two periods.
+    /// Returns (amplitude of the maximum there / initial, its time / two linear periods).
+    fn sloshing(scheme: &str) -> (f64, f64) {
+        let cfg = TankConfig {
+            length: 1.0,
+            height: 0.7,
+            depth: 0.5,
+            dx: 0.025,
+            dy_surface: 0.0025,
+            band_half_height: 0.015,
+            cells_below: 10,
+            cells_above: 6,
+            grading: 4.0,
+            dt: 0.005,
+            max_courant: None,
+            end_time: 1.0,
+            time_scheme: scheme.into(),
+            alpha_subcycles: 1,
+            ice: None,
+        };
+        let mut s = solver(&cfg);
+        let (a, k) = (0.005, std::f64::consts::PI / cfg.length);
+        s.state.alpha = alpha_below(&s, |x| cfg.depth + a * (k * x).cos());
+        s.update_properties();
+        s.set_hydrostatic_p_rgh();
+        let omega = (9.81 * k * (k * cfg.depth).tanh()).sqrt();
+        let period = 2.0 * std::f64::consts::PI / omega;
+        let wall = gauge::Column::new(&s, 0.5 * cfg.dx, None);
+        let mut eta = vec![(0.0, wall.water(&s) - cfg.depth)];
+        while s.state.time < 2.25 * period {
+            s.step(cfg.dt).unwrap();
+            eta.push((s.state.time, wall.water(&s) - cfg.depth));
+        }
+        // the last maximum and its time (parabola through the three samples around it)
+        let k_max = (((1.75 * period / cfg.dt) as usize)..eta.len() - 1)
+            .max_by(|&i, &j| eta[i].1.total_cmp(&eta[j].1))
+            .unwrap();
+        let [(t0, e0), (_, e1), (_, e2)] = [eta[k_max - 1], eta[k_max], eta[k_max + 1]];
+        let d = 0.5 * (e0 - e2) / (e0 - 2.0 * e1 + e2);
+        let peak = e1 - 0.25 * (e0 - e2) * d;
+        let t_peak = t0 + (1.0 + d) * cfg.dt;
+        (peak / eta[0].1, t_peak / (2.0 * period))
+    }
+
+    #[test]
+    fn trapezoidal_step_keeps_sloshing_amplitude() {
+        let (amp, per) = sloshing("trapezoidal");
+        eprintln!("trapezoidal: amplitude ratio {amp:.4}, period ratio {per:.4}");
+        // measured 0.9969 and 1.0020 (euler-cn 0.9970, 1.0029)
+        assert!(
+            amp > 0.99 && amp < 1.005,
+            "amplitude after two periods {amp}"
+        );
+        assert!((per - 1.0).abs() < 0.005, "period / linear period {per}");
     }
 }

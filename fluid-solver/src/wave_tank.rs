@@ -370,8 +370,9 @@ pub fn analyse_window(rec: &GaugeRecord, omega: f64, k_theory: f64, t0: f64, t1:
 }
 
 /// Gauges of the verification: gauge1 1 m after the generation zone, gauge2 1 m before the
-/// absorption zone, and an array λ/4 apart from gauge1 to gauge2 (phase slope over several
-/// wavelengths, and the incident/reflected separation).
+/// absorption zone, and an array λ/8 apart from gauge1 to gauge2 (phase slope over several
+/// wavelengths, and the incident/reflected separation: at λ/4 a right-going component of
+/// wavenumber 3k would read as a reflected one, e^{3ikx_j} = e^{−ikx_j}).
 pub fn verification_gauges(waves: &WavesConfig, wavelength: f64) -> Vec<Gauge> {
     let g1 = waves.generation_zone[1] + 1.0;
     let g2 = waves.absorption_zone[0] - 1.0;
@@ -385,11 +386,11 @@ pub fn verification_gauges(waves: &WavesConfig, wavelength: f64) -> Vec<Gauge> {
             x: g2,
         },
     ];
-    let n = ((g2 - g1) / (0.25 * wavelength)).floor() as usize;
+    let n = ((g2 - g1) / (0.125 * wavelength)).floor() as usize;
     for j in 0..=n {
         g.push(Gauge {
             name: format!("array{j}"),
-            x: g1 + j as f64 * 0.25 * wavelength,
+            x: g1 + j as f64 * 0.125 * wavelength,
         });
     }
     g

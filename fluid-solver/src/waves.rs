@@ -9,7 +9,15 @@
 //! 2 m generation zone: R 0.023 / 0.021 at Co 0.3 / 0.15 with τ = 8 ms; per step, on an 8 m
 //! tank: 0.017 / 0.030).
 //!
-//! The absorption zone relaxes U and α. The generation zone relaxes U only by default
+//! The absorption zone relaxes U and α by default (`absorption_fields`), with its own τ if
+//! `absorption_relaxation_time` is set. The standing component the tank verification
+//! measured with the first-order (euler-cn) step does not come from this zone: on an 8 m
+//! copy of the case-1 tank (2–4 m array, 14.4–16 s) R was 0.030 with U and α relaxed,
+//! 0.029 with U alone, 0.033 with τ ten times longer and 0.032 with a 6 m zone; it grows
+//! towards the generation zone and with time, and the second-order step
+//! (`time_scheme = "trapezoidal"`, see `Settings::trapezoidal`) removes it.
+//!
+//! The generation zone relaxes U only by default
 //! (`generation_fields = "velocity"`), towards the target velocity times the computed α:
 //! relaxing α there too, as waves2Foam does (`"velocity+alpha"`), was measured to leave a
 //! standing pattern in the tank that grows towards the generation zone and with the zone's
@@ -55,6 +63,9 @@ use serde::Deserialize;
 /// generation_fields = "velocity" # relaxed in the generation zone: "velocity" or
 ///                               # "velocity+alpha" (waves2Foam); default "velocity"
 /// relaxation_time = 0.008       # τ (s), > 0: a step of Δt relaxes by w^(Δt/τ); default T/100
+/// absorption_fields = "velocity+alpha" # relaxed in the absorption zone: "velocity" or
+///                               # "velocity+alpha"; default "velocity+alpha"
+/// absorption_relaxation_time = 0.008 # τ of the absorption zone (s), > 0; default relaxation_time
 /// ```
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -77,6 +88,11 @@ pub struct WavesConfig {
     pub generation_fields: String,
     /// Relaxation time τ (s) of both zones, default T/100.
     pub relaxation_time: Option<f64>,
+    /// Fields relaxed in the absorption zone: "velocity+alpha" (default) or "velocity".
+    #[serde(default = "d_absorption_fields")]
+    pub absorption_fields: String,
+    /// Relaxation time of the absorption zone (s), default `relaxation_time`.
+    pub absorption_relaxation_time: Option<f64>,
 }
 
 fn d_theory() -> String {
@@ -84,6 +100,9 @@ fn d_theory() -> String {
 }
 fn d_generation_fields() -> String {
     "velocity".into()
+}
+fn d_absorption_fields() -> String {
+    "velocity+alpha".into()
 }
 
 impl WavesConfig {
@@ -101,11 +120,20 @@ impl WavesConfig {
             &self.generation_fields,
             "must be \"velocity\" or \"velocity+alpha\"",
         )?;
+        require(
+            self.absorption_fields == "velocity" || self.absorption_fields == "velocity+alpha",
+            "waves.absorption_fields",
+            &self.absorption_fields,
+            "must be \"velocity\" or \"velocity+alpha\"",
+        )?;
         let pos = |v: f64, f: &str| require(v.is_finite() && v > 0.0, f, v, "must be > 0");
         pos(self.height, "waves.height")?;
         pos(self.period, "waves.period")?;
         if let Some(tau) = self.relaxation_time {
             pos(tau, "waves.relaxation_time")?;
+        }
+        if let Some(tau) = self.absorption_relaxation_time {
+            pos(tau, "waves.absorption_relaxation_time")?;
         }
         if let Some(r) = self.ramp_time {
             require(
@@ -237,8 +265,10 @@ pub struct Relaxation {
     yrange: Vec<[f64; 2]>,
     /// α is relaxed in the generation zone too.
     generation_alpha: bool,
-    /// Relaxation time τ (s).
-    tau: f64,
+    /// α is relaxed in the absorption zone too.
+    absorption_alpha: bool,
+    /// Relaxation times τ (s) of the generation and the absorption zone.
+    tau: [f64; 2],
 }
 
 impl Relaxation {
@@ -283,16 +313,19 @@ impl Relaxation {
             cells,
             yrange,
             generation_alpha: cfg.generation_fields == "velocity+alpha",
-            tau: cfg.relaxation_time.unwrap_or(cfg.period / 100.0),
+            absorption_alpha: cfg.absorption_fields == "velocity+alpha",
+            tau: {
+                let t = cfg.relaxation_time.unwrap_or(cfg.period / 100.0);
+                [t, cfg.absorption_relaxation_time.unwrap_or(t)]
+            },
         }
     }
 
     /// Relaxes U and α towards their targets at time t, after a step of `dt`.
     pub fn apply(&self, s: &mut Solver, t: f64, dt: f64) {
         let depth = self.wave.depth;
-        let e = dt / self.tau;
         for (k, &(c, w, generating)) in self.cells.iter().enumerate() {
-            let w = w.powf(e);
+            let w = w.powf(dt / self.tau[usize::from(!generating)]);
             let x = s.mesh.cell_centres[c];
             let [y0, y1] = self.yrange[k];
             let (level, vel) = if generating {
@@ -311,7 +344,7 @@ impl Relaxation {
                 a_t
             };
             let u_t = [water * vel[0], water * vel[1]];
-            if !generating || self.generation_alpha {
+            if (generating && self.generation_alpha) || (!generating && self.absorption_alpha) {
                 let a = &mut s.state.alpha[c];
                 *a = w * *a + (1.0 - w) * a_t;
             }
@@ -354,6 +387,8 @@ mod tests {
             absorption_zone: [9.0, 12.0],
             generation_fields: "velocity".into(),
             relaxation_time: None,
+            absorption_fields: "velocity+alpha".into(),
+            absorption_relaxation_time: None,
         };
         c.validate(12.0, Some((5.0, 6.0))).unwrap();
         let e = c.validate(12.0, Some((1.5, 2.5))).unwrap_err().to_string();
@@ -377,6 +412,17 @@ mod tests {
         let e = c.validate(12.0, None).unwrap_err().to_string();
         assert!(
             e.contains("waves.generation_fields = alpha: must be \"velocity\" or"),
+            "{e}"
+        );
+        c.generation_fields = "velocity".into();
+        c.absorption_fields = "none".into();
+        let e = c.validate(12.0, None).unwrap_err().to_string();
+        assert!(e.contains("waves.absorption_fields = none: must be"), "{e}");
+        c.absorption_fields = "velocity".into();
+        c.absorption_relaxation_time = Some(-1.0);
+        let e = c.validate(12.0, None).unwrap_err().to_string();
+        assert!(
+            e.contains("waves.absorption_relaxation_time = -1: must be > 0"),
             "{e}"
         );
     }
