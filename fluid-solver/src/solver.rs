@@ -629,6 +629,12 @@ impl Solver {
         if moved && self.settings.two_phase {
             self.correct_moved_flux();
         }
+        // φⁿ as the α step sees it (corrected on a moved mesh), for the trapezoidal mean
+        let phi_alpha = if self.settings.trapezoidal {
+            self.state.phi.clone()
+        } else {
+            Vec::new()
+        };
         // time derivative (a0 φⁿ⁺¹ + a1 φⁿ + a2 φⁿ⁻¹) / dt, variable-step BDF2 or Euler
         let history = self.settings.bdf2
             && !moved
@@ -740,7 +746,7 @@ impl Solver {
                 // α again from αⁿ with the mean flux ½ (φⁿ + φⁿ⁺¹) of the last iterate
                 self.state.alpha.clone_from(&alpha_old);
                 let latest = self.state.phi.clone();
-                for (p, q) in self.state.phi.iter_mut().zip(&phi_old) {
+                for (p, q) in self.state.phi.iter_mut().zip(&phi_alpha) {
                     *p = 0.5 * (*p + q);
                 }
                 let alpha_phi = self.advect_alpha(dt);
