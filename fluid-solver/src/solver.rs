@@ -95,8 +95,12 @@ pub struct Settings {
     /// Co 0.3 in 15 s. This form takes most of it out.
     pub euler_cn: bool,
     /// Second-order trapezoidal step (with `euler_cn`): a first iterate as above, then α
-    /// again from αⁿ with the mean flux ½ (φⁿ + φⁿ⁺¹), and momentum with the density
+    /// again from αⁿ with the mean flux ½ (φⁿ + φⁿ⁺¹) (two Euler stages averaged, SSP-RK2,
+    /// on a static mesh; one on a moving mesh), and momentum with the density
     /// ½ (ρⁿ + ρⁿ⁺¹) in its time derivative and in the buoyancy (two outer iterations).
+    /// The second α stage took the near-surface counter-current that still spins up from
+    /// −13.4 to −9.5 mm/s (coarse case-1 tank, x = 3 m, 1.5 cm below the still-water
+    /// level, 14.4–16 s; −26 to −15 at Co 0.4): a first-order error remains there.
     /// The first iterate alone (α with φⁿ, buoyancy on ρⁿ⁺¹) is the neutral symplectic
     /// Euler pair of the free surface: first order, its O(Δt) error at the surface leaves a
     /// standing component in the tank (coarse case-1 tank, 8 m, 2–4 m array at 14.4–16 s:
@@ -749,7 +753,18 @@ impl Solver {
                 for (p, q) in self.state.phi.iter_mut().zip(&phi_alpha) {
                     *p = 0.5 * (*p + q);
                 }
-                let alpha_phi = self.advect_alpha(dt);
+                let mut alpha_phi = self.advect_alpha(dt);
+                if !moved {
+                    // SSP-RK2 (Heun) in α: αⁿ⁺¹ = ½ (αⁿ + α₂), α₂ the second Euler stage
+                    // from α₁; bounded as a convex combination of bounded stages
+                    let f2 = self.advect_alpha(dt);
+                    for (a, a0) in self.state.alpha.iter_mut().zip(&alpha_old) {
+                        *a = 0.5 * (*a + a0);
+                    }
+                    for (f1, f2) in alpha_phi.iter_mut().zip(&f2) {
+                        *f1 = 0.5 * (*f1 + f2);
+                    }
+                }
                 let ph = self.settings.phases;
                 fvm::for_each_par(
                     &mut rho_phi,

@@ -298,7 +298,7 @@ mod tests {
     fn trapezoidal_step_keeps_sloshing_amplitude() {
         let (amp, per) = sloshing("trapezoidal");
         eprintln!("trapezoidal: amplitude ratio {amp:.4}, period ratio {per:.4}");
-        // measured 0.9969 and 1.0020 (euler-cn 0.9970, 1.0029)
+        // measured 0.9967 and 1.0020 (euler-cn 0.9970, 1.0029)
         assert!(
             amp > 0.99 && amp < 1.005,
             "amplitude after two periods {amp}"

@@ -15,7 +15,9 @@
 //! copy of the case-1 tank (2–4 m array, 14.4–16 s) R was 0.030 with U and α relaxed,
 //! 0.029 with U alone, 0.033 with τ ten times longer and 0.032 with a 6 m zone; it grows
 //! towards the generation zone and with time, and the second-order step
-//! (`time_scheme = "trapezoidal"`, see `Settings::trapezoidal`) removes it.
+//! (`time_scheme = "trapezoidal"`, see `Settings::trapezoidal`) removes it (the same
+//! 8 m copies at the paper's resolution, 8–16 s, one α stage: case 1 R 0.0003–0.0020,
+//! case 19 0.0009–0.0012).
 //!
 //! The generation zone relaxes U only by default
 //! (`generation_fields = "velocity"`), towards the target velocity times the computed α:
@@ -23,7 +25,10 @@
 //! standing pattern in the tank that grows towards the generation zone and with the zone's
 //! strength (coarse case-1 tank at Co 0.3: R 0.09 and gauge heights alternating ±8 % λ/4
 //! apart, against R 0.035 and smooth heights with U alone; the wave height is met either
-//! way). Masking the target velocity with the target α instead of the computed one left a
+//! way). Those figures are from the first-order step; with the trapezoidal one the pattern
+//! is gone (coarse case-1 tank, 8 m, Co 0.2: R 0.002, but H 1 m after the zone +2.6 %
+//! against +1.6 % with U alone). Masking the target velocity with the target α instead of
+//! the computed one left a
 //! disturbance 1 m after the zone that reads as R 0.025 there (0.004 with the computed α).
 //!
 //! The height a U-only zone of 1 λ generates depends on the Courant number and on τ (case-1
@@ -35,7 +40,10 @@
 //! (wet-part centroid; +3.7 % after the zone). Outside the zone the computed wave's vertical
 //! velocity matches linear theory for its measured η within 0.5 %, its horizontal velocity is
 //! 1 % low 2.8 cm below the still-water level and 6 % low 1.8 cm below (coarse tank): the
-//! relaxation imposes a U that the discrete free wave only carries with a higher η.
+//! relaxation imposes a U that the discrete free wave only carries with a higher η. With
+//! the trapezoidal step (8 m copies, paper resolution, Co 0.2, 8–16 s, one α stage) case 1
+//! comes out +3.5 to +3.9 % 1 m after the zone and case 19 +5.3 %: outside the ±3 % of the
+//! tank verification.
 //!
 //! Generation target: Stokes waves (first or second order) with a ramp
 //! `r(t) = ½(1 − cos(π t / t_ramp))`; absorption target: still water.
