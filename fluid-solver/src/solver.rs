@@ -98,9 +98,12 @@ pub struct Settings {
     /// again from αⁿ with the mean flux ½ (φⁿ + φⁿ⁺¹) (two Euler stages averaged, SSP-RK2,
     /// on a static mesh; one on a moving mesh), and momentum with the density
     /// ½ (ρⁿ + ρⁿ⁺¹) in its time derivative and in the buoyancy (two outer iterations).
-    /// The second α stage took the near-surface counter-current that still spins up from
-    /// −13.4 to −9.5 mm/s (coarse case-1 tank, x = 3 m, 1.5 cm below the still-water
-    /// level, 14.4–16 s; −26 to −15 at Co 0.4): a first-order error remains there.
+    /// The explicit half of the Crank–Nicolson convection stays of Uⁿ on the second
+    /// iteration. Coarse case-1 tank (8 m, x = 3 m, 1.5 cm below the still-water level,
+    /// mean U over 14.4–16 s): a counter-current of −13.4 mm/s with one α stage and that
+    /// half of the iterate, −9.5 with the second α stage, +5.9 with Uⁿ (Co 0.4: −26, −15,
+    /// +6.6); with it the wavelength holds at +0.1 % (was drifting −0.1 %/s) and the height
+    /// 1 m after the generation zone at +0.1 % (was creeping up to +1.4 %).
     /// The first iterate alone (α with φⁿ, buoyancy on ρⁿ⁺¹) is the neutral symplectic
     /// Euler pair of the free surface: first order, its O(Δt) error at the surface leaves a
     /// standing component in the tank (coarse case-1 tank, 8 m, 2–4 m array at 14.4–16 s:
@@ -955,6 +958,15 @@ impl Solver {
         };
         let u = &self.state.u;
         let gu = self.grad_u(u);
+        // the explicit half of Crank–Nicolson convection is of Uⁿ; the current iterate is
+        // Uⁿ on the first outer iteration, not on the trapezoidal step's second
+        let gu_old_own;
+        let (ue, gue) = if theta < 1.0 && u_old != u.as_slice() {
+            gu_old_own = self.grad_u(u_old);
+            (u_old, &gu_old_own)
+        } else {
+            (u.as_slice(), &gu)
+        };
         let conv = self.settings.convection;
         /// θ F, μ_f and μ_f δ_f of internal face f.
         #[inline(always)]
@@ -1019,16 +1031,29 @@ impl Solver {
                 let xf = m.face_centres[f];
                 for d in 0..2 {
                     let uud = if fl >= 0.0 { u[o][d] } else { u[n][d] };
-                    let uho = match conv {
-                        Convection::Upwind => uud,
+                    let ho = |u: &[[f64; 2]], gu: &[Vec<[f64; 2]>; 2]| match conv {
+                        Convection::Upwind => {
+                            if fl >= 0.0 {
+                                u[o][d]
+                            } else {
+                                u[n][d]
+                            }
+                        }
                         Convection::Linear => w * u[o][d] + (1.0 - w) * u[n][d],
                         Convection::LinearUpwind => {
                             let c = if fl >= 0.0 { o } else { n };
                             u[c][d] + dot(gu[d][c], sub(xf, m.cell_centres[c]))
                         }
                     };
-                    // implicit θ F u_upwind(new); explicit θ F (u_HO − u_upwind) + (1 − θ) F u_HO
-                    let corr = fl * (uho - uud) + (fl_all - fl) * uho;
+                    let uho = ho(u, &gu);
+                    // implicit θ F u_upwind(new); explicit θ F (u_HO − u_upwind) (iterate)
+                    // + (1 − θ) F u_HO (of Uⁿ)
+                    let corr = fl * (uho - uud)
+                        + if theta < 1.0 {
+                            (fl_all - fl) * ho(ue, gue)
+                        } else {
+                            (fl_all - fl) * uho
+                        };
                     // transpose part ∇·(μ ∇Uᵀ), explicit
                     let s = m.face_areas[f];
                     let gt = [
@@ -1062,8 +1087,8 @@ impl Solver {
                     };
                     if theta < 1.0 {
                         for d in 0..2 {
-                            ao.b[d][0] = (1.0 - theta) * rho_phi[f] * u[o][d];
-                            an.b[d][0] = -((1.0 - theta) * rho_phi[f] * u[n][d]);
+                            ao.b[d][0] = (1.0 - theta) * rho_phi[f] * ue[o][d];
+                            an.b[d][0] = -((1.0 - theta) * rho_phi[f] * ue[n][d]);
                         }
                     }
                     (ao, an)
