@@ -28,8 +28,8 @@
 //! way). Those figures are from the first-order step; with the trapezoidal one the pattern
 //! is gone (coarse case-1 tank, 8 m, Co 0.2: R 0.002, but H 1 m after the zone +2.6 %
 //! against +1.6 % with U alone). Masking the target velocity with the target α instead of
-//! the computed one left a
-//! disturbance 1 m after the zone that reads as R 0.025 there (0.004 with the computed α).
+//! the computed one left a disturbance 1 m after the zone that reads as R 0.025 there
+//! (0.004 with the computed α).
 //!
 //! The height a U-only zone of 1 λ generates depends on the Courant number and on τ (case-1
 //! waves, euler-cn, measured 1 m after the zone): paper-resolution tank +2.7, +3.1, +3.6 % at
@@ -41,9 +41,10 @@
 //! velocity matches linear theory for its measured η within 0.5 %, its horizontal velocity is
 //! 1 % low 2.8 cm below the still-water level and 6 % low 1.8 cm below (coarse tank): the
 //! relaxation imposes a U that the discrete free wave only carries with a higher η. With
-//! the trapezoidal step (8 m copies, paper resolution, Co 0.2, 8–16 s, one α stage) case 1
-//! comes out +3.5 to +3.9 % 1 m after the zone and case 19 +5.3 %: outside the ±3 % of the
-//! tank verification.
+//! the trapezoidal step (8 m copies, paper resolution, Co 0.2, 8–16 s) case 1 comes out
+//! +3.3 to +3.4 % 1 m after the zone and +2.9 to +3.2 % at 4 m (wavelength +0.2 %, R below
+//! 0.002), case 19 +5.0 % 1 m after the zone and +3.6 % at 4 m: outside the ±3 % of the
+//! tank verification, steady in time.
 //!
 //! Generation target: Stokes waves (first or second order) with a ramp
 //! `r(t) = ½(1 − cos(π t / t_ramp))`; absorption target: still water.
