@@ -695,16 +695,8 @@ impl Solver {
                 }
             }
             let alpha_phi = self.advect_alpha(dt);
-            let ph = self.settings.phases;
             rho_phi = vec![0.0; self.mesh.n_faces()];
-            fvm::for_each_par(
-                &mut rho_phi,
-                #[inline(always)]
-                |f, r| {
-                    *r = alpha_phi[f] * (ph.rho_water - ph.rho_air)
-                        + (self.state.phi[f] - self.mesh_phi[f]) * ph.rho_air
-                },
-            );
+            self.mass_flux(&alpha_phi, &mut rho_phi);
             if extrapolate {
                 self.state.phi.clone_from(&phi_old);
             }
@@ -768,15 +760,7 @@ impl Solver {
                         *f1 = 0.5 * (*f1 + f2);
                     }
                 }
-                let ph = self.settings.phases;
-                fvm::for_each_par(
-                    &mut rho_phi,
-                    #[inline(always)]
-                    |f, r| {
-                        *r = alpha_phi[f] * (ph.rho_water - ph.rho_air)
-                            + (self.state.phi[f] - self.mesh_phi[f]) * ph.rho_air
-                    },
-                );
+                self.mass_flux(&alpha_phi, &mut rho_phi);
                 self.state.phi = latest;
                 self.update_properties();
                 ddt.rho = ddt_rho(self);
@@ -887,6 +871,20 @@ impl Solver {
         })
     }
 
+    /// Mass flux relative to the mesh of every face from the water-volume flux `alpha_phi`
+    /// of the α step and the volume flux it was advected with (`state.phi`).
+    fn mass_flux(&self, alpha_phi: &[f64], rho_phi: &mut [f64]) {
+        let ph = self.settings.phases;
+        fvm::for_each_par(
+            rho_phi,
+            #[inline(always)]
+            |f, r| {
+                *r = alpha_phi[f] * (ph.rho_water - ph.rho_air)
+                    + (self.state.phi[f] - self.mesh_phi[f]) * ph.rho_air
+            },
+        );
+    }
+
     /// Face pressure-plus-buoyancy force flux `(−(g·x_f)∇_f ρ − ∇_f p_rgh)|S|` on every face
     /// (zero on walls, where the flux is imposed).
     fn face_force_flux(&self) -> Vec<f64> {
@@ -960,13 +958,8 @@ impl Solver {
         let gu = self.grad_u(u);
         // the explicit half of Crank–Nicolson convection is of Uⁿ; the current iterate is
         // Uⁿ on the first outer iteration, not on the trapezoidal step's second
-        let gu_old_own;
-        let (ue, gue) = if theta < 1.0 && u_old != u.as_slice() {
-            gu_old_own = self.grad_u(u_old);
-            (u_old, &gu_old_own)
-        } else {
-            (u.as_slice(), &gu)
-        };
+        let gu_old = (theta < 1.0 && u_old != u.as_slice()).then(|| self.grad_u(u_old));
+        let ue = if gu_old.is_some() { u_old } else { u };
         let conv = self.settings.convection;
         /// θ F, μ_f and μ_f δ_f of internal face f.
         #[inline(always)]
@@ -1048,12 +1041,8 @@ impl Solver {
                     let uho = ho(u, &gu);
                     // implicit θ F u_upwind(new); explicit θ F (u_HO − u_upwind) (iterate)
                     // + (1 − θ) F u_HO (of Uⁿ)
-                    let corr = fl * (uho - uud)
-                        + if theta < 1.0 {
-                            (fl_all - fl) * ho(ue, gue)
-                        } else {
-                            (fl_all - fl) * uho
-                        };
+                    let uho_e = gu_old.as_ref().map_or(uho, |g| ho(u_old, g));
+                    let corr = fl * (uho - uud) + (fl_all - fl) * uho_e;
                     // transpose part ∇·(μ ∇Uᵀ), explicit
                     let s = m.face_areas[f];
                     let gt = [
