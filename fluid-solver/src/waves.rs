@@ -42,9 +42,9 @@
 //! 1 % low 2.8 cm below the still-water level and 6 % low 1.8 cm below (coarse tank): the
 //! relaxation imposes a U that the discrete free wave only carries with a higher η. With
 //! the trapezoidal step (8 m copies, paper resolution, Co 0.2, 8–16 s) case 1 comes out
-//! +3.3 to +3.4 % 1 m after the zone and +2.9 to +3.2 % at 4 m (wavelength +0.2 %, R below
-//! 0.002), case 19 +5.0 % 1 m after the zone and +3.6 % at 4 m: outside the ±3 % of the
-//! tank verification, steady in time.
+//! +3.3 to +3.4 % 1 m after the zone and +2.9 to +3.2 % at 4 m (wavelength +0.2 to +0.3 %,
+//! R below 0.002), case 19 +5.0 % 1 m after the zone and +3.6 to +4.3 % at 4 m: outside
+//! the ±3 % of the tank verification, steady in time.
 //!
 //! Generation target: Stokes waves (first or second order) with a ramp
 //! `r(t) = ½(1 − cos(π t / t_ramp))`; absorption target: still water.
