@@ -674,7 +674,7 @@ impl Solver {
         let mut ddt = TimeTerms {
             coef,
             prev,
-            rho: Vec::new(),
+            rho: None,
         };
         let courant = self.courant(dt);
         if !courant.is_finite() || courant > 50.0 {
@@ -715,16 +715,14 @@ impl Solver {
             && self.settings.trapezoidal
             && self.settings.euler_cn
             && ddt.prev.is_none();
-        let ddt_rho = |s: &Solver| -> Vec<f64> {
-            if cn_alpha {
+        let ddt_rho = |s: &Solver| -> Option<Vec<f64>> {
+            cn_alpha.then(|| {
                 rho_old
                     .iter()
                     .zip(&s.rho)
                     .map(|(a, b)| 0.5 * (a + b))
                     .collect()
-            } else {
-                s.rho.clone()
-            }
+            })
         };
         ddt.rho = ddt_rho(self);
         let n_outer = if cn_alpha {
@@ -928,7 +926,7 @@ impl Solver {
             #[inline(always)]
             |c, acc| {
                 let v = m.volumes[c];
-                let rho_t = &ddt.rho;
+                let rho_t = ddt.rho.as_deref().unwrap_or(&self.rho);
                 // ALE: ρ V_new U_new − ρ_old V_old U_old (old volume from the swept fluxes)
                 let [a0, a1, a2] = ddt.coef;
                 acc.diag = a0 * rho_t[c] * v / dt;
@@ -1170,7 +1168,7 @@ impl Solver {
                 ];
                 let diff = phi_old[f] - dot(uof, s);
                 let coupling = 1.0 - (diff.abs() / (phi_old[f].abs() + 1e-300)).min(1.0);
-                let rho_t = &ddt.rho;
+                let rho_t = ddt.rho.as_deref().unwrap_or(&self.rho);
                 let rhorauf = w * rho_t[o] * rau[o] + (1.0 - w) * rho_t[n] * rau[n];
                 let mut corr = -a1 * diff;
                 if let Some((u_prev, phi_prev)) = prev {
@@ -1502,8 +1500,8 @@ impl Solver {
 struct TimeTerms {
     coef: [f64; 3],
     prev: Option<(Vec<[f64; 2]>, Vec<f64>)>,
-    /// Density of the time derivative, per cell.
-    rho: Vec<f64>,
+    /// Density of the time derivative, per cell, where it is not ρⁿ⁺¹ (trapezoidal step).
+    rho: Option<Vec<f64>>,
 }
 
 /// The largest and smallest value of a cell's neighbourhood while a face loop collects them.
