@@ -187,21 +187,11 @@ pub fn gauge_elevation(s: &Solver, x: f64, depth: f64) -> f64 {
     gauge::Column::new(s, x, None).water(s) - depth
 }
 
-/// Amplitude of the harmonic of angular frequency `omega` in samples (t, y), least squares
-/// on `y = a cos ωt + b sin ωt + c`.
+/// Amplitude of the harmonic of angular frequency `omega` in samples (t, y): see
+/// [`crate::wave_tank::complex_amplitude`].
 pub fn harmonic_amplitude(samples: &[(f64, f64)], omega: f64) -> f64 {
-    // normal equations of the 3-parameter fit
-    let mut m = nalgebra::Matrix3::<f64>::zeros();
-    let mut r = nalgebra::Vector3::<f64>::zeros();
-    for &(t, y) in samples {
-        let v = nalgebra::Vector3::new((omega * t).cos(), (omega * t).sin(), 1.0);
-        m += v * v.transpose();
-        r += v * y;
-    }
-    match m.lu().solve(&r) {
-        Some(x) => x[0].hypot(x[1]),
-        None => f64::NAN,
-    }
+    let (a, b) = crate::wave_tank::complex_amplitude(samples, omega);
+    a.hypot(b)
 }
 
 #[cfg(test)]
