@@ -19,32 +19,37 @@
 //! 8 m copies at the paper's resolution, 8–16 s, one α stage: case 1 R 0.0003–0.0020,
 //! case 19 0.0009–0.0012).
 //!
-//! The generation zone relaxes U only by default
-//! (`generation_fields = "velocity"`), towards the target velocity times the computed α:
-//! relaxing α there too, as waves2Foam does (`"velocity+alpha"`), was measured to leave a
-//! standing pattern in the tank that grows towards the generation zone and with the zone's
-//! strength (coarse case-1 tank at Co 0.3: R 0.09 and gauge heights alternating ±8 % λ/4
-//! apart, against R 0.035 and smooth heights with U alone; the wave height is met either
-//! way). Those figures are from the first-order step; with the trapezoidal one the pattern
-//! is gone (coarse case-1 tank, 8 m, Co 0.2: R 0.002, but H 1 m after the zone +2.6 %
-//! against +1.6 % with U alone). Masking the target velocity with the target α instead of
-//! the computed one left a disturbance 1 m after the zone that reads as R 0.025 there
-//! (0.004 with the computed α).
+//! The generation zone relaxes U only by default (`generation_fields = "velocity"`), towards
+//! the target velocity times the computed α; `"velocity+alpha"` relaxes α too, as waves2Foam
+//! does. With the first-order step that left a standing pattern growing towards the zone
+//! (coarse case-1 tank, Co 0.3: R 0.09 against 0.035 with U alone); with the trapezoidal one
+//! both are clean (R about 0.001). Masking the target velocity with the target α instead of
+//! the computed one left a disturbance 1 m after the zone that reads as R 0.025 there.
 //!
-//! The height a U-only zone of 1 λ generates depends on the Courant number and on τ (case-1
-//! waves, euler-cn, measured 1 m after the zone): paper-resolution tank +2.7, +3.1, +3.6 % at
-//! Co 0.2, 0.15, 0.1 (case-19 waves at Co 0.2: +6 to +9 %); coarse tank (Δx 0.02 m) at Co 0.1
-//! +1.3, −2.0, −3.9 % for τ = T/100, T/400, T/25, and −4.8 % from a 2 λ zone. Inside the zone
-//! the elevation rises to a hump of +5 to +7 % where the relaxation rate −ln w / τ falls below
-//! ω (σ ≈ 0.1–0.3), with U alone, with U and α, and with waves2Foam's unmasked target velocity
-//! (wet-part centroid; +3.7 % after the zone). Outside the zone the computed wave's vertical
-//! velocity matches linear theory for its measured η within 0.5 %, its horizontal velocity is
-//! 1 % low 2.8 cm below the still-water level and 6 % low 1.8 cm below (coarse tank): the
-//! relaxation imposes a U that the discrete free wave only carries with a higher η. With
-//! the trapezoidal step (8 m copies, paper resolution, Co 0.2, 8–16 s) case 1 comes out
-//! +3.3 to +3.4 % 1 m after the zone and +2.9 to +3.2 % at 4 m (wavelength +0.2 to +0.3 %,
-//! R below 0.002), case 19 +5.0 % 1 m after the zone and +3.6 to +4.3 % at 4 m: outside
-//! the ±3 % of the tank verification, steady in time.
+//! The height a zone generates depends on its strength and length. At the paper's
+//! resolution (8 m copies of the verification tanks, trapezoidal step, Co 0.2, first
+//! harmonic 1 m after the zone, steady from about 6 s):
+//!
+//! | zone, relaxed fields | τ | case 1 | case 19 |
+//! | --- | --- | --- | --- |
+//! | 1 λ, U | T/100 | +2.9 % | +5.0 % |
+//! | 1 λ, U and α | T/100 | +2.6 % | +5.2 % |
+//! | 1 λ, U | T/400 | −0.3 % | +2.4 % |
+//! | 2 λ, U | T/100 | −2.9 % | −2.2 % |
+//!
+//! The tank verification uses 1 λ and T/400 in the generation zone, and keeps T/100 in the
+//! absorption zone (T/400 there too: R 0.005 against 0.001). The coarse tank (Δx 0.02 m)
+//! gives +0.1 % with T/100. Where the excess comes from: outside the zone the free wave's horizontal
+//! velocity near the trough level is 6–7 % below linear theory for its measured η (case 1,
+//! x = 3 m, 1.5–2 cm below the still-water level; within 1 % from 3 cm down, the vertical
+//! velocity within 1.5 % everywhere), where the reversed potential flow of the air above is
+//! smeared into the water. The zone imposes linear theory; where its rate −ln w / τ is below
+//! ω (σ below about 0.5 at T/100, 0.36 at T/400) the free wave and the target differ and the
+//! difference is carried out with the wave, less so the stronger the zone. Tried and left
+//! out: relaxing the zone's air towards its potential flow instead of rest (case 19
+//! +5.1 %), and letting the next step's fluxes follow the relaxed U (the Rhie–Chow time
+//! term measured against the unrelaxed one; coarse case 1 +1.1 % more; waves2Foam leaves φ
+//! as it is, as here).
 //!
 //! Generation target: Stokes waves (first or second order) with a ramp
 //! `r(t) = ½(1 − cos(π t / t_ramp))`; absorption target: still water.
