@@ -39,17 +39,19 @@
 //!
 //! The tank verification uses 1 λ and T/400 in the generation zone, and keeps T/100 in the
 //! absorption zone (T/400 there too: R 0.005 against 0.001). The coarse tank (Δx 0.02 m)
-//! gives +0.1 % with T/100. Where the excess comes from: outside the zone the free wave's horizontal
-//! velocity near the trough level is 6–7 % below linear theory for its measured η (case 1,
-//! x = 3 m, 1.5–2 cm below the still-water level; within 1 % from 3 cm down, the vertical
-//! velocity within 1.5 % everywhere), where the reversed potential flow of the air above is
-//! smeared into the water. The zone imposes linear theory; where its rate −ln w / τ is below
-//! ω (σ below about 0.5 at T/100, 0.36 at T/400) the free wave and the target differ and the
-//! difference is carried out with the wave, less so the stronger the zone. Tried and left
-//! out: relaxing the zone's air towards its potential flow instead of rest (case 19
-//! +5.1 %), and letting the next step's fluxes follow the relaxed U (the Rhie–Chow time
-//! term measured against the unrelaxed one; coarse case 1 +1.1 % more; waves2Foam leaves φ
-//! as it is, as here).
+//! gives +0.1 % with T/100.
+//!
+//! Where the excess comes from: outside the zone the free wave's horizontal velocity near
+//! the trough level is 6–7 % below linear theory for its measured η (case 1, x = 3 m,
+//! 1.5–2 cm below the still-water level; within 2.5 % from 3 cm down, the vertical velocity
+//! within 1.5 % everywhere), where the reversed potential flow of the air above is smeared
+//! into the water. The zone imposes linear theory; where its rate −ln w / τ is below ω
+//! (σ below about 0.5 at T/100, 0.36 at T/400) the free wave and the target differ and the
+//! difference leaves with the wave, less so the stronger the zone. Tried and left out:
+//! relaxing the zone's air towards its potential flow instead of rest (case 19 +5.1 %), and
+//! letting the next step's fluxes follow the relaxed U (the Rhie–Chow time term measured
+//! against the unrelaxed U; coarse case 1 +1.1 % more; waves2Foam leaves φ as it is, as
+//! here).
 //!
 //! Generation target: Stokes waves (first or second order) with a ramp
 //! `r(t) = ½(1 − cos(π t / t_ramp))`; absorption target: still water.
