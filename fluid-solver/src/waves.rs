@@ -34,11 +34,13 @@
 //! | --- | --- | --- | --- |
 //! | 1 λ, U | T/100 | +2.9 % | +5.0 % |
 //! | 1 λ, U and α | T/100 | +2.6 % | +5.2 % |
-//! | 1 λ, U | T/400 | −0.3 % | +2.4 % |
+//! | 1 λ, U | T/400 | −0.3 % | +2.5 % |
 //! | 2 λ, U | T/100 | −2.9 % | −2.2 % |
 //!
 //! The tank verification uses 1 λ and T/400 in the generation zone, and keeps T/100 in the
-//! absorption zone (T/400 there too: R 0.005 against 0.001). The coarse tank (Δx 0.02 m)
+//! absorption zone (T/400 there too: R 0.005 against 0.001). So set, the 8 m copy of
+//! tank_case19 gives H 1 m after the zone +2.5 %, 4 m after it +1.5 %, wavelength +0.03 %
+//! and R 0.0018 over its last 4 periods. The coarse tank (Δx 0.02 m)
 //! gives +0.1 % with T/100.
 //!
 //! Where the excess comes from: outside the zone the free wave's horizontal velocity near
