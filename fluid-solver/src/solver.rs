@@ -1020,19 +1020,15 @@ impl Solver {
                     ..Default::default()
                 };
                 let xf = m.face_centres[f];
+                // the cell upwind of the face for this face's flux
+                let up_cell = if fl >= 0.0 { o } else { n };
                 for d in 0..2 {
-                    let uud = if fl >= 0.0 { u[o][d] } else { u[n][d] };
+                    let uud = u[up_cell][d];
                     let ho = |u: &[[f64; 2]], gu: &[Vec<[f64; 2]>; 2]| match conv {
-                        Convection::Upwind => {
-                            if fl >= 0.0 {
-                                u[o][d]
-                            } else {
-                                u[n][d]
-                            }
-                        }
+                        Convection::Upwind => u[up_cell][d],
                         Convection::Linear => w * u[o][d] + (1.0 - w) * u[n][d],
                         Convection::LinearUpwind => {
-                            let c = if fl >= 0.0 { o } else { n };
+                            let c = up_cell;
                             u[c][d] + dot(gu[d][c], sub(xf, m.cell_centres[c]))
                         }
                     };
