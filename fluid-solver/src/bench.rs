@@ -6,7 +6,7 @@ use crate::config::{IceConfig, TankConfig};
 use crate::solver::SolveError;
 use crate::tank;
 use crate::waves::{Relaxation, WavesConfig};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// One timed run.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -132,6 +132,67 @@ pub struct BenchReport {
     pub us_per_cell_step_all: f64,
     pub pressure_iterations_mean: f64,
     pub scaling: Vec<ScalingPoint>,
+    /// The same tank timed with interFoam in the same run (`--interfoam`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub interfoam: Option<PeerComparison>,
+}
+
+/// What `bench/interfoam/run.sh` measured (its JSON, field by field).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PeerTiming {
+    pub solver: String,
+    pub cells: usize,
+    pub steps: usize,
+    /// CPU time of the (master) rank per cell and step (µs).
+    pub us_per_cell_step_1rank: f64,
+    pub us_per_cell_step_2ranks: f64,
+    /// Wall time per cell and step (µs; OpenFOAM's ClockTime has whole seconds).
+    pub wall_us_per_cell_step_1rank: f64,
+    pub wall_us_per_cell_step_2ranks: f64,
+    pub pressure_iterations_mean: f64,
+}
+
+/// Our cost over the peer's, serially and with all cores (the target: at most 0.5).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PeerComparison {
+    pub timing: PeerTiming,
+    pub ratio_1thread: f64,
+    pub ratio_all: f64,
+}
+
+/// Times the peer tank with interFoam (`fluid-solver/bench/interfoam/run.sh`, which writes
+/// the case into `work`) over the same warm-up and timed steps, and compares.
+pub fn compare_with_interfoam(
+    report: &BenchReport,
+    opt: &BenchOptions,
+    work: &std::path::Path,
+) -> Result<PeerComparison, String> {
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("bench/interfoam/run.sh");
+    let out = work.with_extension("json");
+    let status = std::process::Command::new("bash")
+        .arg(&script)
+        .arg(work)
+        .arg(opt.warmup.to_string())
+        .arg(opt.steps.to_string())
+        .arg(&out)
+        .status()
+        .map_err(|e| format!("cannot start {}: {e}", script.display()))?;
+    if !status.success() {
+        return Err(format!(
+            "{} failed ({status}); its logs are in {}",
+            script.display(),
+            work.display()
+        ));
+    }
+    let text =
+        std::fs::read_to_string(&out).map_err(|e| format!("cannot read {}: {e}", out.display()))?;
+    let timing: PeerTiming = serde_json::from_str(&text)
+        .map_err(|e| format!("{}: not the peer's timing: {e}", out.display()))?;
+    Ok(PeerComparison {
+        ratio_1thread: report.us_per_cell_step_1thread / timing.us_per_cell_step_1rank,
+        ratio_all: report.us_per_cell_step_all / timing.us_per_cell_step_2ranks,
+        timing,
+    })
 }
 
 /// Benchmark options.
@@ -232,6 +293,7 @@ pub fn run(opt: &BenchOptions) -> Result<BenchReport, String> {
         us_per_cell_step_all: all.us_per_cell_step,
         pressure_iterations_mean: all.pressure_iterations_mean,
         scaling,
+        interfoam: None,
     })
 }
 

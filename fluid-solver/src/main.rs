@@ -44,6 +44,11 @@ enum Cmd {
         /// Timed steps of each mesh size of the scaling.
         #[arg(long, default_value_t = 40)]
         scaling_steps: usize,
+        /// Also time the same tank with OpenFOAM's interFoam (Debian package `openfoam`)
+        /// over the same steps, on 1 and 2 MPI ranks, and report our cost over its
+        /// (fluid-solver/bench/interfoam/run.sh; the case and logs go next to --out).
+        #[arg(long)]
+        interfoam: bool,
     },
     /// Run one case folder (its `case.toml`) and print the results.
     Run {
@@ -78,6 +83,7 @@ fn bench(
     steps: usize,
     warmup: usize,
     scaling_steps: usize,
+    interfoam: bool,
 ) -> Result<(), String> {
     if steps == 0 || scaling_steps == 0 {
         return Err(format!(
@@ -90,9 +96,26 @@ fn bench(
         scaling_steps,
         ..Default::default()
     };
-    let r = fluid_solver::bench::run(&opt)?;
-    ipc_schema::report::write_json(out, &r)
-        .map_err(|e| format!("cannot write {}: {e}", out.display()))?;
+    let mut r = fluid_solver::bench::run(&opt)?;
+    let write = |r: &fluid_solver::bench::BenchReport| {
+        ipc_schema::report::write_json(out, r)
+            .map_err(|e| format!("cannot write {}: {e}", out.display()))
+    };
+    // our figures are kept even if the peer fails
+    write(&r)?;
+    if interfoam {
+        let work = out.with_file_name("fluid_interfoam");
+        let peer = fluid_solver::bench::compare_with_interfoam(&r, &opt, &work)?;
+        tracing::info!(
+            us_1rank = peer.timing.us_per_cell_step_1rank,
+            us_2ranks = peer.timing.us_per_cell_step_2ranks,
+            ratio_1thread = peer.ratio_1thread,
+            ratio_all = peer.ratio_all,
+            "bench: interFoam on the same tank (target ratio <= 0.5)"
+        );
+        r.interfoam = Some(peer);
+        write(&r)?;
+    }
     println!(
         "{}",
         serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?
@@ -116,7 +139,8 @@ fn main() -> ExitCode {
             steps,
             warmup,
             scaling_steps,
-        } => bench(&out, steps, warmup, scaling_steps),
+            interfoam,
+        } => bench(&out, steps, warmup, scaling_steps, interfoam),
         Cmd::Couple { case, out } => couple(&case, &out),
     };
     match r {
