@@ -1,6 +1,7 @@
 //! Profiling driver: `bench_steps DX WARMUP STEPS [THREADS]` times the bench tank at cell
 //! size DX (m) and prints cells, µs per cell-step, pressure iterations per step and a
-//! checksum of the final state (to compare runs before and after a change).
+//! checksum of the final state (to compare runs before and after a change). Environment:
+//! SCHEME (time scheme of the tank), P_TOL (pressure tolerance, m/s).
 
 fn main() {
     ipc_schema::logging::init();
@@ -22,6 +23,10 @@ fn main() {
             cfg.time_scheme = scheme;
         }
         let mut s = tank::solver(&cfg);
+        if let Ok(tol) = std::env::var("P_TOL") {
+            // pressure tolerance as a velocity (m/s), the tank's is 1e-13
+            s.settings.p_tol = tol.parse().expect("P_TOL");
+        }
         let relax = Relaxation::new(&s, &waves_config(), cfg.depth);
         let mut its = 0;
         let mut u_its = 0;

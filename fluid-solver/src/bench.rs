@@ -35,6 +35,7 @@ pub fn tank_config(dx: f64) -> TankConfig {
         end_time: 1.0,
         time_scheme: "euler".into(),
         alpha_subcycles: 1,
+        pressure_tolerance: crate::config::DEFAULT_TANK_PRESSURE_TOLERANCE,
         ice: Some(IceConfig {
             x0: 5.0,
             length: 1.0,

@@ -44,6 +44,11 @@
 //!                         # and the ddt density time-centred, two outer iterations; no
 //!                         # standing component in the tank, see Settings::trapezoidal)
 //! alpha_subcycles = 1     # explicit α sub-steps per time step (-), 1..=20; default 1
+//! pressure_tolerance = 1e-10 # pressure solves stop at this RMS continuity error of a cell,
+//!                         # as a velocity (m/s; over the mean face area), > 0; default 1e-10
+//!                         # (1e-13 until 2026-12-19: coarse case-1 tank, 8 s, gauges equal
+//!                         # to 1e-10 m = 4e-9 H; still water max_speed 2.1e-7 m/s against
+//!                         # 3.5e-11; the bench tank's pressure iterations 16.7 -> 8.2 a step)
 //! [fluid.tank.ice]        # optional: the ice sheet as a hole at its equilibrium draft
 //! x0 = 5.0                # x of the leading edge (m); the sheet must lie inside the tank
 //! length = 1.0            # L (m), > 0
@@ -111,6 +116,10 @@ pub struct TankConfig {
     /// Explicit α sub-steps per time step (-), default 1.
     #[serde(default = "d_subcycles")]
     pub alpha_subcycles: usize,
+    /// Absolute tolerance of the pressure solves as a velocity (m/s), default
+    /// [`DEFAULT_TANK_PRESSURE_TOLERANCE`].
+    #[serde(default = "d_p_tol")]
+    pub pressure_tolerance: f64,
     /// The ice sheet.
     pub ice: Option<IceConfig>,
 }
@@ -158,6 +167,11 @@ fn d_end() -> f64 {
 }
 fn d_subcycles() -> usize {
     1
+}
+/// Default `fluid.tank.pressure_tolerance` (m/s).
+pub const DEFAULT_TANK_PRESSURE_TOLERANCE: f64 = 1e-10;
+fn d_p_tol() -> f64 {
+    DEFAULT_TANK_PRESSURE_TOLERANCE
 }
 fn d_scheme() -> String {
     "euler".into()
@@ -228,6 +242,7 @@ impl TankConfig {
             self.alpha_subcycles,
             "must be 1..=20",
         )?;
+        pos(self.pressure_tolerance, "fluid.tank.pressure_tolerance")?;
         if let Some(ice) = &self.ice {
             ice.validate(self)?;
         }
@@ -551,6 +566,13 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("fluid.tank.max_courant = 0: must be > 0"), "{e}");
+        let e = parse(&format!("{tank}pressure_tolerance = -1e-9\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("fluid.tank.pressure_tolerance = -0.000000001: must be > 0"),
+            "{e}"
+        );
         let e = parse(&format!("{tank}alpha_subcycles = 0\n"))
             .unwrap_err()
             .to_string();

@@ -129,6 +129,7 @@ mod tests {
             end_time: 1.0,
             time_scheme: "backward".into(),
             alpha_subcycles: 1,
+            pressure_tolerance: 1e-13,
             ice: Some(crate::config::IceConfig {
                 x0: 1.5,
                 length: 1.0,

@@ -149,6 +149,7 @@ mod tests {
             end_time: 0.1,
             time_scheme: "euler".into(),
             alpha_subcycles: 1,
+            pressure_tolerance: 1e-13,
             ice: None,
         };
         let mut s = crate::tank::solver(&cfg);

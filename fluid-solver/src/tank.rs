@@ -91,7 +91,7 @@ pub fn solver(cfg: &TankConfig) -> Solver {
         alpha_subcycles: cfg.alpha_subcycles,
         // hydrostatic part measured from the still-water level
         x_ref: [0.0, cfg.depth],
-        p_tol: 1e-13,
+        p_tol: cfg.pressure_tolerance,
         bdf2: cfg.time_scheme == "backward",
         euler_cn: cfg.time_scheme == "euler-cn" || cfg.time_scheme == "trapezoidal",
         trapezoidal: cfg.time_scheme == "trapezoidal",
@@ -215,6 +215,7 @@ mod tests {
             end_time: 0.5,
             time_scheme: "backward".into(),
             alpha_subcycles: 1,
+            pressure_tolerance: 1e-13,
             ice: Some(IceConfig {
                 x0: 0.6,
                 length: 0.8,
@@ -258,6 +259,7 @@ mod tests {
             end_time: 1.0,
             time_scheme: scheme.into(),
             alpha_subcycles: 1,
+            pressure_tolerance: 1e-13,
             ice: None,
         };
         let mut s = solver(&cfg);
