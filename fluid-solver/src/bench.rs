@@ -133,7 +133,7 @@ pub struct BenchReport {
     pub us_per_cell_step_all: f64,
     pub pressure_iterations_mean: f64,
     pub scaling: Vec<ScalingPoint>,
-    /// The same tank timed with interFoam in the same run (`--interfoam`).
+    /// The same tank layout (still water) timed with interFoam in the same run (`--interfoam`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub interfoam: Option<PeerComparison>,
 }

@@ -44,7 +44,7 @@ enum Cmd {
         /// Timed steps of each mesh size of the scaling.
         #[arg(long, default_value_t = 40)]
         scaling_steps: usize,
-        /// Also time the same tank with OpenFOAM's interFoam (Debian package `openfoam`)
+        /// Also time the same tank layout in still water with interFoam (Debian `openfoam`)
         /// over the same steps, on 1 and 2 MPI ranks, and report our cost over its
         /// (fluid-solver/bench/interfoam/run.sh; the case and logs go next to --out).
         #[arg(long)]
@@ -111,7 +111,7 @@ fn bench(
             us_2ranks = peer.timing.us_per_cell_step_2ranks,
             ratio_1thread = peer.ratio_1thread,
             ratio_all = peer.ratio_all,
-            "bench: interFoam on the same tank (target ratio <= 0.5)"
+            "bench: interFoam on the same tank layout, still water (target ratio <= 0.5)"
         );
         r.interfoam = Some(peer);
         write(&r)?;

@@ -8,9 +8,13 @@
 # h = 0.9 m, 1200 columns of dx = 0.01 m, a free-surface band 0.87-0.93 m of 36 cells
 # (15 per wave height of case 1), 30 cells below and 20 above graded 10:1 towards the band
 # (103 200 cells, ours has 102 600 around the ice hole, which this case does not cut out).
-# Waves of case 1 (T = 0.8 s, H = 0.025 m, ramp 1.6 s) from OpenFOAM's own StokesI
-# generating boundary with active absorption (waves2Foam's relaxation zones are not in
-# Debian), shallowWaterAbsorption at the far end. Same algorithm as our bench: Euler,
+# Still water in the closed tank: OpenFOAM's own StokesI generating boundary (waves2Foam's
+# relaxation zones are not in Debian) diverged on this graded mesh (velocities growing ~1.6x
+# every 20 steps from the first step, FPE at t = 0.074 s, also with a wall at the far end
+# and no active absorption; the closed tank is steady), so the peer is timed without
+# waves. Our bench's 220 steps are the first 0.11 s of a 1.6 s ramp, also nearly at rest
+# (interFoam's Courant number with the wave inlet stayed below 0.01 for the first 0.06 s).
+# Same algorithm as our bench: Euler,
 # fixed dt = 0.0005 s, momentum predictor, 3 pressure correctors, linearUpwind momentum,
 # explicit MULES with 3 alpha sub-cycles, p_rgh by PCG (DIC) and the final corrector by
 # GAMG. Timed on 1 rank and on 2 MPI ranks: ExecutionTime (CPU s of the master rank) and
@@ -59,8 +63,8 @@ blocks
 );
 boundary
 (
-    inlet  { type patch; faces ((0 4 7 3) (3 7 11 8) (8 11 15 12)); }
-    outlet { type patch; faces ((1 2 6 5) (2 9 10 6) (9 13 14 10)); }
+    inlet  { type wall; faces ((0 4 7 3) (3 7 11 8) (8 11 15 12)); }
+    outlet { type wall; faces ((1 2 6 5) (2 9 10 6) (9 13 14 10)); }
     ground { type wall;  faces ((0 1 5 4)); }
     top    { type patch; faces ((12 15 14 13)); }
     frontAndBack
@@ -157,29 +161,13 @@ EOF
 { header dictionary turbulenceProperties; echo "simulationType laminar;"; } \
     > constant/turbulenceProperties
 
-{ header dictionary waveProperties; cat <<'EOF'
-inlet
-{
-    alpha alpha.water;
-    waveModel StokesI;
-    nPaddle 1;
-    waveHeight 0.025;
-    waveAngle 0;
-    rampTime 1.6;
-    activeAbsorption yes;
-    wavePeriod 0.8;
-}
-outlet { alpha alpha.water; waveModel shallowWaterAbsorption; nPaddle 1; }
-EOF
-} > constant/waveProperties
-
 { header volVectorField U; cat <<'EOF'
 dimensions [0 1 -1 0 0 0 0];
 internalField uniform (0 0 0);
 boundaryField
 {
-    inlet { type waveVelocity; value uniform (0 0 0); }
-    outlet { type waveVelocity; value uniform (0 0 0); }
+    inlet { type noSlip; }
+    outlet { type noSlip; }
     ground { type noSlip; }
     top { type pressureInletOutletVelocity; value uniform (0 0 0); }
     frontAndBack { type empty; }
@@ -192,7 +180,7 @@ dimensions [0 0 0 0 0 0 0];
 internalField uniform 0;
 boundaryField
 {
-    inlet { type waveAlpha; value uniform 0; }
+    inlet { type zeroGradient; }
     outlet { type zeroGradient; }
     ground { type zeroGradient; }
     top { type inletOutlet; inletValue uniform 0; value uniform 0; }
