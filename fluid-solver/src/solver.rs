@@ -1028,8 +1028,7 @@ impl Solver {
                         Convection::Upwind => u[up_cell][d],
                         Convection::Linear => w * u[o][d] + (1.0 - w) * u[n][d],
                         Convection::LinearUpwind => {
-                            let c = up_cell;
-                            u[c][d] + dot(gu[d][c], sub(xf, m.cell_centres[c]))
+                            u[up_cell][d] + dot(gu[d][up_cell], sub(xf, m.cell_centres[up_cell]))
                         }
                     };
                     let uho = ho(u, &gu);
