@@ -22,11 +22,12 @@ fn main() {
             // euler (the bench's), euler-cn or backward
             cfg.time_scheme = scheme;
         }
-        let mut s = tank::solver(&cfg);
         if let Ok(tol) = std::env::var("P_TOL") {
-            // pressure tolerance as a velocity (m/s), the tank's is 1e-13
-            s.settings.p_tol = tol.parse().expect("P_TOL");
+            // pressure tolerance as a velocity (m/s), from the start (the hydrostatic
+            // initial p_rgh is solved with it too)
+            cfg.pressure_tolerance = tol.parse().expect("P_TOL");
         }
+        let mut s = tank::solver(&cfg);
         let relax = Relaxation::new(&s, &waves_config(), cfg.depth);
         let mut its = 0;
         let mut u_its = 0;
