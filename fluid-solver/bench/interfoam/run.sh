@@ -14,10 +14,9 @@
 # and no active absorption; the closed tank is steady), so the peer is timed without
 # waves. Our bench's 220 steps are the first 0.11 s of a 1.6 s ramp, also nearly at rest
 # (interFoam's Courant number with the wave inlet stayed below 0.01 for the first 0.06 s).
-# Same algorithm as our bench: Euler,
-# fixed dt = 0.0005 s, momentum predictor, 3 pressure correctors, linearUpwind momentum,
-# explicit MULES with 3 alpha sub-cycles, p_rgh by PCG (DIC) and the final corrector by
-# GAMG. Timed on 1 rank and on 2 MPI ranks: ExecutionTime (CPU s of the master rank) and
+# Same algorithm as our bench: Euler, fixed dt = 0.0005 s, momentum predictor, 3 pressure
+# correctors, linearUpwind momentum, explicit MULES with 3 alpha sub-cycles, p_rgh by PCG
+# (DIC) and the final corrector by GAMG. Timed on 1 rank and on 2 MPI ranks: ExecutionTime (CPU s of the master rank) and
 # ClockTime (wall s) from the log, between the end of the warm-up and the last step.
 #
 # Writes OUT_JSON: {"solver", "cells", "steps", "us_per_cell_step_1rank",
@@ -63,8 +62,8 @@ blocks
 );
 boundary
 (
-    inlet  { type wall; faces ((0 4 7 3) (3 7 11 8) (8 11 15 12)); }
-    outlet { type wall; faces ((1 2 6 5) (2 9 10 6) (9 13 14 10)); }
+    left   { type wall; faces ((0 4 7 3) (3 7 11 8) (8 11 15 12)); }
+    right  { type wall; faces ((1 2 6 5) (2 9 10 6) (9 13 14 10)); }
     ground { type wall;  faces ((0 1 5 4)); }
     top    { type patch; faces ((12 15 14 13)); }
     frontAndBack
@@ -166,8 +165,8 @@ dimensions [0 1 -1 0 0 0 0];
 internalField uniform (0 0 0);
 boundaryField
 {
-    inlet { type noSlip; }
-    outlet { type noSlip; }
+    left { type noSlip; }
+    right { type noSlip; }
     ground { type noSlip; }
     top { type pressureInletOutletVelocity; value uniform (0 0 0); }
     frontAndBack { type empty; }
@@ -180,8 +179,8 @@ dimensions [0 0 0 0 0 0 0];
 internalField uniform 0;
 boundaryField
 {
-    inlet { type zeroGradient; }
-    outlet { type zeroGradient; }
+    left { type zeroGradient; }
+    right { type zeroGradient; }
     ground { type zeroGradient; }
     top { type inletOutlet; inletValue uniform 0; value uniform 0; }
     frontAndBack { type empty; }
@@ -194,8 +193,8 @@ dimensions [1 -1 -2 0 0 0 0];
 internalField uniform 0;
 boundaryField
 {
-    inlet { type fixedFluxPressure; value uniform 0; }
-    outlet { type fixedFluxPressure; value uniform 0; }
+    left { type fixedFluxPressure; value uniform 0; }
+    right { type fixedFluxPressure; value uniform 0; }
     ground { type fixedFluxPressure; value uniform 0; }
     top { type totalPressure; p0 uniform 0; }
     frontAndBack { type empty; }
