@@ -24,6 +24,24 @@ pub fn for_each_par<T: Send>(out: &mut [T], f: impl Fn(usize, &mut T) + Sync) {
     }
 }
 
+/// `(0..n).map(f)` collected into a vector, in parallel chunks when `n` is large and the
+/// pool has several threads: like [`for_each_par`] into a fresh vector, without first
+/// zeroing it.
+pub fn par_map<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync + Send) -> Vec<T> {
+    if crate::linalg::parallel(n) {
+        use rayon::prelude::*;
+        let mut out = Vec::with_capacity(n);
+        (0..n)
+            .into_par_iter()
+            .with_min_len(CHUNK)
+            .map(f)
+            .collect_into_vec(&mut out);
+        out
+    } else {
+        (0..n).map(f).collect()
+    }
+}
+
 /// A per-cell sum of face contributions.
 pub trait Acc: Copy + Send + Sync {
     fn add(&mut self, o: Self);

@@ -377,7 +377,7 @@ impl Solver {
         let nf = self.mesh.n_faces();
         let mut out = [Vec::new(), Vec::new()];
         for (d, o) in out.iter_mut().enumerate() {
-            let comp: Vec<f64> = u.iter().map(|v| v[d]).collect();
+            let comp = fvm::par_map(u.len(), |c| u[c][d]);
             let b: Vec<f64> = (ni..nf).map(|f| self.u_boundary(u, f)[d]).collect();
             *o = fvm::grad(&self.mesh, &comp, &b);
         }
@@ -388,13 +388,17 @@ impl Solver {
     fn buoyancy_flux(&self, rau: &[f64]) -> Vec<f64> {
         let m = &self.mesh;
         let ni = m.n_internal();
-        let mut phig = vec![0.0; m.n_faces()];
-        fvm::for_each_par(
-            &mut phig[..ni],
+        fvm::par_map(
+            m.n_faces(),
             #[inline(always)]
-            |f, pg| *pg = self.buoyancy_flux_face(rau, f),
-        );
-        phig
+            |f| {
+                if f < ni {
+                    self.buoyancy_flux_face(rau, f)
+                } else {
+                    0.0
+                }
+            },
+        )
     }
 
     #[inline]
@@ -422,11 +426,10 @@ impl Solver {
         let m = &self.mesh;
         let ni = m.n_internal();
         let nc = m.n_cells;
-        let mut up = vec![0.0; ni];
-        fvm::for_each_par(
-            &mut up,
+        let up = fvm::par_map(
+            ni,
             #[inline(always)]
-            |f, u| *u = -(coeff[f] * m.delta_coeff[f]),
+            |f| -(coeff[f] * m.delta_coeff[f]),
         );
         // [diagonal, flux sum, open-boundary part of the rhs] of each cell
         let mut dr = vec![[0.0; 3]; nc];
@@ -448,8 +451,8 @@ impl Solver {
             },
             Some(&bnd),
         );
-        let mut diag: Vec<f64> = dr.iter().map(|v| v[0]).collect();
-        let mut rhs: Vec<f64> = dr.iter().map(|v| v[1] + v[2]).collect();
+        let mut diag = fvm::par_map(nc, |c| dr[c][0]);
+        let mut rhs = fvm::par_map(nc, |c| dr[c][1] + dr[c][2]);
         if self.closed {
             // fix the level in cell 0 (consistent: the rhs sums to zero)
             rhs[0] += diag[0] * x[0];
@@ -496,12 +499,11 @@ impl Solver {
     fn face_rau(&self, rau: &[f64]) -> Vec<f64> {
         let m = &self.mesh;
         let ni = m.n_internal();
-        let mut rauf = vec![0.0; m.n_faces()];
-        fvm::for_each_par(
-            &mut rauf,
+        fvm::par_map(
+            m.n_faces(),
             #[inline(always)]
-            |f, r| {
-                *r = if f < ni {
+            |f| {
+                if f < ni {
                     let (o, n) = (m.owner[f], m.neighbour[f]);
                     let w = m.weights[f];
                     w * rau[o] + (1.0 - w) * rau[n]
@@ -509,23 +511,20 @@ impl Solver {
                     rau[m.owner[f]]
                 }
             },
-        );
-        rauf
+        )
     }
 
     /// The buoyancy part `(g·x_f) (ρ_N − ρ_P) δ_f` of the face force of each internal face.
     fn face_buoyancy(&self) -> Vec<f64> {
         let m = &self.mesh;
-        let mut buoy = vec![0.0; m.n_internal()];
-        fvm::for_each_par(
-            &mut buoy,
+        fvm::par_map(
+            m.n_internal(),
             #[inline(always)]
-            |f, b| {
+            |f| {
                 let (o, n) = (m.owner[f], m.neighbour[f]);
-                *b = self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]) * m.delta_coeff[f];
+                self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]) * m.delta_coeff[f]
             },
-        );
-        buoy
+        )
     }
 
     /// [`Solver::solve_pressure`] with the face coefficients `rauf` ([`Solver::face_rau`])
@@ -543,12 +542,11 @@ impl Solver {
         let m = &self.mesh;
         self.state.p_rgh = p;
         // φ = φ* − (V/A)_f Δp δ and the face force flux −δ Δp − (g·x_f) δ (ρ_N − ρ_P)
-        let mut pf = vec![[0.0; 2]; m.n_faces()];
         let pr = &self.state.p_rgh;
-        fvm::for_each_par(
-            &mut pf,
+        let pf = fvm::par_map(
+            m.n_faces(),
             #[inline(always)]
-            |f, v| {
+            |f| {
                 let o = m.owner[f];
                 if f < ni {
                     let n = m.neighbour[f];
@@ -561,17 +559,18 @@ impl Solver {
                                 * m.delta_coeff[f]
                         }
                     };
-                    *v = [phi_star[f] - rauf[f] * dp, -dp - buoy];
+                    [phi_star[f] - rauf[f] * dp, -dp - buoy]
                 } else if !self.is_wall(f) {
                     let dp = m.delta_coeff[f] * (self.p_rgh_boundary(f) - pr[o]);
-                    *v = [phi_star[f] - rauf[f] * dp, -dp];
+                    [phi_star[f] - rauf[f] * dp, -dp]
                 } else {
-                    *v = [phi_star[f], 0.0];
+                    [phi_star[f], 0.0]
                 }
             },
         );
-        self.state.phi = pf.iter().map(|v| v[0]).collect();
-        (pf.iter().map(|v| v[1]).collect(), stats)
+        let nf = m.n_faces();
+        self.state.phi = fvm::par_map(nf, |f| pf[f][0]);
+        (fvm::par_map(nf, |f| pf[f][1]), stats)
     }
 
     /// Saves the complete state.
@@ -783,20 +782,18 @@ impl Solver {
                 let g = fvm::reconstruct(&self.mesh, &self.recon_inv, &force);
                 let mut u = self.state.u.clone();
                 for d in 0..2 {
-                    let mut b = vec![0.0; self.mesh.n_cells];
+                    let nc = self.mesh.n_cells;
                     let vol = &self.mesh.volumes;
-                    fvm::for_each_par(
-                        &mut b,
+                    let b = fvm::par_map(
+                        nc,
                         #[inline(always)]
-                        |c, b| *b = eq.b[d][c] + g[c][d] * vol[c],
+                        |c| eq.b[d][c] + g[c][d] * vol[c],
                     );
-                    let mut x: Vec<f64> = u.iter().map(|v| v[d]).collect();
+                    let mut x = fvm::par_map(nc, |c| u[c][d]);
                     let st =
                         linalg::gauss_seidel(&eq.a.csr, &mut x, &b, 1e-4, self.settings.u_tol, 50);
                     u_its += st.iterations;
-                    for c in 0..self.mesh.n_cells {
-                        u[c][d] = x[c];
-                    }
+                    fvm::for_each_par(&mut u, |c, uc| uc[d] = x[c]);
                 }
                 self.state.u = u;
             }
@@ -889,23 +886,23 @@ impl Solver {
         let m = &self.mesh;
         let ni = m.n_internal();
         let pr = &self.state.p_rgh;
-        let mut flux = vec![0.0; m.n_faces()];
-        fvm::for_each_par(
-            &mut flux,
+        fvm::par_map(
+            m.n_faces(),
             #[inline(always)]
-            |f, fl| {
+            |f| {
                 if f < ni {
                     let (o, n) = (m.owner[f], m.neighbour[f]);
-                    *fl = -m.delta_coeff[f]
+                    -m.delta_coeff[f]
                         * ((pr[n] - pr[o])
-                            + self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]));
+                            + self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]))
                 } else if !self.is_wall(f) {
                     let o = m.owner[f];
-                    *fl = -m.delta_coeff[f] * (self.p_rgh_boundary(f) - pr[o]);
+                    -m.delta_coeff[f] * (self.p_rgh_boundary(f) - pr[o])
+                } else {
+                    0.0
                 }
             },
-        );
-        flux
+        )
     }
 
     fn momentum_matrix(
@@ -969,17 +966,22 @@ impl Solver {
             [fl, muf, muf * m.delta_coeff[f]]
         }
         let coeffs = |f: usize| face_coeffs(m, &self.mu, rho_phi, theta, f);
-        let mut ul = vec![[0.0; 2]; ni];
-        fvm::for_each_par(
-            &mut ul,
+        let up = fvm::par_map(
+            ni,
             #[inline(always)]
-            |f, ul| {
+            |f| {
                 let [fl, _, dcoef] = coeffs(f);
-                *ul = [fl.min(0.0) - dcoef, -fl.max(0.0) - dcoef];
+                fl.min(0.0) - dcoef
             },
         );
-        let up: Vec<f64> = ul.iter().map(|v| v[0]).collect();
-        let lo: Vec<f64> = ul.iter().map(|v| v[1]).collect();
+        let lo = fvm::par_map(
+            ni,
+            #[inline(always)]
+            |f| {
+                let [fl, _, dcoef] = coeffs(f);
+                -fl.max(0.0) - dcoef
+            },
+        );
         let wall_or_outflow = |f: usize| {
             let o = m.owner[f];
             let mut a = MomAcc::default();
@@ -1078,10 +1080,10 @@ impl Solver {
                 None,
             );
         }
-        let diag: Vec<f64> = acc.iter().map(|a| a.diag).collect();
+        let diag = fvm::par_map(nc, |c| acc[c].diag);
         let b = [
-            acc.iter().map(|a| a.b[0][0]).collect(),
-            acc.iter().map(|a| a.b[1][0]).collect(),
+            fvm::par_map(nc, |c| acc[c].b[0][0]),
+            fvm::par_map(nc, |c| acc[c].b[1][0]),
         ];
         pat.fill(&diag, &up, &lo);
         MomentumEq {
@@ -1135,11 +1137,10 @@ impl Solver {
         let m = &self.mesh;
         let ni = m.n_internal();
         let nc = m.n_cells;
-        let mut rau = vec![0.0; nc];
-        fvm::for_each_par(
-            &mut rau,
+        let rau = fvm::par_map(
+            nc,
             #[inline(always)]
-            |c, r| *r = m.volumes[c] / eq.diag[c],
+            |c| m.volumes[c] / eq.diag[c],
         );
         let [_, a1, a2] = ddt.coef;
         let prev = match &ddt.prev {
@@ -1149,11 +1150,10 @@ impl Solver {
             _ => None,
         };
         // [Rhie–Chow time-derivative term, buoyancy flux φ_g] of each internal face
-        let mut tg = vec![[0.0; 2]; ni];
-        fvm::for_each_par(
-            &mut tg,
+        let tg = fvm::par_map(
+            ni,
             #[inline(always)]
-            |f, tg| {
+            |f| {
                 let s = m.face_areas[f];
                 let (o, n) = (m.owner[f], m.neighbour[f]);
                 let w = m.weights[f];
@@ -1173,17 +1173,17 @@ impl Solver {
                     ];
                     corr -= a2 * (phi_prev[f] - dot(upf, s));
                 }
-                *tg = [
+                [
                     coupling * rhorauf / dt * corr,
                     self.buoyancy_flux_face(&rau, f),
-                ];
+                ]
             },
         );
         CorrectorFaces {
             rauf: self.face_rau(&rau),
             rau,
-            ddt_corr: tg.iter().map(|v| v[0]).collect(),
-            phig: tg.iter().map(|v| v[1]).collect(),
+            ddt_corr: fvm::par_map(ni, |f| tg[f][0]),
+            phig: fvm::par_map(ni, |f| tg[f][1]),
             buoy: self.face_buoyancy(),
         }
     }
@@ -1198,7 +1198,7 @@ impl Solver {
         let nc = m.n_cells;
         let u = &self.state.u;
         // H/A per cell
-        let mut hbya: Vec<[f64; 2]> = (0..nc).map(|c| [eq.b[0][c], eq.b[1][c]]).collect();
+        let mut hbya = fvm::par_map(nc, |c| [eq.b[0][c], eq.b[1][c]]);
         fvm::scatter_faces(
             m,
             &mut hbya,
@@ -1217,20 +1217,18 @@ impl Solver {
             #[inline(always)]
             |c, h| *h = [h[0] / eq.diag[c], h[1] / eq.diag[c]],
         );
-        let mut phi_star = vec![0.0; m.n_faces()];
-        fvm::for_each_par(
-            &mut phi_star,
+        let phi_star = fvm::par_map(
+            m.n_faces(),
             #[inline(always)]
-            |f, ps| {
+            |f| {
                 let s = m.face_areas[f];
                 if f >= ni {
-                    *ps = if self.is_wall(f) {
+                    return if self.is_wall(f) {
                         // wall: the flux of the wall's own motion
                         self.mesh_phi[f]
                     } else {
                         dot(hbya[m.owner[f]], s)
                     };
-                    return;
                 }
                 let (o, n) = (m.owner[f], m.neighbour[f]);
                 let w = m.weights[f];
@@ -1239,7 +1237,7 @@ impl Solver {
                     w * hbya[o][1] + (1.0 - w) * hbya[n][1],
                 ];
                 let v = dot(hf, s) + cf.ddt_corr[f];
-                *ps = v + cf.phig[f];
+                v + cf.phig[f]
             },
         );
         let (force, stats) = self.solve_pressure_faces(&cf.rauf, Some(&cf.buoy), &phi_star);
@@ -1268,17 +1266,15 @@ impl Solver {
                 let r = j as f64 / nsub as f64;
                 (1.0 - r) * self.v_old[c] + r * self.mesh.volumes[c]
             };
-            let mut v0 = vec![0.0; nc];
-            fvm::for_each_par(
-                &mut v0,
+            let v0 = fvm::par_map(
+                nc,
                 #[inline(always)]
-                |c, v| *v = vol(c, k),
+                |c| vol(c, k),
             );
-            let mut v1 = vec![0.0; nc];
-            fvm::for_each_par(
-                &mut v1,
+            let v1 = fvm::par_map(
+                nc,
                 #[inline(always)]
-                |c, v| *v = vol(c, k + 1),
+                |c| vol(c, k + 1),
             );
             let fl = self.alpha_flux_limited(h, &v0, &v1);
             let m = &self.mesh;
@@ -1312,11 +1308,10 @@ impl Solver {
         let nf = m.n_faces();
         let nc = m.n_cells;
         let a = &self.state.alpha;
-        let mut phi = vec![0.0; nf];
-        fvm::for_each_par(
-            &mut phi,
+        let phi = fvm::par_map(
+            nf,
             #[inline(always)]
-            |f, p| *p = self.state.phi[f] - self.mesh_phi[f],
+            |f| self.state.phi[f] - self.mesh_phi[f],
         );
         // boundary α: inflow air at the atmosphere, zero gradient otherwise
         let ab: Vec<f64> = (ni..nf)
@@ -1330,14 +1325,12 @@ impl Solver {
             .collect();
         let ga = fvm::grad(m, a, &ab);
         // [low-order flux, antidiffusive flux] of each face
-        let mut la = vec![[0.0; 2]; nf];
-        fvm::for_each_par(
-            &mut la,
+        let la = fvm::par_map(
+            nf,
             #[inline(always)]
-            |f, la| {
+            |f| {
                 if f >= ni {
-                    *la = [phi[f] * ab[f - ni], 0.0];
-                    return;
+                    return [phi[f] * ab[f - ni], 0.0];
                 }
                 let (o, n) = (m.owner[f], m.neighbour[f]);
                 let fl = phi[f];
@@ -1376,11 +1369,11 @@ impl Solver {
                     };
                     comp = phir * ap.clamp(0.0, 1.0) * am.clamp(0.0, 1.0);
                 }
-                *la = [low, fl * ahigh + comp - low];
+                [low, fl * ahigh + comp - low]
             },
         );
         // Zalesak limiter: the extrema of each cell's neighbourhood
-        let mut ext: Vec<MaxMin> = a.iter().map(|&v| MaxMin([v, v])).collect();
+        let mut ext = fvm::par_map(nc, |c| MaxMin([a[c], a[c]]));
         fvm::scatter_faces(
             m,
             &mut ext,
@@ -1409,11 +1402,10 @@ impl Solver {
             Some(&|f: usize| [la[f][0], 0.0, 0.0]),
         );
         // [R+, R−] of each cell
-        let mut rpm = vec![[0.0; 2]; nc];
-        fvm::for_each_par(
-            &mut rpm,
+        let rpm = fvm::par_map(
+            nc,
             #[inline(always)]
-            |c, rpm| {
+            |c| {
                 let [div_low, pp, pm] = sums[c];
                 let MaxMin([amax, amin]) = ext[c];
                 let v = v1[c];
@@ -1422,16 +1414,15 @@ impl Solver {
                 let qm = (alow - amin.max(0.0)).max(0.0) * v / h;
                 let rp = if pp > 0.0 { (qp / pp).min(1.0) } else { 0.0 };
                 let rm = if pm > 0.0 { (qm / pm).min(1.0) } else { 0.0 };
-                *rpm = [rp, rm];
+                [rp, rm]
             },
         );
-        let mut out = vec![0.0; nf];
-        fvm::for_each_par(
-            &mut out,
+        fvm::par_map(
+            nf,
             #[inline(always)]
-            |f, out| {
+            |f| {
                 let [low, anti] = la[f];
-                *out = if f < ni {
+                if f < ni {
                     let (o, n) = (m.owner[f], m.neighbour[f]);
                     let lam = if anti > 0.0 {
                         rpm[o][1].min(rpm[n][0])
@@ -1441,10 +1432,9 @@ impl Solver {
                     low + lam * anti
                 } else {
                     low
-                };
+                }
             },
-        );
-        out
+        )
     }
 
     /// Water volume Σ α V.
