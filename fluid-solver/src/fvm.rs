@@ -4,7 +4,7 @@
 use crate::mesh::Mesh;
 
 /// Entries per parallel task of the cell and face loops.
-const CHUNK: usize = 4096;
+pub(crate) const CHUNK: usize = 4096;
 
 /// `f(i, &mut out[i])` for every entry, in parallel chunks when the array is large and the
 /// pool has several threads (the entries are independent, so the result does not depend
@@ -39,6 +39,36 @@ pub fn par_map<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync + Send) -> Vec<T
         out
     } else {
         (0..n).map(f).collect()
+    }
+}
+
+/// `src.iter().map(f)` collected into a vector, in parallel chunks like [`par_map`].
+pub fn par_map_from<S: Sync, T: Send>(src: &[S], f: impl Fn(&S) -> T + Sync + Send) -> Vec<T> {
+    if crate::linalg::parallel(src.len()) {
+        use rayon::prelude::*;
+        let mut out = Vec::with_capacity(src.len());
+        src.par_iter()
+            .with_min_len(CHUNK)
+            .map(f)
+            .collect_into_vec(&mut out);
+        out
+    } else {
+        src.iter().map(f).collect()
+    }
+}
+
+/// `max(0, f(0), …, f(n − 1))` by [`f64::max`] (a NaN value is passed over), in parallel
+/// chunks when `n` is large; the maximum does not depend on the order.
+pub fn max_par(n: usize, f: impl Fn(usize) -> f64 + Sync + Send) -> f64 {
+    if crate::linalg::parallel(n) {
+        use rayon::prelude::*;
+        (0..n)
+            .into_par_iter()
+            .with_min_len(CHUNK)
+            .map(f)
+            .reduce(|| 0.0, f64::max)
+    } else {
+        (0..n).map(f).fold(0.0, f64::max)
     }
 }
 

@@ -377,7 +377,7 @@ impl Solver {
         let nf = self.mesh.n_faces();
         let mut out = [Vec::new(), Vec::new()];
         for (d, o) in out.iter_mut().enumerate() {
-            let comp = fvm::par_map(u.len(), |c| u[c][d]);
+            let comp = fvm::par_map_from(u, |v| v[d]);
             let b: Vec<f64> = (ni..nf).map(|f| self.u_boundary(u, f)[d]).collect();
             *o = fvm::grad(&self.mesh, &comp, &b);
         }
@@ -451,8 +451,8 @@ impl Solver {
             },
             Some(&bnd),
         );
-        let mut diag = fvm::par_map(nc, |c| dr[c][0]);
-        let mut rhs = fvm::par_map(nc, |c| dr[c][1] + dr[c][2]);
+        let mut diag = fvm::par_map_from(&dr, |v| v[0]);
+        let mut rhs = fvm::par_map_from(&dr, |v| v[1] + v[2]);
         if self.closed {
             // fix the level in cell 0 (consistent: the rhs sums to zero)
             rhs[0] += diag[0] * x[0];
@@ -568,9 +568,8 @@ impl Solver {
                 }
             },
         );
-        let nf = m.n_faces();
-        self.state.phi = fvm::par_map(nf, |f| pf[f][0]);
-        (fvm::par_map(nf, |f| pf[f][1]), stats)
+        self.state.phi = fvm::par_map_from(&pf, |v| v[0]);
+        (fvm::par_map_from(&pf, |v| v[1]), stats)
     }
 
     /// Saves the complete state.
@@ -603,12 +602,11 @@ impl Solver {
             |f| (q(f), q(f)),
             Some(&q),
         );
-        fvm::for_each_par(
-            &mut out,
+        fvm::max_par(
+            m.n_cells,
             #[inline(always)]
-            |c, o| *o = 0.5 * *o * dt / m.volumes[c],
-        );
-        out.iter().copied().fold(0.0, f64::max)
+            |c| 0.5 * out[c] * dt / m.volumes[c],
+        )
     }
 
     /// Advances the solution by `dt`.
@@ -789,7 +787,7 @@ impl Solver {
                         #[inline(always)]
                         |c| eq.b[d][c] + g[c][d] * vol[c],
                     );
-                    let mut x = fvm::par_map(nc, |c| u[c][d]);
+                    let mut x = fvm::par_map_from(&u, |v| v[d]);
                     let st =
                         linalg::gauss_seidel(&eq.a.csr, &mut x, &b, 1e-4, self.settings.u_tol, 50);
                     u_its += st.iterations;
@@ -823,19 +821,30 @@ impl Solver {
         if cn_alpha {
             self.update_properties();
         }
-        let mut amin = f64::INFINITY;
-        let mut amax = f64::NEG_INFINITY;
-        for &a in &self.state.alpha {
-            amin = amin.min(a);
-            amax = amax.max(a);
-        }
-        if self
-            .state
-            .u
-            .iter()
-            .any(|v| !v[0].is_finite() || !v[1].is_finite())
-            || self.state.p_rgh.iter().any(|p| !p.is_finite())
-        {
+        // α range and whether U and p_rgh are finite, in one pass over the cells
+        let (amin, amax, finite) = {
+            let st = &self.state;
+            let cell = |c: usize| {
+                let (a, u) = (st.alpha[c], st.u[c]);
+                let ok = u[0].is_finite() && u[1].is_finite() && st.p_rgh[c].is_finite();
+                (a, a, ok)
+            };
+            let join =
+                |x: (f64, f64, bool), y: (f64, f64, bool)| (x.0.min(y.0), x.1.max(y.1), x.2 && y.2);
+            let id = (f64::INFINITY, f64::NEG_INFINITY, true);
+            let nc = self.mesh.n_cells;
+            if linalg::parallel(nc) {
+                use rayon::prelude::*;
+                (0..nc)
+                    .into_par_iter()
+                    .with_min_len(fvm::CHUNK)
+                    .map(cell)
+                    .reduce(|| id, join)
+            } else {
+                (0..nc).map(cell).fold(id, join)
+            }
+        };
+        if !finite {
             return Err(bad(
                 step,
                 time,
@@ -1080,10 +1089,10 @@ impl Solver {
                 None,
             );
         }
-        let diag = fvm::par_map(nc, |c| acc[c].diag);
+        let diag = fvm::par_map_from(&acc, |a| a.diag);
         let b = [
-            fvm::par_map(nc, |c| acc[c].b[0][0]),
-            fvm::par_map(nc, |c| acc[c].b[1][0]),
+            fvm::par_map_from(&acc, |a| a.b[0][0]),
+            fvm::par_map_from(&acc, |a| a.b[1][0]),
         ];
         pat.fill(&diag, &up, &lo);
         MomentumEq {
@@ -1182,8 +1191,8 @@ impl Solver {
         CorrectorFaces {
             rauf: self.face_rau(&rau),
             rau,
-            ddt_corr: fvm::par_map(ni, |f| tg[f][0]),
-            phig: fvm::par_map(ni, |f| tg[f][1]),
+            ddt_corr: fvm::par_map_from(&tg, |v| v[0]),
+            phig: fvm::par_map_from(&tg, |v| v[1]),
             buoy: self.face_buoyancy(),
         }
     }
@@ -1373,7 +1382,7 @@ impl Solver {
             },
         );
         // Zalesak limiter: the extrema of each cell's neighbourhood
-        let mut ext = fvm::par_map(nc, |c| MaxMin([a[c], a[c]]));
+        let mut ext = fvm::par_map_from(a, |&v| MaxMin([v, v]));
         fvm::scatter_faces(
             m,
             &mut ext,

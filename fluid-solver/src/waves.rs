@@ -342,9 +342,13 @@ impl Relaxation {
     /// Relaxes U and α towards their targets at time t, after a step of `dt`.
     pub fn apply(&self, s: &mut Solver, t: f64, dt: f64) {
         let depth = self.wave.depth;
-        for (k, &(c, w, generating)) in self.cells.iter().enumerate() {
+        let state = &s.state;
+        let cell_centres = &s.mesh.cell_centres;
+        // the relaxed (α, U) of every zone cell, in parallel; then written back
+        let relaxed = crate::fvm::par_map(self.cells.len(), |k| {
+            let (c, w, generating) = self.cells[k];
             let w = w.powf(dt / self.tau[usize::from(!generating)]);
-            let x = s.mesh.cell_centres[c];
+            let x = cell_centres[c];
             let [y0, y1] = self.yrange[k];
             let (level, vel) = if generating {
                 let eta = depth + self.wave.eta(x[0], t);
@@ -357,18 +361,24 @@ impl Relaxation {
             // relaxed too, the computed one where it is not (masking with the target α there
             // relaxes a computed crest that stands above the target surface towards rest)
             let water = if generating && !self.generation_alpha {
-                s.state.alpha[c].clamp(0.0, 1.0)
+                state.alpha[c].clamp(0.0, 1.0)
             } else {
                 a_t
             };
             let u_t = [water * vel[0], water * vel[1]];
+            let mut a = state.alpha[c];
             if (generating && self.generation_alpha) || (!generating && self.absorption_alpha) {
-                let a = &mut s.state.alpha[c];
-                *a = w * *a + (1.0 - w) * a_t;
+                a = w * a + (1.0 - w) * a_t;
             }
-            let u = &mut s.state.u[c];
-            u[0] = w * u[0] + (1.0 - w) * u_t[0];
-            u[1] = w * u[1] + (1.0 - w) * u_t[1];
+            let u = state.u[c];
+            (
+                a,
+                [w * u[0] + (1.0 - w) * u_t[0], w * u[1] + (1.0 - w) * u_t[1]],
+            )
+        });
+        for (&(c, _, _), &(a, u)) in self.cells.iter().zip(&relaxed) {
+            s.state.alpha[c] = a;
+            s.state.u[c] = u;
         }
         s.update_properties();
     }
