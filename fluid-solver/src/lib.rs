@@ -17,6 +17,7 @@ pub mod mesh;
 pub mod motion;
 pub mod moving_mesh;
 pub mod participant;
+pub mod restart;
 pub mod solver;
 pub mod tank;
 pub mod verify;

@@ -28,6 +28,10 @@ enum Cmd {
         /// Folder of the verification cases.
         #[arg(long, default_value = "cases/verify")]
         cases: PathBuf,
+        /// Let the wave tanks go on from their restart files (`fluid_<case>_restart.bin`
+        /// beside the output, written every simulated second) instead of starting afresh.
+        #[arg(long)]
+        resume: bool,
     },
     /// Benchmark the paper-resolution tank with the ice (1 thread, all cores, 4 mesh sizes)
     /// and write results/bench/fluid.json.
@@ -132,7 +136,8 @@ fn main() -> ExitCode {
             quick,
             cases,
             only,
-        } => verify::run_all(&out, quick, &cases, only.as_deref()),
+            resume,
+        } => verify::run_all(&out, quick, &cases, only.as_deref(), resume),
         Cmd::Run { case } => verify::run_case(&case),
         Cmd::Bench {
             out,

@@ -275,7 +275,14 @@ pub fn read_wave_case(path: &Path) -> Result<(config::TankConfig, waves::WavesCo
 }
 
 /// The wave-tank entries of one case: gauge heights, wavelength, reflection.
-pub fn tank_entries(name: &str, path: &Path, out_dir: &Path) -> Result<Vec<Entry>, RunError> {
+/// Its restart file `fluid_<name>_restart.bin` in `out_dir` is written every simulated
+/// second; with `resume`, the run goes on from it (if it was written for the same case file).
+pub fn tank_entries(
+    name: &str,
+    path: &Path,
+    out_dir: &Path,
+    resume: bool,
+) -> Result<Vec<Entry>, RunError> {
     let (tank, w) = read_wave_case(path)?;
     let wave = waves::StokesWave::new(w.height, w.period, tank.depth, w.theory == "stokes2", 0.0);
     let gauges = wave_tank::verification_gauges(&w, wave.wavelength());
@@ -296,6 +303,13 @@ pub fn tank_entries(name: &str, path: &Path, out_dir: &Path) -> Result<Vec<Entry
     probes.validate(tank.length, tank.height).map_err(in_file)?;
     let csv = out_dir.join(format!("fluid_{name}_gauges.csv"));
     let points_csv = out_dir.join(format!("fluid_{name}_points.csv"));
+    let restart = out_dir.join(format!("fluid_{name}_restart.bin"));
+    let checkpoints = wave_tank::Checkpoints {
+        path: &restart,
+        fingerprint: crate::restart::fingerprint(text.as_bytes()),
+        every: 1.0,
+        resume,
+    };
     let t0 = std::time::Instant::now();
     let rec = wave_tank::run(
         &tank,
@@ -304,6 +318,7 @@ pub fn tank_entries(name: &str, path: &Path, out_dir: &Path) -> Result<Vec<Entry
         Some(&csv),
         &probes.points,
         Some(&points_csv),
+        Some(&checkpoints),
     )
     .map_err(|e| e.to_string())?;
     let t_fit = tank.end_time - 4.0 * w.period;
@@ -344,8 +359,15 @@ pub fn tank_entries(name: &str, path: &Path, out_dir: &Path) -> Result<Vec<Entry
 }
 
 /// Runs every verification case under `cases` (folders `cavity`, ...), the two wave tanks
-/// side by side on their share of the threads.
-pub fn run_all(out: &Path, quick: bool, cases: &Path, only: Option<&str>) -> Result<(), RunError> {
+/// side by side on their share of the threads; with `resume` the tanks go on from their
+/// restart files ([`tank_entries`]).
+pub fn run_all(
+    out: &Path,
+    quick: bool,
+    cases: &Path,
+    only: Option<&str>,
+    resume: bool,
+) -> Result<(), RunError> {
     let want = |name: &str| only.is_none_or(|o| o.split(',').any(|x| x == name));
     let report =
         VerifyReport::create(out).map_err(|e| format!("cannot write {}: {e}", out.display()))?;
@@ -367,7 +389,7 @@ pub fn run_all(out: &Path, quick: bool, cases: &Path, only: Option<&str>) -> Res
             scope.spawn(move || {
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build();
                 let r = match pool {
-                    Ok(p) => p.install(|| tank_entries(name, &path, dir)),
+                    Ok(p) => p.install(|| tank_entries(name, &path, dir, resume)),
                     Err(e) => Err(format!("cannot start {threads} threads: {e}")),
                 };
                 let mut g = lock();

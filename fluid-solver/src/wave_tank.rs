@@ -165,9 +165,35 @@ impl Columns {
     }
 }
 
+/// Checkpoints of a tank run: a restart file ([`crate::restart`]) written every `every`
+/// simulated seconds and at the end, and read at the start if `resume` is set and the file
+/// exists.
+pub struct Checkpoints<'a> {
+    pub path: &'a Path,
+    /// Of the case the run belongs to ([`crate::restart::fingerprint`] of its file).
+    pub fingerprint: u64,
+    /// Simulated time between checkpoints (s).
+    pub every: f64,
+    pub resume: bool,
+}
+
+/// What a tank run keeps besides the solver state, so that it can go on from a checkpoint.
+#[derive(serde::Serialize, Deserialize)]
+struct Progress {
+    time: Vec<f64>,
+    eta: Vec<Vec<f64>>,
+    /// Point-probe CSV rows so far.
+    point_rows: Vec<String>,
+    dt: f64,
+    steps: usize,
+    p_its: usize,
+    u_its: usize,
+}
+
 /// Runs the tank with waves until `cfg.end_time`, recording the gauges every step and
 /// writing them to `csv` (header `time,<gauge names>`) as they come, and the point probes
-/// to `points_csv` (header [`Points::header`]).
+/// to `points_csv` (header [`Points::header`]); with `checkpoints`, from the last one and
+/// writing new ones.
 pub fn run(
     cfg: &TankConfig,
     waves: &WavesConfig,
@@ -175,6 +201,7 @@ pub fn run(
     csv: Option<&Path>,
     points: &[Point],
     points_csv: Option<&Path>,
+    checkpoints: Option<&Checkpoints>,
 ) -> Result<GaugeRecord, SolveError> {
     let mut s = tank::solver(cfg);
     let relax = Relaxation::new(&s, waves, cfg.depth);
@@ -187,11 +214,44 @@ pub fn run(
         time: vec![0.0],
         eta: vec![cols.eta(&s, cfg.depth)],
     };
-    let io = |e: std::io::Error| SolveError::Diverged {
-        step: 0,
-        time: 0.0,
-        cause: format!("cannot write the gauge file: {e}"),
+    let mut point_rows = if points.is_empty() {
+        Vec::new()
+    } else {
+        vec![probes.row(&s)]
     };
+    let mut dt = cfg.dt;
+    let mut steps = 0;
+    let mut p_its = 0usize;
+    let mut u_its = 0usize;
+    let fail = |time: f64, cause: String| SolveError::Diverged {
+        step: 0,
+        time,
+        cause,
+    };
+    if let Some(c) = checkpoints.filter(|c| c.resume && c.path.exists()) {
+        let (state, p): (_, Progress) = crate::restart::read(c.path, &s, c.fingerprint)
+            .map_err(|e| fail(0.0, format!("cannot resume: {e}")))?;
+        s.restore_state(&state);
+        (rec.time, rec.eta, point_rows) = (p.time, p.eta, p.point_rows);
+        (dt, steps, p_its, u_its) = (p.dt, p.steps, p.p_its, p.u_its);
+        tracing::info!(time = s.state.time, steps, file = %c.path.display(), "wave tank resumed");
+    }
+    let save = |s: &Solver, rec: &GaugeRecord, point_rows: &[String], p: [usize; 3], dt| {
+        let Some(c) = checkpoints else { return Ok(()) };
+        let progress = Progress {
+            time: rec.time.clone(),
+            eta: rec.eta.clone(),
+            point_rows: point_rows.to_vec(),
+            dt,
+            steps: p[0],
+            p_its: p[1],
+            u_its: p[2],
+        };
+        crate::restart::write(c.path, s, c.fingerprint, &progress)
+            .map_err(|e| fail(s.state.time, e.to_string()))
+    };
+    let io = |e: std::io::Error| fail(0.0, format!("cannot write the gauge file: {e}"));
+    // the files start with the records so far (all of them after a resume)
     let mut file = match csv {
         Some(p) => {
             if let Some(d) = p.parent() {
@@ -199,7 +259,9 @@ pub fn run(
             }
             let mut f = std::io::BufWriter::new(std::fs::File::create(p).map_err(io)?);
             rec.write_header(&mut f).map_err(io)?;
-            rec.write_row(&mut f, 0).map_err(io)?;
+            for k in 0..rec.time.len() {
+                rec.write_row(&mut f, k).map_err(io)?;
+            }
             Some(f)
         }
         None => None,
@@ -208,17 +270,17 @@ pub fn run(
         Some(p) if !points.is_empty() => {
             let mut f = std::io::BufWriter::new(std::fs::File::create(p).map_err(io)?);
             writeln!(f, "{}", Points::header(points)).map_err(io)?;
-            writeln!(f, "{}", probes.row(&s)).map_err(io)?;
+            for r in &point_rows {
+                writeln!(f, "{r}").map_err(io)?;
+            }
             Some(f)
         }
         _ => None,
     };
     let dx_min = cfg.dy_surface.min(cfg.dx);
-    let mut dt = cfg.dt;
-    let mut steps = 0;
     let t0 = std::time::Instant::now();
-    let mut p_its = 0usize;
-    let mut u_its = 0usize;
+    let every = checkpoints.map_or(f64::INFINITY, |c| c.every);
+    let mut next_checkpoint = (s.state.time / every).floor() * every + every;
     while s.state.time < cfg.end_time - 1e-9 {
         if let Some(co) = cfg.max_courant {
             // the wave's own velocity bounds the first steps
@@ -249,8 +311,15 @@ pub fn run(
         if let Some(f) = file.as_mut() {
             rec.write_row(f, rec.time.len() - 1).map_err(io)?;
         }
-        if let Some(f) = pfile.as_mut() {
-            writeln!(f, "{}", probes.row(&s)).map_err(io)?;
+        if !points.is_empty() {
+            point_rows.push(probes.row(&s));
+            if let Some(f) = pfile.as_mut() {
+                writeln!(f, "{}", point_rows[point_rows.len() - 1]).map_err(io)?;
+            }
+        }
+        if s.state.time >= next_checkpoint - 1e-9 {
+            save(&s, &rec, &point_rows, [steps, p_its, u_its], dt)?;
+            next_checkpoint += every;
         }
         if steps % 250 == 0 {
             tracing::info!(
@@ -270,6 +339,8 @@ pub fn run(
     if let Some(mut f) = pfile {
         f.flush().map_err(io)?;
     }
+    // the end state too: a resumed finished run goes straight to its analysis
+    save(&s, &rec, &point_rows, [steps, p_its, u_its], dt)?;
     Ok(rec)
 }
 
@@ -410,6 +481,104 @@ pub fn verification_gauges(waves: &WavesConfig, wavelength: f64) -> Vec<Gauge> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A 3 m tank with case-1-like waves, coarse, fixed steps, BDF2.
+    fn small_tank() -> (TankConfig, WavesConfig, Vec<Gauge>, Vec<Point>) {
+        let cfg = TankConfig {
+            length: 3.0,
+            height: 0.5,
+            depth: 0.3,
+            dx: 0.05,
+            dy_surface: 0.005,
+            band_half_height: 0.02,
+            cells_below: 6,
+            cells_above: 5,
+            grading: 4.0,
+            dt: 0.01,
+            max_courant: None,
+            end_time: 0.4,
+            time_scheme: "backward".into(),
+            alpha_subcycles: 1,
+            pressure_tolerance: 1e-13,
+            ice: None,
+        };
+        let waves = WavesConfig {
+            theory: "stokes1".into(),
+            height: 0.01,
+            period: 0.8,
+            ramp_time: Some(0.8),
+            generation_zone: [0.0, 0.8],
+            absorption_zone: [2.0, 3.0],
+            generation_fields: "velocity".into(),
+            relaxation_time: None,
+            absorption_fields: "velocity+alpha".into(),
+            absorption_relaxation_time: None,
+        };
+        let gauges = vec![Gauge {
+            name: "g".into(),
+            x: 0.85,
+        }];
+        let points = vec![Point {
+            name: "p".into(),
+            x: 1.2,
+            y: 0.2,
+        }];
+        (cfg, waves, gauges, points)
+    }
+
+    #[test]
+    fn a_run_resumed_from_its_checkpoint_ends_as_the_straight_run() {
+        let dir = std::env::temp_dir().join(format!("fsi-tank-resume-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (mut cfg, waves, gauges, points) = small_tank();
+        let (csv, pcsv) = (dir.join("g.csv"), dir.join("p.csv"));
+        let run = |cfg: &TankConfig, ck: Option<&Checkpoints>| {
+            run(cfg, &waves, &gauges, Some(&csv), &points, Some(&pcsv), ck).unwrap()
+        };
+        let straight = run(&cfg, None);
+        let straight_csv = std::fs::read_to_string(&csv).unwrap();
+        let straight_points = std::fs::read_to_string(&pcsv).unwrap();
+        // stopped at 0.25 s (checkpoints every 0.1 s and at the end), then resumed to 0.4 s:
+        // the same steps but for round-off in the times (0.25 is reached exactly)
+        let path = dir.join("r.bin");
+        let mut ck = Checkpoints {
+            path: &path,
+            fingerprint: 7,
+            every: 0.1,
+            resume: false,
+        };
+        cfg.end_time = 0.25;
+        run(&cfg, Some(&ck));
+        cfg.end_time = 0.4;
+        ck.resume = true;
+        let resumed = run(&cfg, Some(&ck));
+        assert_eq!(resumed.time.len(), straight.time.len());
+        let big = straight.eta.iter().fold(0.0f64, |m, e| m.max(e[0].abs()));
+        assert!(big > 5e-5, "the waves reach the gauge: {big}");
+        for k in 0..resumed.time.len() {
+            let (a, b) = (resumed.eta[k][0], straight.eta[k][0]);
+            assert!((resumed.time[k] - straight.time[k]).abs() < 1e-12);
+            assert!((a - b).abs() <= 1e-9 * big, "step {k}: {a} {b}");
+        }
+        let lines = |s: &str| s.lines().count();
+        assert_eq!(
+            lines(&std::fs::read_to_string(&csv).unwrap()),
+            lines(&straight_csv)
+        );
+        assert_eq!(
+            lines(&std::fs::read_to_string(&pcsv).unwrap()),
+            lines(&straight_points)
+        );
+        // a restart file of another case is refused by name
+        ck.fingerprint = 8;
+        let e = super::run(&cfg, &waves, &gauges, None, &points, None, Some(&ck)).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("case fingerprint = 7, this run has 8"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn first_harmonic_ignores_where_the_samples_crowd() {
