@@ -22,7 +22,8 @@ enum Cmd {
         #[arg(long)]
         quick: bool,
         /// Only these cases (comma-separated: cavity_re100, cavity_re1000, dam_break,
-        /// still_water, tank_case01, tank_case19, moving_mesh_gcl, forced_heave).
+        /// still_water, tank_case01, tank_case19, moving_mesh_gcl, forced_heave); their
+        /// entries replace theirs in the output file, the other cases' entries stay.
         #[arg(long)]
         only: Option<String>,
         /// Folder of the verification cases.

@@ -369,8 +369,12 @@ pub fn run_all(
     resume: bool,
 ) -> Result<(), RunError> {
     let want = |name: &str| only.is_none_or(|o| o.split(',').any(|x| x == name));
-    let report =
-        VerifyReport::create(out).map_err(|e| format!("cannot write {}: {e}", out.display()))?;
+    // with --only, the entries of the other cases already in the file stay
+    let report = match only {
+        Some(_) => VerifyReport::update(out, |case| want(case)),
+        None => VerifyReport::create(out),
+    }
+    .map_err(|e| format!("cannot write {}: {e}", out.display()))?;
     let failures: Vec<String> = Vec::new();
     // the two tank cases are the long ones (tens of minutes each): they run side by side, each
     // on its share of the threads, while the other cases run here

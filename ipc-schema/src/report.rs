@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 /// One verified quantity. `value` or `reference` is `null` in JSON when not a finite number
 /// (a reference that is not published is `None`, never an invented number).
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq)]
 pub struct Entry {
     pub case: String,
     pub quantity: String,
@@ -52,6 +52,29 @@ impl VerifyReport {
             path: path.into(),
             entries: Vec::new(),
         };
+        report.flush()?;
+        Ok(report)
+    }
+
+    /// Continues `path`: keeps the entries of the cases `rerun` says no to (none if the
+    /// file is absent), so that re-running some cases of an area replaces their entries
+    /// and leaves the others' in place. A file that is not a list of entries is an error.
+    pub fn update(path: impl Into<PathBuf>, rerun: impl Fn(&str) -> bool) -> std::io::Result<Self> {
+        let path = path.into();
+        let entries = match std::fs::read_to_string(&path) {
+            Ok(text) => {
+                let all: Vec<Entry> = serde_json::from_str(&text).map_err(|e| {
+                    std::io::Error::other(format!(
+                        "{} is not a list of verification entries: {e}",
+                        path.display()
+                    ))
+                })?;
+                all.into_iter().filter(|e| !rerun(&e.case)).collect()
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
+            Err(e) => return Err(e),
+        };
+        let report = VerifyReport { path, entries };
         report.flush()?;
         Ok(report)
     }
@@ -116,6 +139,21 @@ mod tests {
         assert_eq!(v[0]["case"], "cantilever");
         assert_eq!(v[0]["reference"], 1.49e-3);
         assert!(v[1]["value"].is_null() && v[1]["reference"].is_null());
+        // re-running csm3 keeps cantilever's entry and replaces csm3's
+        let mut r = VerifyReport::update(&path, |c| c == "csm3").unwrap();
+        assert_eq!(r.entries().len(), 1);
+        r.push(Entry::new("csm3", "freq", 0.55, None, "Hz"))
+            .unwrap();
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        assert_eq!(v[0]["case"], "cantilever");
+        assert_eq!(v[1]["value"], 0.55);
+        assert_eq!(v.as_array().unwrap().len(), 2);
+        std::fs::write(&path, "{}").unwrap();
+        let e = VerifyReport::update(&path, |_| true)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("is not a list of verification entries"), "{e}");
         std::fs::remove_dir_all(dir).unwrap();
     }
 }
