@@ -503,16 +503,11 @@ mod tests {
             ice: None,
         };
         let waves = WavesConfig {
-            theory: "stokes1".into(),
             height: 0.01,
-            period: 0.8,
             ramp_time: Some(0.8),
             generation_zone: [0.0, 0.8],
             absorption_zone: [2.0, 3.0],
-            generation_fields: "velocity".into(),
-            relaxation_time: None,
-            absorption_fields: "velocity+alpha".into(),
-            absorption_relaxation_time: None,
+            ..crate::bench::waves_config()
         };
         let gauges = vec![Gauge {
             name: "g".into(),
