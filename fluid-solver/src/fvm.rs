@@ -3,18 +3,16 @@
 
 use crate::mesh::Mesh;
 
-/// Entries per parallel task of the cell and face loops.
-pub(crate) const CHUNK: usize = 4096;
+use crate::team;
 
-/// `f(i, &mut out[i])` for every entry, in parallel chunks when the array is large and the
-/// pool has several threads (the entries are independent, so the result does not depend
-/// on the number of threads).
+/// `f(i, &mut out[i])` for every entry, in one block per thread of the solver's team
+/// ([`crate::team`]) when the array is large and there are several threads (the entries
+/// are independent, so the result does not depend on the number of threads).
 pub fn for_each_par<T: Send>(out: &mut [T], f: impl Fn(usize, &mut T) + Sync) {
     if crate::linalg::parallel(out.len()) {
-        use rayon::prelude::*;
-        out.par_chunks_mut(CHUNK).enumerate().for_each(|(k, o)| {
-            for (j, v) in o.iter_mut().enumerate() {
-                f(k * CHUNK + j, v);
+        team::for_blocks(out, |r, part| {
+            for (i, v) in r.zip(part.iter_mut()) {
+                f(i, v);
             }
         });
     } else {
@@ -24,49 +22,30 @@ pub fn for_each_par<T: Send>(out: &mut [T], f: impl Fn(usize, &mut T) + Sync) {
     }
 }
 
-/// `(0..n).map(f)` collected into a vector, in parallel chunks when `n` is large and the
-/// pool has several threads: like [`for_each_par`] into a fresh vector, without first
-/// zeroing it.
+/// `(0..n).map(f)` collected into a vector, in parallel blocks when `n` is large and there
+/// are several threads: like [`for_each_par`] into a fresh vector, without first zeroing it.
 pub fn par_map<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync + Send) -> Vec<T> {
     if crate::linalg::parallel(n) {
-        use rayon::prelude::*;
-        let mut out = Vec::with_capacity(n);
-        (0..n)
-            .into_par_iter()
-            .with_min_len(CHUNK)
-            .map(f)
-            .collect_into_vec(&mut out);
-        out
+        team::collect(n, f)
     } else {
         (0..n).map(f).collect()
     }
 }
 
-/// `src.iter().map(f)` collected into a vector, in parallel chunks like [`par_map`].
+/// `src.iter().map(f)` collected into a vector, in parallel blocks like [`par_map`].
 pub fn par_map_from<S: Sync, T: Send>(src: &[S], f: impl Fn(&S) -> T + Sync + Send) -> Vec<T> {
     if crate::linalg::parallel(src.len()) {
-        use rayon::prelude::*;
-        let mut out = Vec::with_capacity(src.len());
-        src.par_iter()
-            .with_min_len(CHUNK)
-            .map(f)
-            .collect_into_vec(&mut out);
-        out
+        team::collect(src.len(), |i| f(&src[i]))
     } else {
         src.iter().map(f).collect()
     }
 }
 
 /// `max(0, f(0), …, f(n − 1))` by [`f64::max`] (a NaN value is passed over), in parallel
-/// chunks when `n` is large; the maximum does not depend on the order.
+/// blocks when `n` is large; the maximum does not depend on the order.
 pub fn max_par(n: usize, f: impl Fn(usize) -> f64 + Sync + Send) -> f64 {
     if crate::linalg::parallel(n) {
-        use rayon::prelude::*;
-        (0..n)
-            .into_par_iter()
-            .with_min_len(CHUNK)
-            .map(f)
-            .reduce(|| 0.0, f64::max)
+        team::map_reduce(n, |r| r.map(&f).fold(0.0, f64::max), f64::max)
     } else {
         (0..n).map(f).fold(0.0, f64::max)
     }
@@ -122,15 +101,11 @@ pub fn scatter_faces<T: Acc>(
         }
         return;
     }
-    use rayon::prelude::*;
-    let nt = rayon::current_num_threads();
-    let len = n.div_ceil(nt);
     let owner = &mesh.owner[..ni];
-    let later: Vec<Vec<(usize, T)>> = out
-        .par_chunks_mut(len)
-        .enumerate()
-        .map(|(k, oc)| {
-            let (c0, c1) = (k * len, k * len + oc.len());
+    let later: Vec<(usize, T)> = team::blocks_reduce(
+        out,
+        |cells, oc| {
+            let (c0, c1) = (cells.start, cells.end);
             let f0 = owner.partition_point(|&o| o < c0);
             let f1 = owner.partition_point(|&o| o < c1);
             let mut later = Vec::new();
@@ -153,9 +128,13 @@ pub fn scatter_faces<T: Acc>(
                 }
             }
             later
-        })
-        .collect();
-    for (nb, b) in later.into_iter().flatten() {
+        },
+        |mut a, b| {
+            a.extend(b);
+            a
+        },
+    );
+    for (nb, b) in later {
         out[nb].add(b);
     }
 }

@@ -20,6 +20,7 @@ pub mod participant;
 pub mod restart;
 pub mod solver;
 pub mod tank;
+pub mod team;
 pub mod verify;
 pub mod vtk;
 pub mod wave_tank;

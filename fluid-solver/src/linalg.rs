@@ -5,6 +5,7 @@
 //! symmetric Gauss–Seidel smoothing, dense LU on the coarsest level).
 
 use crate::mesh::Mesh;
+use crate::team;
 
 /// A square sparse matrix in compressed-row form, columns sorted within each row.
 #[derive(Debug, Clone)]
@@ -22,14 +23,11 @@ pub struct Csr {
     bandwidth: usize,
 }
 
-/// Rows per parallel task of the row-wise kernels.
-const CHUNK: usize = 4096;
-
 /// Below this size the kernels run serially (the thread hand-over costs more).
 const PAR_MIN: usize = 16_384;
 
 pub(crate) fn parallel(n: usize) -> bool {
-    n >= PAR_MIN && rayon::current_num_threads() > 1
+    n >= PAR_MIN && team::size() > 1
 }
 
 /// A Gauss–Seidel sweep.
@@ -161,14 +159,10 @@ impl Csr {
     /// y = A x
     pub fn mul(&self, x: &[f64], y: &mut [f64]) {
         if parallel(self.n) {
-            use rayon::prelude::*;
-            y[..self.n]
-                .par_chunks_mut(CHUNK)
-                .enumerate()
-                .for_each(|(k, yc)| {
-                    let r0 = k * CHUNK;
-                    self.for_rows(r0..r0 + yc.len(), x, |i, v| yc[i - r0] = v);
-                });
+            team::for_blocks(&mut y[..self.n], |rows, yc| {
+                let r0 = rows.start;
+                self.for_rows(rows, x, |i, v| yc[i - r0] = v);
+            });
         } else {
             let y = &mut y[..self.n];
             self.for_rows(0..self.n, x, |i, v| y[i] = v);
@@ -178,21 +172,20 @@ impl Csr {
     /// y = A x, returns x·y.
     pub fn mul_dot(&self, x: &[f64], y: &mut [f64]) -> f64 {
         if parallel(self.n) {
-            use rayon::prelude::*;
-            y[..self.n]
-                .par_chunks_mut(CHUNK)
-                .enumerate()
-                .map(|(k, yc)| {
-                    let r0 = k * CHUNK;
-                    let xc = &x[r0..r0 + yc.len()];
+            team::blocks_reduce(
+                &mut y[..self.n],
+                |rows, yc| {
+                    let r0 = rows.start;
+                    let xc = &x[rows.clone()];
                     let mut s = 0.0;
-                    self.for_rows(r0..r0 + yc.len(), x, |i, v| {
+                    self.for_rows(rows, x, |i, v| {
                         yc[i - r0] = v;
                         s += xc[i - r0] * v;
                     });
                     s
-                })
-                .sum()
+                },
+                |a, b| a + b,
+            )
         } else {
             let (y, xs) = (&mut y[..self.n], &x[..self.n]);
             let mut s = 0.0;
@@ -212,7 +205,7 @@ impl Csr {
     /// Rows per block of [`Csr::gs_sweep`] (all rows when it runs serially).
     fn gs_block_len(&self) -> usize {
         if parallel(self.n) {
-            self.n.div_ceil(rayon::current_num_threads())
+            self.n.div_ceil(team::size())
         } else {
             self.n.max(1)
         }
@@ -231,7 +224,6 @@ impl Csr {
             self.gs_block(inv, x, halo, b, 0, n, sweep);
             return;
         }
-        use rayon::prelude::*;
         let len = self.gs_block_len();
         if sweep != Sweep::ForwardFromZero {
             // the values the blocks read from each other: the rows within the bandwidth of
@@ -246,9 +238,9 @@ impl Csr {
             }
         }
         let old = &halo[..];
-        x[..n].par_chunks_mut(len).enumerate().for_each(|(k, xc)| {
-            let start = k * len;
-            self.gs_block(inv, xc, old, b, start, start + xc.len(), sweep);
+        // the team's blocks are those of gs_block_len
+        team::for_blocks(&mut x[..n], |rows, xc| {
+            self.gs_block(inv, xc, old, b, rows.start, rows.end, sweep);
         });
     }
 
@@ -426,22 +418,21 @@ impl Csr {
     /// r = b - A x, returns ‖r‖₂.
     pub fn residual(&self, x: &[f64], b: &[f64], r: &mut [f64]) -> f64 {
         if parallel(self.n) {
-            use rayon::prelude::*;
-            let s2: f64 = r[..self.n]
-                .par_chunks_mut(CHUNK)
-                .enumerate()
-                .map(|(k, rc)| {
-                    let r0 = k * CHUNK;
-                    let bc = &b[r0..r0 + rc.len()];
+            let s2: f64 = team::blocks_reduce(
+                &mut r[..self.n],
+                |rows, rc| {
+                    let r0 = rows.start;
+                    let bc = &b[rows.clone()];
                     let mut s2 = 0.0;
-                    self.for_rows(r0..r0 + rc.len(), x, |i, v| {
+                    self.for_rows(rows, x, |i, v| {
                         let s = bc[i - r0] - v;
                         rc[i - r0] = s;
                         s2 += s * s;
                     });
                     s2
-                })
-                .sum();
+                },
+                |a, b| a + b,
+            );
             return s2.sqrt();
         }
         let (r, b) = (&mut r[..self.n], &b[..self.n]);
@@ -545,23 +536,16 @@ impl MeshPattern {
             }
         };
         if parallel(csr.n) {
-            use rayon::prelude::*;
-            // chunks of whole rows
-            let val = &mut csr.val[..];
-            let mut parts: Vec<(usize, &mut [f64])> = Vec::new();
-            let mut rest = val;
-            let mut r0 = 0;
-            while r0 < csr.n {
-                let r1 = (r0 + CHUNK).min(csr.n);
-                let len = (rp[r1] - rp[r0]) as usize;
-                let (head, tail) = rest.split_at_mut(len);
-                parts.push((r0, head));
-                rest = tail;
-                r0 = r1;
-            }
-            parts
-                .into_par_iter()
-                .for_each(|(r0, vals)| fill_rows(r0, vals));
+            // one block of whole rows per thread
+            let n = csr.n;
+            let vals = team::SharedMut::new(&mut csr.val);
+            let size = team::size();
+            team::run(&|t| {
+                let rows = team::block(n, size, t);
+                // SAFETY: the rows' entries rp[start]..rp[end] of the threads are disjoint
+                let v = unsafe { vals.range(rp[rows.start] as usize..rp[rows.end] as usize) };
+                fill_rows(rows.start, v);
+            });
         } else {
             for (i, &d) in diag.iter().enumerate() {
                 csr.val[csr.diag_pos[i] as usize] = d;
@@ -780,16 +764,11 @@ fn restrict_gather(fine: &Csr, rptr: &[u32], rmap: &[u32], coarse: &mut Csr) {
         }
         acc
     };
-    use rayon::prelude::*;
-    coarse
-        .val
-        .par_chunks_mut(CHUNK)
-        .enumerate()
-        .for_each(|(j, vc)| {
-            for (i, v) in vc.iter_mut().enumerate() {
-                *v = sum(j * CHUNK + i);
-            }
-        });
+    team::for_blocks(&mut coarse.val, |r, vc| {
+        for (i, v) in r.zip(vc.iter_mut()) {
+            *v = sum(i);
+        }
+    });
 }
 
 const COARSEST: usize = 200;
@@ -956,25 +935,21 @@ impl Amg {
         m.gs_sweep(&t.inv, x, b, Sweep::ForwardFromZero, &mut w.halo);
         // residual and restriction in one pass
         if parallel(m.n) {
-            use rayon::prelude::*;
             let len = m.gs_block_len();
             let xr: &[f64] = x;
             let (mp, mem) = (&t.member_ptr, &t.members);
-            w.bc.par_chunks_mut(CHUNK / 4)
-                .enumerate()
-                .for_each(|(k, bc)| {
-                    for (j, v) in bc.iter_mut().enumerate() {
-                        let ci = k * (CHUNK / 4) + j;
-                        let rows = &mem[mp[ci] as usize..mp[ci + 1] as usize];
-                        *v = rows
-                            .iter()
-                            .map(|&i| {
-                                let i = i as usize;
-                                m.fwd_residual_row(i, i / len * len, xr)
-                            })
-                            .sum();
-                    }
-                });
+            team::for_blocks(&mut w.bc, |r, bc| {
+                for (ci, v) in r.zip(bc.iter_mut()) {
+                    let rows = &mem[mp[ci] as usize..mp[ci + 1] as usize];
+                    *v = rows
+                        .iter()
+                        .map(|&i| {
+                            let i = i as usize;
+                            m.fwd_residual_row(i, i / len * len, xr)
+                        })
+                        .sum();
+                }
+            });
         } else {
             w.bc.iter_mut().for_each(|v| *v = 0.0);
             let agg = &t.agg[..m.n];
@@ -989,15 +964,12 @@ impl Amg {
             self.vcycle(a, lev + 1, &w.bc, &mut w.xc, vrest, kw);
         }
         if parallel(m.n) {
-            use rayon::prelude::*;
-            x[..m.n]
-                .par_chunks_mut(CHUNK)
-                .zip(t.agg.par_chunks(CHUNK))
-                .for_each(|(xc, ag)| {
-                    for (xi, &g) in xc.iter_mut().zip(ag) {
-                        *xi += w.xc[g as usize];
-                    }
-                });
+            let xc = &w.xc;
+            team::for_blocks(&mut x[..m.n], |r, xb| {
+                for (xi, &g) in xb.iter_mut().zip(&t.agg[r]) {
+                    *xi += xc[g as usize];
+                }
+            });
         } else {
             for (xi, &g) in x.iter_mut().zip(&t.agg) {
                 *xi += w.xc[g as usize];
@@ -1070,11 +1042,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 fn pdot(a: &[f64], b: &[f64]) -> f64 {
-    use rayon::prelude::*;
-    a.par_chunks(CHUNK)
-        .zip(b.par_chunks(CHUNK))
-        .map(|(a, b)| dot(a, b))
-        .sum()
+    team::map_reduce(a.len(), |r| dot(&a[r.clone()], &b[r]), |x, y| x + y)
 }
 
 /// (r·z, q·z) in one pass.
@@ -1088,12 +1056,11 @@ fn dot2(r: &[f64], q: &[f64], z: &[f64], par: bool) -> (f64, f64) {
         (a, b)
     };
     if par {
-        use rayon::prelude::*;
-        r.par_chunks(CHUNK)
-            .zip(q.par_chunks(CHUNK))
-            .zip(z.par_chunks(CHUNK))
-            .map(|((r, q), z)| kernel(r, q, z))
-            .reduce(|| (0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
+        team::map_reduce(
+            z.len(),
+            |i| kernel(&r[i.clone()], &q[i.clone()], &z[i]),
+            |a, b| (a.0 + b.0, a.1 + b.1),
+        )
     } else {
         kernel(r, q, z)
     }
@@ -1136,11 +1103,11 @@ pub fn pcg_amg(
             rz = rz_new;
             let beta = -alpha * qz / rz_old;
             if par {
-                use rayon::prelude::*;
-                p.par_iter_mut()
-                    .zip(z.par_iter())
-                    .with_min_len(CHUNK)
-                    .for_each(|(p, z)| *p = z + beta * *p);
+                team::for_blocks(&mut p, |r, pb| {
+                    for (p, z) in pb.iter_mut().zip(&z[r]) {
+                        *p = z + beta * *p;
+                    }
+                });
             } else {
                 for i in 0..n {
                     p[i] = z[i] + beta * p[i];
@@ -1154,12 +1121,13 @@ pub fn pcg_amg(
         }
         alpha = rz / pq;
         let s2 = if par {
-            use rayon::prelude::*;
-            x[..n]
-                .par_chunks_mut(CHUNK)
-                .zip(r.par_chunks_mut(CHUNK))
-                .zip(p.par_chunks(CHUNK).zip(q.par_chunks(CHUNK)))
-                .map(|((xc, rc), (pc, qc))| {
+            let rs = team::SharedMut::new(&mut r);
+            team::blocks_reduce(
+                &mut x[..n],
+                |rows, xc| {
+                    // SAFETY: each thread writes only its own block of r
+                    let rc = unsafe { rs.range(rows.clone()) };
+                    let (pc, qc) = (&p[rows.clone()], &q[rows]);
                     let mut s2 = 0.0;
                     for i in 0..xc.len() {
                         xc[i] += alpha * pc[i];
@@ -1167,8 +1135,9 @@ pub fn pcg_amg(
                         s2 += rc[i] * rc[i];
                     }
                     s2
-                })
-                .sum()
+                },
+                |a, b| a + b,
+            )
         } else {
             let mut s2 = 0.0;
             for i in 0..n {

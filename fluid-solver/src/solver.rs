@@ -834,12 +834,7 @@ impl Solver {
             let id = (f64::INFINITY, f64::NEG_INFINITY, true);
             let nc = self.mesh.n_cells;
             if linalg::parallel(nc) {
-                use rayon::prelude::*;
-                (0..nc)
-                    .into_par_iter()
-                    .with_min_len(fvm::CHUNK)
-                    .map(cell)
-                    .reduce(|| id, join)
+                crate::team::map_reduce(nc, |r| r.map(cell).fold(id, join), join)
             } else {
                 (0..nc).map(cell).fold(id, join)
             }

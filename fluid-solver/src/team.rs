@@ -1,0 +1,350 @@
+//! A persistent team of threads for the solver's data-parallel loops, in the OpenMP manner:
+//! each loop is split into one contiguous block per thread, and between loops the helper
+//! threads spin for a while instead of going to sleep. A time step is a few hundred short
+//! loops with serial work between them; rayon's workers fell asleep in those gaps and had to
+//! be woken for every loop (5–13 % of a 2-thread step in the kernel's wake-up path, and the
+//! 2-thread step was no faster than the 1-thread one on the 2-core benchmark machine).
+//!
+//! The team size is that of the rayon pool the caller runs in (`rayon::current_num_threads`),
+//! so `ThreadPool::install` still chooses the threads of a run; each calling thread has its
+//! own team (the two verification tanks running side by side each get theirs). A loop run
+//! from inside a team loop runs serially on its thread. The partition depends on the
+//! number of threads only, so results are reproducible for a given thread count.
+
+use std::cell::{Cell, RefCell};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::thread::JoinHandle;
+
+/// Spin iterations of a waiting helper before it parks (of the order of 100 µs).
+const SPIN: usize = 1 << 15;
+
+/// The job of the current loop: `f(t)` for thread `t`, lifetime erased (see [`run`]).
+type Job = *const (dyn Fn(usize) + Sync);
+
+struct Shared {
+    /// Incremented for each loop; helpers run the job when it changes.
+    epoch: AtomicUsize,
+    job: std::sync::Mutex<Option<SendJob>>,
+    /// Helpers finished with the current loop.
+    done: AtomicUsize,
+    panicked: AtomicBool,
+    quit: AtomicBool,
+    /// Helper t − 1 is parked (or about to).
+    parked: Vec<AtomicBool>,
+}
+
+#[derive(Clone, Copy)]
+struct SendJob(Job);
+// SAFETY: the pointee is `Sync` and outlives every use (run waits for all helpers).
+unsafe impl Send for SendJob {}
+
+struct Team {
+    size: usize,
+    shared: Arc<Shared>,
+    helpers: Vec<JoinHandle<()>>,
+}
+
+thread_local! {
+    static TEAM: RefCell<Option<Team>> = const { RefCell::new(None) };
+    /// This thread is running a team loop (a helper, or the caller inside `run`).
+    static IN_LOOP: Cell<bool> = const { Cell::new(false) };
+}
+
+impl Team {
+    fn new(size: usize) -> Team {
+        let shared = Arc::new(Shared {
+            epoch: AtomicUsize::new(0),
+            job: std::sync::Mutex::new(None),
+            done: AtomicUsize::new(0),
+            panicked: AtomicBool::new(false),
+            quit: AtomicBool::new(false),
+            parked: (1..size).map(|_| AtomicBool::new(false)).collect(),
+        });
+        let helpers = (1..size)
+            .map(|t| {
+                let sh = Arc::clone(&shared);
+                std::thread::Builder::new()
+                    .name(format!("fluid-team-{t}"))
+                    .spawn(move || helper(&sh, t))
+                    .expect("cannot start a solver thread")
+            })
+            .collect();
+        Team {
+            size,
+            shared,
+            helpers,
+        }
+    }
+}
+
+impl Drop for Team {
+    fn drop(&mut self) {
+        self.shared.quit.store(true, Ordering::Release);
+        for h in self.helpers.drain(..) {
+            h.thread().unpark();
+            let _ = h.join();
+        }
+    }
+}
+
+fn helper(sh: &Shared, t: usize) {
+    IN_LOOP.with(|c| c.set(true));
+    let mut seen = 0;
+    loop {
+        // wait for the next loop: spin, then park
+        let mut spins = 0;
+        loop {
+            if sh.quit.load(Ordering::Acquire) {
+                return;
+            }
+            if sh.epoch.load(Ordering::Acquire) != seen {
+                break;
+            }
+            if spins < SPIN {
+                spins += 1;
+                std::hint::spin_loop();
+            } else {
+                sh.parked[t - 1].store(true, Ordering::SeqCst);
+                // re-check after announcing: a loop posted in between is not missed
+                if sh.epoch.load(Ordering::SeqCst) == seen && !sh.quit.load(Ordering::SeqCst) {
+                    std::thread::park();
+                }
+                sh.parked[t - 1].store(false, Ordering::SeqCst);
+            }
+        }
+        seen = sh.epoch.load(Ordering::Acquire);
+        let job = sh
+            .job
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .map(|j| j.0);
+        if let Some(job) = job {
+            // SAFETY: `run` keeps the job alive until every helper has counted itself done
+            let f = unsafe { &*job };
+            if std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(t))).is_err() {
+                sh.panicked.store(true, Ordering::Release);
+            }
+        }
+        sh.done.fetch_add(1, Ordering::AcqRel);
+    }
+}
+
+/// Number of threads of the loops run from here: the current rayon pool's, 1 inside a loop.
+pub fn size() -> usize {
+    if IN_LOOP.with(|c| c.get()) {
+        1
+    } else {
+        rayon::current_num_threads()
+    }
+}
+
+/// Runs `f(t)` for every thread `t` in `0..size()` of this thread's team (t = 0 here) and
+/// returns when all are done. A panic on any thread panics here.
+pub fn run(f: &(dyn Fn(usize) + Sync)) {
+    let size = size();
+    if size <= 1 {
+        f(0);
+        return;
+    }
+    TEAM.with(|cell| {
+        let mut slot = cell.borrow_mut();
+        if slot.as_ref().is_none_or(|t| t.size != size) {
+            *slot = None;
+            *slot = Some(Team::new(size));
+        }
+        let team = slot.as_ref().expect("created above");
+        let sh = &team.shared;
+        // SAFETY: the lifetime is erased only for the helpers, and this function does not
+        // return (nor unwind: the guard below waits) before every helper is done with it
+        let job: Job = unsafe { std::mem::transmute::<&(dyn Fn(usize) + Sync), Job>(f) };
+        *sh.job.lock().unwrap_or_else(|e| e.into_inner()) = Some(SendJob(job));
+        sh.done.store(0, Ordering::Release);
+        sh.epoch.fetch_add(1, Ordering::SeqCst);
+        for (k, p) in sh.parked.iter().enumerate() {
+            if p.load(Ordering::SeqCst) {
+                team.helpers[k].thread().unpark();
+            }
+        }
+        struct Wait<'a>(&'a Shared, usize);
+        impl Drop for Wait<'_> {
+            fn drop(&mut self) {
+                let mut spins = 0usize;
+                while self.0.done.load(Ordering::Acquire) < self.1 {
+                    spins += 1;
+                    if spins < SPIN {
+                        std::hint::spin_loop();
+                    } else {
+                        std::thread::yield_now();
+                    }
+                }
+                *self.0.job.lock().unwrap_or_else(|e| e.into_inner()) = None;
+            }
+        }
+        {
+            let _wait = Wait(sh, size - 1);
+            IN_LOOP.with(|c| c.set(true));
+            struct Reset;
+            impl Drop for Reset {
+                fn drop(&mut self) {
+                    IN_LOOP.with(|c| c.set(false));
+                }
+            }
+            let _reset = Reset;
+            f(0);
+        }
+        if sh.panicked.swap(false, Ordering::AcqRel) {
+            panic!("a solver thread panicked");
+        }
+    });
+}
+
+/// Rows `start..end` of block `t` when `0..n` is split into `size` contiguous blocks of
+/// `n.div_ceil(size)` (the last ones shorter or empty).
+pub fn block(n: usize, size: usize, t: usize) -> std::ops::Range<usize> {
+    let len = n.div_ceil(size.max(1));
+    (t * len).min(n)..((t + 1) * len).min(n)
+}
+
+/// A pointer that may be shared by the threads of a loop writing disjoint parts.
+#[derive(Clone, Copy)]
+pub(crate) struct SharedMut<T>(*mut T);
+// SAFETY: only used for disjoint writes from the blocks of one loop (see the callers)
+unsafe impl<T: Send> Send for SharedMut<T> {}
+unsafe impl<T: Send> Sync for SharedMut<T> {}
+
+impl<T> SharedMut<T> {
+    pub(crate) fn new(s: &mut [T]) -> Self {
+        SharedMut(s.as_mut_ptr())
+    }
+
+    /// # Safety
+    /// `r` lies within the slice this was made from, and no other thread touches `r`
+    /// while the returned slice lives.
+    #[allow(clippy::mut_from_ref)]
+    pub(crate) unsafe fn range(&self, r: std::ops::Range<usize>) -> &mut [T] {
+        unsafe { std::slice::from_raw_parts_mut(self.0.add(r.start), r.end - r.start) }
+    }
+}
+
+/// `f(range, &mut out[range])` for the contiguous blocks of `out`, one per thread.
+pub fn for_blocks<T: Send>(out: &mut [T], f: impl Fn(std::ops::Range<usize>, &mut [T]) + Sync) {
+    blocks_reduce(out, f, |(), ()| ());
+}
+
+/// `reduce` over the threads (in thread order) of `f(range, &mut out[range])` of their
+/// contiguous blocks of `out`.
+pub fn blocks_reduce<T: Send, R: Send>(
+    out: &mut [T],
+    f: impl Fn(std::ops::Range<usize>, &mut [T]) -> R + Sync,
+    reduce: impl Fn(R, R) -> R,
+) -> R {
+    let n = out.len();
+    let p = SharedMut::new(out);
+    map_reduce(
+        n,
+        |r| {
+            // SAFETY: the blocks of the threads are disjoint and within out
+            let part = unsafe { p.range(r.clone()) };
+            f(r, part)
+        },
+        reduce,
+    )
+}
+
+/// `reduce` over the threads (in thread order) of `map(range)` of their blocks of `0..n`.
+pub fn map_reduce<R: Send>(
+    n: usize,
+    map: impl Fn(std::ops::Range<usize>) -> R + Sync,
+    reduce: impl Fn(R, R) -> R,
+) -> R {
+    let size = size();
+    if size <= 1 {
+        return map(0..n);
+    }
+    let parts: Vec<std::sync::Mutex<Option<R>>> =
+        (0..size).map(|_| std::sync::Mutex::new(None)).collect();
+    run(&|t| {
+        let r = map(block(n, size, t));
+        *parts[t].lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
+    });
+    parts
+        .into_iter()
+        .map(|m| {
+            m.into_inner()
+                .unwrap_or_else(|e| e.into_inner())
+                .expect("every thread ran")
+        })
+        .reduce(reduce)
+        .expect("at least one thread")
+}
+
+/// `(0..n).map(f)` into a new vector, the blocks filled by their threads.
+pub fn collect<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
+    let mut out: Vec<T> = Vec::with_capacity(n);
+    let spare = out.spare_capacity_mut();
+    for_blocks(&mut spare[..n], |r, part| {
+        for (i, v) in r.zip(part.iter_mut()) {
+            v.write(f(i));
+        }
+    });
+    // SAFETY: every entry 0..n was written above (a panic there propagated before this)
+    unsafe { out.set_len(n) };
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn loops_cover_every_entry_once_and_reduce_in_order() {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            for n in [0, 1, 2, 5, 1000] {
+                let mut v = vec![0usize; n];
+                for _ in 0..50 {
+                    for_blocks(&mut v, |r, part| {
+                        for (i, x) in r.zip(part) {
+                            *x += i + 1;
+                        }
+                    });
+                }
+                assert!(v.iter().enumerate().all(|(i, &x)| x == 50 * (i + 1)));
+                let s = map_reduce(n, |r| r.map(|i| i as u64).sum::<u64>(), |a, b| a + b);
+                assert_eq!(s, (n as u64 * n.saturating_sub(1) as u64) / 2);
+                assert_eq!(
+                    collect(n, |i| 2 * i),
+                    (0..n).map(|i| 2 * i).collect::<Vec<_>>()
+                );
+            }
+            // nested loops run serially on their thread
+            let total = map_reduce(
+                10,
+                |r| map_reduce(r.len(), |q| q.len(), |a, b| a + b),
+                |a, b| a + b,
+            );
+            assert_eq!(total, 10);
+        });
+    }
+
+    #[test]
+    fn a_panic_in_a_loop_reaches_the_caller_and_the_team_goes_on() {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let r = std::panic::catch_unwind(|| run(&|t| assert!(t != 1, "thread 1")));
+            assert!(r.is_err());
+            let mut v = vec![0; 100];
+            for_blocks(&mut v, |r, part| {
+                part.iter_mut().zip(r).for_each(|(x, i)| *x = i)
+            });
+            assert_eq!(v[99], 99);
+        });
+    }
+}
