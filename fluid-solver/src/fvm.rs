@@ -41,6 +41,17 @@ pub fn par_map_from<S: Sync, T: Send>(src: &[S], f: impl Fn(&S) -> T + Sync + Se
     }
 }
 
+/// A copy of `src`, in parallel blocks like [`par_map`].
+pub fn par_copy<T: Copy + Send + Sync>(src: &[T]) -> Vec<T> {
+    par_map_from(src, |v| *v)
+}
+
+/// `n` copies of `v`, in parallel blocks like [`par_map`] (the accumulators of
+/// [`scatter_faces`], zeroed without a serial memset).
+pub fn filled<T: Copy + Send + Sync>(n: usize, v: T) -> Vec<T> {
+    par_map(n, |_| v)
+}
+
 /// `max(0, f(0), …, f(n − 1))` by [`f64::max`] (a NaN value is passed over), in parallel
 /// blocks when `n` is large; the maximum does not depend on the order.
 pub fn max_par(n: usize, f: impl Fn(usize) -> f64 + Sync + Send) -> f64 {
@@ -143,7 +154,7 @@ pub fn scatter_faces<T: Acc>(
 /// `bvals` (indexed by boundary face number `f - n_internal`).
 pub fn grad(mesh: &Mesh, phi: &[f64], bvals: &[f64]) -> Vec<[f64; 2]> {
     let ni = mesh.n_internal();
-    let mut g = vec![[0.0; 2]; mesh.n_cells];
+    let mut g = filled(mesh.n_cells, [0.0; 2]);
     let boundary = |f: usize| {
         let pf = bvals[f - ni];
         let s = mesh.face_areas[f];
@@ -203,7 +214,7 @@ pub fn reconstruct_inverse(mesh: &Mesh) -> Vec<[f64; 3]> {
 /// Reconstructs a cell vector field from face values `flux` (one per face, in the face's
 /// owner-to-neighbour sense).
 pub fn reconstruct(mesh: &Mesh, inv: &[[f64; 3]], flux: &[f64]) -> Vec<[f64; 2]> {
-    let mut r = vec![[0.0; 2]; mesh.n_cells];
+    let mut r = filled(mesh.n_cells, [0.0; 2]);
     let face = |f: usize| {
         let s = mesh.face_areas[f];
         let q = flux[f] / mesh.face_mag[f];

@@ -432,7 +432,7 @@ impl Solver {
             |f| -(coeff[f] * m.delta_coeff[f]),
         );
         // [diagonal, flux sum, open-boundary part of the rhs] of each cell
-        let mut dr = vec![[0.0; 3]; nc];
+        let mut dr = fvm::filled(nc, [0.0; 3]);
         let bnd = |f: usize| {
             if self.is_wall(f) {
                 [0.0, -phi[f], 0.0]
@@ -536,7 +536,7 @@ impl Solver {
         phi_star: &[f64],
     ) -> (Vec<f64>, SolveStats) {
         let ni = self.mesh.n_internal();
-        let mut p = self.state.p_rgh.clone();
+        let mut p = fvm::par_copy(&self.state.p_rgh);
         let stats =
             self.solve_face_laplacian(rauf, phi_star, Self::p_rgh_boundary, &mut p, self.p_rel);
         let m = &self.mesh;
@@ -593,7 +593,7 @@ impl Solver {
     /// Largest face Courant number |φ| dt δ / |S|² per cell (sum of outflows over V).
     pub fn courant(&self, dt: f64) -> f64 {
         let m = &self.mesh;
-        let mut out = vec![0.0; m.n_cells];
+        let mut out = fvm::filled(m.n_cells, 0.0);
         let q = |f: usize| (self.state.phi[f] - self.mesh_phi[f]).abs();
         fvm::scatter_faces(
             m,
@@ -624,10 +624,10 @@ impl Solver {
             }
         }
         let moved = self.mesh_phi.iter().any(|v| *v != 0.0);
-        let u_old = self.state.u.clone();
-        let alpha_old = self.state.alpha.clone();
-        let phi_old = self.state.phi.clone();
-        let rho_old = self.rho.clone();
+        let u_old = fvm::par_copy(&self.state.u);
+        let alpha_old = fvm::par_copy(&self.state.alpha);
+        let phi_old = fvm::par_copy(&self.state.phi);
+        let rho_old = fvm::par_copy(&self.rho);
         // the α transport gets divergence-free fluxes on the moved mesh; the Rhie–Chow time
         // term keeps the old flux as it was (OpenFOAM: correctPhi acts on φ, not φ.oldTime())
         if moved && self.settings.two_phase {
@@ -635,7 +635,7 @@ impl Solver {
         }
         // φⁿ as the α step sees it (corrected on a moved mesh), for the trapezoidal mean
         let phi_alpha = if self.settings.trapezoidal {
-            self.state.phi.clone()
+            fvm::par_copy(&self.state.phi)
         } else {
             Vec::new()
         };
@@ -692,7 +692,7 @@ impl Solver {
                 }
             }
             let alpha_phi = self.advect_alpha(dt);
-            rho_phi = vec![0.0; self.mesh.n_faces()];
+            rho_phi = fvm::filled(self.mesh.n_faces(), 0.0);
             self.mass_flux(&alpha_phi, &mut rho_phi);
             if extrapolate {
                 self.state.phi.clone_from(&phi_old);
@@ -739,7 +739,7 @@ impl Solver {
             if outer > 0 && cn_alpha {
                 // α again from αⁿ with the mean flux ½ (φⁿ + φⁿ⁺¹) of the last iterate
                 self.state.alpha.clone_from(&alpha_old);
-                let latest = self.state.phi.clone();
+                let latest = fvm::par_copy(&self.state.phi);
                 for (p, q) in self.state.phi.iter_mut().zip(&phi_alpha) {
                     *p = 0.5 * (*p + q);
                 }
@@ -778,7 +778,7 @@ impl Solver {
             if self.settings.momentum_predictor {
                 let force = self.face_force_flux();
                 let g = fvm::reconstruct(&self.mesh, &self.recon_inv, &force);
-                let mut u = self.state.u.clone();
+                let mut u = fvm::par_copy(&self.state.u);
                 for d in 0..2 {
                     let nc = self.mesh.n_cells;
                     let vol = &self.mesh.volumes;
@@ -921,7 +921,7 @@ impl Solver {
         let m = &self.mesh;
         let ni = m.n_internal();
         let nc = m.n_cells;
-        let mut acc = vec![MomAcc::default(); nc];
+        let mut acc = fvm::filled(nc, MomAcc::default());
         fvm::for_each_par(
             &mut acc,
             #[inline(always)]
@@ -1263,7 +1263,7 @@ impl Solver {
         let h = dt / nsub as f64;
         let nf = self.mesh.n_faces();
         let nc = self.mesh.n_cells;
-        let mut total = vec![0.0; nf];
+        let mut total = fvm::filled(nf, 0.0);
         for k in 0..nsub {
             // volumes change linearly over the step (constant mesh flux)
             let vol = |c: usize, j: usize| {
@@ -1282,7 +1282,7 @@ impl Solver {
             );
             let fl = self.alpha_flux_limited(h, &v0, &v1);
             let m = &self.mesh;
-            let mut div = vec![0.0; nc];
+            let mut div = fvm::filled(nc, 0.0);
             fvm::scatter_faces(
                 m,
                 &mut div,
@@ -1389,7 +1389,7 @@ impl Solver {
             None,
         );
         // [Σ low-order outflux, Σ antidiffusive influx, Σ antidiffusive outflux]
-        let mut sums = vec![[0.0; 3]; nc];
+        let mut sums = fvm::filled(nc, [0.0; 3]);
         fvm::scatter_faces(
             m,
             &mut sums,
