@@ -5,8 +5,8 @@ use crate::mesh::Mesh;
 
 use crate::team;
 
-/// `f(i, &mut out[i])` for every entry, in one block per thread of the solver's team
-/// ([`crate::team`]) when the array is large and there are several threads (the entries
+/// `f(i, &mut out[i])` for every entry, in contiguous pieces run by the solver's thread
+/// team ([`crate::team`]) when the array is large and there are several threads (the entries
 /// are independent, so the result does not depend on the number of threads).
 pub fn for_each_par<T: Send>(out: &mut [T], f: impl Fn(usize, &mut T) + Sync) {
     if crate::linalg::parallel(out.len()) {
@@ -22,7 +22,7 @@ pub fn for_each_par<T: Send>(out: &mut [T], f: impl Fn(usize, &mut T) + Sync) {
     }
 }
 
-/// `(0..n).map(f)` collected into a vector, in parallel blocks when `n` is large and there
+/// `(0..n).map(f)` collected into a vector, in parallel pieces when `n` is large and there
 /// are several threads: like [`for_each_par`] into a fresh vector, without first zeroing it.
 pub fn par_map<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync + Send) -> Vec<T> {
     if crate::linalg::parallel(n) {
@@ -86,9 +86,10 @@ impl<const N: usize> Acc for [f64; N] {
 /// `out[owner] += a, out[neighbour] += b` with `(a, b) = internal(f)` for every internal
 /// face, then `out[owner] += boundary(f)` for every boundary face, each in face order as a
 /// serial loop would (bitwise so on one thread). On several threads the cells are split
-/// into one block per thread and each thread takes the faces its cells own (the owners of
-/// the internal faces increase); the contributions to neighbours in the next block are
-/// added after the parallel part, so there the sums round differently.
+/// into contiguous pieces ([`team::blocks_reduce`]) and each piece takes the faces its
+/// cells own (the owners of the internal faces increase); the contributions to neighbours
+/// in a later piece are added after the parallel part, so there the sums round differently
+/// (the same way for a given number of threads).
 pub fn scatter_faces<T: Acc>(
     mesh: &Mesh,
     out: &mut [T],

@@ -238,8 +238,8 @@ impl Csr {
             }
         }
         let old = &halo[..];
-        // the team's blocks are those of gs_block_len
-        team::for_blocks(&mut x[..n], |rows, xc| {
+        // the team's thread blocks are those of gs_block_len
+        team::for_thread_blocks(&mut x[..n], |rows, xc| {
             self.gs_block(inv, xc, old, b, rows.start, rows.end, sweep);
         });
     }

@@ -1,6 +1,7 @@
 //! A persistent team of threads for the solver's data-parallel loops, in the OpenMP manner:
-//! each loop is split into one contiguous block per thread, and between loops the helper
-//! threads spin for a while instead of going to sleep. A time step is a few hundred short
+//! each loop is split into contiguous pieces (a few per thread, taken in turn, or one block
+//! per thread where the partition matters), and between loops the helper threads spin for
+//! a while instead of going to sleep. A time step is a few hundred short
 //! loops with serial work between them; rayon's workers fell asleep in those gaps and had to
 //! be woken for every loop (5–13 % of a 2-thread step in the kernel's wake-up path, and the
 //! 2-thread step was no faster than the 1-thread one on the 2-core benchmark machine).
@@ -8,8 +9,9 @@
 //! The team size is that of the rayon pool the caller runs in (`rayon::current_num_threads`),
 //! so `ThreadPool::install` still chooses the threads of a run; each calling thread has its
 //! own team (the two verification tanks running side by side each get theirs). A loop run
-//! from inside a team loop runs serially on its thread. The partition depends on the
-//! number of threads only, so results are reproducible for a given thread count.
+//! from inside a team loop runs serially on its thread. The pieces depend on the number of
+//! threads only and reductions combine them in order, so results are reproducible for a
+//! given thread count (and on one thread bitwise those of the serial loops).
 
 use std::cell::{Cell, RefCell};
 use std::sync::Arc;
@@ -227,13 +229,34 @@ impl<T> SharedMut<T> {
     }
 }
 
-/// `f(range, &mut out[range])` for the contiguous blocks of `out`, one per thread.
+/// Pieces per thread of the loops that need no fixed block per thread: taken in turn by
+/// whichever thread is free, so that a thread held up (by the machine, or by a costlier
+/// part of the mesh) does not hold up the loop.
+const PIECES_PER_THREAD: usize = 4;
+
+/// `f(range, &mut out[range])` for the contiguous blocks of `out`, one per thread (the
+/// blocks of [`block`]), for loops whose result depends on that partition.
+pub fn for_thread_blocks<T: Send>(
+    out: &mut [T],
+    f: impl Fn(std::ops::Range<usize>, &mut [T]) + Sync,
+) {
+    let n = out.len();
+    let size = size();
+    let p = SharedMut::new(out);
+    run(&|t| {
+        let r = block(n, size, t);
+        // SAFETY: the blocks of the threads are disjoint and within out
+        f(r.clone(), unsafe { p.range(r) });
+    });
+}
+
+/// `f(range, &mut out[range])` for contiguous pieces of `out` that cover it.
 pub fn for_blocks<T: Send>(out: &mut [T], f: impl Fn(std::ops::Range<usize>, &mut [T]) + Sync) {
     blocks_reduce(out, f, |(), ()| ());
 }
 
-/// `reduce` over the threads (in thread order) of `f(range, &mut out[range])` of their
-/// contiguous blocks of `out`.
+/// `reduce` (in the order of the pieces) of `f(range, &mut out[range])` over contiguous
+/// pieces of `out` that cover it. The pieces depend on the number of threads only.
 pub fn blocks_reduce<T: Send, R: Send>(
     out: &mut [T],
     f: impl Fn(std::ops::Range<usize>, &mut [T]) -> R + Sync,
@@ -244,7 +267,7 @@ pub fn blocks_reduce<T: Send, R: Send>(
     map_reduce(
         n,
         |r| {
-            // SAFETY: the blocks of the threads are disjoint and within out
+            // SAFETY: the pieces are disjoint and within out
             let part = unsafe { p.range(r.clone()) };
             f(r, part)
         },
@@ -252,7 +275,9 @@ pub fn blocks_reduce<T: Send, R: Send>(
     )
 }
 
-/// `reduce` over the threads (in thread order) of `map(range)` of their blocks of `0..n`.
+/// `reduce` (in the order of the pieces) of `map(range)` over contiguous pieces of `0..n`
+/// that cover it, the pieces taken in turn by the threads. The pieces depend on the number
+/// of threads only, so the result does too.
 pub fn map_reduce<R: Send>(
     n: usize,
     map: impl Fn(std::ops::Range<usize>) -> R + Sync,
@@ -262,21 +287,29 @@ pub fn map_reduce<R: Send>(
     if size <= 1 {
         return map(0..n);
     }
+    let pieces = size * PIECES_PER_THREAD;
     let parts: Vec<std::sync::Mutex<Option<R>>> =
-        (0..size).map(|_| std::sync::Mutex::new(None)).collect();
-    run(&|t| {
-        let r = map(block(n, size, t));
-        *parts[t].lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
+        (0..pieces).map(|_| std::sync::Mutex::new(None)).collect();
+    let next = AtomicUsize::new(0);
+    run(&|_| {
+        loop {
+            let k = next.fetch_add(1, Ordering::Relaxed);
+            if k >= pieces {
+                break;
+            }
+            let r = map(block(n, pieces, k));
+            *parts[k].lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
+        }
     });
     parts
         .into_iter()
         .map(|m| {
             m.into_inner()
                 .unwrap_or_else(|e| e.into_inner())
-                .expect("every thread ran")
+                .expect("every piece ran")
         })
         .reduce(reduce)
-        .expect("at least one thread")
+        .expect("at least one piece")
 }
 
 /// `(0..n).map(f)` into a new vector, the blocks filled by their threads.
