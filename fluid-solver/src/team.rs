@@ -1,10 +1,10 @@
 //! A persistent team of threads for the solver's data-parallel loops, in the OpenMP manner:
 //! each loop is split into contiguous pieces (a few per thread, taken in turn, or one block
 //! per thread where the partition matters), and between loops the helper threads spin for
-//! a while instead of going to sleep. A time step is a few hundred short
-//! loops with serial work between them; rayon's workers fell asleep in those gaps and had to
-//! be woken for every loop (5–13 % of a 2-thread step in the kernel's wake-up path, and the
-//! 2-thread step was no faster than the 1-thread one on the 2-core benchmark machine).
+//! a while instead of going to sleep. A time step is a few hundred short loops with serial
+//! work between them; rayon's workers fell asleep in those gaps and had to be woken for every
+//! loop (5–13 % of a 2-thread step in the kernel's wake-up path, and the 2-thread step was
+//! no faster than the 1-thread one on the 2-core benchmark machine).
 //!
 //! The team size is that of the rayon pool the caller runs in (`rayon::current_num_threads`),
 //! so `ThreadPool::install` still chooses the threads of a run; each calling thread has its
@@ -18,7 +18,9 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::thread::JoinHandle;
 
-/// Spin iterations of a waiting helper before it parks (of the order of 100 µs).
+/// Spin-loop hints of a waiting helper before it parks (tens of µs to about a millisecond,
+/// as the CPU's pause instruction is quick or slow): longer than the serial parts of a step,
+/// short enough not to hold a core while the coupler waits for the solid.
 const SPIN: usize = 1 << 15;
 
 /// The job of the current loop: `f(t)` for thread `t`, lifetime erased (see [`run`]).
