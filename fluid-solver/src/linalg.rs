@@ -21,10 +21,18 @@ pub struct Csr {
     pub diag_pos: Vec<u32>,
     /// Largest |column − row|: the rows a block of rows reads from the blocks beside it.
     bandwidth: usize,
+    /// Rows from which the kernels run on the team ([`PAR_MIN`]; lower on the coarse
+    /// levels of a hierarchy whose fine level is parallel, [`COARSE_PAR_MIN`]).
+    par_min: usize,
 }
 
 /// Below this size the kernels run serially (the thread hand-over costs more).
 const PAR_MIN: usize = 16_384;
+
+/// The same for the coarse levels of a multigrid hierarchy whose fine level runs in
+/// parallel: they are visited many times per cycle and would otherwise hold the team up
+/// (a team loop costs ~0.5 µs, a Gauss–Seidel sweep over 2 048 rows ~10 µs).
+const COARSE_PAR_MIN: usize = 2_048;
 
 pub(crate) fn parallel(n: usize) -> bool {
     n >= PAR_MIN && team::size() > 1
@@ -82,7 +90,13 @@ impl Csr {
             val,
             diag_pos,
             bandwidth,
+            par_min: PAR_MIN,
         }
+    }
+
+    /// Whether the kernels of this matrix run on the team.
+    fn parallel(&self) -> bool {
+        self.n >= self.par_min && team::size() > 1
     }
 
     #[inline(always)]
@@ -158,7 +172,7 @@ impl Csr {
 
     /// y = A x
     pub fn mul(&self, x: &[f64], y: &mut [f64]) {
-        if parallel(self.n) {
+        if self.parallel() {
             team::for_blocks(&mut y[..self.n], |rows, yc| {
                 let r0 = rows.start;
                 self.for_rows(rows, x, |i, v| yc[i - r0] = v);
@@ -171,7 +185,7 @@ impl Csr {
 
     /// y = A x, returns x·y.
     pub fn mul_dot(&self, x: &[f64], y: &mut [f64]) -> f64 {
-        if parallel(self.n) {
+        if self.parallel() {
             team::blocks_reduce(
                 &mut y[..self.n],
                 |rows, yc| {
@@ -197,20 +211,20 @@ impl Csr {
         }
     }
 
-    /// One Gauss–Seidel sweep on A x = b (`inv`: [`Csr::inv_diag`]). On several threads the
-    /// rows are split into one contiguous block per thread, each swept by Gauss–Seidel with
-    /// the other blocks' values from before the sweep (hybrid Gauss–Seidel / block Jacobi):
-    /// the forward and backward sweeps stay each other's transpose, so a V-cycle with them
-    /// remains a symmetric preconditioner. `halo` is scratch space for those values.
     /// Rows per block of [`Csr::gs_sweep`] (all rows when it runs serially).
     fn gs_block_len(&self) -> usize {
-        if parallel(self.n) {
+        if self.parallel() {
             self.n.div_ceil(team::size())
         } else {
             self.n.max(1)
         }
     }
 
+    /// One Gauss–Seidel sweep on A x = b (`inv`: [`Csr::inv_diag`]). On several threads the
+    /// rows are split into one contiguous block per thread, each swept by Gauss–Seidel with
+    /// the other blocks' values from before the sweep (hybrid Gauss–Seidel / block Jacobi):
+    /// the forward and backward sweeps stay each other's transpose, so a V-cycle with them
+    /// remains a symmetric preconditioner. `halo` is scratch space for those values.
     pub fn gs_sweep(
         &self,
         inv: &[f64],
@@ -220,7 +234,7 @@ impl Csr {
         halo: &mut Vec<f64>,
     ) {
         let n = self.n;
-        if !parallel(n) {
+        if !self.parallel() {
             self.gs_block(inv, x, halo, b, 0, n, sweep);
             return;
         }
@@ -417,7 +431,7 @@ impl Csr {
 
     /// r = b - A x, returns ‖r‖₂.
     pub fn residual(&self, x: &[f64], b: &[f64], r: &mut [f64]) -> f64 {
-        if parallel(self.n) {
+        if self.parallel() {
             let s2: f64 = team::blocks_reduce(
                 &mut r[..self.n],
                 |rows, rc| {
@@ -821,6 +835,10 @@ impl Amg {
         }
         if ops.is_empty() {
             ops.push(a.clone());
+        } else if a.n >= PAR_MIN {
+            for op in &mut ops {
+                op.par_min = COARSE_PAR_MIN;
+            }
         }
         let nl = transfers.len();
         let mut amg = Amg {
@@ -852,7 +870,7 @@ impl Amg {
             let fine = head.last().unwrap_or(a);
             let t = &mut self.transfers[k];
             fine.inv_diag(&mut t.inv);
-            if parallel(fine.n) {
+            if fine.parallel() {
                 restrict_gather(fine, &t.rmap_ptr, &t.rmap, &mut tail[0]);
             } else {
                 restrict_values(fine, &t.map, &mut tail[0]);
@@ -934,7 +952,7 @@ impl Amg {
         w.xc.resize(nc, 0.0);
         m.gs_sweep(&t.inv, x, b, Sweep::ForwardFromZero, &mut w.halo);
         // residual and restriction in one pass
-        if parallel(m.n) {
+        if m.parallel() {
             let len = m.gs_block_len();
             let xr: &[f64] = x;
             let (mp, mem) = (&t.member_ptr, &t.members);
@@ -963,7 +981,7 @@ impl Amg {
         } else {
             self.vcycle(a, lev + 1, &w.bc, &mut w.xc, vrest, kw);
         }
-        if parallel(m.n) {
+        if m.parallel() {
             let xc = &w.xc;
             team::for_blocks(&mut x[..m.n], |r, xb| {
                 for (xi, &g) in xb.iter_mut().zip(&t.agg[r]) {
@@ -996,6 +1014,24 @@ impl Amg {
         for v in [&mut k.x1, &mut k.v1, &mut k.r2, &mut k.x2, &mut k.v2] {
             v.resize(n, 0.0);
         }
+        let par = m.parallel();
+        let dot = |a: &[f64], b: &[f64]| if par { pdot(a, b) } else { dot(a, b) };
+        // x = t x1 (+ c x2)
+        let combine = |x: &mut [f64], t: f64, x1: &[f64], c_x2: Option<(f64, &[f64])>| {
+            let kernel = |r: std::ops::Range<usize>, xb: &mut [f64]| match c_x2 {
+                None => xb.iter_mut().zip(&x1[r]).for_each(|(x, x1)| *x = t * x1),
+                Some((c, x2)) => xb
+                    .iter_mut()
+                    .zip(&x1[r.clone()])
+                    .zip(&x2[r])
+                    .for_each(|((x, x1), x2)| *x = t * x1 + c * x2),
+            };
+            if par {
+                team::for_blocks(x, kernel);
+            } else {
+                kernel(0..x.len(), x);
+            }
+        };
         self.vcycle(a, lev, b, &mut k.x1, vw, krest);
         let rho1 = m.mul_dot(&k.x1, &mut k.v1);
         let alpha1 = dot(&k.x1, b);
@@ -1004,18 +1040,25 @@ impl Amg {
             return;
         }
         let t = alpha1 / rho1;
-        let mut res2 = 0.0;
-        for ((r2, b), v) in k.r2.iter_mut().zip(b).zip(&k.v1) {
-            *r2 = b - t * v;
-            res2 += *r2 * *r2;
-        }
+        let v1 = &k.v1;
+        let r2_kernel = |r: std::ops::Range<usize>, r2b: &mut [f64]| {
+            let mut res2 = 0.0;
+            for ((r2, b), v) in r2b.iter_mut().zip(&b[r.clone()]).zip(&v1[r]) {
+                *r2 = b - t * v;
+                res2 += *r2 * *r2;
+            }
+            res2
+        };
+        let res2 = if par {
+            team::blocks_reduce(&mut k.r2, r2_kernel, |a, b| a + b)
+        } else {
+            r2_kernel(0..n, &mut k.r2)
+        };
         let res2 = res2.sqrt();
         let res1 = dot(b, b).sqrt();
         // the first cycle already reduced the residual enough (Notay's t = 0.25)
         if res2 <= 0.25 * res1 {
-            for (x, x1) in x.iter_mut().zip(&k.x1) {
-                *x = t * x1;
-            }
+            combine(x, t, &k.x1, None);
             return;
         }
         self.vcycle(a, lev, &k.r2, &mut k.x2, vw, krest);
@@ -1024,16 +1067,12 @@ impl Amg {
         let alpha2 = dot(&k.x2, &k.r2);
         let rho2 = beta - gamma * gamma / rho1;
         if rho2 <= 0.0 || !rho2.is_finite() {
-            for (x, x1) in x.iter_mut().zip(&k.x1) {
-                *x = t * x1;
-            }
+            combine(x, t, &k.x1, None);
             return;
         }
         let c1 = t - gamma * alpha2 / (rho1 * rho2);
         let c2 = alpha2 / rho2;
-        for ((x, x1), x2) in x.iter_mut().zip(&k.x1).zip(&k.x2) {
-            *x = c1 * x1 + c2 * x2;
-        }
+        combine(x, c1, &k.x1, Some((c2, &k.x2)));
     }
 }
 

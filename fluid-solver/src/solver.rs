@@ -612,6 +612,9 @@ impl Solver {
     /// Advances the solution by `dt`.
     pub fn step(&mut self, dt: f64) -> Result<StepReport, SolveError> {
         let (step, time) = (self.state.step + 1, self.state.time + dt);
+        // a mesh moved for this step whose points went anywhere (no pass over the faces on
+        // a fixed mesh)
+        let moved = self.moved && self.mesh_phi.iter().any(|v| *v != 0.0);
         if !self.moved {
             self.mesh_phi.iter_mut().for_each(|v| *v = 0.0);
             self.v_old.clone_from(&self.mesh.volumes);
@@ -623,7 +626,6 @@ impl Solver {
                 self.state.phi[f] = self.mesh_phi[f];
             }
         }
-        let moved = self.mesh_phi.iter().any(|v| *v != 0.0);
         let u_old = fvm::par_copy(&self.state.u);
         let alpha_old = fvm::par_copy(&self.state.alpha);
         let phi_old = fvm::par_copy(&self.state.phi);
