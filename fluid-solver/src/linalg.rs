@@ -307,8 +307,9 @@ impl Csr {
         // SAFETY (all unchecked reads below): i in start..end < n indexes rp (n + 1
         // entries), dp, inv and b; k within row i's range indexes col and val; a column c
         // is < n, so c - start indexes xb when c lies in start..end (always when SERIAL,
-        // the block being all rows) and c indexes old otherwise; the diagonal position d of
-        // row i satisfies s <= d < e.
+        // the block being all rows, and for the rows of `inner`, whose columns are within
+        // the bandwidth) and c indexes old otherwise; the diagonal position d of row i
+        // satisfies s <= d < e.
         let x_at = |c: usize, xb: &[f64]| -> f64 {
             unsafe {
                 if SERIAL || (start..end).contains(&c) {
@@ -317,6 +318,31 @@ impl Csr {
                     *old.get_unchecked(c)
                 }
             }
+        };
+        // acc + Σ a_ik x_k over entries k0..k1 of a row, in order: unchecked for a row all of
+        // whose columns are in the block
+        let sum = |mut acc: f64, k0: usize, k1: usize, xb: &[f64], inside: bool| -> f64 {
+            if inside {
+                for k in k0..k1 {
+                    unsafe {
+                        let c = *col.get_unchecked(k) as usize;
+                        acc += *val.get_unchecked(k) * *xb.get_unchecked(c - start);
+                    }
+                }
+            } else {
+                for k in k0..k1 {
+                    acc += unsafe { *val.get_unchecked(k) }
+                        * x_at(unsafe { *col.get_unchecked(k) } as usize, xb);
+                }
+            }
+            acc
+        };
+        // the rows whose columns all lie in start..end
+        let bw = self.bandwidth;
+        let inner = if SERIAL {
+            start..end
+        } else {
+            (start + bw)..end.saturating_sub(bw)
         };
         match sweep {
             Sweep::Forward | Sweep::ForwardFromZero => {
@@ -335,26 +361,25 @@ impl Csr {
                         && d > s
                         && unsafe { *col.get_unchecked(d - 1) } as usize + 1 == i;
                     let lower_end = if chained { d - 1 } else { d };
+                    let inside = inner.contains(&i);
                     let mut acc = 0.0;
                     if zero {
                         // from x = 0: only the rows of this block swept before are non-zero
-                        for k in s..lower_end {
-                            unsafe {
-                                let c = *col.get_unchecked(k) as usize;
-                                if SERIAL || c >= start {
-                                    acc += *val.get_unchecked(k) * *xb.get_unchecked(c - start);
+                        if inside {
+                            acc = sum(0.0, s, lower_end, xb, true);
+                        } else {
+                            for k in s..lower_end {
+                                unsafe {
+                                    let c = *col.get_unchecked(k) as usize;
+                                    if c >= start {
+                                        acc += *val.get_unchecked(k) * *xb.get_unchecked(c - start);
+                                    }
                                 }
                             }
                         }
                     } else {
-                        for k in s..lower_end {
-                            acc += unsafe { *val.get_unchecked(k) }
-                                * x_at(unsafe { *col.get_unchecked(k) } as usize, xb);
-                        }
-                        for k in d..e {
-                            acc += unsafe { *val.get_unchecked(k) }
-                                * x_at(unsafe { *col.get_unchecked(k) } as usize, xb);
-                        }
+                        acc = sum(0.0, s, lower_end, xb, inside);
+                        acc = sum(acc, d, e, xb, inside);
                     }
                     let base = if zero {
                         0.0
@@ -385,15 +410,9 @@ impl Csr {
                         && d + 1 < e
                         && unsafe { *col.get_unchecked(d + 1) } as usize == i + 1;
                     let upper_start = if chained { d + 2 } else { d + 1 };
-                    let mut acc = 0.0;
-                    for k in s..d + 1 {
-                        acc += unsafe { *val.get_unchecked(k) }
-                            * x_at(unsafe { *col.get_unchecked(k) } as usize, xb);
-                    }
-                    for k in upper_start..e {
-                        acc += unsafe { *val.get_unchecked(k) }
-                            * x_at(unsafe { *col.get_unchecked(k) } as usize, xb);
-                    }
+                    let inside = inner.contains(&i);
+                    let acc = sum(0.0, s, d + 1, xb, inside);
+                    let acc = sum(acc, upper_start, e, xb, inside);
                     let mut xi = unsafe { *xb.get_unchecked(i - start) } + (bi - acc) * w;
                     if chained {
                         xi -= unsafe { *val.get_unchecked(d + 1) } * w * prev;
