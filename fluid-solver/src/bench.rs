@@ -136,6 +136,103 @@ pub struct BenchReport {
     /// The same tank layout (still water) timed with interFoam in the same run (`--interfoam`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub interfoam: Option<PeerComparison>,
+    /// With `--rounds N` > 1: the paper-resolution tank and the peer timed N times in turn
+    /// (ours on 1 thread, on all cores, the peer on 1 and 2 ranks); the figures above are
+    /// then the medians of the rounds, so that a drift of the host's speed during the run
+    /// weighs less on them.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub rounds: Vec<Round>,
+}
+
+/// One round of `--rounds`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Round {
+    pub us_per_cell_step_1thread: f64,
+    pub us_per_cell_step_all: f64,
+    pub interfoam_us_per_cell_step_1rank: f64,
+    pub interfoam_us_per_cell_step_2ranks: f64,
+    pub ratio_1thread: f64,
+    pub ratio_all: f64,
+}
+
+impl Round {
+    fn new(one: f64, all: f64, peer: &PeerComparison) -> Round {
+        Round {
+            us_per_cell_step_1thread: one,
+            us_per_cell_step_all: all,
+            interfoam_us_per_cell_step_1rank: peer.timing.us_per_cell_step_1rank,
+            interfoam_us_per_cell_step_2ranks: peer.timing.us_per_cell_step_2ranks,
+            ratio_1thread: peer.ratio_1thread,
+            ratio_all: peer.ratio_all,
+        }
+    }
+}
+
+/// The median (the mean of the middle two of an even count); NaN for none.
+pub fn median(v: impl IntoIterator<Item = f64>) -> f64 {
+    let mut v: Vec<f64> = v.into_iter().collect();
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
+/// `rounds` rounds of ours against interFoam; the first reuses the figures `report` has.
+/// Sets the report's figures and its peer comparison to the medians of the rounds.
+pub fn rounds_with_interfoam(
+    report: &mut BenchReport,
+    opt: &BenchOptions,
+    work: &std::path::Path,
+    rounds: usize,
+    mut after_round: impl FnMut(&BenchReport) -> Result<(), String>,
+) -> Result<(), String> {
+    let threads = report.threads;
+    let mut peers = Vec::new();
+    for k in 0..rounds.max(1) {
+        let (one, all) = if k == 0 {
+            (report.us_per_cell_step_1thread, report.us_per_cell_step_all)
+        } else {
+            let one = in_pool(1, || time_tank(0.01, opt.warmup, opt.steps))?;
+            let all = in_pool(threads, || time_tank(0.01, opt.warmup, opt.steps))?;
+            (one.us_per_cell_step, all.us_per_cell_step)
+        };
+        let peer = compare_with_interfoam(one, all, opt, work)?;
+        tracing::info!(
+            round = k + 1,
+            us_1thread = one,
+            us_all = all,
+            us_1rank = peer.timing.us_per_cell_step_1rank,
+            us_2ranks = peer.timing.us_per_cell_step_2ranks,
+            ratio_1thread = peer.ratio_1thread,
+            ratio_all = peer.ratio_all,
+            "bench: interFoam on the same tank layout, still water (target ratio <= 0.5)"
+        );
+        if rounds == 1 {
+            report.interfoam = Some(peer);
+        } else {
+            report.rounds.push(Round::new(one, all, &peer));
+            peers.push(peer);
+            let r = &report.rounds;
+            report.us_per_cell_step_1thread = median(r.iter().map(|r| r.us_per_cell_step_1thread));
+            report.us_per_cell_step_all = median(r.iter().map(|r| r.us_per_cell_step_all));
+            let mut peer = peers.last().expect("a round").clone();
+            let t = &mut peer.timing;
+            t.us_per_cell_step_1rank = median(r.iter().map(|r| r.interfoam_us_per_cell_step_1rank));
+            t.us_per_cell_step_2ranks =
+                median(r.iter().map(|r| r.interfoam_us_per_cell_step_2ranks));
+            t.wall_us_per_cell_step_1rank =
+                median(peers.iter().map(|p| p.timing.wall_us_per_cell_step_1rank));
+            t.wall_us_per_cell_step_2ranks =
+                median(peers.iter().map(|p| p.timing.wall_us_per_cell_step_2ranks));
+            peer.ratio_1thread = median(r.iter().map(|r| r.ratio_1thread));
+            peer.ratio_all = median(r.iter().map(|r| r.ratio_all));
+            report.interfoam = Some(peer);
+        }
+        after_round(report)?;
+    }
+    Ok(())
 }
 
 /// What `bench/interfoam/run.sh` measured (its JSON, field by field).
@@ -164,7 +261,8 @@ pub struct PeerComparison {
 /// Times the peer tank with interFoam (`fluid-solver/bench/interfoam/run.sh`, which writes
 /// the case into `work`) over the same warm-up and timed steps, and compares.
 pub fn compare_with_interfoam(
-    report: &BenchReport,
+    us_1thread: f64,
+    us_all: f64,
     opt: &BenchOptions,
     work: &std::path::Path,
 ) -> Result<PeerComparison, String> {
@@ -190,8 +288,8 @@ pub fn compare_with_interfoam(
     let timing: PeerTiming = serde_json::from_str(&text)
         .map_err(|e| format!("{}: not the peer's timing: {e}", out.display()))?;
     Ok(PeerComparison {
-        ratio_1thread: report.us_per_cell_step_1thread / timing.us_per_cell_step_1rank,
-        ratio_all: report.us_per_cell_step_all / timing.us_per_cell_step_2ranks,
+        ratio_1thread: us_1thread / timing.us_per_cell_step_1rank,
+        ratio_all: us_all / timing.us_per_cell_step_2ranks,
         timing,
     })
 }
@@ -295,12 +393,20 @@ pub fn run(opt: &BenchOptions) -> Result<BenchReport, String> {
         pressure_iterations_mean: all.pressure_iterations_mean,
         scaling,
         interfoam: None,
+        rounds: Vec::new(),
     })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn median_of_odd_even_and_no_values() {
+        assert_eq!(median([3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median([4.0, 1.0, 3.0, 2.0]), 2.5);
+        assert!(median([]).is_nan());
+    }
 
     #[test]
     fn growth_exponent_of_a_power_law() {

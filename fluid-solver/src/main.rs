@@ -54,6 +54,10 @@ enum Cmd {
         /// (fluid-solver/bench/interfoam/run.sh; the case and logs go next to --out).
         #[arg(long)]
         interfoam: bool,
+        /// With --interfoam: time the paper-resolution tank and interFoam this many times in
+        /// turn and report the medians (the host's speed can drift during a run).
+        #[arg(long, default_value_t = 1)]
+        rounds: usize,
     },
     /// Run one case folder (its `case.toml`) and print the results.
     Run {
@@ -89,10 +93,17 @@ fn bench(
     warmup: usize,
     scaling_steps: usize,
     interfoam: bool,
+    rounds: usize,
 ) -> Result<(), String> {
-    if steps == 0 || scaling_steps == 0 {
+    if steps == 0 || scaling_steps == 0 || rounds == 0 {
         return Err(format!(
-            "--steps = {steps}, --scaling-steps = {scaling_steps}: must be at least 1"
+            "--steps = {steps}, --scaling-steps = {scaling_steps}, --rounds = {rounds}: must be \
+             at least 1"
+        ));
+    }
+    if rounds > 1 && !interfoam {
+        return Err(format!(
+            "--rounds = {rounds}: rounds time us against interFoam, so they need --interfoam"
         ));
     }
     let opt = fluid_solver::bench::BenchOptions {
@@ -110,16 +121,8 @@ fn bench(
     write(&r)?;
     if interfoam {
         let work = out.with_file_name("fluid_interfoam");
-        let peer = fluid_solver::bench::compare_with_interfoam(&r, &opt, &work)?;
-        tracing::info!(
-            us_1rank = peer.timing.us_per_cell_step_1rank,
-            us_2ranks = peer.timing.us_per_cell_step_2ranks,
-            ratio_1thread = peer.ratio_1thread,
-            ratio_all = peer.ratio_all,
-            "bench: interFoam on the same tank layout, still water (target ratio <= 0.5)"
-        );
-        r.interfoam = Some(peer);
-        write(&r)?;
+        // written after every round: a failure keeps the rounds before it
+        fluid_solver::bench::rounds_with_interfoam(&mut r, &opt, &work, rounds, write)?;
     }
     println!(
         "{}",
@@ -146,7 +149,8 @@ fn main() -> ExitCode {
             warmup,
             scaling_steps,
             interfoam,
-        } => bench(&out, steps, warmup, scaling_steps, interfoam),
+            rounds,
+        } => bench(&out, steps, warmup, scaling_steps, interfoam, rounds),
         Cmd::Couple { case, out } => couple(&case, &out),
     };
     match r {
