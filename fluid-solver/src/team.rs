@@ -1,6 +1,6 @@
 //! A persistent team of threads for the solver's data-parallel loops, in the OpenMP manner:
-//! each loop is split into contiguous pieces (a few per thread, taken in turn, or one block
-//! per thread where the partition matters), and between loops the helper threads spin for
+//! each loop is split into contiguous pieces (a few per thread, each thread taking its own
+//! share first, or one block per thread where the partition matters), and between loops the helper threads spin for
 //! a while instead of going to sleep. A time step is a few hundred short loops with serial
 //! work between them; rayon's workers fell asleep in those gaps and had to be woken for every
 //! loop (5–13 % of a 2-thread step in the kernel's wake-up path, and the 2-thread step was
@@ -231,9 +231,9 @@ impl<T> SharedMut<T> {
     }
 }
 
-/// Pieces per thread of the loops that need no fixed block per thread: taken in turn by
-/// whichever thread is free, so that a thread held up (by the machine, or by a costlier
-/// part of the mesh) does not hold up the loop.
+/// Pieces per thread of the loops that need no fixed block per thread ([`map_reduce`]): a
+/// thread done with its own takes those left of the others, so that a thread held up does
+/// not hold up the loop.
 const PIECES_PER_THREAD: usize = 4;
 
 /// `f(range, &mut out[range])` for the contiguous blocks of `out`, one per thread (the
@@ -277,9 +277,24 @@ pub fn blocks_reduce<T: Send, R: Send>(
     )
 }
 
+/// One piece of a [`map_reduce`] loop: whether a thread has taken it, and its result. A
+/// cache line each, so that the threads claiming their own pieces do not share lines.
+#[repr(align(64))]
+struct Slot<R> {
+    taken: AtomicBool,
+    out: std::sync::Mutex<Option<R>>,
+}
+
 /// `reduce` (in the order of the pieces) of `map(range)` over contiguous pieces of `0..n`
-/// that cover it, the pieces taken in turn by the threads. The pieces depend on the number
-/// of threads only, so the result does too.
+/// that cover it. Thread t first takes its own pieces, the t-th contiguous share of them, in
+/// order, then those of the other threads still left, from their ends. In the usual, even
+/// case each thread so works on the same part of the arrays in every loop (the part its
+/// block of [`for_thread_blocks`] has too): on the benchmark machine the two cores share no
+/// cache, and a line the other core wrote takes ~200 ns to come over (a write-then-read
+/// pair of loops over 10⁵ entries: 1.33x faster on 2 threads with the pieces taken in turn,
+/// 1.73x with these). A thread held up (by the machine, or by a costlier part of the mesh)
+/// still does not hold up the loop. The pieces depend on the number of threads only, so
+/// the result does too.
 pub fn map_reduce<R: Send>(
     n: usize,
     map: impl Fn(std::ops::Range<usize>) -> R + Sync,
@@ -289,24 +304,33 @@ pub fn map_reduce<R: Send>(
     if size <= 1 {
         return map(0..n);
     }
-    let pieces = size * PIECES_PER_THREAD;
-    let parts: Vec<std::sync::Mutex<Option<R>>> =
-        (0..pieces).map(|_| std::sync::Mutex::new(None)).collect();
-    let next = AtomicUsize::new(0);
-    run(&|_| {
-        loop {
-            let k = next.fetch_add(1, Ordering::Relaxed);
-            if k >= pieces {
-                break;
-            }
+    let per = PIECES_PER_THREAD;
+    let pieces = size * per;
+    let slots: Vec<Slot<R>> = (0..pieces)
+        .map(|_| Slot {
+            taken: AtomicBool::new(false),
+            out: std::sync::Mutex::new(None),
+        })
+        .collect();
+    let take = |k: usize| {
+        let s = &slots[k];
+        if !s.taken.load(Ordering::Relaxed) && !s.taken.swap(true, Ordering::AcqRel) {
             let r = map(block(n, pieces, k));
-            *parts[k].lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
+            *s.out.lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
+        }
+    };
+    run(&|t| {
+        (t * per..(t + 1) * per).for_each(take);
+        for o in 1..size {
+            let u = (t + o) % size;
+            (u * per..(u + 1) * per).rev().for_each(take);
         }
     });
-    parts
+    slots
         .into_iter()
-        .map(|m| {
-            m.into_inner()
+        .map(|s| {
+            s.out
+                .into_inner()
                 .unwrap_or_else(|e| e.into_inner())
                 .expect("every piece ran")
         })
