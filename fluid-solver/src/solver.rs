@@ -205,9 +205,9 @@ pub struct Solver {
     /// Storage of the momentum matrix, reused from step to step.
     mom_pattern: Option<MeshPattern>,
     amg: Option<Amg>,
-    /// Diagonal and upper coefficients (cells, then internal faces) of the matrix last put
-    /// into `pattern` by [`Solver::solve_face_laplacian`].
-    lap_coeffs: Vec<f64>,
+    /// Diagonal (of the cells) and upper coefficients (of the internal faces) of the matrix
+    /// last put into `pattern` by [`Solver::solve_face_laplacian`].
+    lap_coeffs: (Vec<f64>, Vec<f64>),
     recon_inv: Vec<[f64; 3]>,
     pub state: State,
     /// Mesh flux of each face over the last step (swept volume / dt).
@@ -221,6 +221,9 @@ pub struct Solver {
     v_old: Vec<f64>,
     /// The mesh was moved for the coming step.
     moved: bool,
+    /// The mesh fluxes are zero and `v_old` holds the volumes (a step ran on the unmoved
+    /// mesh since the last move or restore): nothing to reset.
+    at_rest: bool,
     /// Relative tolerance of the current pressure solve.
     p_rel: f64,
 }
@@ -271,7 +274,7 @@ impl Solver {
             pattern,
             mom_pattern: None,
             amg: None,
-            lap_coeffs: Vec::new(),
+            lap_coeffs: (Vec::new(), Vec::new()),
             recon_inv,
             state,
             closed,
@@ -280,6 +283,7 @@ impl Solver {
             mean_face: 0.0,
             v_old: Vec::new(),
             moved: false,
+            at_rest: false,
             p_rel: 0.0,
         };
         s.v_old = s.mesh.volumes.clone();
@@ -461,14 +465,11 @@ impl Solver {
         // the PISO correctors of a step solve with the same matrix: then the matrix and its
         // AMG hierarchy stay as they are
         let same = self.amg.is_some()
-            && self.lap_coeffs.len() == nc + ni
-            && self.lap_coeffs[..nc] == diag[..]
-            && self.lap_coeffs[nc..] == up[..];
+            && fvm::par_eq(&self.lap_coeffs.0, &diag)
+            && fvm::par_eq(&self.lap_coeffs.1, &up);
         if !same {
             self.pattern.fill(&diag, &up, &up);
-            self.lap_coeffs.clear();
-            self.lap_coeffs.extend_from_slice(&diag);
-            self.lap_coeffs.extend_from_slice(&up);
+            self.lap_coeffs = (fvm::par_copy(&diag), fvm::par_copy(&up));
             match &mut self.amg {
                 Some(a) => a.update(&self.pattern.csr),
                 None => self.amg = Some(Amg::new(&self.pattern.csr)),
@@ -583,6 +584,7 @@ impl Solver {
     pub fn restore_state(&mut self, s: &State) {
         self.state = s.clone();
         self.moved = false;
+        self.at_rest = false;
         if self.mesh.points != s.points {
             self.mesh.set_points(s.points.clone());
             self.recon_inv = fvm::reconstruct_inverse(&self.mesh);
@@ -615,10 +617,11 @@ impl Solver {
         // a mesh moved for this step whose points went anywhere (no pass over the faces on
         // a fixed mesh)
         let moved = self.moved && self.mesh_phi.iter().any(|v| *v != 0.0);
-        if !self.moved {
+        if !self.moved && !self.at_rest {
             self.mesh_phi.iter_mut().for_each(|v| *v = 0.0);
             self.v_old.clone_from(&self.mesh.volumes);
         }
+        self.at_rest = !self.moved;
         self.moved = false;
         // walls carry their own motion: no flow through them relative to the mesh
         for f in self.mesh.n_internal()..self.mesh.n_faces() {
@@ -1123,6 +1126,7 @@ impl Solver {
         self.recon_inv = fvm::reconstruct_inverse(&self.mesh);
         self.mesh_phi = mphi;
         self.moved = true;
+        self.at_rest = false;
     }
 
     /// Mesh flux of each face in the last step (m²/s per m width).
