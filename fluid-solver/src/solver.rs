@@ -614,8 +614,8 @@ impl Solver {
     /// Advances the solution by `dt`.
     pub fn step(&mut self, dt: f64) -> Result<StepReport, SolveError> {
         let (step, time) = (self.state.step + 1, self.state.time + dt);
-        // a mesh moved for this step whose points went anywhere (no pass over the faces on
-        // a fixed mesh)
+        // the mesh was moved for this step and some face swept a volume (a fixed mesh skips
+        // this pass over the faces)
         let moved = self.moved && self.mesh_phi.iter().any(|v| *v != 0.0);
         if !self.moved && !self.at_rest {
             self.mesh_phi.iter_mut().for_each(|v| *v = 0.0);

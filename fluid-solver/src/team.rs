@@ -1,10 +1,11 @@
 //! A persistent team of threads for the solver's data-parallel loops, in the OpenMP manner:
 //! each loop is split into contiguous pieces (a few per thread, each thread taking its own
-//! share first, or one block per thread where the partition matters), and between loops the helper threads spin for
-//! a while instead of going to sleep. A time step is a few hundred short loops with serial
-//! work between them; rayon's workers fell asleep in those gaps and had to be woken for every
-//! loop (5–13 % of a 2-thread step in the kernel's wake-up path, and the 2-thread step was
-//! no faster than the 1-thread one on the 2-core benchmark machine).
+//! share first, or one block per thread where the partition matters), and between loops
+//! the helper threads spin for a while instead of going to sleep. A time step is a few
+//! hundred short loops with serial work between them; rayon's workers fell asleep in those
+//! gaps and had to be woken for every loop (5–13 % of a 2-thread step in the kernel's
+//! wake-up path, and the 2-thread step was no faster than the 1-thread one on the 2-core
+//! benchmark machine).
 //!
 //! The team size is that of the rayon pool the caller runs in (`rayon::current_num_threads`),
 //! so `ThreadPool::install` still chooses the threads of a run; each calling thread has its
@@ -288,7 +289,7 @@ struct Slot<R> {
 /// `reduce` (in the order of the pieces) of `map(range)` over contiguous pieces of `0..n`
 /// that cover it. Thread t first takes its own pieces, the t-th contiguous share of them, in
 /// order, then those of the other threads still left, from their ends. In the usual, even
-/// case each thread so works on the same part of the arrays in every loop (the part its
+/// case each thread thus works on the same part of the arrays in every loop (the part its
 /// block of [`for_thread_blocks`] has too): on the benchmark machine the two cores share no
 /// cache, and a line the other core wrote takes ~200 ns to come over (a write-then-read
 /// pair of loops over 10⁵ entries: 1.33x faster on 2 threads with the pieces taken in turn,
