@@ -16,7 +16,7 @@
 
 use std::cell::{Cell, RefCell};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicPtr, AtomicUsize, Ordering};
 use std::thread::JoinHandle;
 
 /// Spin-loop hints of a waiting helper before it parks (tens of µs to about a millisecond,
@@ -30,7 +30,10 @@ type Job = *const (dyn Fn(usize) + Sync);
 struct Shared {
     /// Incremented for each loop; helpers run the job when it changes.
     epoch: AtomicUsize,
-    job: std::sync::Mutex<Option<SendJob>>,
+    /// The current loop's job, on the stack of [`run`] (null between loops): published by
+    /// the epoch's increment, without a lock (each lock was another cache line crossing
+    /// between the cores per loop).
+    job: AtomicPtr<Job>,
     /// Helpers finished with the current loop.
     done: AtomicUsize,
     panicked: AtomicBool,
@@ -38,11 +41,6 @@ struct Shared {
     /// Helper t − 1 is parked (or about to).
     parked: Vec<AtomicBool>,
 }
-
-#[derive(Clone, Copy)]
-struct SendJob(Job);
-// SAFETY: the pointee is `Sync` and outlives every use (run waits for all helpers).
-unsafe impl Send for SendJob {}
 
 struct Team {
     size: usize,
@@ -60,7 +58,7 @@ impl Team {
     fn new(size: usize) -> Team {
         let shared = Arc::new(Shared {
             epoch: AtomicUsize::new(0),
-            job: std::sync::Mutex::new(None),
+            job: AtomicPtr::new(std::ptr::null_mut()),
             done: AtomicUsize::new(0),
             panicked: AtomicBool::new(false),
             quit: AtomicBool::new(false),
@@ -119,14 +117,11 @@ fn helper(sh: &Shared, t: usize) {
             }
         }
         seen = sh.epoch.load(Ordering::Acquire);
-        let job = sh
-            .job
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .map(|j| j.0);
-        if let Some(job) = job {
-            // SAFETY: `run` keeps the job alive until every helper has counted itself done
-            let f = unsafe { &*job };
+        let job = sh.job.load(Ordering::Acquire);
+        if !job.is_null() {
+            // SAFETY: `run` keeps the job (and what it points to) alive until every helper
+            // has counted itself done; the epoch's increment published it
+            let f = unsafe { &**job };
             if std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(t))).is_err() {
                 sh.panicked.store(true, Ordering::Release);
             }
@@ -163,7 +158,7 @@ pub fn run(f: &(dyn Fn(usize) + Sync)) {
         // SAFETY: the lifetime is erased only for the helpers, and this function does not
         // return (nor unwind: the guard below waits) before every helper is done with it
         let job: Job = unsafe { std::mem::transmute::<&(dyn Fn(usize) + Sync), Job>(f) };
-        *sh.job.lock().unwrap_or_else(|e| e.into_inner()) = Some(SendJob(job));
+        sh.job.store((&raw const job).cast_mut(), Ordering::Release);
         sh.done.store(0, Ordering::Release);
         sh.epoch.fetch_add(1, Ordering::SeqCst);
         for (k, p) in sh.parked.iter().enumerate() {
@@ -183,7 +178,7 @@ pub fn run(f: &(dyn Fn(usize) + Sync)) {
                         std::thread::yield_now();
                     }
                 }
-                *self.0.job.lock().unwrap_or_else(|e| e.into_inner()) = None;
+                self.0.job.store(std::ptr::null_mut(), Ordering::Release);
             }
         }
         {
