@@ -1037,19 +1037,19 @@ impl Amg {
         let dot = |a: &[f64], b: &[f64]| if par { pdot(a, b) } else { dot(a, b) };
         // x = t x1 (+ c x2)
         let combine = |x: &mut [f64], t: f64, x1: &[f64], c_x2: Option<(f64, &[f64])>| {
-            let kernel = |r: std::ops::Range<usize>, xb: &mut [f64]| match c_x2 {
-                None => xb.iter_mut().zip(&x1[r]).for_each(|(x, x1)| *x = t * x1),
-                Some((c, x2)) => xb
-                    .iter_mut()
-                    .zip(&x1[r.clone()])
-                    .zip(&x2[r])
-                    .for_each(|((x, x1), x2)| *x = t * x1 + c * x2),
-            };
-            if par {
-                team::for_blocks(x, kernel);
-            } else {
-                kernel(0..x.len(), x);
-            }
+            blocks_if(
+                par,
+                x,
+                |r, xb| match c_x2 {
+                    None => xb.iter_mut().zip(&x1[r]).for_each(|(x, x1)| *x = t * x1),
+                    Some((c, x2)) => xb
+                        .iter_mut()
+                        .zip(&x1[r.clone()])
+                        .zip(&x2[r])
+                        .for_each(|((x, x1), x2)| *x = t * x1 + c * x2),
+                },
+                |(), ()| (),
+            )
         };
         self.vcycle(a, lev, b, &mut k.x1, vw, krest);
         let rho1 = m.mul_dot(&k.x1, &mut k.v1);
@@ -1060,20 +1060,20 @@ impl Amg {
         }
         let t = alpha1 / rho1;
         let v1 = &k.v1;
-        let r2_kernel = |r: std::ops::Range<usize>, r2b: &mut [f64]| {
-            let mut res2 = 0.0;
-            for ((r2, b), v) in r2b.iter_mut().zip(&b[r.clone()]).zip(&v1[r]) {
-                *r2 = b - t * v;
-                res2 += *r2 * *r2;
-            }
-            res2
-        };
-        let res2 = if par {
-            team::blocks_reduce(&mut k.r2, r2_kernel, |a, b| a + b)
-        } else {
-            r2_kernel(0..n, &mut k.r2)
-        };
-        let res2 = res2.sqrt();
+        let res2 = blocks_if(
+            par,
+            &mut k.r2,
+            |r, r2b| {
+                let mut res2 = 0.0;
+                for ((r2, b), v) in r2b.iter_mut().zip(&b[r.clone()]).zip(&v1[r]) {
+                    *r2 = b - t * v;
+                    res2 += *r2 * *r2;
+                }
+                res2
+            },
+            |a, b| a + b,
+        )
+        .sqrt();
         let res1 = dot(b, b).sqrt();
         // the first cycle already reduced the residual enough (Notay's t = 0.25)
         if res2 <= 0.25 * res1 {
@@ -1097,6 +1097,21 @@ impl Amg {
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(a, b)| a * b).sum()
+}
+
+/// `f(0..n, out)` on this thread, or with `par` [`team::blocks_reduce`] of it over the
+/// team's pieces (the same on one thread).
+fn blocks_if<T: Send, R: Send>(
+    par: bool,
+    out: &mut [T],
+    f: impl Fn(std::ops::Range<usize>, &mut [T]) -> R + Sync,
+    reduce: impl Fn(R, R) -> R,
+) -> R {
+    if par {
+        team::blocks_reduce(out, f, reduce)
+    } else {
+        f(0..out.len(), out)
+    }
 }
 
 fn pdot(a: &[f64], b: &[f64]) -> f64 {
@@ -1160,17 +1175,16 @@ pub fn pcg_amg(
             let (rz_new, qz) = dot2(&r, &q, &z, par);
             rz = rz_new;
             let beta = -alpha * qz / rz_old;
-            if par {
-                team::for_blocks(&mut p, |r, pb| {
+            blocks_if(
+                par,
+                &mut p,
+                |r, pb| {
                     for (p, z) in pb.iter_mut().zip(&z[r]) {
                         *p = z + beta * *p;
                     }
-                });
-            } else {
-                for i in 0..n {
-                    p[i] = z[i] + beta * p[i];
-                }
-            }
+                },
+                |(), ()| (),
+            );
         }
         rz_old = rz;
         let pq = a.mul_dot(&p, &mut q);
