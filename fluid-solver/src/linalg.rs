@@ -2,10 +2,17 @@
 //! Gauss–Seidel, and a preconditioned conjugate gradient with an aggregation algebraic
 //! multigrid V-cycle (double pairwise aggregation in the spirit of Notay's AGMG,
 //! piecewise-constant prolongation, Galerkin coarse operators `A_c = Pᵀ A P`,
-//! symmetric Gauss–Seidel smoothing, dense LU on the coarsest level).
+//! symmetric Gauss–Seidel smoothing, a sparse Cholesky factorization on the coarsest level).
 
 use crate::mesh::Mesh;
 use crate::team;
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::sparse::linalg::cholesky::{
+    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
+    factorize_symbolic_cholesky,
+};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
+use faer::{Conj, MatMut, Par, Side};
 
 /// A square sparse matrix in compressed-row form, columns sorted within each row.
 #[derive(Debug, Clone)]
@@ -659,12 +666,89 @@ struct Transfer {
     inv: Vec<f64>,
 }
 
-/// Work vectors of the V-cycle on one level.
+/// Work vectors of the V-cycle on one level (on the coarsest, the direct solve's).
 #[derive(Default)]
 struct VWork {
     bc: Vec<f64>,
     xc: Vec<f64>,
     halo: Vec<f64>,
+    /// Scratch space of the coarsest level's triangular solves.
+    solve: Option<MemBuffer>,
+}
+
+/// The coarsest level's direct solver: faer's sparse Cholesky factorization with a
+/// fill-reducing (AMD) ordering, analysed once for the level's pattern and refactorized
+/// whenever the values change. On the benchmark tank the coarsest level (1 611 rows, 9 999
+/// entries) has a factor of 16 568 entries, so a solve is ~70 000 flops, and the K-cycle
+/// reaches it 4 times per cycle. Before, with a dense LU below 200 rows, that level was
+/// smoothed 8 times per cycle and two more levels (420 and 119 rows, the LU) visited 16
+/// times each, all on one thread while the others waited: 0.924 -> 0.857 µs per cell-step
+/// on 2 threads, the same iteration counts.
+struct CoarseSolver {
+    /// The level's pattern in faer's column-compressed form (the matrix is symmetric, so
+    /// its rows serve as columns).
+    pattern: SymbolicSparseColMat<usize>,
+    symbolic: SymbolicCholesky<usize>,
+    factor: Vec<f64>,
+    factor_work: MemBuffer,
+    /// The last factorization succeeded (the level was positive definite).
+    factored: bool,
+}
+
+impl CoarseSolver {
+    fn new(c: &Csr) -> Result<CoarseSolver, String> {
+        let col_ptr = c.row_ptr.iter().map(|&v| v as usize).collect();
+        let row_idx = c.col.iter().map(|&v| v as usize).collect();
+        let pattern = SymbolicSparseColMat::new_checked(c.n, c.n, col_ptr, None, row_idx);
+        let symbolic = factorize_symbolic_cholesky(
+            pattern.as_ref(),
+            Side::Lower,
+            SymmetricOrdering::Amd,
+            CholeskySymbolicParams::default(),
+        )
+        .map_err(|e| format!("{e:?}"))?;
+        let factor_work = MemBuffer::try_new(
+            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+        )
+        .map_err(|e| format!("{e:?}"))?;
+        Ok(CoarseSolver {
+            factor: vec![0.0; symbolic.len_val()],
+            pattern,
+            symbolic,
+            factor_work,
+            factored: false,
+        })
+    }
+
+    fn factorize(&mut self, c: &Csr) {
+        let mat = SparseColMatRef::new(self.pattern.as_ref(), &c.val);
+        self.factored = self
+            .symbolic
+            .factorize_numeric_llt::<f64>(
+                &mut self.factor,
+                mat,
+                Side::Lower,
+                Default::default(),
+                Par::Seq,
+                MemStack::new(&mut self.factor_work),
+                Default::default(),
+            )
+            .is_ok();
+    }
+
+    /// x = A⁻¹ x, with scratch space `work` (allocated on first use).
+    fn solve(&self, x: &mut [f64], work: &mut Option<MemBuffer>) {
+        let work = work.get_or_insert_with(|| {
+            MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(1, Par::Seq))
+        });
+        let n = x.len();
+        LltRef::new(&self.symbolic, &self.factor).solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(x, n, 1),
+            Par::Seq,
+            MemStack::new(work),
+        );
+    }
 }
 
 /// Work vectors of the K-cycle on one level.
@@ -687,7 +771,10 @@ pub struct Amg {
     /// Operators of levels 1..; the last is the coarsest (a copy of the fine matrix when
     /// there are no transfers).
     ops: Vec<Csr>,
-    coarse_lu: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
+    /// None if the coarsest level's pattern could not be analysed (not expected; its solve
+    /// then falls back to smoothing sweeps).
+    coarse: Option<CoarseSolver>,
+    /// One per level, the coarsest included.
     vwork: Vec<VWork>,
     kwork: Vec<KWork>,
     /// Work vectors of [`pcg_amg`]: r, z, p, q.
@@ -804,7 +891,11 @@ fn restrict_gather(fine: &Csr, rptr: &[u32], rmap: &[u32], coarse: &mut Csr) {
     });
 }
 
-const COARSEST: usize = 200;
+/// The hierarchy is coarsened until a level has at most this many rows; that level is
+/// solved directly ([`CoarseSolver`]). The same as [`COARSE_PAR_MIN`], so that a hierarchy
+/// whose fine level runs on the team has no level on which the team waits for one thread
+/// but the direct solve.
+const DIRECT_MAX: usize = COARSE_PAR_MIN;
 
 impl Amg {
     pub fn new(a: &Csr) -> Amg {
@@ -812,7 +903,7 @@ impl Amg {
         let mut ops: Vec<Csr> = Vec::new();
         while transfers.len() < 30 {
             let cur = ops.last().unwrap_or(a);
-            if cur.n <= COARSEST {
+            if cur.n <= DIRECT_MAX {
                 break;
             }
             let (agg1, nc1) = pairwise(cur);
@@ -864,11 +955,15 @@ impl Amg {
             n: a.n,
             transfers,
             ops,
-            coarse_lu: None,
-            vwork: (0..nl).map(|_| VWork::default()).collect(),
+            coarse: None,
+            vwork: (0..=nl).map(|_| VWork::default()).collect(),
             kwork: (0..=nl).map(|_| KWork::default()).collect(),
             pcg: Default::default(),
         };
+        let coarsest = amg.ops.last().expect("a coarsest level");
+        amg.coarse = CoarseSolver::new(coarsest)
+            .inspect_err(|e| tracing::warn!("AMG: no direct solver on the coarsest level: {e}"))
+            .ok();
         amg.factor_coarse();
         amg
     }
@@ -900,36 +995,29 @@ impl Amg {
 
     fn factor_coarse(&mut self) {
         let c = self.ops.last().expect("a coarsest level");
-        let mut m = nalgebra::DMatrix::<f64>::zeros(c.n, c.n);
-        for i in 0..c.n {
-            let (s, e) = c.range(i);
-            for k in s..e {
-                m[(i, c.col[k] as usize)] = c.val[k];
-            }
+        if let Some(cs) = &mut self.coarse {
+            cs.factorize(c);
         }
-        self.coarse_lu = Some(m.lu());
     }
 
-    fn coarse_solve(&self, b: &[f64], x: &mut [f64]) {
-        let rhs = nalgebra::DVector::from_column_slice(b);
-        match self.coarse_lu.as_ref().and_then(|lu| lu.solve(&rhs)) {
-            Some(sol) => x.copy_from_slice(sol.as_slice()),
-            None => {
-                // singular coarse operator: a few smoothing sweeps instead
-                let c = self.ops.last().expect("a coarsest level");
-                let mut inv = Vec::new();
-                c.inv_diag(&mut inv);
-                let mut halo = Vec::new();
-                x.iter_mut().for_each(|v| *v = 0.0);
-                for s in 0..20 {
-                    let sweep = if s % 2 == 1 {
-                        Sweep::Backward
-                    } else {
-                        Sweep::Forward
-                    };
-                    c.gs_sweep(&inv, x, b, sweep, &mut halo);
-                }
-            }
+    fn coarse_solve(&self, b: &[f64], x: &mut [f64], w: &mut VWork) {
+        if let Some(cs) = self.coarse.as_ref().filter(|cs| cs.factored) {
+            x.copy_from_slice(b);
+            cs.solve(x, &mut w.solve);
+            return;
+        }
+        // not positive definite: a few smoothing sweeps instead
+        let c = self.ops.last().expect("a coarsest level");
+        let mut inv = Vec::new();
+        c.inv_diag(&mut inv);
+        x.iter_mut().for_each(|v| *v = 0.0);
+        for s in 0..20 {
+            let sweep = if s % 2 == 1 {
+                Sweep::Backward
+            } else {
+                Sweep::Forward
+            };
+            c.gs_sweep(&inv, x, b, sweep, &mut w.halo);
         }
     }
 
@@ -960,7 +1048,7 @@ impl Amg {
         kw: &mut [KWork],
     ) {
         if lev == self.transfers.len() {
-            self.coarse_solve(b, x);
+            self.coarse_solve(b, x, &mut vw[0]);
             return;
         }
         let (w, vrest) = vw.split_first_mut().expect("work of each level");
@@ -1264,7 +1352,8 @@ mod tests {
     #[test]
     fn amg_pcg_converges_fast_and_mesh_independently() {
         let mut its = Vec::new();
-        for n in [32, 128] {
+        // 4 096 and 65 536 cells: 2 and 4 levels
+        for n in [64, 256] {
             let (pat, b) = poisson(n);
             let mut amg = Amg::new(&pat.csr);
             let mut x = vec![0.0; b.len()];
@@ -1277,6 +1366,17 @@ mod tests {
         }
         assert!(its[1] <= 40, "{its:?}");
         assert!(its[1] <= 2 * its[0] + 4, "{its:?}");
+    }
+
+    #[test]
+    fn a_matrix_of_coarsest_size_is_solved_directly() {
+        let (pat, b) = poisson(32);
+        assert!(pat.csr.n <= DIRECT_MAX);
+        let mut amg = Amg::new(&pat.csr);
+        assert_eq!(amg.n_levels(), 1);
+        let mut x = vec![0.0; b.len()];
+        let s = pcg_amg(&pat.csr, &mut amg, &mut x, &b, 1e-12, 0.0, 200);
+        assert!(s.converged && s.iterations == 1, "{s:?}");
     }
 
     #[test]
