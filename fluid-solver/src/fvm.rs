@@ -41,6 +41,26 @@ pub fn par_map_from<S: Sync, T: Send>(src: &[S], f: impl Fn(&S) -> T + Sync + Se
     }
 }
 
+/// `(0..n).map(f)` unzipped into `K` vectors, entry k of `f(i)` into vector k, in parallel
+/// blocks like [`par_map`] (one pass for the `K` components of a face or cell quantity).
+pub fn par_columns<const K: usize>(
+    n: usize,
+    f: impl Fn(usize) -> [f64; K] + Sync + Send,
+) -> [Vec<f64>; K] {
+    if crate::linalg::parallel(n) {
+        team::collect_columns(n, f)
+    } else {
+        let mut out: [Vec<f64>; K] = std::array::from_fn(|_| Vec::with_capacity(n));
+        for i in 0..n {
+            let v = f(i);
+            for k in 0..K {
+                out[k].push(v[k]);
+            }
+        }
+        out
+    }
+}
+
 /// A copy of `src`, in parallel blocks like [`par_map`].
 pub fn par_copy<T: Copy + Send + Sync>(src: &[T]) -> Vec<T> {
     par_map_from(src, |v| *v)

@@ -455,8 +455,7 @@ impl Solver {
             },
             Some(&bnd),
         );
-        let mut diag = fvm::par_map_from(&dr, |v| v[0]);
-        let mut rhs = fvm::par_map_from(&dr, |v| v[1] + v[2]);
+        let [mut diag, mut rhs] = fvm::par_columns(nc, |c| [dr[c][0], dr[c][1] + dr[c][2]]);
         if self.closed {
             // fix the level in cell 0 (consistent: the rhs sums to zero)
             rhs[0] += diag[0] * x[0];
@@ -544,7 +543,7 @@ impl Solver {
         self.state.p_rgh = p;
         // φ = φ* − (V/A)_f Δp δ and the face force flux −δ Δp − (g·x_f) δ (ρ_N − ρ_P)
         let pr = &self.state.p_rgh;
-        let pf = fvm::par_map(
+        let [phi, force] = fvm::par_columns(
             m.n_faces(),
             #[inline(always)]
             |f| {
@@ -569,8 +568,8 @@ impl Solver {
                 }
             },
         );
-        self.state.phi = fvm::par_map_from(&pf, |v| v[0]);
-        (fvm::par_map_from(&pf, |v| v[1]), stats)
+        self.state.phi = phi;
+        (force, stats)
     }
 
     /// Saves the complete state.
@@ -1089,11 +1088,11 @@ impl Solver {
                 None,
             );
         }
-        let diag = fvm::par_map_from(&acc, |a| a.diag);
-        let b = [
-            fvm::par_map_from(&acc, |a| a.b[0][0]),
-            fvm::par_map_from(&acc, |a| a.b[1][0]),
-        ];
+        let [diag, b0, b1] = fvm::par_columns(m.n_cells, |c| {
+            let a = &acc[c];
+            [a.diag, a.b[0][0], a.b[1][0]]
+        });
+        let b = [b0, b1];
         pat.fill(&diag, &up, &lo);
         MomentumEq {
             a: pat,
@@ -1160,7 +1159,7 @@ impl Solver {
             _ => None,
         };
         // [Rhie–Chow time-derivative term, buoyancy flux φ_g] of each internal face
-        let tg = fvm::par_map(
+        let [ddt_corr, phig] = fvm::par_columns(
             ni,
             #[inline(always)]
             |f| {
@@ -1192,8 +1191,8 @@ impl Solver {
         CorrectorFaces {
             rauf: self.face_rau(&rau),
             rau,
-            ddt_corr: fvm::par_map_from(&tg, |v| v[0]),
-            phig: fvm::par_map_from(&tg, |v| v[1]),
+            ddt_corr,
+            phig,
             buoy: self.face_buoyancy(),
         }
     }

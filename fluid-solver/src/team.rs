@@ -348,6 +348,38 @@ pub fn collect<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
     out
 }
 
+/// `(0..n).map(f)` unzipped into `K` new vectors (entry k of `f(i)` to vector k), the
+/// blocks filled by their threads: one pass where a vector of arrays and `K` passes taking
+/// one component each would make `K + 1`.
+pub fn collect_columns<const K: usize>(
+    n: usize,
+    f: impl Fn(usize) -> [f64; K] + Sync,
+) -> [Vec<f64>; K] {
+    let mut out: [Vec<f64>; K] = std::array::from_fn(|_| Vec::with_capacity(n));
+    let cols: [SharedMut<std::mem::MaybeUninit<f64>>; K] =
+        std::array::from_fn(|k| SharedMut::new(&mut out[k].spare_capacity_mut()[..n]));
+    map_reduce(
+        n,
+        |r| {
+            // SAFETY: the pieces are disjoint and within the capacity of every column
+            let parts = cols.each_ref().map(|c| unsafe { c.range(r.clone()) });
+            for (j, i) in r.enumerate() {
+                let v = f(i);
+                for k in 0..K {
+                    parts[k][j].write(v[k]);
+                }
+            }
+        },
+        |(), ()| (),
+    );
+    for v in &mut out {
+        // SAFETY: every entry 0..n of every column was written above (a panic there
+        // propagated before this)
+        unsafe { v.set_len(n) };
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -375,6 +407,8 @@ mod tests {
                     collect(n, |i| 2 * i),
                     (0..n).map(|i| 2 * i).collect::<Vec<_>>()
                 );
+                let [a, b] = collect_columns(n, |i| [i as f64, -(i as f64)]);
+                assert!((0..n).all(|i| a[i] == i as f64 && b[i] == -(i as f64)));
             }
             // nested loops run serially on their thread
             let total = map_reduce(
