@@ -20,6 +20,7 @@ use crate::fvm;
 use crate::linalg::{self, Amg, MeshPattern, SolveStats};
 use crate::mesh::{Mesh, dot, sub};
 use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Boundary condition of a patch.
 #[derive(Debug, Clone, PartialEq)]
@@ -205,9 +206,8 @@ pub struct Solver {
     /// Storage of the momentum matrix, reused from step to step.
     mom_pattern: Option<MeshPattern>,
     amg: Option<Amg>,
-    /// Diagonal (of the cells) and upper coefficients (of the internal faces) of the matrix
-    /// last put into `pattern` by [`Solver::solve_face_laplacian`].
-    lap_coeffs: (Vec<f64>, Vec<f64>),
+    /// Id of the [`FaceLaplacian`] that `pattern` and `amg` hold (0: none yet).
+    amg_of: u64,
     recon_inv: Vec<[f64; 3]>,
     pub state: State,
     /// Mesh flux of each face over the last step (swept volume / dt).
@@ -274,7 +274,7 @@ impl Solver {
             pattern,
             mom_pattern: None,
             amg: None,
-            lap_coeffs: (Vec::new(), Vec::new()),
+            amg_of: 0,
             recon_inv,
             state,
             closed,
@@ -414,19 +414,16 @@ impl Solver {
         -self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]) * m.delta_coeff[f] * rauf
     }
 
-    /// Solves `Σ_f a_f δ_f (x_N − x_P) = Σ_f φ_f` for `x` (initial guess on entry) with the
-    /// AMG-preconditioned CG: `a_f` per face, `boundary(f)` the value of x on open boundary
-    /// faces (zero gradient at walls); in a closed box the level stays at x[0]'s. The
-    /// matrix goes into the shared pattern and AMG. Used by the pressure equation and by
+    /// The matrix of `Σ_f a_f δ_f (x_N − x_P) = Σ_f φ_f` for the face coefficients
+    /// `coeff` (a_f), with `boundary(f)` the value of x on the open boundary faces (zero
+    /// gradient at walls); in a closed box the level is fixed at x[0]'s. Used by the
+    /// pressure equation (built once per outer iteration for all its PISO correctors) and by
     /// the flux correction after mesh motion.
-    fn solve_face_laplacian(
-        &mut self,
+    fn face_laplacian(
+        &self,
         coeff: &[f64],
-        phi: &[f64],
         boundary: impl Fn(&Self, usize) -> f64 + Sync,
-        x: &mut [f64],
-        rel_tol: f64,
-    ) -> SolveStats {
+    ) -> FaceLaplacian {
         let m = &self.mesh;
         let ni = m.n_internal();
         let nc = m.n_cells;
@@ -435,44 +432,72 @@ impl Solver {
             #[inline(always)]
             |f| -(coeff[f] * m.delta_coeff[f]),
         );
-        // [diagonal, flux sum, open-boundary part of the rhs] of each cell
-        let mut dr = fvm::filled(nc, [0.0; 3]);
+        // [diagonal, open-boundary part of the rhs] of each cell
+        let mut acc = fvm::filled(nc, [0.0; 2]);
         let bnd = |f: usize| {
             if self.is_wall(f) {
-                [0.0, -phi[f], 0.0]
+                [0.0; 2]
             } else {
                 let c = coeff[f] * m.delta_coeff[f];
-                [c, -phi[f], c * boundary(self, f)]
+                [c, c * boundary(self, f)]
             }
         };
         fvm::scatter_faces(
             m,
-            &mut dr,
+            &mut acc,
             #[inline(always)]
             |f| {
                 let c = coeff[f] * m.delta_coeff[f];
-                ([c, -phi[f], 0.0], [c, phi[f], 0.0])
+                ([c, 0.0], [c, 0.0])
             },
             Some(&bnd),
         );
-        let [mut diag, mut rhs] = fvm::par_columns(nc, |c| [dr[c][0], dr[c][1] + dr[c][2]]);
+        let [mut diag, bnd_rhs] = fvm::par_columns(nc, |c| acc[c]);
         if self.closed {
-            // fix the level in cell 0 (consistent: the rhs sums to zero)
-            rhs[0] += diag[0] * x[0];
+            // fix the level in cell 0 (consistent: the rhs sums to zero); the rhs gets the
+            // other half of this diagonal times x[0] in each solve
             diag[0] *= 2.0;
         }
-        // the PISO correctors of a step solve with the same matrix: then the matrix and its
-        // AMG hierarchy stay as they are
-        let same = self.amg.is_some()
-            && fvm::par_eq(&self.lap_coeffs.0, &diag)
-            && fvm::par_eq(&self.lap_coeffs.1, &up);
-        if !same {
-            self.pattern.fill(&diag, &up, &up);
-            self.lap_coeffs = (fvm::par_copy(&diag), fvm::par_copy(&up));
+        static NEXT_ID: AtomicU64 = AtomicU64::new(1);
+        FaceLaplacian {
+            up,
+            diag,
+            bnd_rhs,
+            id: NEXT_ID.fetch_add(1, Ordering::Relaxed),
+        }
+    }
+
+    /// Solves `lap` ([`Solver::face_laplacian`]) with the fluxes `phi` for `x` (initial
+    /// guess on entry) by the AMG-preconditioned CG. The matrix goes into the shared pattern
+    /// and AMG hierarchy unless they hold it already.
+    fn solve_face_laplacian(
+        &mut self,
+        lap: &FaceLaplacian,
+        phi: &[f64],
+        x: &mut [f64],
+        rel_tol: f64,
+    ) -> SolveStats {
+        let m = &self.mesh;
+        let nc = m.n_cells;
+        let mut div = fvm::filled(nc, 0.0);
+        fvm::scatter_faces(
+            m,
+            &mut div,
+            #[inline(always)]
+            |f| (-phi[f], phi[f]),
+            Some(&|f: usize| -phi[f]),
+        );
+        let mut rhs = fvm::par_map(nc, |c| div[c] + lap.bnd_rhs[c]);
+        if self.closed {
+            rhs[0] += 0.5 * lap.diag[0] * x[0];
+        }
+        if self.amg_of != lap.id {
+            self.pattern.fill(&lap.diag, &lap.up, &lap.up);
             match &mut self.amg {
                 Some(a) => a.update(&self.pattern.csr),
                 None => self.amg = Some(Amg::new(&self.pattern.csr)),
             }
+            self.amg_of = lap.id;
         }
         let amg = self.amg.as_mut().expect("built above");
         linalg::pcg_amg(
@@ -492,7 +517,8 @@ impl Solver {
     /// `(φ_g − (V/A)_f δ_f Δp)/(V/A)_f` used to correct the cell velocity.
     fn solve_pressure(&mut self, rau: &[f64], phi_star: &[f64]) -> (Vec<f64>, SolveStats) {
         let rauf = self.face_rau(rau);
-        self.solve_pressure_faces(&rauf, None, phi_star)
+        let lap = self.face_laplacian(&rauf, Self::p_rgh_boundary);
+        self.solve_pressure_faces(&rauf, &lap, None, phi_star)
     }
 
     /// (V/A)_f: linear interpolation on internal faces, the owner's on boundary faces.
@@ -527,18 +553,19 @@ impl Solver {
         )
     }
 
-    /// [`Solver::solve_pressure`] with the face coefficients `rauf` ([`Solver::face_rau`])
-    /// and, if known, the buoyancy parts of the face forces ([`Solver::face_buoyancy`]).
+    /// [`Solver::solve_pressure`] with the face coefficients `rauf` ([`Solver::face_rau`]),
+    /// their matrix `lap` and, if known, the buoyancy parts of the face forces
+    /// ([`Solver::face_buoyancy`]).
     fn solve_pressure_faces(
         &mut self,
         rauf: &[f64],
+        lap: &FaceLaplacian,
         buoy: Option<&[f64]>,
         phi_star: &[f64],
     ) -> (Vec<f64>, SolveStats) {
         let ni = self.mesh.n_internal();
         let mut p = fvm::par_copy(&self.state.p_rgh);
-        let stats =
-            self.solve_face_laplacian(rauf, phi_star, Self::p_rgh_boundary, &mut p, self.p_rel);
+        let stats = self.solve_face_laplacian(lap, phi_star, &mut p, self.p_rel);
         let m = &self.mesh;
         self.state.p_rgh = p;
         // φ = φ* − (V/A)_f Δp δ and the face force flux −δ Δp − (g·x_f) δ (ρ_N − ρ_P)
@@ -1188,8 +1215,10 @@ impl Solver {
                 ]
             },
         );
+        let rauf = self.face_rau(&rau);
         CorrectorFaces {
-            rauf: self.face_rau(&rau),
+            lap: self.face_laplacian(&rauf, Self::p_rgh_boundary),
+            rauf,
             rau,
             ddt_corr,
             phig,
@@ -1249,7 +1278,8 @@ impl Solver {
                 v + cf.phig[f]
             },
         );
-        let (force, stats) = self.solve_pressure_faces(&cf.rauf, Some(&cf.buoy), &phi_star);
+        let (force, stats) =
+            self.solve_pressure_faces(&cf.rauf, &cf.lap, Some(&cf.buoy), &phi_star);
         let g = fvm::reconstruct(&self.mesh, &self.recon_inv, &force);
         let rau = &cf.rau;
         fvm::for_each_par(
@@ -1538,6 +1568,19 @@ struct CorrectorFaces {
     phig: Vec<f64>,
     /// Buoyancy part of the face force of each internal face ([`Solver::face_buoyancy`]).
     buoy: Vec<f64>,
+    /// The pressure equation's matrix (of `rauf`).
+    lap: FaceLaplacian,
+}
+
+/// A matrix of [`Solver::face_laplacian`].
+struct FaceLaplacian {
+    /// −a_f δ_f of each internal face.
+    up: Vec<f64>,
+    diag: Vec<f64>,
+    /// The open boundaries' part of the rhs of each cell.
+    bnd_rhs: Vec<f64>,
+    /// Tells the matrices apart (whether the AMG hierarchy holds this one).
+    id: u64,
 }
 
 struct MomentumEq {

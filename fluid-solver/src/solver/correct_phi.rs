@@ -22,7 +22,8 @@ impl Solver {
         let phi = self.state.phi.clone();
         let mut psi = vec![0.0; nc];
         let rel = self.settings.p_final_rel_tol;
-        let _ = self.solve_face_laplacian(&ones, &phi, |_, _| 0.0, &mut psi, rel);
+        let lap = self.face_laplacian(&ones, |_, _| 0.0);
+        let _ = self.solve_face_laplacian(&lap, &phi, &mut psi, rel);
         let open: Vec<bool> = (ni..self.mesh.n_faces())
             .map(|f| !self.is_wall(f))
             .collect();
