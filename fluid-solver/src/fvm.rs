@@ -43,18 +43,17 @@ pub fn par_map_from<S: Sync, T: Send>(src: &[S], f: impl Fn(&S) -> T + Sync + Se
 
 /// `(0..n).map(f)` unzipped into `K` vectors, entry k of `f(i)` into vector k, in parallel
 /// blocks like [`par_map`] (one pass for the `K` components of a face or cell quantity).
-pub fn par_columns<const K: usize>(
+pub fn par_columns<T: Send, const K: usize>(
     n: usize,
-    f: impl Fn(usize) -> [f64; K] + Sync + Send,
-) -> [Vec<f64>; K] {
+    f: impl Fn(usize) -> [T; K] + Sync + Send,
+) -> [Vec<T>; K] {
     if crate::linalg::parallel(n) {
         team::collect_columns(n, f)
     } else {
-        let mut out: [Vec<f64>; K] = std::array::from_fn(|_| Vec::with_capacity(n));
+        let mut out: [Vec<T>; K] = std::array::from_fn(|_| Vec::with_capacity(n));
         for i in 0..n {
-            let v = f(i);
-            for k in 0..K {
-                out[k].push(v[k]);
+            for (col, v) in out.iter_mut().zip(f(i)) {
+                col.push(v);
             }
         }
         out
@@ -106,11 +105,11 @@ impl Acc for f64 {
     }
 }
 
-impl<const N: usize> Acc for [f64; N] {
+impl<T: Acc, const N: usize> Acc for [T; N] {
     #[inline(always)]
-    fn add(&mut self, o: [f64; N]) {
-        for k in 0..N {
-            self[k] += o[k];
+    fn add(&mut self, o: [T; N]) {
+        for (a, b) in self.iter_mut().zip(o) {
+            a.add(b);
         }
     }
 }
@@ -186,12 +185,22 @@ pub fn scatter_faces<T: Acc>(
 /// Gauss gradient `∇φ_P = (1/V) Σ_f φ_f S_f` of a cell field with boundary face values
 /// `bvals` (indexed by boundary face number `f - n_internal`).
 pub fn grad(mesh: &Mesh, phi: &[f64], bvals: &[f64]) -> Vec<[f64; 2]> {
+    let [g] = grad_components(mesh, phi.as_chunks().0, bvals.as_chunks().0);
+    g
+}
+
+/// [`grad`] of each of the `K` components of a cell field, in one pass over the faces.
+pub fn grad_components<const K: usize>(
+    mesh: &Mesh,
+    phi: &[[f64; K]],
+    bvals: &[[f64; K]],
+) -> [Vec<[f64; 2]>; K] {
     let ni = mesh.n_internal();
-    let mut g = filled(mesh.n_cells, [0.0; 2]);
+    let mut g = filled(mesh.n_cells, [[0.0; 2]; K]);
     let boundary = |f: usize| {
         let pf = bvals[f - ni];
         let s = mesh.face_areas[f];
-        [pf * s[0], pf * s[1]]
+        pf.map(|p| [p * s[0], p * s[1]])
     };
     scatter_faces(
         mesh,
@@ -200,21 +209,23 @@ pub fn grad(mesh: &Mesh, phi: &[f64], bvals: &[f64]) -> Vec<[f64; 2]> {
         |f| {
             let (o, n) = (mesh.owner[f], mesh.neighbour[f]);
             let w = mesh.weights[f];
-            let pf = w * phi[o] + (1.0 - w) * phi[n];
             let s = mesh.face_areas[f];
-            ([pf * s[0], pf * s[1]], [-(pf * s[0]), -(pf * s[1])])
+            let ab: [([f64; 2], [f64; 2]); K] = std::array::from_fn(|k| {
+                let pf = w * phi[o][k] + (1.0 - w) * phi[n][k];
+                ([pf * s[0], pf * s[1]], [-(pf * s[0]), -(pf * s[1])])
+            });
+            (ab.map(|x| x.0), ab.map(|x| x.1))
         },
         Some(&boundary),
     );
-    for_each_par(
-        &mut g,
+    par_columns(
+        mesh.n_cells,
         #[inline(always)]
-        |c, gc| {
+        |c| {
             let v = mesh.volumes[c];
-            *gc = [gc[0] / v, gc[1] / v];
+            g[c].map(|gc| [gc[0] / v, gc[1] / v])
         },
-    );
-    g
+    )
 }
 
 /// Inverse of `Σ_f S_f S_fᵀ / |S_f|` per cell: the reconstruction `G_P` of a face field

@@ -379,13 +379,8 @@ impl Solver {
     fn grad_u(&self, u: &[[f64; 2]]) -> [Vec<[f64; 2]>; 2] {
         let ni = self.mesh.n_internal();
         let nf = self.mesh.n_faces();
-        let mut out = [Vec::new(), Vec::new()];
-        for (d, o) in out.iter_mut().enumerate() {
-            let comp = fvm::par_map_from(u, |v| v[d]);
-            let b: Vec<f64> = (ni..nf).map(|f| self.u_boundary(u, f)[d]).collect();
-            *o = fvm::grad(&self.mesh, &comp, &b);
-        }
-        out
+        let b: Vec<[f64; 2]> = (ni..nf).map(|f| self.u_boundary(u, f)).collect();
+        fvm::grad_components(&self.mesh, u, &b)
     }
 
     /// Face buoyancy flux φ_g = −(g·x_f)(ρ_N − ρ_P) δ_f (V/A)_f on internal faces.
@@ -952,11 +947,11 @@ impl Solver {
         let m = &self.mesh;
         let ni = m.n_internal();
         let nc = m.n_cells;
-        let mut acc = fvm::filled(nc, MomAcc::default());
-        fvm::for_each_par(
-            &mut acc,
+        let mut acc = fvm::par_map(
+            nc,
             #[inline(always)]
-            |c, acc| {
+            |c| {
+                let mut acc = MomAcc::default();
                 let v = m.volumes[c];
                 let rho_t = ddt.rho.as_deref().unwrap_or(&self.rho);
                 // ALE: ρ V_new U_new − ρ_old V_old U_old (old volume from the swept fluxes)
@@ -975,6 +970,7 @@ impl Solver {
                         -(a1 * rho_old[c] * v_old * u_old[c][d] / dt)
                     };
                 }
+                acc
             },
         );
         let convective = ddt.prev.is_some() || self.settings.euler_cn;
@@ -1001,20 +997,12 @@ impl Solver {
             [fl, muf, muf * m.delta_coeff[f]]
         }
         let coeffs = |f: usize| face_coeffs(m, &self.mu, rho_phi, theta, f);
-        let up = fvm::par_map(
+        let [up, lo] = fvm::par_columns(
             ni,
             #[inline(always)]
             |f| {
                 let [fl, _, dcoef] = coeffs(f);
-                fl.min(0.0) - dcoef
-            },
-        );
-        let lo = fvm::par_map(
-            ni,
-            #[inline(always)]
-            |f| {
-                let [fl, _, dcoef] = coeffs(f);
-                -fl.max(0.0) - dcoef
+                [fl.min(0.0) - dcoef, -fl.max(0.0) - dcoef]
             },
         );
         let wall_or_outflow = |f: usize| {

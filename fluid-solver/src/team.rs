@@ -351,22 +351,21 @@ pub fn collect<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
 /// `(0..n).map(f)` unzipped into `K` new vectors (entry k of `f(i)` to vector k), the
 /// blocks filled by their threads: one pass where a vector of arrays and `K` passes taking
 /// one component each would make `K + 1`.
-pub fn collect_columns<const K: usize>(
+pub fn collect_columns<T: Send, const K: usize>(
     n: usize,
-    f: impl Fn(usize) -> [f64; K] + Sync,
-) -> [Vec<f64>; K] {
-    let mut out: [Vec<f64>; K] = std::array::from_fn(|_| Vec::with_capacity(n));
-    let cols: [SharedMut<std::mem::MaybeUninit<f64>>; K] =
+    f: impl Fn(usize) -> [T; K] + Sync,
+) -> [Vec<T>; K] {
+    let mut out: [Vec<T>; K] = std::array::from_fn(|_| Vec::with_capacity(n));
+    let cols: [SharedMut<std::mem::MaybeUninit<T>>; K] =
         std::array::from_fn(|k| SharedMut::new(&mut out[k].spare_capacity_mut()[..n]));
     map_reduce(
         n,
         |r| {
             // SAFETY: the pieces are disjoint and within the capacity of every column
-            let parts = cols.each_ref().map(|c| unsafe { c.range(r.clone()) });
+            let mut parts = cols.each_ref().map(|c| unsafe { c.range(r.clone()) });
             for (j, i) in r.enumerate() {
-                let v = f(i);
-                for k in 0..K {
-                    parts[k][j].write(v[k]);
+                for (part, v) in parts.iter_mut().zip(f(i)) {
+                    part[j].write(v);
                 }
             }
         },
