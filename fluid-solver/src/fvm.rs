@@ -116,11 +116,12 @@ impl<T: Acc, const N: usize> Acc for [T; N] {
 
 /// `out[owner] += a, out[neighbour] += b` with `(a, b) = internal(f)` for every internal
 /// face, then `out[owner] += boundary(f)` for every boundary face, each in face order as a
-/// serial loop would (bitwise so on one thread). On several threads the cells are split
-/// into contiguous pieces ([`team::blocks_reduce`]) and each piece takes the faces its
-/// cells own (the owners of the internal faces increase); the contributions to neighbours
-/// in a later piece are added after the parallel part, so there the sums round differently
-/// (the same way for a given number of threads).
+/// serial loop would, so that the sums are bitwise those of the serial loop on any number
+/// of threads. On several threads the cells are split into contiguous pieces
+/// ([`team::for_blocks`]); each piece first takes the neighbour side of the faces coming
+/// into it from cells before it ([`Mesh::faces_into`]: their `internal(f)` is evaluated
+/// there and again in the owner's piece), then the faces its cells own (the owners of the
+/// internal faces increase), then its boundary faces.
 pub fn scatter_faces<T: Acc>(
     mesh: &Mesh,
     out: &mut [T],
@@ -145,41 +146,30 @@ pub fn scatter_faces<T: Acc>(
         return;
     }
     let owner = &mesh.owner[..ni];
-    let later: Vec<(usize, T)> = team::blocks_reduce(
-        out,
-        |cells, oc| {
-            let (c0, c1) = (cells.start, cells.end);
-            let f0 = owner.partition_point(|&o| o < c0);
-            let f1 = owner.partition_point(|&o| o < c1);
-            let mut later = Vec::new();
-            for f in f0..f1 {
-                let (a, b) = internal(f);
-                oc[owner[f] - c0].add(a);
-                let nb = mesh.neighbour[f];
-                if nb < c1 {
-                    oc[nb - c0].add(b);
-                } else {
-                    later.push((nb, b));
+    team::for_blocks(out, |cells, oc| {
+        let (c0, c1) = (cells.start, cells.end);
+        for f in mesh.faces_into(cells) {
+            oc[mesh.neighbour[f] - c0].add(internal(f).1);
+        }
+        let f0 = owner.partition_point(|&o| o < c0);
+        let f1 = owner.partition_point(|&o| o < c1);
+        for f in f0..f1 {
+            let (a, b) = internal(f);
+            oc[owner[f] - c0].add(a);
+            let nb = mesh.neighbour[f];
+            if nb < c1 {
+                oc[nb - c0].add(b);
+            }
+        }
+        if let Some(bd) = boundary {
+            for f in ni..nf {
+                let o = mesh.owner[f];
+                if (c0..c1).contains(&o) {
+                    oc[o - c0].add(bd(f));
                 }
             }
-            if let Some(bd) = boundary {
-                for f in ni..nf {
-                    let o = mesh.owner[f];
-                    if (c0..c1).contains(&o) {
-                        oc[o - c0].add(bd(f));
-                    }
-                }
-            }
-            later
-        },
-        |mut a, b| {
-            a.extend(b);
-            a
-        },
-    );
-    for (nb, b) in later {
-        out[nb].add(b);
-    }
+        }
+    });
 }
 
 /// Gauss gradient `∇φ_P = (1/V) Σ_f φ_f S_f` of a cell field with boundary face values
@@ -290,6 +280,40 @@ pub fn reconstruct(mesh: &Mesh, inv: &[[f64; 3]], flux: &[f64]) -> Vec<[f64; 2]>
 mod tests {
     use super::*;
     use crate::blockmesh;
+
+    #[test]
+    fn face_sums_on_several_threads_are_the_serial_ones_bitwise() {
+        // large enough for the team (16 384 cells), graded so that the sums round
+        let m = blockmesh::box_mesh(1.3, 0.7, 150, 120, true);
+        assert!(m.owners_sorted());
+        let v: Vec<f64> = m
+            .cell_centres
+            .iter()
+            .map(|c| (7.0 * c[0]).sin() / (1.0 + c[1]))
+            .collect();
+        let sums = || {
+            let mut out = vec![[0.0; 2]; m.n_cells];
+            scatter_faces(
+                &m,
+                &mut out,
+                |f| {
+                    let x = v[m.owner[f]] * m.face_mag[f] + v[m.neighbour[f]] / 3.0;
+                    ([x, 1.0 / x], [-x, x * x])
+                },
+                Some(&|f: usize| [m.face_mag[f] / 7.0, 0.1]),
+            );
+            out
+        };
+        let serial = sums();
+        for threads in [2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            assert!(pool.install(|| crate::linalg::parallel(m.n_cells)));
+            assert_eq!(pool.install(sums), serial, "{threads} threads");
+        }
+    }
 
     #[test]
     fn gradient_and_reconstruction_exact_for_linear_fields() {

@@ -51,6 +51,11 @@ pub struct Mesh {
     /// The owners of the internal faces do not decrease (set by [`Mesh::new`]): the face
     /// loops can then be split by blocks of owner cells ([`crate::fvm::scatter_faces`]).
     owners_sorted: bool,
+    /// With sorted owners: the internal faces in order of their neighbour (then of the
+    /// face), and the largest neighbour − owner, so that a block of cells finds the faces
+    /// coming into it from cells before it.
+    by_neighbour: Vec<u32>,
+    face_bandwidth: usize,
 }
 
 /// Mesh quality figures.
@@ -103,10 +108,22 @@ impl Mesh {
             weights: Vec::new(),
             delta_coeff: vec![0.0; nf],
             owners_sorted: false,
+            by_neighbour: Vec::new(),
+            face_bandwidth: 0,
         };
         let ni = m.n_internal();
         m.owners_sorted = m.owner[..ni].windows(2).all(|w| w[0] <= w[1])
-            && (0..ni).all(|f| m.owner[f] < m.neighbour[f]);
+            && (0..ni).all(|f| m.owner[f] < m.neighbour[f])
+            && ni < u32::MAX as usize;
+        if m.owners_sorted {
+            let mut by = (0..ni as u32).collect::<Vec<_>>();
+            by.sort_by_key(|&f| (m.neighbour[f as usize], f));
+            m.by_neighbour = by;
+            m.face_bandwidth = (0..ni)
+                .map(|f| m.neighbour[f] - m.owner[f])
+                .max()
+                .unwrap_or(0);
+        }
         m.update_geometry();
         m
     }
@@ -114,6 +131,20 @@ impl Mesh {
     /// See the field `owners_sorted`.
     pub fn owners_sorted(&self) -> bool {
         self.owners_sorted
+    }
+
+    /// The internal faces whose neighbour is in `cells` and whose owner is before them, in
+    /// order of neighbour then face (empty unless the owners are sorted).
+    pub fn faces_into(&self, cells: std::ops::Range<usize>) -> impl Iterator<Item = usize> + '_ {
+        let by = &self.by_neighbour;
+        let k0 = by.partition_point(|&f| self.neighbour[f as usize] < cells.start);
+        // only the first `face_bandwidth` cells of the block can have such faces
+        let end = cells.end.min(cells.start + self.face_bandwidth);
+        let k1 = k0 + by[k0..].partition_point(|&f| self.neighbour[f as usize] < end);
+        by[k0..k1]
+            .iter()
+            .map(|&f| f as usize)
+            .filter(move |&f| self.owner[f] < cells.start)
     }
 
     pub fn n_internal(&self) -> usize {
