@@ -105,6 +105,14 @@ impl Acc for f64 {
     }
 }
 
+impl<A: Acc, B: Acc> Acc for (A, B) {
+    #[inline(always)]
+    fn add(&mut self, o: (A, B)) {
+        self.0.add(o.0);
+        self.1.add(o.1);
+    }
+}
+
 impl<T: Acc, const N: usize> Acc for [T; N] {
     #[inline(always)]
     fn add(&mut self, o: [T; N]) {

@@ -322,15 +322,16 @@ impl Solver {
                 1.0
             }
         };
-        fvm::for_each_par(
-            &mut self.rho,
+        [self.rho, self.mu] = fvm::par_columns(
+            self.mesh.n_cells,
             #[inline(always)]
-            |c, r| *r = a(c) * ph.rho_water + (1.0 - a(c)) * ph.rho_air,
-        );
-        fvm::for_each_par(
-            &mut self.mu,
-            #[inline(always)]
-            |c, m| *m = a(c) * ph.mu_water + (1.0 - a(c)) * ph.mu_air,
+            |c| {
+                let a = a(c);
+                [
+                    a * ph.rho_water + (1.0 - a) * ph.rho_air,
+                    a * ph.mu_water + (1.0 - a) * ph.mu_air,
+                ]
+            },
         );
     }
 
@@ -1399,42 +1400,32 @@ impl Solver {
                 [low, fl * ahigh + comp - low]
             },
         );
-        // Zalesak limiter: the extrema of each cell's neighbourhood
-        let mut ext = fvm::par_map_from(a, |&v| MaxMin([v, v]));
+        // Zalesak limiter: the extrema of each cell's neighbourhood, and [Σ low-order
+        // outflux, Σ antidiffusive influx, Σ antidiffusive outflux]
+        let mut acc = fvm::par_map(nc, |c| (MaxMin([a[c], a[c]]), [0.0; 3]));
         fvm::scatter_faces(
             m,
-            &mut ext,
+            &mut acc,
             #[inline(always)]
             |f| {
                 let (o, n) = (m.owner[f], m.neighbour[f]);
-                (MaxMin([a[n], a[n]]), MaxMin([a[o], a[o]]))
-            },
-            None,
-        );
-        // [Σ low-order outflux, Σ antidiffusive influx, Σ antidiffusive outflux]
-        let mut sums = fvm::filled(nc, [0.0; 3]);
-        fvm::scatter_faces(
-            m,
-            &mut sums,
-            #[inline(always)]
-            |f| {
                 let [low, anti] = la[f];
                 // anti > 0 takes α out of o into n
-                if anti > 0.0 {
+                let (so, sn) = if anti > 0.0 {
                     ([low, 0.0, anti], [-low, anti, 0.0])
                 } else {
                     ([low, -anti, 0.0], [-low, 0.0, -anti])
-                }
+                };
+                ((MaxMin([a[n], a[n]]), so), (MaxMin([a[o], a[o]]), sn))
             },
-            Some(&|f: usize| [la[f][0], 0.0, 0.0]),
+            Some(&|f: usize| (MaxMin::NONE, [la[f][0], 0.0, 0.0])),
         );
         // [R+, R−] of each cell
         let rpm = fvm::par_map(
             nc,
             #[inline(always)]
             |c| {
-                let [div_low, pp, pm] = sums[c];
-                let MaxMin([amax, amin]) = ext[c];
+                let (MaxMin([amax, amin]), [div_low, pp, pm]) = acc[c];
                 let v = v1[c];
                 let alow = (a[c] * v0[c] - h * div_low) / v;
                 let qp = (amax.min(1.0) - alow).max(0.0) * v / h;
@@ -1519,6 +1510,11 @@ struct TimeTerms {
 /// The largest and smallest value of a cell's neighbourhood while a face loop collects them.
 #[derive(Debug, Clone, Copy)]
 struct MaxMin([f64; 2]);
+
+impl MaxMin {
+    /// Of no value: leaves the extrema as they are.
+    const NONE: MaxMin = MaxMin([f64::NEG_INFINITY, f64::INFINITY]);
+}
 
 impl fvm::Acc for MaxMin {
     #[inline(always)]
