@@ -192,30 +192,38 @@ impl Csr {
 
     /// y = A x, returns x·y.
     pub fn mul_dot(&self, x: &[f64], y: &mut [f64]) -> f64 {
-        if self.parallel() {
-            team::blocks_reduce(
-                &mut y[..self.n],
-                |rows, yc| {
-                    let r0 = rows.start;
-                    let xc = &x[rows.clone()];
-                    let mut s = 0.0;
-                    self.for_rows(rows, x, |i, v| {
-                        yc[i - r0] = v;
-                        s += xc[i - r0] * v;
-                    });
-                    s
-                },
-                |a, b| a + b,
-            )
-        } else {
-            let (y, xs) = (&mut y[..self.n], &x[..self.n]);
+        self.mul_dots(x, y, []).0
+    }
+
+    /// [`Csr::mul_dot`] and, in the same pass, the dot product `u·v` of each pair `(u, v)`
+    /// of `pairs` (summed in the order [`Csr::mul_dot`] sums, so each is bitwise the
+    /// separate dot product over the same pieces).
+    pub fn mul_dots<const K: usize>(
+        &self,
+        x: &[f64],
+        y: &mut [f64],
+        pairs: [(&[f64], &[f64]); K],
+    ) -> (f64, [f64; K]) {
+        let n = self.n;
+        assert!(pairs.iter().all(|(u, v)| u.len() >= n && v.len() >= n));
+        let rows_sums = |rows: std::ops::Range<usize>, yc: &mut [f64]| {
+            let r0 = rows.start;
+            let xc = &x[rows.clone()];
             let mut s = 0.0;
-            self.for_rows(0..self.n, x, |i, v| {
-                y[i] = v;
-                s += xs[i] * v;
+            let mut d = [0.0; K];
+            self.for_rows(rows, x, |i, v| {
+                yc[i - r0] = v;
+                s += xc[i - r0] * v;
+                for (dk, (u, w)) in d.iter_mut().zip(&pairs) {
+                    *dk += u[i] * w[i];
+                }
             });
-            s
-        }
+            (s, d)
+        };
+        let add = |a: (f64, [f64; K]), b: (f64, [f64; K])| {
+            (a.0 + b.0, std::array::from_fn(|k| a.1[k] + b.1[k]))
+        };
+        blocks_if(self.parallel(), &mut y[..n], rows_sums, add)
     }
 
     /// Rows per block of [`Csr::gs_sweep`] (all rows when it runs serially).
@@ -1122,7 +1130,6 @@ impl Amg {
             v.resize(n, 0.0);
         }
         let par = m.parallel();
-        let dot = |a: &[f64], b: &[f64]| if par { pdot(a, b) } else { dot(a, b) };
         // x = t x1 (+ c x2)
         let combine = |x: &mut [f64], t: f64, x1: &[f64], c_x2: Option<(f64, &[f64])>| {
             blocks_if(
@@ -1140,8 +1147,7 @@ impl Amg {
             )
         };
         self.vcycle(a, lev, b, &mut k.x1, vw, krest);
-        let rho1 = m.mul_dot(&k.x1, &mut k.v1);
-        let alpha1 = dot(&k.x1, b);
+        let (rho1, [alpha1, bb]) = m.mul_dots(&k.x1, &mut k.v1, [(&k.x1, b), (b, b)]);
         if rho1 <= 0.0 || !rho1.is_finite() {
             x.copy_from_slice(&k.x1);
             return;
@@ -1162,16 +1168,15 @@ impl Amg {
             |a, b| a + b,
         )
         .sqrt();
-        let res1 = dot(b, b).sqrt();
+        let res1 = bb.sqrt();
         // the first cycle already reduced the residual enough (Notay's t = 0.25)
         if res2 <= 0.25 * res1 {
             combine(x, t, &k.x1, None);
             return;
         }
         self.vcycle(a, lev, &k.r2, &mut k.x2, vw, krest);
-        let beta = m.mul_dot(&k.x2, &mut k.v2);
-        let gamma = dot(&k.x2, &k.v1);
-        let alpha2 = dot(&k.x2, &k.r2);
+        let (beta, [gamma, alpha2]) =
+            m.mul_dots(&k.x2, &mut k.v2, [(&k.x2, &k.v1), (&k.x2, &k.r2)]);
         let rho2 = beta - gamma * gamma / rho1;
         if rho2 <= 0.0 || !rho2.is_finite() {
             combine(x, t, &k.x1, None);
