@@ -1385,7 +1385,9 @@ impl Solver {
                     m.weights[f] * ga[o][0] + (1.0 - m.weights[f]) * ga[n][0],
                     m.weights[f] * ga[o][1] + (1.0 - m.weights[f]) * ga[n][1],
                 ];
-                let gm = gf[0].hypot(gf[1]);
+                // (not hypot: no overflow to guard against here, and glibc's took 2 % of
+                // a step)
+                let gm = (gf[0] * gf[0] + gf[1] * gf[1]).sqrt();
                 let mut comp = 0.0;
                 if gm > 1e-8 / m.face_mag[f] {
                     let nhat = dot(gf, m.face_areas[f]) / (gm * m.face_mag[f]);
