@@ -1088,7 +1088,12 @@ impl Amg {
             let agg = &t.agg[..m.n];
             m.for_fwd_residuals(x, |i, r| w.bc[agg[i] as usize] += r);
         }
-        if lev + 1 < self.transfers.len() {
+        // the level just above the coarsest gets a V-cycle: the direct solve below makes
+        // its coarse correction exact, and the K-cycle's second cycle and CG steps there
+        // bought less than they cost (bench tank, 102 600 cells: 9.1 -> 9.8 pressure
+        // iterations a step but 0.776 -> 0.737 us per cell-step on 2 threads, 1.110 -> 1.007
+        // on 1; fewer iterations lost on the larger meshes)
+        if lev + 2 < self.transfers.len() {
             // K-cycle (Notay): two coarse cycles combined by two steps of flexible CG on
             // the coarse level; unsmoothed aggregation needs it to keep the iteration count
             // independent of the number of levels
