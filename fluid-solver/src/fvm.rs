@@ -256,6 +256,18 @@ pub fn reconstruct_inverse(mesh: &Mesh) -> Vec<[f64; 3]> {
 /// Reconstructs a cell vector field from face values `flux` (one per face, in the face's
 /// owner-to-neighbour sense).
 pub fn reconstruct(mesh: &Mesh, inv: &[[f64; 3]], flux: &[f64]) -> Vec<[f64; 2]> {
+    let mut r = reconstruct_sums(mesh, flux);
+    for_each_par(
+        &mut r,
+        #[inline(always)]
+        |c, rc| *rc = apply_inverse(inv[c], *rc),
+    );
+    r
+}
+
+/// The sums `Σ_f S_f F_f / |S_f|` of [`reconstruct`], before the inverse is applied
+/// ([`apply_inverse`]; for a caller that uses each cell's value once).
+pub fn reconstruct_sums(mesh: &Mesh, flux: &[f64]) -> Vec<[f64; 2]> {
     let mut r = filled(mesh.n_cells, [0.0; 2]);
     let face = |f: usize| {
         let s = mesh.face_areas[f];
@@ -272,16 +284,15 @@ pub fn reconstruct(mesh: &Mesh, inv: &[[f64; 3]], flux: &[f64]) -> Vec<[f64; 2]>
         },
         Some(&face),
     );
-    for_each_par(
-        &mut r,
-        #[inline(always)]
-        |c, rc| {
-            let [a, b, d] = inv[c];
-            let [x, y] = *rc;
-            *rc = [a * x + b * y, b * x + d * y];
-        },
-    );
     r
+}
+
+/// A cell's entry of [`reconstruct_inverse`] applied to its sum of [`reconstruct_sums`].
+#[inline(always)]
+pub fn apply_inverse(inv: [f64; 3], sum: [f64; 2]) -> [f64; 2] {
+    let [a, b, d] = inv;
+    let [x, y] = sum;
+    [a * x + b * y, b * x + d * y]
 }
 
 #[cfg(test)]

@@ -1266,7 +1266,8 @@ pub fn pcg_amg(
         let rz;
         if it == 0 {
             rz = if par { pdot(&r, &z) } else { dot(&r, &z) };
-            p.copy_from_slice(&z);
+            // p = z (z is all rewritten by the next cycle)
+            std::mem::swap(&mut p, &mut z);
         } else {
             // flexible (Polak–Ribière) β = (r − r_prev)·z / (r_prev·z_prev), with
             // r − r_prev = −α q (q = A p of the last step)

@@ -1269,13 +1269,14 @@ impl Solver {
         );
         let (force, stats) =
             self.solve_pressure_faces(&cf.rauf, &cf.lap, Some(&cf.buoy), &phi_star);
-        let g = fvm::reconstruct(&self.mesh, &self.recon_inv, &force);
-        let rau = &cf.rau;
+        let sums = fvm::reconstruct_sums(&self.mesh, &force);
+        let (rau, inv) = (&cf.rau, &self.recon_inv);
         fvm::for_each_par(
             &mut self.state.u,
             #[inline(always)]
             |c, uc| {
-                *uc = [hbya[c][0] + rau[c] * g[c][0], hbya[c][1] + rau[c] * g[c][1]];
+                let g = fvm::apply_inverse(inv[c], sums[c]);
+                *uc = [hbya[c][0] + rau[c] * g[0], hbya[c][1] + rau[c] * g[1]];
             },
         );
         stats
