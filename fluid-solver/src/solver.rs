@@ -803,24 +803,29 @@ impl Solver {
                 .unwrap_or_else(|| self.pattern.clone());
             let eq = self.momentum_matrix(pat, dt, &ddt, &u_old, &rho_old, &rho_phi);
             if self.settings.momentum_predictor {
+                // both components' right-hand sides (with the pressure force reconstructed
+                // from the faces) and initial guesses, each in one pass; then a
+                // Gauss–Seidel solve per component
                 let force = self.face_force_flux();
-                let g = fvm::reconstruct(&self.mesh, &self.recon_inv, &force);
-                let mut u = fvm::par_copy(&self.state.u);
-                for d in 0..2 {
-                    let nc = self.mesh.n_cells;
-                    let vol = &self.mesh.volumes;
-                    let b = fvm::par_map(
-                        nc,
-                        #[inline(always)]
-                        |c| eq.b[d][c] + g[c][d] * vol[c],
-                    );
-                    let mut x = fvm::par_map_from(&u, |v| v[d]);
-                    let st =
-                        linalg::gauss_seidel(&eq.a.csr, &mut x, &b, 1e-4, self.settings.u_tol, 50);
+                let sums = fvm::reconstruct_sums(&self.mesh, &force);
+                let (inv, vol) = (&self.recon_inv, &self.mesh.volumes);
+                let nc = self.mesh.n_cells;
+                let bs = fvm::par_columns(
+                    nc,
+                    #[inline(always)]
+                    |c| {
+                        let g = fvm::apply_inverse(inv[c], sums[c]);
+                        [eq.b[0][c] + g[0] * vol[c], eq.b[1][c] + g[1] * vol[c]]
+                    },
+                );
+                let u = &self.state.u;
+                let mut xs = fvm::par_columns(nc, |c| u[c]);
+                for (x, b) in xs.iter_mut().zip(&bs) {
+                    let st = linalg::gauss_seidel(&eq.a.csr, x, b, 1e-4, self.settings.u_tol, 50);
                     u_its += st.iterations;
-                    fvm::for_each_par(&mut u, |c, uc| uc[d] = x[c]);
                 }
-                self.state.u = u;
+                let [x0, x1] = &xs;
+                fvm::for_each_par(&mut self.state.u, |c, uc| *uc = [x0[c], x1[c]]);
             }
             let cf = self.corrector_faces(dt, &ddt, &eq, &u_old, &phi_old);
             for corr in 0..self.settings.n_corr {
