@@ -65,18 +65,6 @@ pub fn par_copy<T: Copy + Send + Sync>(src: &[T]) -> Vec<T> {
     par_map_from(src, |v| *v)
 }
 
-/// `a == b`, compared in parallel blocks like [`par_map`].
-pub fn par_eq<T: PartialEq + Sync>(a: &[T], b: &[T]) -> bool {
-    if a.len() != b.len() {
-        return false;
-    }
-    if crate::linalg::parallel(a.len()) {
-        team::map_reduce(a.len(), |r| a[r.clone()] == b[r], |x, y| x && y)
-    } else {
-        a == b
-    }
-}
-
 /// `n` copies of `v`, in parallel blocks like [`par_map`] (the accumulators of
 /// [`scatter_faces`], zeroed without a serial memset).
 pub fn filled<T: Copy + Send + Sync>(n: usize, v: T) -> Vec<T> {

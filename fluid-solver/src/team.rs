@@ -336,15 +336,7 @@ pub fn map_reduce<R: Send>(
 
 /// `(0..n).map(f)` into a new vector, the blocks filled by their threads.
 pub fn collect<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
-    let mut out: Vec<T> = Vec::with_capacity(n);
-    let spare = out.spare_capacity_mut();
-    for_blocks(&mut spare[..n], |r, part| {
-        for (i, v) in r.zip(part.iter_mut()) {
-            v.write(f(i));
-        }
-    });
-    // SAFETY: every entry 0..n was written above (a panic there propagated before this)
-    unsafe { out.set_len(n) };
+    let [out] = collect_columns(n, |i| [f(i)]);
     out
 }
 
