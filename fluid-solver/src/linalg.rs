@@ -45,6 +45,25 @@ pub(crate) fn parallel(n: usize) -> bool {
     n >= PAR_MIN && team::size() > 1
 }
 
+/// A value type of the Gauss–Seidel kernels: f64, or f32 on the smoothed multigrid levels
+/// ([`smoother_values`]).
+trait Coef: Copy + Send + Sync {
+    /// The value in double precision.
+    fn f(self) -> f64;
+}
+impl Coef for f64 {
+    #[inline(always)]
+    fn f(self) -> f64 {
+        self
+    }
+}
+impl Coef for f32 {
+    #[inline(always)]
+    fn f(self) -> f64 {
+        self as f64
+    }
+}
+
 /// A Gauss–Seidel sweep.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Sweep {
@@ -127,12 +146,18 @@ impl Csr {
     /// [`Csr::from_rows`] checked them).
     #[inline(always)]
     unsafe fn dot_range(&self, s: usize, e: usize, x: &[f64]) -> f64 {
+        unsafe { self.dot_range_of(&self.val, s, e, x) }
+    }
+
+    /// [`Csr::dot_range`] with the values `val` (one per entry).
+    #[inline(always)]
+    unsafe fn dot_range_of<T: Coef>(&self, val: &[T], s: usize, e: usize, x: &[f64]) -> f64 {
         let mut acc = 0.0;
         for k in s..e {
             // SAFETY: k < nnz (rows lie within col/val) and col[k] < n <= x.len()
             unsafe {
                 let c = *self.col.get_unchecked(k) as usize;
-                acc += *self.val.get_unchecked(k) * *x.get_unchecked(c);
+                acc += (*val.get_unchecked(k)).f() * *x.get_unchecked(c);
             }
         }
         acc
@@ -156,8 +181,8 @@ impl Csr {
     /// Calls `f(i, r_i)` for every row with the residual `r_i = −Σ_{j > i} a_ij x_j` of a
     /// serial [`Sweep::ForwardFromZero`] sweep (see [`Csr::fwd_residual_row`]).
     #[inline(always)]
-    fn for_fwd_residuals(&self, x: &[f64], mut f: impl FnMut(usize, f64)) {
-        assert!(x.len() >= self.n && self.diag_pos.len() == self.n);
+    fn for_fwd_residuals<T: Coef>(&self, val: &[T], x: &[f64], mut f: impl FnMut(usize, f64)) {
+        assert!(x.len() >= self.n && self.diag_pos.len() == self.n && val.len() == self.val.len());
         let rp = &self.row_ptr[..];
         for i in 0..self.n {
             // SAFETY: i < n indexes diag_pos, i + 1 row_ptr; d + 1..e lies in row i
@@ -167,7 +192,7 @@ impl Csr {
                     *rp.get_unchecked(i + 1) as usize,
                 )
             };
-            f(i, -unsafe { self.dot_range(d + 1, e, x) });
+            f(i, -unsafe { self.dot_range_of(val, d + 1, e, x) });
         }
     }
 
@@ -248,9 +273,22 @@ impl Csr {
         sweep: Sweep,
         halo: &mut Vec<f64>,
     ) {
+        self.gs_sweep_of(&self.val, inv, x, b, sweep, halo);
+    }
+
+    /// [`Csr::gs_sweep`] with the values `val` (one per entry).
+    fn gs_sweep_of<T: Coef>(
+        &self,
+        val: &[T],
+        inv: &[f64],
+        x: &mut [f64],
+        b: &[f64],
+        sweep: Sweep,
+        halo: &mut Vec<f64>,
+    ) {
         let n = self.n;
         if !self.parallel() {
-            self.gs_block(inv, x, halo, b, 0, n, sweep);
+            self.gs_block(val, inv, x, halo, b, 0, n, sweep);
             return;
         }
         let len = self.gs_block_len();
@@ -269,15 +307,16 @@ impl Csr {
         let old = &halo[..];
         // the team's thread blocks are those of gs_block_len
         team::for_thread_blocks(&mut x[..n], |rows, xc| {
-            self.gs_block(inv, xc, old, b, rows.start, rows.end, sweep);
+            self.gs_block(val, inv, xc, old, b, rows.start, rows.end, sweep);
         });
     }
 
     /// Gauss–Seidel over rows `start..end`; `xb` holds x of those rows (index from
     /// `start`), `old` the values of all other rows (unused when the block is all rows).
     #[allow(clippy::too_many_arguments)]
-    fn gs_block(
+    fn gs_block<T: Coef>(
         &self,
+        val: &[T],
         inv: &[f64],
         xb: &mut [f64],
         old: &[f64],
@@ -287,9 +326,9 @@ impl Csr {
         sweep: Sweep,
     ) {
         if start == 0 && end == self.n {
-            self.gs_kernel::<true>(inv, xb, old, b, start, end, sweep);
+            self.gs_kernel::<T, true>(val, inv, xb, old, b, start, end, sweep);
         } else {
-            self.gs_kernel::<false>(inv, xb, old, b, start, end, sweep);
+            self.gs_kernel::<T, false>(val, inv, xb, old, b, start, end, sweep);
         }
     }
 
@@ -299,8 +338,9 @@ impl Csr {
     /// dependency is then one multiply-subtract instead of the whole row sum.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn gs_kernel<const SERIAL: bool>(
+    fn gs_kernel<T: Coef, const SERIAL: bool>(
         &self,
+        val: &[T],
         inv: &[f64],
         xb: &mut [f64],
         old: &[f64],
@@ -313,12 +353,8 @@ impl Csr {
         assert!(end <= self.n && start <= end && xb.len() == end - start);
         assert!(inv.len() >= self.n && b.len() >= self.n);
         assert!(SERIAL || zero || old.len() >= self.n);
-        let (val, col, rp, dp) = (
-            &self.val[..],
-            &self.col[..],
-            &self.row_ptr[..],
-            &self.diag_pos[..],
-        );
+        assert!(val.len() == self.val.len());
+        let (col, rp, dp) = (&self.col[..], &self.row_ptr[..], &self.diag_pos[..]);
         // SAFETY (all unchecked reads below): i in start..end < n indexes rp (n + 1
         // entries), dp, inv and b; k within row i's range indexes col and val; a column c
         // is < n, so c - start indexes xb when c lies in start..end (always when SERIAL,
@@ -341,12 +377,12 @@ impl Csr {
                 for k in k0..k1 {
                     unsafe {
                         let c = *col.get_unchecked(k) as usize;
-                        acc += *val.get_unchecked(k) * *xb.get_unchecked(c - start);
+                        acc += (*val.get_unchecked(k)).f() * *xb.get_unchecked(c - start);
                     }
                 }
             } else {
                 for k in k0..k1 {
-                    acc += unsafe { *val.get_unchecked(k) }
+                    acc += unsafe { *val.get_unchecked(k) }.f()
                         * x_at(unsafe { *col.get_unchecked(k) } as usize, xb);
                 }
             }
@@ -387,7 +423,8 @@ impl Csr {
                                 unsafe {
                                     let c = *col.get_unchecked(k) as usize;
                                     if c >= start {
-                                        acc += *val.get_unchecked(k) * *xb.get_unchecked(c - start);
+                                        acc += (*val.get_unchecked(k)).f()
+                                            * *xb.get_unchecked(c - start);
                                     }
                                 }
                             }
@@ -403,7 +440,7 @@ impl Csr {
                     };
                     let mut xi = base + (bi - acc) * w;
                     if chained {
-                        xi -= unsafe { *val.get_unchecked(d - 1) } * w * prev;
+                        xi -= unsafe { *val.get_unchecked(d - 1) }.f() * w * prev;
                     }
                     unsafe { *xb.get_unchecked_mut(i - start) = xi };
                     prev = xi;
@@ -430,7 +467,7 @@ impl Csr {
                     let acc = sum(acc, upper_start, e, xb, inside);
                     let mut xi = unsafe { *xb.get_unchecked(i - start) } + (bi - acc) * w;
                     if chained {
-                        xi -= unsafe { *val.get_unchecked(d + 1) } * w * prev;
+                        xi -= unsafe { *val.get_unchecked(d + 1) }.f() * w * prev;
                     }
                     unsafe { *xb.get_unchecked_mut(i - start) = xi };
                     prev = xi;
@@ -446,16 +483,16 @@ impl Csr {
     /// (equal to the full residual up to round-off).
     #[inline(always)]
     /// `start` is the first row of row i's block.
-    fn fwd_residual_row(&self, i: usize, start: usize, x: &[f64]) -> f64 {
-        assert!(i < self.n && x.len() >= self.n);
+    fn fwd_residual_row<T: Coef>(&self, val: &[T], i: usize, start: usize, x: &[f64]) -> f64 {
+        assert!(i < self.n && x.len() >= self.n && val.len() == self.val.len());
         let (s, e) = self.range(i);
         let d = self.diag_pos[i] as usize;
         // SAFETY: i < n, so its range and diagonal position index col/val; columns < n <= x.len()
         unsafe {
-            let mut acc = self.dot_range(d + 1, e, x);
+            let mut acc = self.dot_range_of(val, d + 1, e, x);
             let mut k = s;
             while k < d && (*self.col.get_unchecked(k) as usize) < start {
-                acc += *self.val.get_unchecked(k)
+                acc += (*val.get_unchecked(k)).f()
                     * *x.get_unchecked(*self.col.get_unchecked(k) as usize);
                 k += 1;
             }
@@ -670,8 +707,40 @@ struct Transfer {
     /// restriction.
     rmap_ptr: Vec<u32>,
     rmap: Vec<u32>,
-    /// Reciprocal diagonal of the fine level (smoother).
+    /// The fine level's values rounded to single precision, and the reciprocals of their
+    /// diagonal: the smoother and the residual it restricts work with these
+    /// ([`smoother_values`]).
+    val32: Vec<f32>,
     inv: Vec<f64>,
+}
+
+/// The values of `fine` in single precision (`val32`) and the reciprocals of their diagonal
+/// (`inv`), for the smoothing of a multigrid level. The cycle is then exactly that of the
+/// rounded matrix (in double-precision arithmetic): symmetric, since a_ij and a_ji round
+/// alike, and a preconditioner as good (bench tank: the same iteration counts), while the
+/// smoother, the level's most frequent pass, reads 12 bytes per entry instead of 16 and the
+/// level's data fits the shared cache better: 1 thread 1.112 -> 1.043 µs per cell-step
+/// (4 alternating rounds, faster in 4), 2 threads 0.656 -> 0.631 (8 rounds, faster in 6).
+/// The coarse operators are restricted from the double-precision values.
+fn smoother_values(fine: &Csr, val32: &mut Vec<f32>, inv: &mut Vec<f64>) {
+    val32.resize(fine.val.len(), 0.0);
+    let src = &fine.val[..];
+    blocks_if(
+        fine.parallel(),
+        val32,
+        |r, out| {
+            for (o, &v) in out.iter_mut().zip(&src[r]) {
+                *o = v as f32;
+            }
+        },
+        |(), ()| (),
+    );
+    inv.clear();
+    inv.extend(
+        fine.diag_pos
+            .iter()
+            .map(|&k| 1.0 / f64::from(val32[k as usize])),
+    );
 }
 
 /// Work vectors of the V-cycle on one level (on the coarsest, the direct solve's).
@@ -924,8 +993,8 @@ impl Amg {
             }
             let (mut coarse, map) = galerkin_pattern(cur, &agg, nc2);
             restrict_values(cur, &map, &mut coarse);
-            let mut inv = Vec::new();
-            cur.inv_diag(&mut inv);
+            let (mut val32, mut inv) = (Vec::new(), Vec::new());
+            smoother_values(cur, &mut val32, &mut inv);
             let mut member_ptr = vec![0u32; nc2 + 1];
             for &g in &agg {
                 member_ptr[g + 1] += 1;
@@ -947,6 +1016,7 @@ impl Amg {
                 members,
                 agg: agg.iter().map(|&g| g as u32).collect(),
                 map,
+                val32,
                 inv,
             });
             ops.push(coarse);
@@ -991,7 +1061,7 @@ impl Amg {
             let (head, tail) = self.ops.split_at_mut(k);
             let fine = head.last().unwrap_or(a);
             let t = &mut self.transfers[k];
-            fine.inv_diag(&mut t.inv);
+            smoother_values(fine, &mut t.val32, &mut t.inv);
             if fine.parallel() {
                 restrict_gather(fine, &t.rmap_ptr, &t.rmap, &mut tail[0]);
             } else {
@@ -1065,7 +1135,8 @@ impl Amg {
         let nc = self.ops[lev].n;
         w.bc.resize(nc, 0.0);
         w.xc.resize(nc, 0.0);
-        m.gs_sweep(&t.inv, x, b, Sweep::ForwardFromZero, &mut w.halo);
+        let v32 = &t.val32[..];
+        m.gs_sweep_of(v32, &t.inv, x, b, Sweep::ForwardFromZero, &mut w.halo);
         // residual and restriction in one pass
         if m.parallel() {
             let len = m.gs_block_len();
@@ -1078,7 +1149,7 @@ impl Amg {
                         .iter()
                         .map(|&i| {
                             let i = i as usize;
-                            m.fwd_residual_row(i, i / len * len, xr)
+                            m.fwd_residual_row(v32, i, i / len * len, xr)
                         })
                         .sum();
                 }
@@ -1086,7 +1157,7 @@ impl Amg {
         } else {
             w.bc.iter_mut().for_each(|v| *v = 0.0);
             let agg = &t.agg[..m.n];
-            m.for_fwd_residuals(x, |i, r| w.bc[agg[i] as usize] += r);
+            m.for_fwd_residuals(v32, x, |i, r| w.bc[agg[i] as usize] += r);
         }
         // the level just above the coarsest gets a V-cycle: the direct solve below makes
         // its coarse correction exact, and the K-cycle's second cycle and CG steps there
@@ -1113,7 +1184,7 @@ impl Amg {
                 *xi += w.xc[g as usize];
             }
         }
-        m.gs_sweep(&t.inv, x, b, Sweep::Backward, &mut w.halo);
+        m.gs_sweep_of(v32, &t.inv, x, b, Sweep::Backward, &mut w.halo);
     }
 
     /// Approximate solution of `A_lev x = b` by two cycles on level `lev`, accelerated by
