@@ -14,8 +14,9 @@ use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
 const MAGIC: &[u8; 8] = b"FSIFLUID";
-/// Format of the files this build writes and reads.
-const FORMAT: u32 = 1;
+/// Format of the files this build writes and reads (2: [`State`] holds p_rgh one step
+/// back; format 1 files are refused, not misread).
+const FORMAT: u32 = 2;
 
 /// Why a restart file could not be written or used.
 #[derive(Debug, thiserror::Error)]
@@ -179,6 +180,7 @@ mod tests {
         s.state.u[3] = [0.5, -0.25];
         s.state.alpha[2] = 0.3;
         s.state.dt_prev = 1e-3;
+        s.state.p_rgh_prev = vec![2.5; s.mesh.n_cells];
         let extra = (vec![0.0, 0.5], String::from("rows"));
         write(&path, &s, 42, &extra).unwrap();
         let (st, ex): (State, (Vec<f64>, String)) = read(&path, &solver(), 42).unwrap();

@@ -160,6 +160,10 @@ pub struct State {
     /// Length of the previous step (0: no history yet).
     #[serde(default)]
     pub dt_prev: f64,
+    /// p_rgh one step back, for the initial guess of a step's first pressure solve (empty:
+    /// none).
+    #[serde(default)]
+    pub p_rgh_prev: Vec<f64>,
 }
 
 /// Report of one time step.
@@ -226,6 +230,8 @@ pub struct Solver {
     at_rest: bool,
     /// Relative tolerance of the current pressure solve.
     p_rel: f64,
+    /// Initial guess of the next pressure solve instead of p_rgh, once ([`Solver::step`]).
+    p_guess: Option<Vec<f64>>,
 }
 
 fn bad(step: usize, time: f64, cause: String) -> SolveError {
@@ -263,6 +269,7 @@ impl Solver {
             alpha_prev: Vec::new(),
             phi_prev: Vec::new(),
             dt_prev: 0.0,
+            p_rgh_prev: Vec::new(),
         };
         let mut s = Solver {
             mesh_phi: vec![0.0; mesh.n_faces()],
@@ -285,6 +292,7 @@ impl Solver {
             moved: false,
             at_rest: false,
             p_rel: 0.0,
+            p_guess: None,
         };
         s.v_old = s.mesh.volumes.clone();
         s.mean_face = s.mesh.face_mag.iter().sum::<f64>() / s.mesh.n_faces().max(1) as f64;
@@ -346,8 +354,30 @@ impl Solver {
         // the pressure equation with φ* = φ_g: its solution balances φ_g on every face
         let rau = vec![1.0; self.mesh.n_cells];
         let phig = self.buoyancy_flux(&rau);
+        self.p_guess = None;
         let _ = self.solve_pressure(&rau, &phig);
         self.state.phi = vec![0.0; self.mesh.n_faces()];
+        self.state.p_rgh_prev.clear();
+    }
+
+    /// The initial guess of a step's first pressure solve: p_rgh extrapolated linearly in
+    /// time from this step's start and the one before, `pⁿ + (Δt/Δtⁿ⁻¹)(pⁿ − pⁿ⁻¹)` (None
+    /// without history); `state.p_rgh_prev` is advanced to pⁿ. On the bench
+    /// tank (102 600 cells, 20 + 100 steps) the first solve's initial residual falls from
+    /// 1.1e-5 to 5e-7 once the waves are in, and the pressure iterations of a step from
+    /// 9.80 to 8.30.
+    fn extrapolated_p_rgh(&mut self, dt: f64) -> Option<Vec<f64>> {
+        let st = &mut self.state;
+        let nc = st.p_rgh.len();
+        if st.p_rgh_prev.len() != nc || st.dt_prev <= 0.0 {
+            st.p_rgh_prev = fvm::par_copy(&st.p_rgh);
+            return None;
+        }
+        let r = dt / st.dt_prev;
+        let (p, prev) = (&st.p_rgh, &mut st.p_rgh_prev);
+        let guess = fvm::par_map(nc, |c| p[c] + r * (p[c] - prev[c]));
+        fvm::for_each_par(prev, |c, v| *v = p[c]);
+        Some(guess)
     }
 
     /// Total pressure p = p_rgh + ρ g·(x − x_ref) in each cell.
@@ -560,7 +590,10 @@ impl Solver {
         phi_star: &[f64],
     ) -> (Vec<f64>, SolveStats) {
         let ni = self.mesh.n_internal();
-        let mut p = fvm::par_copy(&self.state.p_rgh);
+        let mut p = self
+            .p_guess
+            .take()
+            .unwrap_or_else(|| fvm::par_copy(&self.state.p_rgh));
         let stats = self.solve_face_laplacian(lap, phi_star, &mut p, self.p_rel);
         let m = &self.mesh;
         self.state.p_rgh = p;
@@ -605,6 +638,7 @@ impl Solver {
     /// Restores a saved state (fields and mesh points).
     pub fn restore_state(&mut self, s: &State) {
         self.state = s.clone();
+        self.p_guess = None;
         self.moved = false;
         self.at_rest = false;
         if self.mesh.points != s.points {
@@ -762,6 +796,8 @@ impl Solver {
         };
         let mut p_its = 0;
         let mut u_its = 0;
+        // consumed by the first pressure solve (the momentum predictor before it uses pⁿ)
+        self.p_guess = self.extrapolated_p_rgh(dt);
         for outer in 0..n_outer {
             if outer > 0 && cn_alpha {
                 // α again from αⁿ with the mean flux ½ (φⁿ + φⁿ⁺¹) of the last iterate

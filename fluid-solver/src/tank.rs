@@ -240,10 +240,9 @@ mod tests {
         );
     }
 
-    /// Mode-1 sloshing in a closed 1 m box (h = 0.5 m, amplitude 5 mm, ωΔt = 0.027): the
-    /// elevation at the left wall (first column, 12.5 mm from it) around two periods.
-    /// Returns (amplitude of the maximum there / initial, its time / two linear periods).
-    fn sloshing(scheme: &str) -> (f64, f64) {
+    /// The closed 1 m box of [`sloshing`] with its surface displaced by 5 mm in mode 1, at
+    /// rest in the discrete hydrostatic state.
+    fn sloshing_tank(scheme: &str) -> (Solver, TankConfig) {
         let cfg = TankConfig {
             length: 1.0,
             height: 0.7,
@@ -267,6 +266,48 @@ mod tests {
         s.state.alpha = alpha_below(&s, |x| cfg.depth + a * (k * x).cos());
         s.update_properties();
         s.set_hydrostatic_p_rgh();
+        (s, cfg)
+    }
+
+    /// A step's first pressure solve starts from p_rgh extrapolated in time
+    /// (`Solver::extrapolated_p_rgh`): the state carries p_rgh one step back, so a step
+    /// re-solved from a saved state is the same bitwise, and the guess saves iterations.
+    #[test]
+    fn pressure_guess_from_the_step_before_is_part_of_the_state() {
+        let (mut s, cfg) = sloshing_tank("euler");
+        assert!(s.state.p_rgh_prev.is_empty());
+        for _ in 0..3 {
+            s.step(cfg.dt).unwrap();
+        }
+        let p2 = s.state.p_rgh.clone();
+        let saved = s.save_state();
+        s.step(cfg.dt).unwrap();
+        assert_eq!(s.state.p_rgh_prev, p2, "p_rgh one step back");
+        let after = s.save_state();
+        s.restore_state(&saved);
+        s.step(cfg.dt).unwrap();
+        assert!(s.save_state() == after, "the step re-solved from its start");
+        // the guess is nearer the new pressure than pⁿ (here the coarsest level is the whole
+        // mesh, solved directly, so the iteration counts cannot tell)
+        let (p3, prev) = (&saved.p_rgh, &saved.p_rgh_prev);
+        let dist = |f: &dyn Fn(usize) -> f64| -> f64 {
+            (0..p3.len())
+                .map(|c| (f(c) - after.p_rgh[c]).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        };
+        let from_guess = dist(&|c| 2.0 * p3[c] - prev[c]);
+        let from_old = dist(&|c| p3[c]);
+        // (0.28 of the distance from pⁿ in the 4th step from rest)
+        assert!(from_guess < 0.5 * from_old, "{from_guess} vs {from_old}");
+    }
+
+    /// Mode-1 sloshing in a closed 1 m box (h = 0.5 m, amplitude 5 mm, ωΔt = 0.027): the
+    /// elevation at the left wall (first column, 12.5 mm from it) around two periods.
+    /// Returns (amplitude of the maximum there / initial, its time / two linear periods).
+    fn sloshing(scheme: &str) -> (f64, f64) {
+        let (mut s, cfg) = sloshing_tank(scheme);
+        let k = std::f64::consts::PI / cfg.length;
         let omega = (9.81 * k * (k * cfg.depth).tanh()).sqrt();
         let period = 2.0 * std::f64::consts::PI / omega;
         let wall = gauge::Column::new(&s, 0.5 * cfg.dx, None);
