@@ -365,17 +365,24 @@ impl Solver {
     /// without history); `state.p_rgh_prev` is advanced to pⁿ. On the bench
     /// tank (102 600 cells, 20 + 100 steps) the first solve's initial residual falls from
     /// 1.1e-5 to 5e-7 once the waves are in, and the pressure iterations of a step from
-    /// 9.80 to 8.30.
+    /// 9.80 to 8.30. In a closed box, whose pressure level the solve fixes at the guess's
+    /// x[0] ([`Solver::face_laplacian`]), the guess is shifted to keep x[0] = pⁿ[0]: the
+    /// level stays where it was instead of drifting on linearly.
     fn extrapolated_p_rgh(&mut self, dt: f64) -> Option<Vec<f64>> {
         let st = &mut self.state;
         let nc = st.p_rgh.len();
-        if st.p_rgh_prev.len() != nc || st.dt_prev <= 0.0 {
+        if st.p_rgh_prev.len() != nc || st.dt_prev <= 0.0 || nc == 0 {
             st.p_rgh_prev = fvm::par_copy(&st.p_rgh);
             return None;
         }
         let r = dt / st.dt_prev;
         let (p, prev) = (&st.p_rgh, &mut st.p_rgh_prev);
-        let guess = fvm::par_map(nc, |c| p[c] + r * (p[c] - prev[c]));
+        let shift = if self.closed {
+            r * (p[0] - prev[0])
+        } else {
+            0.0
+        };
+        let guess = fvm::par_map(nc, |c| p[c] + r * (p[c] - prev[c]) - shift);
         fvm::for_each_par(prev, |c, v| *v = p[c]);
         Some(guess)
     }
@@ -1626,5 +1633,42 @@ impl Solver {
         let co1 = self.courant(1.0);
         let target = if co1 > 0.0 { max_co / co1 } else { dt_max };
         target.min(1.2 * dt_prev).min(dt_max)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::blockmesh;
+
+    /// A closed box's pressure level is fixed at the guess's x[0]: the extrapolated guess
+    /// keeps x[0] = pⁿ[0] and extrapolates the differences only; an open tank's is the
+    /// plain linear extrapolation.
+    #[test]
+    fn extrapolated_guess_keeps_a_closed_box_level() {
+        for closed in [true, false] {
+            let m = blockmesh::box_mesh(1.0, 1.0, 4, 3, true);
+            let mut kinds = vec![PatchKind::Wall { velocity: [0.0; 2] }; m.patches.len()];
+            if !closed {
+                kinds[0] = PatchKind::Atmosphere;
+            }
+            let mut s = Solver::new(m, kinds, Settings::default());
+            assert_eq!(s.closed, closed);
+            let nc = s.mesh.n_cells;
+            s.state.p_rgh = (0..nc).map(|c| 1.0 + c as f64 * c as f64).collect();
+            s.state.p_rgh_prev = (0..nc).map(|c| 0.5 + c as f64).collect();
+            s.state.dt_prev = 2e-3;
+            let (p, prev) = (s.state.p_rgh.clone(), s.state.p_rgh_prev.clone());
+            let g = s.extrapolated_p_rgh(1e-3).expect("a guess with history");
+            let shift = if closed { 0.5 * (p[0] - prev[0]) } else { 0.0 };
+            for c in 0..nc {
+                let want = p[c] + 0.5 * (p[c] - prev[c]) - shift;
+                assert!((g[c] - want).abs() < 1e-12, "cell {c}: {} vs {want}", g[c]);
+            }
+            if closed {
+                assert_eq!(g[0], p[0]);
+            }
+            assert_eq!(s.state.p_rgh_prev, p, "history advanced to pⁿ");
+        }
     }
 }
