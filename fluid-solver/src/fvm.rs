@@ -125,47 +125,108 @@ pub fn scatter_faces<T: Acc>(
     boundary: Option<&(dyn Fn(usize) -> T + Sync)>,
 ) {
     let n = mesh.n_cells;
-    let ni = mesh.n_internal();
-    let nf = mesh.n_faces();
     assert_eq!(out.len(), n, "one entry per cell");
     if !crate::linalg::parallel(n) || !mesh.owners_sorted() {
-        for f in 0..ni {
-            let (a, b) = internal(f);
-            out[mesh.owner[f]].add(a);
-            out[mesh.neighbour[f]].add(b);
-        }
-        if let Some(bd) = boundary {
-            for f in ni..nf {
-                out[mesh.owner[f]].add(bd(f));
-            }
-        }
+        scatter_serial(mesh, out, &internal, boundary);
         return;
     }
-    let owner = &mesh.owner[..ni];
     team::for_blocks(out, |cells, oc| {
-        let (c0, c1) = (cells.start, cells.end);
-        for f in mesh.faces_into(cells) {
-            oc[mesh.neighbour[f] - c0].add(internal(f).1);
+        scatter_block(mesh, cells, oc, &internal, boundary);
+    });
+}
+
+/// [`scatter_faces`] into a new vector whose entries start from `init(c)` and end as
+/// `finish(c, sum)`: each piece of cells is initialized, summed and finished in one team
+/// job, while its entries are in cache, instead of a pass over the cells before the face
+/// loop and another after it. The sums are those of [`scatter_faces`] bitwise.
+pub fn face_sums<T: Acc>(
+    mesh: &Mesh,
+    init: impl Fn(usize) -> T + Sync,
+    internal: impl Fn(usize) -> (T, T) + Sync,
+    boundary: Option<&(dyn Fn(usize) -> T + Sync)>,
+    finish: impl Fn(usize, T) -> T + Sync,
+) -> Vec<T> {
+    let n = mesh.n_cells;
+    if !crate::linalg::parallel(n) || !mesh.owners_sorted() {
+        let mut out: Vec<T> = (0..n).map(&init).collect();
+        scatter_serial(mesh, &mut out, &internal, boundary);
+        for (c, v) in out.iter_mut().enumerate() {
+            *v = finish(c, *v);
         }
-        let f0 = owner.partition_point(|&o| o < c0);
-        let f1 = owner.partition_point(|&o| o < c1);
-        for f in f0..f1 {
-            let (a, b) = internal(f);
-            oc[owner[f] - c0].add(a);
-            let nb = mesh.neighbour[f];
-            if nb < c1 {
-                oc[nb - c0].add(b);
-            }
+        return out;
+    }
+    let mut out: Vec<T> = Vec::with_capacity(n);
+    team::for_blocks(&mut out.spare_capacity_mut()[..n], |cells, oc| {
+        for (c, v) in cells.clone().zip(oc.iter_mut()) {
+            v.write(init(c));
         }
-        if let Some(bd) = boundary {
-            for f in ni..nf {
-                let o = mesh.owner[f];
-                if (c0..c1).contains(&o) {
-                    oc[o - c0].add(bd(f));
-                }
-            }
+        // SAFETY: every entry of the piece was written just above (MaybeUninit<T> has the
+        // layout of T)
+        let oc = unsafe { &mut *(std::ptr::from_mut(oc) as *mut [T]) };
+        scatter_block(mesh, cells.clone(), oc, &internal, boundary);
+        for (c, v) in cells.zip(oc.iter_mut()) {
+            *v = finish(c, *v);
         }
     });
+    // SAFETY: the pieces of for_blocks cover 0..n, and each wrote all its entries
+    unsafe { out.set_len(n) };
+    out
+}
+
+/// The serial loops of [`scatter_faces`].
+fn scatter_serial<T: Acc>(
+    mesh: &Mesh,
+    out: &mut [T],
+    internal: &(impl Fn(usize) -> (T, T) + Sync),
+    boundary: Option<&(dyn Fn(usize) -> T + Sync)>,
+) {
+    let (ni, nf) = (mesh.n_internal(), mesh.n_faces());
+    for f in 0..ni {
+        let (a, b) = internal(f);
+        out[mesh.owner[f]].add(a);
+        out[mesh.neighbour[f]].add(b);
+    }
+    if let Some(bd) = boundary {
+        for f in ni..nf {
+            out[mesh.owner[f]].add(bd(f));
+        }
+    }
+}
+
+/// The face terms of the cells `cells` (a piece of [`scatter_faces`], owners sorted) added
+/// to `oc` (their entries), in the serial loops' order.
+#[inline(always)]
+fn scatter_block<T: Acc>(
+    mesh: &Mesh,
+    cells: std::ops::Range<usize>,
+    oc: &mut [T],
+    internal: &(impl Fn(usize) -> (T, T) + Sync),
+    boundary: Option<&(dyn Fn(usize) -> T + Sync)>,
+) {
+    let (ni, nf) = (mesh.n_internal(), mesh.n_faces());
+    let owner = &mesh.owner[..ni];
+    let (c0, c1) = (cells.start, cells.end);
+    for f in mesh.faces_into(cells) {
+        oc[mesh.neighbour[f] - c0].add(internal(f).1);
+    }
+    let f0 = owner.partition_point(|&o| o < c0);
+    let f1 = owner.partition_point(|&o| o < c1);
+    for f in f0..f1 {
+        let (a, b) = internal(f);
+        oc[owner[f] - c0].add(a);
+        let nb = mesh.neighbour[f];
+        if nb < c1 {
+            oc[nb - c0].add(b);
+        }
+    }
+    if let Some(bd) = boundary {
+        for f in ni..nf {
+            let o = mesh.owner[f];
+            if (c0..c1).contains(&o) {
+                oc[o - c0].add(bd(f));
+            }
+        }
+    }
 }
 
 /// Gauss gradient `∇φ_P = (1/V) Σ_f φ_f S_f` of a cell field with boundary face values
@@ -182,15 +243,14 @@ pub fn grad_components<const K: usize>(
     bvals: &[[f64; K]],
 ) -> [Vec<[f64; 2]>; K] {
     let ni = mesh.n_internal();
-    let mut g = filled(mesh.n_cells, [[0.0; 2]; K]);
     let boundary = |f: usize| {
         let pf = bvals[f - ni];
         let s = mesh.face_areas[f];
         pf.map(|p| [p * s[0], p * s[1]])
     };
-    scatter_faces(
+    let g = face_sums(
         mesh,
-        &mut g,
+        |_| [[0.0; 2]; K],
         #[inline(always)]
         |f| {
             let (o, n) = (mesh.owner[f], mesh.neighbour[f]);
@@ -203,15 +263,13 @@ pub fn grad_components<const K: usize>(
             (ab.map(|x| x.0), ab.map(|x| x.1))
         },
         Some(&boundary),
-    );
-    par_columns(
-        mesh.n_cells,
         #[inline(always)]
-        |c| {
+        |c, g| {
             let v = mesh.volumes[c];
-            g[c].map(|gc| [gc[0] / v, gc[1] / v])
+            g.map(|gc| [gc[0] / v, gc[1] / v])
         },
-    )
+    );
+    par_columns(mesh.n_cells, |c| g[c])
 }
 
 /// Inverse of `Σ_f S_f S_fᵀ / |S_f|` per cell: the reconstruction `G_P` of a face field
@@ -244,38 +302,41 @@ pub fn reconstruct_inverse(mesh: &Mesh) -> Vec<[f64; 3]> {
 /// Reconstructs a cell vector field from face values `flux` (one per face, in the face's
 /// owner-to-neighbour sense).
 pub fn reconstruct(mesh: &Mesh, inv: &[[f64; 3]], flux: &[f64]) -> Vec<[f64; 2]> {
-    let mut r = reconstruct_sums(mesh, flux);
-    for_each_par(
-        &mut r,
+    reconstruct_then(
+        mesh,
+        flux,
         #[inline(always)]
-        |c, rc| *rc = apply_inverse(inv[c], *rc),
-    );
-    r
+        |c, sum| apply_inverse(inv[c], sum),
+    )
 }
 
-/// The sums `Σ_f S_f F_f / |S_f|` of [`reconstruct`], before the inverse is applied
-/// ([`apply_inverse`]; for a caller that uses each cell's value once).
-pub fn reconstruct_sums(mesh: &Mesh, flux: &[f64]) -> Vec<[f64; 2]> {
-    let mut r = filled(mesh.n_cells, [0.0; 2]);
+/// `finish(c, sum)` of the sums `Σ_f S_f F_f / |S_f|` of [`reconstruct`] before the inverse
+/// is applied ([`apply_inverse`]), each cell's as soon as its piece is summed
+/// ([`face_sums`]; for a caller that uses each cell's value once).
+pub fn reconstruct_then(
+    mesh: &Mesh,
+    flux: &[f64],
+    finish: impl Fn(usize, [f64; 2]) -> [f64; 2] + Sync,
+) -> Vec<[f64; 2]> {
     let face = |f: usize| {
         let s = mesh.face_areas[f];
         let q = flux[f] / mesh.face_mag[f];
         [s[0] * q, s[1] * q]
     };
-    scatter_faces(
+    face_sums(
         mesh,
-        &mut r,
+        |_| [0.0; 2],
         #[inline(always)]
         |f| {
             let v = face(f);
             (v, v)
         },
         Some(&face),
-    );
-    r
+        finish,
+    )
 }
 
-/// A cell's entry of [`reconstruct_inverse`] applied to its sum of [`reconstruct_sums`].
+/// A cell's entry of [`reconstruct_inverse`] applied to its sum of [`reconstruct_then`].
 #[inline(always)]
 pub fn apply_inverse(inv: [f64; 3], sum: [f64; 2]) -> [f64; 2] {
     let [a, b, d] = inv;
@@ -298,20 +359,30 @@ mod tests {
             .iter()
             .map(|c| (7.0 * c[0]).sin() / (1.0 + c[1]))
             .collect();
+        let internal = |f: usize| {
+            let x = v[m.owner[f]] * m.face_mag[f] + v[m.neighbour[f]] / 3.0;
+            ([x, 1.0 / x], [-x, x * x])
+        };
+        let boundary = |f: usize| [m.face_mag[f] / 7.0, 0.1];
         let sums = || {
             let mut out = vec![[0.0; 2]; m.n_cells];
-            scatter_faces(
-                &m,
-                &mut out,
-                |f| {
-                    let x = v[m.owner[f]] * m.face_mag[f] + v[m.neighbour[f]] / 3.0;
-                    ([x, 1.0 / x], [-x, x * x])
-                },
-                Some(&|f: usize| [m.face_mag[f] / 7.0, 0.1]),
-            );
+            scatter_faces(&m, &mut out, internal, Some(&boundary));
             out
         };
+        // the same sums from a start value per cell, then finished per cell
+        let init = |c: usize| [v[c], 0.5];
+        let finish = |c: usize, s: [f64; 2]| [s[0] * m.volumes[c], s[1] - v[c]];
+        let fused = || face_sums(&m, init, internal, Some(&boundary), finish);
         let serial = sums();
+        let serial_fused = fused();
+        let mut by_hand: Vec<[f64; 2]> = (0..m.n_cells).map(init).collect();
+        scatter_serial(&m, &mut by_hand, &internal, Some(&boundary));
+        let by_hand: Vec<[f64; 2]> = by_hand
+            .iter()
+            .enumerate()
+            .map(|(c, s)| finish(c, *s))
+            .collect();
+        assert_eq!(serial_fused, by_hand);
         for threads in [2, 3] {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
@@ -319,6 +390,11 @@ mod tests {
                 .unwrap();
             assert!(pool.install(|| crate::linalg::parallel(m.n_cells)));
             assert_eq!(pool.install(sums), serial, "{threads} threads");
+            assert_eq!(
+                pool.install(fused),
+                serial_fused,
+                "face_sums, {threads} threads"
+            );
         }
     }
 

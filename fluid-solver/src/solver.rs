@@ -466,7 +466,6 @@ impl Solver {
             |f| -(coeff[f] * m.delta_coeff[f]),
         );
         // [diagonal, open-boundary part of the rhs] of each cell
-        let mut acc = fvm::filled(nc, [0.0; 2]);
         let bnd = |f: usize| {
             if self.is_wall(f) {
                 [0.0; 2]
@@ -475,15 +474,16 @@ impl Solver {
                 [c, c * boundary(self, f)]
             }
         };
-        fvm::scatter_faces(
+        let acc = fvm::face_sums(
             m,
-            &mut acc,
+            |_| [0.0; 2],
             #[inline(always)]
             |f| {
                 let c = coeff[f] * m.delta_coeff[f];
                 ([c, 0.0], [c, 0.0])
             },
             Some(&bnd),
+            |_, a| a,
         );
         let [mut diag, bnd_rhs] = fvm::par_columns(nc, |c| acc[c]);
         if self.closed {
@@ -512,15 +512,16 @@ impl Solver {
     ) -> SolveStats {
         let m = &self.mesh;
         let nc = m.n_cells;
-        let mut div = fvm::filled(nc, 0.0);
-        fvm::scatter_faces(
+        // the divergence of phi, then the boundary part of the matrix's rhs
+        let mut rhs = fvm::face_sums(
             m,
-            &mut div,
+            |_| 0.0,
             #[inline(always)]
             |f| (-phi[f], phi[f]),
             Some(&|f: usize| -phi[f]),
+            #[inline(always)]
+            |c, div| div + lap.bnd_rhs[c],
         );
-        let mut rhs = fvm::par_map(nc, |c| div[c] + lap.bnd_rhs[c]);
         if self.closed {
             rhs[0] += 0.5 * lap.diag[0] * x[0];
         }
@@ -850,7 +851,7 @@ impl Solver {
                 // from the faces) and initial guesses, each in one pass; then a
                 // Gauss–Seidel solve per component
                 let force = self.face_force_flux();
-                let sums = fvm::reconstruct_sums(&self.mesh, &force);
+                let sums = fvm::reconstruct_then(&self.mesh, &force, |_, s| s);
                 let (inv, vol) = (&self.recon_inv, &self.mesh.volumes);
                 let nc = self.mesh.n_cells;
                 let bs = fvm::par_columns(
@@ -995,11 +996,10 @@ impl Solver {
     ) -> MomentumEq {
         let m = &self.mesh;
         let ni = m.n_internal();
-        let nc = m.n_cells;
-        let mut acc = fvm::par_map(
-            nc,
+        // the time derivative's part of each cell's row, where the face sums start
+        let ddt_part = {
             #[inline(always)]
-            |c| {
+            |c: usize| {
                 let mut acc = MomAcc::default();
                 let v = m.volumes[c];
                 let rho_t = ddt.rho.as_deref().unwrap_or(&self.rho);
@@ -1020,8 +1020,8 @@ impl Solver {
                     };
                 }
                 acc
-            },
-        );
+            }
+        };
         let convective = ddt.prev.is_some() || self.settings.euler_cn;
         // implicit share of the convection: ½ with Crank–Nicolson, else all
         let theta = if ddt.prev.is_none() && self.settings.euler_cn {
@@ -1076,9 +1076,9 @@ impl Solver {
             }
             a
         };
-        fvm::scatter_faces(
+        let mut acc = fvm::face_sums(
             m,
-            &mut acc,
+            ddt_part,
             #[inline(always)]
             |f| {
                 let (o, n) = (m.owner[f], m.neighbour[f]);
@@ -1123,6 +1123,7 @@ impl Solver {
                 (ao, an)
             },
             Some(&wall_or_outflow),
+            |_, a| a,
         );
         if convective {
             // convective form ρ DU/Dt: subtract U_P Σ_f F_f (zero-gradient atmosphere faces
@@ -1270,13 +1271,11 @@ impl Solver {
     fn piso_corrector(&mut self, eq: &MomentumEq, cf: &CorrectorFaces) -> SolveStats {
         let m = &self.mesh;
         let ni = m.n_internal();
-        let nc = m.n_cells;
         let u = &self.state.u;
         // H/A per cell
-        let mut hbya = fvm::par_map(nc, |c| [eq.b[0][c], eq.b[1][c]]);
-        fvm::scatter_faces(
+        let hbya = fvm::face_sums(
             m,
-            &mut hbya,
+            |c| [eq.b[0][c], eq.b[1][c]],
             #[inline(always)]
             |f| {
                 let (o, n) = (m.owner[f], m.neighbour[f]);
@@ -1286,11 +1285,8 @@ impl Solver {
                 )
             },
             None,
-        );
-        fvm::for_each_par(
-            &mut hbya,
             #[inline(always)]
-            |c, h| *h = [h[0] / eq.diag[c], h[1] / eq.diag[c]],
+            |c, h| [h[0] / eq.diag[c], h[1] / eq.diag[c]],
         );
         let phi_star = fvm::par_map(
             m.n_faces(),
@@ -1317,14 +1313,14 @@ impl Solver {
         );
         let (force, stats) =
             self.solve_pressure_faces(&cf.rauf, &cf.lap, Some(&cf.buoy), &phi_star);
-        let sums = fvm::reconstruct_sums(&self.mesh, &force);
         let (rau, inv) = (&cf.rau, &self.recon_inv);
-        fvm::for_each_par(
-            &mut self.state.u,
+        self.state.u = fvm::reconstruct_then(
+            &self.mesh,
+            &force,
             #[inline(always)]
-            |c, uc| {
-                let g = fvm::apply_inverse(inv[c], sums[c]);
-                *uc = [hbya[c][0] + rau[c] * g[0], hbya[c][1] + rau[c] * g[1]];
+            |c, sum| {
+                let g = fvm::apply_inverse(inv[c], sum);
+                [hbya[c][0] + rau[c] * g[0], hbya[c][1] + rau[c] * g[1]]
             },
         );
         stats
@@ -1355,18 +1351,15 @@ impl Solver {
             );
             let fl = self.alpha_flux_limited(h, &v0, &v1);
             let m = &self.mesh;
-            let mut div = fvm::filled(nc, 0.0);
-            fvm::scatter_faces(
+            let alpha = &self.state.alpha;
+            self.state.alpha = fvm::face_sums(
                 m,
-                &mut div,
+                |_| 0.0,
                 #[inline(always)]
                 |f| (fl[f], -fl[f]),
                 Some(&|f: usize| fl[f]),
-            );
-            fvm::for_each_par(
-                &mut self.state.alpha,
                 #[inline(always)]
-                |c, a| *a = (*a * v0[c] - h * div[c]) / v1[c],
+                |c, div| (alpha[c] * v0[c] - h * div) / v1[c],
             );
             fvm::for_each_par(
                 &mut total,
@@ -1453,10 +1446,9 @@ impl Solver {
         );
         // Zalesak limiter: the extrema of each cell's neighbourhood, and [Σ low-order
         // outflux, Σ antidiffusive influx, Σ antidiffusive outflux]
-        let mut acc = fvm::par_map(nc, |c| (MaxMin([a[c], a[c]]), [0.0; 3]));
-        fvm::scatter_faces(
+        let acc = fvm::face_sums(
             m,
-            &mut acc,
+            |c| (MaxMin([a[c], a[c]]), [0.0; 3]),
             #[inline(always)]
             |f| {
                 let (o, n) = (m.owner[f], m.neighbour[f]);
@@ -1470,6 +1462,7 @@ impl Solver {
                 ((MaxMin([a[n], a[n]]), so), (MaxMin([a[o], a[o]]), sn))
             },
             Some(&|f: usize| (MaxMin::NONE, [la[f][0], 0.0, 0.0])),
+            |_, v| v,
         );
         // [R+, R−] of each cell
         let rpm = fvm::par_map(
