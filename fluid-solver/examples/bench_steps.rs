@@ -28,7 +28,7 @@ fn main() {
             cfg.pressure_tolerance = tol.parse().expect("P_TOL");
         }
         let mut s = tank::solver(&cfg);
-        let relax = Relaxation::new(&s, &waves_config(), cfg.depth);
+        let mut relax = Relaxation::new(&s, &waves_config(), cfg.depth);
         let mut its = 0;
         let mut u_its = 0;
         let mut t0 = std::time::Instant::now();

@@ -80,7 +80,7 @@ pub fn process_cpu_seconds() -> Option<f64> {
 pub fn time_tank(dx: f64, warmup: usize, steps: usize) -> Result<Timing, SolveError> {
     let cfg = tank_config(dx);
     let mut s = tank::solver(&cfg);
-    let relax = Relaxation::new(&s, &waves_config(), cfg.depth);
+    let mut relax = Relaxation::new(&s, &waves_config(), cfg.depth);
     let mut its = 0;
     let mut t0 = std::time::Instant::now();
     let mut cpu0 = process_cpu_seconds();

@@ -417,7 +417,7 @@ impl Participant for CoupledFluidParticipant {
         }
         self.fp.set_interface_motion(&input[..n], &input[n..])?;
         let r = self.fp.solve_step(window.dt)?;
-        if let Some(relax) = &self.relax {
+        if let Some(relax) = &mut self.relax {
             relax.apply(&mut self.fp.solver, window.time + window.dt, window.dt);
         }
         tracing::debug!(

@@ -204,7 +204,7 @@ pub fn run(
     checkpoints: Option<&Checkpoints>,
 ) -> Result<GaugeRecord, SolveError> {
     let mut s = tank::solver(cfg);
-    let relax = Relaxation::new(&s, waves, cfg.depth);
+    let mut relax = Relaxation::new(&s, waves, cfg.depth);
     let xs: Vec<f64> = gauges.iter().map(|g| g.x).collect();
     let cols = Columns::new(&s, &xs);
     let probes = Points::new(&s, points);

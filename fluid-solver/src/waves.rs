@@ -204,6 +204,8 @@ pub struct StokesWave {
     pub k: f64,
     pub second_order: bool,
     pub ramp_time: f64,
+    /// sinh(k h), for the velocities.
+    sinh_kh: f64,
 }
 
 impl StokesWave {
@@ -218,6 +220,7 @@ impl StokesWave {
             k,
             second_order,
             ramp_time,
+            sinh_kh: (k * depth).sinh(),
         }
     }
 
@@ -249,16 +252,21 @@ impl StokesWave {
 
     /// Velocity at (x, y), y from the bottom (evaluated at most at the surface).
     pub fn velocity(&self, x: f64, y: f64, t: f64) -> [f64; 2] {
+        self.velocity_below_surface(x, y.min(self.depth + self.eta(x, t)).max(0.0), t)
+    }
+
+    /// [`StokesWave::velocity`] at a height `zh` above the bottom that the caller has
+    /// already limited to the surface (the relaxation zones, which know the elevation).
+    fn velocity_below_surface(&self, x: f64, zh: f64, t: f64) -> [f64; 2] {
         let th = self.k * x - self.omega * t;
-        let (k, h, w) = (self.k, self.depth, self.omega);
-        let zh = y.min(self.depth + self.eta(x, t)).max(0.0);
-        let a = std::f64::consts::PI * self.height / self.period / (k * h).sinh();
+        let (k, w) = (self.k, self.omega);
+        let a = std::f64::consts::PI * self.height / self.period / self.sinh_kh;
         let mut u = [
             a * (k * zh).cosh() * th.cos(),
             a * (k * zh).sinh() * th.sin(),
         ];
         if self.second_order {
-            let b = 3.0 / 16.0 * w * k * self.height * self.height / (k * h).sinh().powi(4);
+            let b = 3.0 / 16.0 * w * k * self.height * self.height / self.sinh_kh.powi(4);
             u[0] += b * (2.0 * k * zh).cosh() * (2.0 * th).cos();
             u[1] += b * (2.0 * k * zh).sinh() * (2.0 * th).sin();
         }
@@ -287,6 +295,9 @@ pub struct Relaxation {
     absorption_alpha: bool,
     /// Relaxation times τ (s) of the generation and the absorption zone.
     tau: [f64; 2],
+    /// The step length dt and each zone cell's factor w^(dt/τ) for it: computed again only
+    /// when the step changes (a pow per zone cell and step was 0.7 % of a bench-tank step).
+    factors: (f64, Vec<f64>),
 }
 
 impl Relaxation {
@@ -336,23 +347,34 @@ impl Relaxation {
                 let t = cfg.relaxation_time.unwrap_or(cfg.period / 100.0);
                 [t, cfg.absorption_relaxation_time.unwrap_or(t)]
             },
+            factors: (f64::NAN, Vec::new()),
         }
     }
 
     /// Relaxes U and α towards their targets at time t, after a step of `dt`.
-    pub fn apply(&self, s: &mut Solver, t: f64, dt: f64) {
+    pub fn apply(&mut self, s: &mut Solver, t: f64, dt: f64) {
+        if self.factors.0 != dt || self.factors.1.len() != self.cells.len() {
+            let (cells, tau) = (&self.cells, self.tau);
+            let f = crate::fvm::par_map(cells.len(), |k| {
+                let (_, w, generating) = cells[k];
+                w.powf(dt / tau[usize::from(!generating)])
+            });
+            self.factors = (dt, f);
+        }
+        let factors = &self.factors.1;
         let depth = self.wave.depth;
         let state = &s.state;
         let cell_centres = &s.mesh.cell_centres;
         // the relaxed (α, U) of every zone cell, in parallel; then written back
         let relaxed = crate::fvm::par_map(self.cells.len(), |k| {
-            let (c, w, generating) = self.cells[k];
-            let w = w.powf(dt / self.tau[usize::from(!generating)]);
+            let (c, _, generating) = self.cells[k];
+            let w = factors[k];
             let x = cell_centres[c];
             let [y0, y1] = self.yrange[k];
             let (level, vel) = if generating {
                 let eta = depth + self.wave.eta(x[0], t);
-                (eta, self.wave.velocity(x[0], x[1].min(eta), t))
+                let zh = x[1].min(eta).max(0.0);
+                (eta, self.wave.velocity_below_surface(x[0], zh, t))
             } else {
                 (depth, [0.0, 0.0])
             };
