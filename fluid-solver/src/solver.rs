@@ -128,7 +128,13 @@ impl Default for Settings {
             alpha_subcycles: 1,
             c_alpha: 1.0,
             p_tol: 1e-9,
-            p_rel_tol: 0.01,
+            // interFoam's relTol of p_rgh in the benchmark's peer case (and OpenFOAM's
+            // tutorials). The last corrector solves to p_tol, so the waves do not see it:
+            // a 12 m tank at dx 0.02 (40 800 cells), 5.6 s of case-1 waves, elevations at 26
+            // gauges differ from those with 0.01 by 1.1e-9 m at most (H = 0.025 m); with
+            // the extrapolated first guess the bench tank takes 7.63 pressure iterations a
+            // step instead of 9.70 (20 + 200 steps)
+            p_rel_tol: 0.05,
             p_final_rel_tol: 1e-6,
             u_tol: 1e-9,
             bdf2: false,
