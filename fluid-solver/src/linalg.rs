@@ -60,7 +60,7 @@ impl Coef for f64 {
 impl Coef for f32 {
     #[inline(always)]
     fn f(self) -> f64 {
-        self as f64
+        f64::from(self)
     }
 }
 

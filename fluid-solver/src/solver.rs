@@ -857,16 +857,13 @@ impl Solver {
                 // from the faces) and initial guesses, each in one pass; then a
                 // Gauss–Seidel solve per component
                 let force = self.face_force_flux();
-                let sums = fvm::reconstruct_then(&self.mesh, &force, |_, s| s);
-                let (inv, vol) = (&self.recon_inv, &self.mesh.volumes);
+                let g = fvm::reconstruct(&self.mesh, &self.recon_inv, &force);
+                let vol = &self.mesh.volumes;
                 let nc = self.mesh.n_cells;
                 let bs = fvm::par_columns(
                     nc,
                     #[inline(always)]
-                    |c| {
-                        let g = fvm::apply_inverse(inv[c], sums[c]);
-                        [eq.b[0][c] + g[0] * vol[c], eq.b[1][c] + g[1] * vol[c]]
-                    },
+                    |c| [eq.b[0][c] + g[c][0] * vol[c], eq.b[1][c] + g[c][1] * vol[c]],
                 );
                 let u = &self.state.u;
                 let mut xs = fvm::par_columns(nc, |c| u[c]);
