@@ -1,5 +1,5 @@
 use clap::{Parser, Subcommand};
-use fluid_solver::verify;
+use fluid_solver::verification;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -79,9 +79,9 @@ enum Cmd {
 
 /// The fluid participant of a coupled run.
 fn couple(case: &std::path::Path, out: &std::path::Path) -> Result<(), String> {
-    let cfg = fluid_solver::participant::read_case(case).map_err(|e| e.to_string())?;
+    let cfg = fluid_solver::coupling::participant::read_case(case).map_err(|e| e.to_string())?;
     let link = ipc_schema::Link::from_env().map_err(|e| e.to_string())?;
-    let mut p = fluid_solver::participant::CoupledFluidParticipant::new(&cfg, out)
+    let mut p = fluid_solver::coupling::participant::CoupledFluidParticipant::new(&cfg, out)
         .map_err(|e| e.to_string())?;
     ipc_schema::participant::run(&mut p, &link).map_err(|e| e.to_string())
 }
@@ -141,8 +141,8 @@ fn main() -> ExitCode {
             cases,
             only,
             resume,
-        } => verify::run_all(&out, quick, &cases, only.as_deref(), resume),
-        Cmd::Run { case } => verify::run_case(&case),
+        } => verification::run_all(&out, quick, &cases, only.as_deref(), resume),
+        Cmd::Run { case } => verification::run_case(&case),
         Cmd::Bench {
             out,
             steps,

@@ -19,6 +19,7 @@ mod correct_phi;
 use crate::fvm;
 use crate::linalg::{self, Amg, MeshPattern, SolveStats};
 use crate::mesh::{Mesh, dot, sub};
+use crate::parallel;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -336,7 +337,7 @@ impl Solver {
                 1.0
             }
         };
-        [self.rho, self.mu] = fvm::par_columns(
+        [self.rho, self.mu] = parallel::par_columns(
             self.mesh.n_cells,
             #[inline(always)]
             |c| {
@@ -378,7 +379,7 @@ impl Solver {
         let st = &mut self.state;
         let nc = st.p_rgh.len();
         if st.p_rgh_prev.len() != nc || st.dt_prev <= 0.0 || nc == 0 {
-            st.p_rgh_prev = fvm::par_copy(&st.p_rgh);
+            st.p_rgh_prev = parallel::par_copy(&st.p_rgh);
             return None;
         }
         let r = dt / st.dt_prev;
@@ -388,8 +389,8 @@ impl Solver {
         } else {
             0.0
         };
-        let guess = fvm::par_map(nc, |c| p[c] + r * (p[c] - prev[c]) - shift);
-        fvm::for_each_par(prev, |c, v| *v = p[c]);
+        let guess = parallel::par_map(nc, |c| p[c] + r * (p[c] - prev[c]) - shift);
+        parallel::for_each_par(prev, |c, v| *v = p[c]);
         Some(guess)
     }
 
@@ -431,7 +432,7 @@ impl Solver {
     fn buoyancy_flux(&self, rau: &[f64]) -> Vec<f64> {
         let m = &self.mesh;
         let ni = m.n_internal();
-        fvm::par_map(
+        parallel::par_map(
             m.n_faces(),
             #[inline(always)]
             |f| {
@@ -466,7 +467,7 @@ impl Solver {
         let m = &self.mesh;
         let ni = m.n_internal();
         let nc = m.n_cells;
-        let up = fvm::par_map(
+        let up = parallel::par_map(
             ni,
             #[inline(always)]
             |f| -(coeff[f] * m.delta_coeff[f]),
@@ -491,7 +492,7 @@ impl Solver {
             Some(&bnd),
             |_, a| a,
         );
-        let [mut diag, bnd_rhs] = fvm::par_columns(nc, |c| acc[c]);
+        let [mut diag, bnd_rhs] = parallel::par_columns(nc, |c| acc[c]);
         if self.closed {
             // fix the level in cell 0 (consistent: the rhs sums to zero); the rhs gets the
             // other half of this diagonal times x[0] in each solve
@@ -565,7 +566,7 @@ impl Solver {
     fn face_rau(&self, rau: &[f64]) -> Vec<f64> {
         let m = &self.mesh;
         let ni = m.n_internal();
-        fvm::par_map(
+        parallel::par_map(
             m.n_faces(),
             #[inline(always)]
             |f| {
@@ -583,7 +584,7 @@ impl Solver {
     /// The buoyancy part `(g·x_f) (ρ_N − ρ_P) δ_f` of the face force of each internal face.
     fn face_buoyancy(&self) -> Vec<f64> {
         let m = &self.mesh;
-        fvm::par_map(
+        parallel::par_map(
             m.n_internal(),
             #[inline(always)]
             |f| {
@@ -607,13 +608,13 @@ impl Solver {
         let mut p = self
             .p_guess
             .take()
-            .unwrap_or_else(|| fvm::par_copy(&self.state.p_rgh));
+            .unwrap_or_else(|| parallel::par_copy(&self.state.p_rgh));
         let stats = self.solve_face_laplacian(lap, phi_star, &mut p, self.p_rel);
         let m = &self.mesh;
         self.state.p_rgh = p;
         // φ = φ* − (V/A)_f Δp δ and the face force flux −δ Δp − (g·x_f) δ (ρ_N − ρ_P)
         let pr = &self.state.p_rgh;
-        let [phi, force] = fvm::par_columns(
+        let [phi, force] = parallel::par_columns(
             m.n_faces(),
             #[inline(always)]
             |f| {
@@ -665,7 +666,7 @@ impl Solver {
     /// Largest face Courant number |φ| dt δ / |S|² per cell (sum of outflows over V).
     pub fn courant(&self, dt: f64) -> f64 {
         let m = &self.mesh;
-        let mut out = fvm::filled(m.n_cells, 0.0);
+        let mut out = parallel::filled(m.n_cells, 0.0);
         let q = |f: usize| (self.state.phi[f] - self.mesh_phi[f]).abs();
         fvm::scatter_faces(
             m,
@@ -674,7 +675,7 @@ impl Solver {
             |f| (q(f), q(f)),
             Some(&q),
         );
-        fvm::max_par(
+        parallel::max_par(
             m.n_cells,
             #[inline(always)]
             |c| 0.5 * out[c] * dt / m.volumes[c],
@@ -699,10 +700,10 @@ impl Solver {
                 self.state.phi[f] = self.mesh_phi[f];
             }
         }
-        let u_old = fvm::par_copy(&self.state.u);
-        let alpha_old = fvm::par_copy(&self.state.alpha);
-        let phi_old = fvm::par_copy(&self.state.phi);
-        let rho_old = fvm::par_copy(&self.rho);
+        let u_old = parallel::par_copy(&self.state.u);
+        let alpha_old = parallel::par_copy(&self.state.alpha);
+        let phi_old = parallel::par_copy(&self.state.phi);
+        let rho_old = parallel::par_copy(&self.rho);
         // the α transport gets divergence-free fluxes on the moved mesh; the Rhie–Chow time
         // term keeps the old flux as it was (OpenFOAM: correctPhi acts on φ, not φ.oldTime())
         if moved && self.settings.two_phase {
@@ -710,7 +711,7 @@ impl Solver {
         }
         // φⁿ as the α step sees it (corrected on a moved mesh), for the trapezoidal mean
         let phi_alpha = if self.settings.trapezoidal {
-            fvm::par_copy(&self.state.phi)
+            parallel::par_copy(&self.state.phi)
         } else {
             Vec::new()
         };
@@ -767,7 +768,7 @@ impl Solver {
                 }
             }
             let alpha_phi = self.advect_alpha(dt);
-            rho_phi = fvm::filled(self.mesh.n_faces(), 0.0);
+            rho_phi = parallel::filled(self.mesh.n_faces(), 0.0);
             self.mass_flux(&alpha_phi, &mut rho_phi);
             if extrapolate {
                 self.state.phi.clone_from(&phi_old);
@@ -816,7 +817,7 @@ impl Solver {
             if outer > 0 && cn_alpha {
                 // α again from αⁿ with the mean flux ½ (φⁿ + φⁿ⁺¹) of the last iterate
                 self.state.alpha.clone_from(&alpha_old);
-                let latest = fvm::par_copy(&self.state.phi);
+                let latest = parallel::par_copy(&self.state.phi);
                 for (p, q) in self.state.phi.iter_mut().zip(&phi_alpha) {
                     *p = 0.5 * (*p + q);
                 }
@@ -860,19 +861,19 @@ impl Solver {
                 let g = fvm::reconstruct(&self.mesh, &self.recon_inv, &force);
                 let vol = &self.mesh.volumes;
                 let nc = self.mesh.n_cells;
-                let bs = fvm::par_columns(
+                let bs = parallel::par_columns(
                     nc,
                     #[inline(always)]
                     |c| [eq.b[0][c] + g[c][0] * vol[c], eq.b[1][c] + g[c][1] * vol[c]],
                 );
                 let u = &self.state.u;
-                let mut xs = fvm::par_columns(nc, |c| u[c]);
+                let mut xs = parallel::par_columns(nc, |c| u[c]);
                 for (x, b) in xs.iter_mut().zip(&bs) {
                     let st = linalg::gauss_seidel(&eq.a.csr, x, b, 1e-4, self.settings.u_tol, 50);
                     u_its += st.iterations;
                 }
                 let [x0, x1] = &xs;
-                fvm::for_each_par(&mut self.state.u, |c, uc| *uc = [x0[c], x1[c]]);
+                parallel::for_each_par(&mut self.state.u, |c, uc| *uc = [x0[c], x1[c]]);
             }
             let cf = self.corrector_faces(dt, &ddt, &eq, &u_old, &phi_old);
             for corr in 0..self.settings.n_corr {
@@ -912,8 +913,8 @@ impl Solver {
                 |x: (f64, f64, bool), y: (f64, f64, bool)| (x.0.min(y.0), x.1.max(y.1), x.2 && y.2);
             let id = (f64::INFINITY, f64::NEG_INFINITY, true);
             let nc = self.mesh.n_cells;
-            if linalg::parallel(nc) {
-                crate::team::map_reduce(nc, |r| r.map(cell).fold(id, join), join)
+            if parallel::parallel(nc) {
+                crate::parallel::team::map_reduce(nc, |r| r.map(cell).fold(id, join), join)
             } else {
                 (0..nc).map(cell).fold(id, join)
             }
@@ -953,7 +954,7 @@ impl Solver {
     /// of the α step and the volume flux it was advected with (`state.phi`).
     fn mass_flux(&self, alpha_phi: &[f64], rho_phi: &mut [f64]) {
         let ph = self.settings.phases;
-        fvm::for_each_par(
+        parallel::for_each_par(
             rho_phi,
             #[inline(always)]
             |f, r| {
@@ -969,7 +970,7 @@ impl Solver {
         let m = &self.mesh;
         let ni = m.n_internal();
         let pr = &self.state.p_rgh;
-        fvm::par_map(
+        parallel::par_map(
             m.n_faces(),
             #[inline(always)]
             |f| {
@@ -1049,7 +1050,7 @@ impl Solver {
             [fl, muf, muf * m.delta_coeff[f]]
         }
         let coeffs = |f: usize| face_coeffs(m, &self.mu, rho_phi, theta, f);
-        let [up, lo] = fvm::par_columns(
+        let [up, lo] = parallel::par_columns(
             ni,
             #[inline(always)]
             |f| {
@@ -1156,7 +1157,7 @@ impl Solver {
                 None,
             );
         }
-        let [diag, b0, b1] = fvm::par_columns(m.n_cells, |c| {
+        let [diag, b0, b1] = parallel::par_columns(m.n_cells, |c| {
             let a = &acc[c];
             [a.diag, a.b[0][0], a.b[1][0]]
         });
@@ -1214,7 +1215,7 @@ impl Solver {
         let m = &self.mesh;
         let ni = m.n_internal();
         let nc = m.n_cells;
-        let rau = fvm::par_map(
+        let rau = parallel::par_map(
             nc,
             #[inline(always)]
             |c| m.volumes[c] / eq.diag[c],
@@ -1227,7 +1228,7 @@ impl Solver {
             _ => None,
         };
         // [Rhie–Chow time-derivative term, buoyancy flux φ_g] of each internal face
-        let [ddt_corr, phig] = fvm::par_columns(
+        let [ddt_corr, phig] = parallel::par_columns(
             ni,
             #[inline(always)]
             |f| {
@@ -1291,7 +1292,7 @@ impl Solver {
             #[inline(always)]
             |c, h| [h[0] / eq.diag[c], h[1] / eq.diag[c]],
         );
-        let phi_star = fvm::par_map(
+        let phi_star = parallel::par_map(
             m.n_faces(),
             #[inline(always)]
             |f| {
@@ -1335,19 +1336,19 @@ impl Solver {
         let h = dt / nsub as f64;
         let nf = self.mesh.n_faces();
         let nc = self.mesh.n_cells;
-        let mut total = fvm::filled(nf, 0.0);
+        let mut total = parallel::filled(nf, 0.0);
         for k in 0..nsub {
             // volumes change linearly over the step (constant mesh flux)
             let vol = |c: usize, j: usize| {
                 let r = j as f64 / nsub as f64;
                 (1.0 - r) * self.v_old[c] + r * self.mesh.volumes[c]
             };
-            let v0 = fvm::par_map(
+            let v0 = parallel::par_map(
                 nc,
                 #[inline(always)]
                 |c| vol(c, k),
             );
-            let v1 = fvm::par_map(
+            let v1 = parallel::par_map(
                 nc,
                 #[inline(always)]
                 |c| vol(c, k + 1),
@@ -1364,7 +1365,7 @@ impl Solver {
                 #[inline(always)]
                 |c, div| (alpha[c] * v0[c] - h * div) / v1[c],
             );
-            fvm::for_each_par(
+            parallel::for_each_par(
                 &mut total,
                 #[inline(always)]
                 |f, t| *t += fl[f] / nsub as f64,
@@ -1381,7 +1382,7 @@ impl Solver {
         let nf = m.n_faces();
         let nc = m.n_cells;
         let a = &self.state.alpha;
-        let phi = fvm::par_map(
+        let phi = parallel::par_map(
             nf,
             #[inline(always)]
             |f| self.state.phi[f] - self.mesh_phi[f],
@@ -1398,7 +1399,7 @@ impl Solver {
             .collect();
         let ga = fvm::grad(m, a, &ab);
         // [low-order flux, antidiffusive flux] of each face
-        let la = fvm::par_map(
+        let la = parallel::par_map(
             nf,
             #[inline(always)]
             |f| {
@@ -1468,7 +1469,7 @@ impl Solver {
             |_, v| v,
         );
         // [R+, R−] of each cell
-        let rpm = fvm::par_map(
+        let rpm = parallel::par_map(
             nc,
             #[inline(always)]
             |c| {
@@ -1482,7 +1483,7 @@ impl Solver {
                 [rp, rm]
             },
         );
-        fvm::par_map(
+        parallel::par_map(
             nf,
             #[inline(always)]
             |f| {
@@ -1635,7 +1636,7 @@ impl Solver {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::blockmesh;
+    use crate::mesh::blockmesh;
 
     /// A closed box's pressure level is fixed at the guess's x[0]: the extrapolated guess
     /// keeps x[0] = pⁿ[0] and extrapolates the differences only; an open tank's is the

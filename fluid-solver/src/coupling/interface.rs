@@ -4,7 +4,7 @@
 //! A coupling iteration is `set_interface_motion(d, v)` then `solve_step(dt)`, which always
 //! starts from the saved start-of-step state; `advance()` commits the step.
 
-use crate::motion::MeshMotion;
+use crate::mesh::motion::MeshMotion;
 use crate::solver::{SolveError, Solver, State, StepReport};
 use serde::Serialize;
 

@@ -160,7 +160,7 @@ pub fn read<E: DeserializeOwned>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::blockmesh;
+    use crate::mesh::blockmesh;
     use crate::solver::{PatchKind, Settings};
 
     fn solver() -> Solver {

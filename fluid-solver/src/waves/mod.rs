@@ -355,7 +355,7 @@ impl Relaxation {
     pub fn apply(&mut self, s: &mut Solver, t: f64, dt: f64) {
         if self.factors.0 != dt || self.factors.1.len() != self.cells.len() {
             let (cells, tau) = (&self.cells, self.tau);
-            let f = crate::fvm::par_map(cells.len(), |k| {
+            let f = crate::parallel::par_map(cells.len(), |k| {
                 let (_, w, generating) = cells[k];
                 w.powf(dt / tau[usize::from(!generating)])
             });
@@ -366,7 +366,7 @@ impl Relaxation {
         let state = &s.state;
         let cell_centres = &s.mesh.cell_centres;
         // the relaxed (α, U) of every zone cell, in parallel; then written back
-        let relaxed = crate::fvm::par_map(self.cells.len(), |k| {
+        let relaxed = crate::parallel::par_map(self.cells.len(), |k| {
             let (c, _, generating) = self.cells[k];
             let w = factors[k];
             let x = cell_centres[c];

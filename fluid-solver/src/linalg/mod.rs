@@ -5,7 +5,7 @@
 //! symmetric Gauss–Seidel smoothing, a sparse Cholesky factorization on the coarsest level).
 
 use crate::mesh::Mesh;
-use crate::team;
+use crate::parallel::{PAR_MIN, parallel, team};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::linalg::cholesky::{
     CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering,
@@ -33,17 +33,10 @@ pub struct Csr {
     par_min: usize,
 }
 
-/// Below this size the kernels run serially (the thread hand-over costs more).
-const PAR_MIN: usize = 16_384;
-
 /// The same for the coarse levels of a multigrid hierarchy whose fine level runs in
 /// parallel: they are visited many times per cycle and would otherwise hold the team up
 /// (a team loop costs ~0.5 µs, a Gauss–Seidel sweep over 2 048 rows ~10 µs).
 const COARSE_PAR_MIN: usize = 2_048;
-
-pub(crate) fn parallel(n: usize) -> bool {
-    n >= PAR_MIN && team::size() > 1
-}
 
 /// A value type of the Gauss–Seidel kernels: f64, or f32 on the smoothed multigrid levels
 /// ([`smoother_values`]).
@@ -1405,7 +1398,7 @@ pub fn pcg_amg(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::blockmesh;
+    use crate::mesh::blockmesh;
 
     /// 5-point Laplacian (Dirichlet-like diagonal shift at the walls) on a cavity mesh.
     fn poisson(n: usize) -> (MeshPattern, Vec<f64>) {

@@ -4,12 +4,12 @@
 //! `z` is the largest x of the water on the floor, reported as `Z = z / a` at
 //! `T = t sqrt(2 g / a)`.
 
-use crate::blockmesh;
 use crate::config::DamBreakConfig;
+use crate::mesh::blockmesh;
 use crate::solver::{Convection, PatchKind, Settings, SolveError, Solver};
 
 /// Martin & Moyce data for n² = 2, a = 2.25 in, copied into `data/dam_break_martin_moyce.json`.
-pub const DATA_JSON: &str = include_str!("../data/dam_break_martin_moyce.json");
+pub const DATA_JSON: &str = include_str!("../../data/dam_break_martin_moyce.json");
 
 /// The (T, Z) points of Martin & Moyce.
 pub fn reference() -> Vec<(f64, f64)> {

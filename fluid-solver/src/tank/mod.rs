@@ -3,9 +3,11 @@
 //! equilibrium draft with patches `top`, `bottom`, `left`, `right` (and `barrier_left`,
 //! `barrier_right`).
 
-use crate::blockmesh::{self, IceGeometry, TankGeometry};
+pub mod run;
+
 use crate::config::TankConfig;
-use crate::gauge;
+use crate::io::probes;
+use crate::mesh::blockmesh::{self, IceGeometry, TankGeometry};
 use crate::solver::{Convection, PatchKind, Settings, SolveError, Solver};
 
 /// Names of the ice patches (the fluid–solid interface).
@@ -182,15 +184,15 @@ pub fn still_water(cfg: &TankConfig) -> Result<StillWaterResult, SolveError> {
     })
 }
 
-/// Free-surface elevation above the still-water level at `x` (m): see [`gauge::Column`].
+/// Free-surface elevation above the still-water level at `x` (m): see [`probes::Column`].
 pub fn gauge_elevation(s: &Solver, x: f64, depth: f64) -> f64 {
-    gauge::Column::new(s, x, None).water(s) - depth
+    probes::Column::new(s, x, None).water(s) - depth
 }
 
 /// Amplitude of the harmonic of angular frequency `omega` in samples (t, y): see
-/// [`crate::wave_tank::complex_amplitude`].
+/// [`crate::tank::run::complex_amplitude`].
 pub fn harmonic_amplitude(samples: &[(f64, f64)], omega: f64) -> f64 {
-    let (a, b) = crate::wave_tank::complex_amplitude(samples, omega);
+    let (a, b) = crate::tank::run::complex_amplitude(samples, omega);
     a.hypot(b)
 }
 
@@ -310,7 +312,7 @@ mod tests {
         let k = std::f64::consts::PI / cfg.length;
         let omega = (9.81 * k * (k * cfg.depth).tanh()).sqrt();
         let period = 2.0 * std::f64::consts::PI / omega;
-        let wall = gauge::Column::new(&s, 0.5 * cfg.dx, None);
+        let wall = probes::Column::new(&s, 0.5 * cfg.dx, None);
         let mut eta = vec![(0.0, wall.water(&s) - cfg.depth)];
         while s.state.time < 2.25 * period {
             s.step(cfg.dt).unwrap();

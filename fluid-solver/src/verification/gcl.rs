@@ -2,7 +2,7 @@
 //! oscillate, `x = x₀ + A sin(ωt) sin(πx₀/Lx) sin(πy₀/Ly) e`, with the boundary fixed. With
 //! mesh fluxes from swept areas the velocity stays zero and α stays one to round-off.
 
-use crate::blockmesh;
+use crate::mesh::blockmesh;
 use crate::solver::{Convection, PatchKind, Settings, SolveError, Solver};
 
 /// GCL result.

@@ -7,6 +7,9 @@
 //! Geometry follows from the divergence theorem on each polygon:
 //! `V = ½ Σ_f x_f·S_f`, `x_c = (1 / 3V) Σ_f x_f (x_f·S_f)` (exact for straight edges).
 
+pub mod blockmesh;
+pub mod motion;
+
 use serde::Serialize;
 
 /// A named range of boundary faces.

@@ -2,8 +2,8 @@
 //! force amplitude is compared with the hydrostatic restoring force ρ g L A, and the waves
 //! radiated to both sides (gauges at equal distances from the sheet) must be equal.
 
-use crate::api::FluidParticipant;
 use crate::config::TankConfig;
+use crate::coupling::interface::FluidParticipant;
 use crate::solver::SolveError;
 use crate::tank;
 
@@ -75,7 +75,7 @@ pub fn run(cfg: &HeaveRun) -> Result<HeaveResult, SolveError> {
                 cause: e.to_string(),
             })?;
         p.solve_step(dt).map_err(|e| match e {
-            crate::api::ApiError::Solve(s) => s,
+            crate::coupling::interface::ApiError::Solve(s) => s,
             other => SolveError::Diverged {
                 step: k + 1,
                 time: t,

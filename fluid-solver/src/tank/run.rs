@@ -2,7 +2,7 @@
 //! (wave height at two gauges, wavelength, reflection from the absorption zone).
 
 use crate::config::TankConfig;
-use crate::gauge::{self, Column, PointProbe};
+use crate::io::probes::{self, Column, PointProbe};
 use crate::solver::{SolveError, Solver};
 use crate::tank;
 use crate::waves::{Relaxation, WavesConfig};
@@ -86,7 +86,7 @@ pub struct Points(Vec<PointProbe>);
 impl Points {
     /// Locates every point (validated to lie in the tank, so a cell holds it).
     pub fn new(s: &Solver, points: &[Point]) -> Points {
-        let (xr, yr) = (gauge::cell_ranges(s, 0), gauge::cell_ranges(s, 1));
+        let (xr, yr) = (probes::cell_ranges(s, 0), probes::cell_ranges(s, 1));
         Points(
             points
                 .iter()
@@ -152,7 +152,7 @@ struct Columns(Vec<Column>);
 
 impl Columns {
     fn new(s: &Solver, xs: &[f64]) -> Columns {
-        let ranges = gauge::cell_ranges(s, 0);
+        let ranges = probes::cell_ranges(s, 0);
         Columns(
             xs.iter()
                 .map(|&x| Column::with_ranges(s, &ranges, x, None))
@@ -165,12 +165,12 @@ impl Columns {
     }
 }
 
-/// Checkpoints of a tank run: a restart file ([`crate::restart`]) written every `every`
+/// Checkpoints of a tank run: a restart file ([`crate::io::restart`]) written every `every`
 /// simulated seconds and at the end, and read at the start if `resume` is set and the file
 /// exists.
 pub struct Checkpoints<'a> {
     pub path: &'a Path,
-    /// Of the case the run belongs to ([`crate::restart::fingerprint`] of its file).
+    /// Of the case the run belongs to ([`crate::io::restart::fingerprint`] of its file).
     pub fingerprint: u64,
     /// Simulated time between checkpoints (s).
     pub every: f64,
@@ -229,7 +229,7 @@ pub fn run(
         cause,
     };
     if let Some(c) = checkpoints.filter(|c| c.resume && c.path.exists()) {
-        let (state, p): (_, Progress) = crate::restart::read(c.path, &s, c.fingerprint)
+        let (state, p): (_, Progress) = crate::io::restart::read(c.path, &s, c.fingerprint)
             .map_err(|e| fail(0.0, format!("cannot resume: {e}")))?;
         s.restore_state(&state);
         (rec.time, rec.eta, point_rows) = (p.time, p.eta, p.point_rows);
@@ -247,7 +247,7 @@ pub fn run(
             p_its: p[1],
             u_its: p[2],
         };
-        crate::restart::write(c.path, s, c.fingerprint, &progress)
+        crate::io::restart::write(c.path, s, c.fingerprint, &progress)
             .map_err(|e| fail(s.state.time, e.to_string()))
     };
     let io = |e: std::io::Error| fail(0.0, format!("cannot write the gauge file: {e}"));

@@ -148,7 +148,7 @@ mod tests {
 
     #[test]
     fn polygons_of_a_box_are_closed_quads() {
-        let m = crate::blockmesh::box_mesh(1.0, 1.0, 3, 2, true);
+        let m = crate::mesh::blockmesh::box_mesh(1.0, 1.0, 3, 2, true);
         let polys = cell_polygons(&m);
         assert_eq!(polys.len(), 6);
         for (c, p) in polys.iter().enumerate() {

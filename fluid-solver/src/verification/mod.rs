@@ -1,11 +1,16 @@
 //! `fluid-solver verify`: the verification cases of issue 3, each writing its entries to
 //! the report as soon as it is done.
 
-use crate::cavity::{self, CavityRun};
+pub mod cavity;
+pub mod dam_break;
+pub mod forced_heave;
+pub mod gcl;
+
 use crate::config;
-use crate::dam_break;
 use crate::tank;
-use crate::{forced_heave, moving_mesh, wave_tank, waves};
+use crate::tank::run as wave_tank;
+use crate::waves;
+use cavity::CavityRun;
 use ipc_schema::report::{Entry, VerifyReport};
 use std::path::{Path, PathBuf};
 
@@ -184,7 +189,7 @@ pub fn still_water_entries(
 
 /// The space-conservation entries (closed box of water on an oscillating mesh).
 pub fn gcl_entries(report: &mut VerifyReport) -> Result<(), RunError> {
-    let r = moving_mesh::run(32, 2, 40).map_err(|e| e.to_string())?;
+    let r = gcl::run(32, 2, 40).map_err(|e| e.to_string())?;
     tracing::info!(
         steps = r.steps,
         max_scl_error = r.max_scl_error,
@@ -306,7 +311,7 @@ pub fn tank_entries(
     let restart = out_dir.join(format!("fluid_{name}_restart.bin"));
     let checkpoints = wave_tank::Checkpoints {
         path: &restart,
-        fingerprint: crate::restart::fingerprint(text.as_bytes()),
+        fingerprint: crate::io::restart::fingerprint(text.as_bytes()),
         every: 1.0,
         resume,
     };

@@ -3,11 +3,11 @@
 //! Unit square, lid `u = 1` at y = 1, `Re = U L / ν`; run in time with PISO until the
 //! velocity change per unit time falls below a tolerance (steady state).
 
-use crate::blockmesh;
+use crate::mesh::blockmesh;
 use crate::solver::{Convection, PatchKind, Phases, Settings, SolveError, Solver};
 
 /// Ghia et al. (1982) Tables I and II, copied into `data/ghia_1982.json`.
-pub const GHIA_JSON: &str = include_str!("../data/ghia_1982.json");
+pub const GHIA_JSON: &str = include_str!("../../data/ghia_1982.json");
 
 /// Reference centre-line profiles at one Reynolds number.
 #[derive(Debug, Clone, PartialEq)]

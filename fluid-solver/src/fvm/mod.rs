@@ -3,83 +3,7 @@
 
 use crate::mesh::Mesh;
 
-use crate::team;
-
-/// `f(i, &mut out[i])` for every entry, in contiguous pieces run by the solver's thread
-/// team ([`crate::team`]) when the array is large and there are several threads (the entries
-/// are independent, so the result does not depend on the number of threads).
-pub fn for_each_par<T: Send>(out: &mut [T], f: impl Fn(usize, &mut T) + Sync) {
-    if crate::linalg::parallel(out.len()) {
-        team::for_blocks(out, |r, part| {
-            for (i, v) in r.zip(part.iter_mut()) {
-                f(i, v);
-            }
-        });
-    } else {
-        for (i, v) in out.iter_mut().enumerate() {
-            f(i, v);
-        }
-    }
-}
-
-/// `(0..n).map(f)` collected into a vector, in parallel pieces when `n` is large and there
-/// are several threads: like [`for_each_par`] into a fresh vector, without first zeroing it.
-pub fn par_map<T: Send>(n: usize, f: impl Fn(usize) -> T + Sync + Send) -> Vec<T> {
-    if crate::linalg::parallel(n) {
-        team::collect(n, f)
-    } else {
-        (0..n).map(f).collect()
-    }
-}
-
-/// `src.iter().map(f)` collected into a vector, in parallel blocks like [`par_map`].
-pub fn par_map_from<S: Sync, T: Send>(src: &[S], f: impl Fn(&S) -> T + Sync + Send) -> Vec<T> {
-    if crate::linalg::parallel(src.len()) {
-        team::collect(src.len(), |i| f(&src[i]))
-    } else {
-        src.iter().map(f).collect()
-    }
-}
-
-/// `(0..n).map(f)` unzipped into `K` vectors, entry k of `f(i)` into vector k, in parallel
-/// blocks like [`par_map`] (one pass for the `K` components of a face or cell quantity).
-pub fn par_columns<T: Send, const K: usize>(
-    n: usize,
-    f: impl Fn(usize) -> [T; K] + Sync + Send,
-) -> [Vec<T>; K] {
-    if crate::linalg::parallel(n) {
-        team::collect_columns(n, f)
-    } else {
-        let mut out: [Vec<T>; K] = std::array::from_fn(|_| Vec::with_capacity(n));
-        for i in 0..n {
-            for (col, v) in out.iter_mut().zip(f(i)) {
-                col.push(v);
-            }
-        }
-        out
-    }
-}
-
-/// A copy of `src`, in parallel blocks like [`par_map`].
-pub fn par_copy<T: Copy + Send + Sync>(src: &[T]) -> Vec<T> {
-    par_map_from(src, |v| *v)
-}
-
-/// `n` copies of `v`, in parallel blocks like [`par_map`] (the accumulators of
-/// [`scatter_faces`], zeroed without a serial memset).
-pub fn filled<T: Copy + Send + Sync>(n: usize, v: T) -> Vec<T> {
-    par_map(n, |_| v)
-}
-
-/// `max(0, f(0), …, f(n − 1))` by [`f64::max`] (a NaN value is passed over), in parallel
-/// blocks when `n` is large; the maximum does not depend on the order.
-pub fn max_par(n: usize, f: impl Fn(usize) -> f64 + Sync + Send) -> f64 {
-    if crate::linalg::parallel(n) {
-        team::map_reduce(n, |r| r.map(&f).fold(0.0, f64::max), f64::max)
-    } else {
-        (0..n).map(f).fold(0.0, f64::max)
-    }
-}
+use crate::parallel::{par_columns, team};
 
 /// A per-cell sum of face contributions.
 pub trait Acc: Copy + Send + Sync {
@@ -126,7 +50,7 @@ pub fn scatter_faces<T: Acc>(
 ) {
     let n = mesh.n_cells;
     assert_eq!(out.len(), n, "one entry per cell");
-    if !crate::linalg::parallel(n) || !mesh.owners_sorted() {
+    if !crate::parallel::parallel(n) || !mesh.owners_sorted() {
         scatter_serial(mesh, out, &internal, boundary);
         return;
     }
@@ -147,7 +71,7 @@ pub fn face_sums<T: Acc>(
     finish: impl Fn(usize, T) -> T + Sync,
 ) -> Vec<T> {
     let n = mesh.n_cells;
-    if !crate::linalg::parallel(n) || !mesh.owners_sorted() {
+    if !crate::parallel::parallel(n) || !mesh.owners_sorted() {
         let mut out: Vec<T> = (0..n).map(&init).collect();
         scatter_serial(mesh, &mut out, &internal, boundary);
         for (c, v) in out.iter_mut().enumerate() {
@@ -347,7 +271,7 @@ pub fn apply_inverse(inv: [f64; 3], sum: [f64; 2]) -> [f64; 2] {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::blockmesh;
+    use crate::mesh::blockmesh;
 
     #[test]
     fn face_sums_on_several_threads_are_the_serial_ones_bitwise() {
@@ -388,7 +312,7 @@ mod tests {
                 .num_threads(threads)
                 .build()
                 .unwrap();
-            assert!(pool.install(|| crate::linalg::parallel(m.n_cells)));
+            assert!(pool.install(|| crate::parallel::parallel(m.n_cells)));
             assert_eq!(pool.install(sums), serial, "{threads} threads");
             assert_eq!(
                 pool.install(fused),

@@ -9,7 +9,7 @@
 //! force of the fluid (pressure + viscous, N per m width) on each interface face.
 //!
 //! ```toml
-//! [fluid.tank]               # the tank and the ice: see config.rs
+//! [fluid.tank]               # the tank and the ice: see config/mod.rs
 //! # ...
 //! [fluid.participant]        # optional
 //! motion_radius = 0.25       # m: the mesh moves within this distance of the ice (default:
@@ -33,11 +33,11 @@
 //! `vtk_interval`, `fluid_<k>.vtu` + `fluid.pvd` and beside each `.vtu` a
 //! `fluid_interface_<k>.csv` (centre, area vector and traction of every interface face).
 
-use crate::api::FluidParticipant;
 use crate::config::TankConfig;
-use crate::gauge::Column;
+use crate::coupling::interface::FluidParticipant;
+use crate::io::probes::Column;
+use crate::tank::run::ProbesConfig;
 use crate::tank::{self, ICE_PATCHES};
-use crate::wave_tank::ProbesConfig;
 use crate::waves::{Relaxation, WavesConfig};
 use ipc_schema::case::{CaseError, require};
 use ipc_schema::participant::{Participant, Window};
@@ -169,7 +169,7 @@ pub struct CoupledFluidParticipant {
     /// Interface patches present in the mesh.
     ice_patches: Vec<String>,
     gauges: Vec<(String, Column)>,
-    points: crate::wave_tank::Points,
+    points: crate::tank::run::Points,
     overwash: Column,
     checkpoint: crate::solver::State,
     out: PathBuf,
@@ -178,7 +178,7 @@ pub struct CoupledFluidParticipant {
     overwash_csv: BufWriter<File>,
     forces_csv: BufWriter<File>,
     steps_csv: BufWriter<File>,
-    vtk: Option<crate::vtk::Series>,
+    vtk: Option<crate::io::vtk::Series>,
     vtk_interval: f64,
     next_vtk: f64,
     solved: bool,
@@ -212,7 +212,7 @@ impl CoupledFluidParticipant {
             .ok_or("a coupled run needs the ice sheet")?;
         let top = case.tank.depth - ice.draft() + ice.thickness;
         let overwash = Column::new(&solver, ice.x0 + 0.5 * ice.length, Some(top));
-        let points = crate::wave_tank::Points::new(&solver, &case.probes.points);
+        let points = crate::tank::run::Points::new(&solver, &case.probes.points);
         let fp = FluidParticipant::new(solver, &ICE_PATCHES, case.motion_radius);
         let g = fp.interface();
         let geometry = InterfaceGeometry {
@@ -247,7 +247,7 @@ impl CoupledFluidParticipant {
             points_csv: csv(
                 out,
                 "fluid_points.csv",
-                &crate::wave_tank::Points::header(&case.probes.points),
+                &crate::tank::run::Points::header(&case.probes.points),
             )?,
             overwash_csv: csv(out, "overwash.csv", "time,overwash")?,
             forces_csv: csv(out, "fluid_forces.csv", &forces_header)?,
@@ -256,7 +256,7 @@ impl CoupledFluidParticipant {
                 "fluid_steps.csv",
                 "time,courant,alpha_min,alpha_max,pressure_iterations,water_volume",
             )?,
-            vtk: (vtk_interval > 0.0).then(|| crate::vtk::Series::new(out, "fluid")),
+            vtk: (vtk_interval > 0.0).then(|| crate::io::vtk::Series::new(out, "fluid")),
             vtk_interval,
             next_vtk: 0.0,
             solved: false,
