@@ -12,8 +12,8 @@
 //!
 //! Case set-up:
 //!
-//! * [`config`]: the `[fluid.*]` case sections, documented field by field (`[waves]` is in
-//!   [`waves`], `[probes]` in [`tank::run`], `[fluid.participant]` in
+//! * [`config`]: the `[fluid.*]` and `[probes]` ([`config::probes`]) case sections,
+//!   documented field by field (`[waves]` is in [`waves`], `[fluid.participant]` in
 //!   [`coupling::participant`]).
 //! * [`mesh`]: the polygonal mesh, the block mesher ([`mesh::blockmesh`]) and the interior
 //!   mesh motion ([`mesh::motion`]).
@@ -29,15 +29,16 @@
 //! Physics and drivers:
 //!
 //! * [`waves`]: Stokes waves and the relaxation zones.
-//! * [`tank`]: the numerical wave tank (builder) and its run loop with checkpoints.
-//! * [`io`]: wave gauges and point probes, VTK output, restart files.
+//! * [`tank`]: the numerical wave tank (builder) and its run loop with checkpoints
+//!   ([`tank::run`]).
+//! * [`io`]: wave gauges, point probes and gauge records, VTK output, restart files.
 //! * [`coupling`]: the participant API ([`coupling::interface`]) and the coupled fluid
 //!   participant of `fsi run` ([`coupling::participant`]).
 //!
 //! Verification and benchmark:
 //!
 //! * [`verification`]: `fluid-solver verify` (cavity, dam break, still water, tank waves,
-//!   GCL, forced heave).
+//!   GCL, forced heave) and the first-harmonic fits they use.
 //! * [`bench`](mod@bench): `fluid-solver bench`, cost per cell and step of the paper tank.
 
 // Numerical kernels index several arrays by the same cell or face number.

@@ -61,6 +61,8 @@
 //!
 //! Exactly one of the subsections is given.
 
+pub mod probes;
+
 use ipc_schema::case::{CaseError, require};
 use serde::Deserialize;
 

@@ -34,9 +34,9 @@
 //! `fluid_interface_<k>.csv` (centre, area vector and traction of every interface face).
 
 use crate::config::TankConfig;
+use crate::config::probes::ProbesConfig;
 use crate::coupling::interface::FluidParticipant;
 use crate::io::probes::Column;
-use crate::tank::run::ProbesConfig;
 use crate::tank::{self, ICE_PATCHES};
 use crate::waves::{Relaxation, WavesConfig};
 use ipc_schema::case::{CaseError, require};
@@ -169,7 +169,7 @@ pub struct CoupledFluidParticipant {
     /// Interface patches present in the mesh.
     ice_patches: Vec<String>,
     gauges: Vec<(String, Column)>,
-    points: crate::tank::run::Points,
+    points: crate::io::probes::Points,
     overwash: Column,
     checkpoint: crate::solver::State,
     out: PathBuf,
@@ -212,7 +212,7 @@ impl CoupledFluidParticipant {
             .ok_or("a coupled run needs the ice sheet")?;
         let top = case.tank.depth - ice.draft() + ice.thickness;
         let overwash = Column::new(&solver, ice.x0 + 0.5 * ice.length, Some(top));
-        let points = crate::tank::run::Points::new(&solver, &case.probes.points);
+        let points = crate::io::probes::Points::new(&solver, &case.probes.points);
         let fp = FluidParticipant::new(solver, &ICE_PATCHES, case.motion_radius);
         let g = fp.interface();
         let geometry = InterfaceGeometry {
@@ -247,7 +247,7 @@ impl CoupledFluidParticipant {
             points_csv: csv(
                 out,
                 "fluid_points.csv",
-                &crate::tank::run::Points::header(&case.probes.points),
+                &crate::io::probes::Points::header(&case.probes.points),
             )?,
             overwash_csv: csv(out, "overwash.csv", "time,overwash")?,
             forces_csv: csv(out, "fluid_forces.csv", &forces_header)?,

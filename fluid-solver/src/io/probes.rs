@@ -9,7 +9,9 @@
 //!
 //! A point probe reads U, the total pressure p and α of the cell that holds the point.
 
+use crate::config::probes::Point;
 use crate::solver::Solver;
+use std::io::Write;
 
 /// Weights of the cells over one gauge: (cell, interpolation weight / column width).
 #[derive(Debug, Clone, PartialEq)]
@@ -123,6 +125,78 @@ impl PointProbe {
     pub fn sample(&self, s: &Solver, p: &[f64]) -> [f64; 4] {
         let u = s.state.u[self.cell];
         [u[0], u[1], p[self.cell], s.state.alpha[self.cell]]
+    }
+}
+
+/// Free-surface elevation above the still-water level at `x` (m): see [`Column`].
+pub fn gauge_elevation(s: &Solver, x: f64, depth: f64) -> f64 {
+    Column::new(s, x, None).water(s) - depth
+}
+
+/// Point probes located on a mesh, and their CSV header.
+pub struct Points(Vec<PointProbe>);
+
+impl Points {
+    /// Locates every point (validated to lie in the tank, so a cell holds it).
+    pub fn new(s: &Solver, points: &[Point]) -> Points {
+        let (xr, yr) = (cell_ranges(s, 0), cell_ranges(s, 1));
+        Points(
+            points
+                .iter()
+                .filter_map(|p| PointProbe::with_ranges(&xr, &yr, p.x, p.y))
+                .collect(),
+        )
+    }
+
+    /// `time,<name>_ux,<name>_uy,<name>_p,<name>_alpha,...`
+    pub fn header(points: &[Point]) -> String {
+        let mut h = String::from("time");
+        for p in points {
+            h.push_str(&format!(",{0}_ux,{0}_uy,{0}_p,{0}_alpha", p.name));
+        }
+        h
+    }
+
+    /// One CSV row at the solver's time.
+    pub fn row(&self, s: &Solver) -> String {
+        let p = s.pressure();
+        let mut r = format!("{:.9e}", s.state.time);
+        for pr in &self.0 {
+            let [u, v, p, a] = pr.sample(s, &p);
+            r.push_str(&format!(",{u:.9e},{v:.9e},{p:.9e},{a:.9e}"));
+        }
+        r
+    }
+}
+
+/// Gauge time series.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GaugeRecord {
+    pub names: Vec<String>,
+    pub x: Vec<f64>,
+    pub time: Vec<f64>,
+    /// `eta[k][g]` at time k, gauge g (m above the still-water level).
+    pub eta: Vec<Vec<f64>>,
+}
+
+impl GaugeRecord {
+    pub(crate) fn write_header(&self, w: &mut impl Write) -> std::io::Result<()> {
+        writeln!(w, "time,{}", self.names.join(","))
+    }
+
+    pub(crate) fn write_row(&self, w: &mut impl Write, k: usize) -> std::io::Result<()> {
+        let row: Vec<String> = self.eta[k].iter().map(|e| format!("{e:.9e}")).collect();
+        writeln!(w, "{:.9e},{}", self.time[k], row.join(","))
+    }
+
+    /// Samples (t, η) of gauge `g` with t0 ≤ t < t1.
+    pub fn window(&self, g: usize, t0: f64, t1: f64) -> Vec<(f64, f64)> {
+        self.time
+            .iter()
+            .zip(&self.eta)
+            .filter(|(t, _)| **t >= t0 && **t < t1)
+            .map(|(t, e)| (*t, e[g]))
+            .collect()
     }
 }
 

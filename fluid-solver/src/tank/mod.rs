@@ -6,9 +6,8 @@
 pub mod run;
 
 use crate::config::TankConfig;
-use crate::io::probes;
 use crate::mesh::blockmesh::{self, IceGeometry, TankGeometry};
-use crate::solver::{Convection, PatchKind, Settings, SolveError, Solver};
+use crate::solver::{Convection, PatchKind, Settings, Solver};
 
 /// Names of the ice patches (the fluid–solid interface).
 pub const ICE_PATCHES: [&str; 6] = [
@@ -106,22 +105,6 @@ pub fn solver(cfg: &TankConfig) -> Solver {
     s
 }
 
-/// Still-water results.
-#[derive(Debug, Clone, PartialEq)]
-pub struct StillWaterResult {
-    pub max_speed: f64,
-    pub volume_drift: f64,
-    pub alpha_min: f64,
-    pub alpha_max: f64,
-    /// Vertical fluid force on the ice patches over ρ_ice g L t, minus one.
-    pub buoyancy_balance: f64,
-    /// The same from the exact hydrostatic two-phase state: the air column adds
-    /// ρ_air (t − d) / (ρ_ice t).
-    pub buoyancy_balance_exact: f64,
-    pub steps: usize,
-    pub cells: usize,
-}
-
 /// Vertical force of the fluid on the ice patches (pressure + viscous).
 pub fn ice_vertical_force(s: &Solver) -> f64 {
     ICE_PATCHES
@@ -133,114 +116,10 @@ pub fn ice_vertical_force(s: &Solver) -> f64 {
         .sum()
 }
 
-/// Runs still water for `cfg.end_time` (no waves).
-pub fn still_water(cfg: &TankConfig) -> Result<StillWaterResult, SolveError> {
-    let mut s = solver(cfg);
-    let v0 = s.water_volume();
-    let (mut amin, mut amax, mut umax) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
-    let mut steps = 0;
-    while s.state.time < cfg.end_time - 1e-9 {
-        let dt = cfg.dt.min(cfg.end_time - s.state.time);
-        let r = s.step(dt)?;
-        steps += 1;
-        amin = amin.min(r.alpha_min);
-        amax = amax.max(r.alpha_max);
-        let speed = s
-            .state
-            .u
-            .iter()
-            .map(|u| u[0].hypot(u[1]))
-            .fold(0.0, f64::max);
-        umax = umax.max(speed);
-        if steps % 200 == 0 {
-            tracing::info!(
-                time = s.state.time,
-                max_speed = umax,
-                p_iters = r.pressure_iterations,
-                "still water"
-            );
-        }
-    }
-    let (bb, exact) = match &cfg.ice {
-        Some(ice) => {
-            let w = ice.density * 9.81 * ice.length * ice.thickness;
-            let rho_air = s.settings.phases.rho_air;
-            (
-                ice_vertical_force(&s) / w - 1.0,
-                rho_air * (ice.thickness - ice.draft()) / (ice.density * ice.thickness),
-            )
-        }
-        None => (f64::NAN, f64::NAN),
-    };
-    Ok(StillWaterResult {
-        max_speed: umax,
-        volume_drift: (s.water_volume() - v0) / v0,
-        alpha_min: amin,
-        alpha_max: amax,
-        buoyancy_balance: bb,
-        buoyancy_balance_exact: exact,
-        steps,
-        cells: s.mesh.n_cells,
-    })
-}
-
-/// Free-surface elevation above the still-water level at `x` (m): see [`probes::Column`].
-pub fn gauge_elevation(s: &Solver, x: f64, depth: f64) -> f64 {
-    probes::Column::new(s, x, None).water(s) - depth
-}
-
-/// Amplitude of the harmonic of angular frequency `omega` in samples (t, y): see
-/// [`crate::tank::run::complex_amplitude`].
-pub fn harmonic_amplitude(samples: &[(f64, f64)], omega: f64) -> f64 {
-    let (a, b) = crate::tank::run::complex_amplitude(samples, omega);
-    a.hypot(b)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::IceConfig;
-
-    fn small() -> TankConfig {
-        TankConfig {
-            length: 2.0,
-            height: 0.5,
-            depth: 0.3,
-            dx: 0.04,
-            dy_surface: 0.004,
-            band_half_height: 0.02,
-            cells_below: 8,
-            cells_above: 6,
-            grading: 4.0,
-            dt: 0.01,
-            max_courant: None,
-            end_time: 0.5,
-            time_scheme: "backward".into(),
-            alpha_subcycles: 1,
-            pressure_tolerance: 1e-13,
-            ice: Some(IceConfig {
-                x0: 0.6,
-                length: 0.8,
-                thickness: 0.01,
-                density: 905.0,
-                barriers: false,
-                barrier_thickness: 0.005,
-                barrier_height: 0.02,
-            }),
-        }
-    }
-
-    #[test]
-    fn still_water_with_floating_ice_stays_still() {
-        let r = still_water(&small()).unwrap();
-        assert!(r.max_speed < 1e-9, "{r:?}");
-        assert!(r.volume_drift.abs() < 1e-12, "{r:?}");
-        assert!(r.alpha_min >= -1e-9 && r.alpha_max <= 1.0 + 1e-9, "{r:?}");
-        assert!(
-            (r.buoyancy_balance - r.buoyancy_balance_exact).abs() < 1e-8,
-            "{r:?}"
-        );
-    }
+    use crate::io::probes;
 
     /// The closed 1 m box of [`sloshing`] with its surface displaced by 5 mm in mode 1, at
     /// rest in the discrete hydrostatic state.

@@ -2,8 +2,10 @@
 //! force amplitude is compared with the hydrostatic restoring force ρ g L A, and the waves
 //! radiated to both sides (gauges at equal distances from the sheet) must be equal.
 
+use super::harmonic::harmonic_amplitude;
 use crate::config::TankConfig;
 use crate::coupling::interface::FluidParticipant;
+use crate::io::probes;
 use crate::solver::SolveError;
 use crate::tank;
 
@@ -85,17 +87,17 @@ pub fn run(cfg: &HeaveRun) -> Result<HeaveResult, SolveError> {
         p.advance();
         if t >= t_fit - 1e-12 {
             force.push((t, tank::ice_vertical_force(&p.solver)));
-            gl.push((t, tank::gauge_elevation(&p.solver, xl, tcfg.depth)));
-            gr.push((t, tank::gauge_elevation(&p.solver, xr, tcfg.depth)));
+            gl.push((t, probes::gauge_elevation(&p.solver, xl, tcfg.depth)));
+            gr.push((t, probes::gauge_elevation(&p.solver, xr, tcfg.depth)));
         }
         if (k + 1) % 200 == 0 {
             tracing::info!(time = t, "forced heave");
         }
     }
-    let fa = tank::harmonic_amplitude(&force, omega);
+    let fa = harmonic_amplitude(&force, omega);
     let (al, ar) = (
-        tank::harmonic_amplitude(&gl, omega),
-        tank::harmonic_amplitude(&gr, omega),
+        harmonic_amplitude(&gl, omega),
+        harmonic_amplitude(&gr, omega),
     );
     Ok(HeaveResult {
         force_amplitude: fa,

@@ -5,10 +5,13 @@ pub mod cavity;
 pub mod dam_break;
 pub mod forced_heave;
 pub mod gcl;
+pub mod harmonic;
+pub mod still_water;
+pub mod tank_waves;
 
 use crate::config;
+use crate::config::probes::ProbesConfig;
 use crate::tank;
-use crate::tank::run as wave_tank;
 use crate::waves;
 use cavity::CavityRun;
 use ipc_schema::report::{Entry, VerifyReport};
@@ -141,7 +144,7 @@ pub fn still_water_entries(
     report: &mut VerifyReport,
 ) -> Result<(), RunError> {
     let t0 = std::time::Instant::now();
-    let r = tank::still_water(cfg).map_err(|e| e.to_string())?;
+    let r = still_water::still_water(cfg).map_err(|e| e.to_string())?;
     tracing::info!(
         cells = r.cells,
         steps = r.steps,
@@ -290,11 +293,11 @@ pub fn tank_entries(
 ) -> Result<Vec<Entry>, RunError> {
     let (tank, w) = read_wave_case(path)?;
     let wave = waves::StokesWave::new(w.height, w.period, tank.depth, w.theory == "stokes2", 0.0);
-    let gauges = wave_tank::verification_gauges(&w, wave.wavelength());
+    let gauges = tank_waves::verification_gauges(&w, wave.wavelength());
     // point probes of the case's [probes] (e.g. the mean current under the troughs); the
     // verification places its own gauges
     let text = ipc_schema::case::read(path).map_err(|e| e.to_string())?;
-    let probes: wave_tank::ProbesConfig = ipc_schema::case::section(&text, "probes", path)
+    let probes: ProbesConfig = ipc_schema::case::section(&text, "probes", path)
         .map_err(|e| e.to_string())?
         .unwrap_or_default();
     let in_file = |e: ipc_schema::case::CaseError| e.in_file(path).to_string();
@@ -309,14 +312,14 @@ pub fn tank_entries(
     let csv = out_dir.join(format!("fluid_{name}_gauges.csv"));
     let points_csv = out_dir.join(format!("fluid_{name}_points.csv"));
     let restart = out_dir.join(format!("fluid_{name}_restart.bin"));
-    let checkpoints = wave_tank::Checkpoints {
+    let checkpoints = tank::run::Checkpoints {
         path: &restart,
         fingerprint: crate::io::restart::fingerprint(text.as_bytes()),
         every: 1.0,
         resume,
     };
     let t0 = std::time::Instant::now();
-    let rec = wave_tank::run(
+    let rec = tank::run::run(
         &tank,
         &w,
         &gauges,
@@ -327,12 +330,13 @@ pub fn tank_entries(
     )
     .map_err(|e| e.to_string())?;
     let t_fit = tank.end_time - 4.0 * w.period;
-    let c = wave_tank::analyse(&rec, wave.omega, wave.k, t_fit);
+    let c = tank_waves::analyse(&rec, wave.omega, wave.k, t_fit);
     // the same figures over successive 2-period windows: a wavelength that drifts with time
     // (a mean current spinning up) or a reflection that grows shows here
     let mut t_win = w.ramp_time.unwrap_or(2.0 * w.period);
     while t_win + 2.0 * w.period <= tank.end_time + 1e-9 {
-        let cw = wave_tank::analyse_window(&rec, wave.omega, wave.k, t_win, t_win + 2.0 * w.period);
+        let cw =
+            tank_waves::analyse_window(&rec, wave.omega, wave.k, t_win, t_win + 2.0 * w.period);
         tracing::info!(
             case = name,
             from = t_win,

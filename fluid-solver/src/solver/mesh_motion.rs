@@ -1,3 +1,6 @@
+//! Mesh motion: the mesh fluxes of a move (swept volumes, space conservation law), and the
+//! flux correction after it.
+//!
 //! Flux correction after a mesh motion (OpenFOAM's `correctPhi`).
 //!
 //! The α transport of a step uses the absolute face fluxes of the previous step, with the
@@ -10,6 +13,39 @@
 //! ∂ψ/∂n = 0 on walls (whose flux stays the wall's own).
 
 use super::Solver;
+use crate::fvm;
+
+impl Solver {
+    /// Moves the mesh points to `new_points` for the coming step of length `dt`. The mesh
+    /// flux of each face is its swept area over dt, the signed area of the quadrilateral
+    /// (a₀, a₁, b₁, b₀), so that `V_new − V_old = Σ_f swept_f` holds to round-off (space
+    /// conservation law).
+    pub fn move_points(&mut self, new_points: Vec<[f64; 2]>, dt: f64) {
+        let m = &self.mesh;
+        let mut mphi = vec![0.0; m.n_faces()];
+        for f in 0..m.n_faces() {
+            let [a, b] = m.faces[f];
+            let q = [m.points[a], new_points[a], new_points[b], m.points[b]];
+            let mut area = 0.0;
+            for k in 0..4 {
+                let (p, r) = (q[k], q[(k + 1) % 4]);
+                area += p[0] * r[1] - r[0] * p[1];
+            }
+            mphi[f] = 0.5 * area / dt;
+        }
+        self.v_old = self.mesh.volumes.clone();
+        self.mesh.set_points(new_points);
+        self.recon_inv = fvm::reconstruct_inverse(&self.mesh);
+        self.mesh_phi = mphi;
+        self.moved = true;
+        self.at_rest = false;
+    }
+
+    /// Mesh flux of each face in the last step (m²/s per m width).
+    pub fn mesh_flux(&self) -> &[f64] {
+        &self.mesh_phi
+    }
+}
 
 impl Solver {
     /// Makes `state.phi` divergence-free on the current mesh, wall fluxes unchanged.

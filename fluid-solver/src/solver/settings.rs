@@ -1,0 +1,125 @@
+//! Numerical settings and the phases' properties of the flow solver.
+
+use serde::{Deserialize, Serialize};
+
+/// Boundary condition of a patch.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PatchKind {
+    /// No-slip wall moving with the given velocity (per face velocities can be set for moving
+    /// patches with [`Solver::set_wall_velocity`]).
+    Wall { velocity: [f64; 2] },
+    /// Open top: total pressure p = 0, zero-gradient velocity on outflow, air on inflow.
+    Atmosphere,
+}
+
+/// Convection scheme of momentum (deferred correction on the upwind matrix).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Convection {
+    Upwind,
+    /// Central differences (second order).
+    Linear,
+    /// Upwind-biased linear extrapolation with the cell gradient (second order).
+    LinearUpwind,
+}
+
+/// Material properties of the two phases (water α = 1, air α = 0).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Phases {
+    pub rho_water: f64,
+    pub mu_water: f64,
+    pub rho_air: f64,
+    pub mu_air: f64,
+}
+
+impl Phases {
+    /// The paper's values (section 2.3).
+    pub const PAPER: Phases = Phases {
+        rho_water: 1000.0,
+        mu_water: 1e-3,
+        rho_air: 1.0,
+        mu_air: 1.48e-5,
+    };
+}
+
+/// Numerical settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Settings {
+    pub two_phase: bool,
+    pub phases: Phases,
+    pub gravity: [f64; 2],
+    /// Reference point of the hydrostatic part `ρ g·(x − x_ref)`.
+    pub x_ref: [f64; 2],
+    pub convection: Convection,
+    pub n_outer: usize,
+    pub n_corr: usize,
+    pub momentum_predictor: bool,
+    pub alpha_subcycles: usize,
+    /// Interface compression coefficient c_α.
+    pub c_alpha: f64,
+    /// Pressure solver tolerance as a velocity (m/s): RMS continuity error of a cell over
+    /// the mean face area.
+    pub p_tol: f64,
+    /// Relative tolerance of the pressure solves before the last corrector of a step.
+    pub p_rel_tol: f64,
+    /// Relative tolerance of the last pressure solve of a step (p_tol applies too).
+    pub p_final_rel_tol: f64,
+    pub u_tol: f64,
+    /// Second-order backward (BDF2) time derivative of momentum on a static mesh (Euler on
+    /// the first step and while the mesh moves).
+    pub bdf2: bool,
+    /// Euler time derivative in convective form, ρⁿ⁺¹ (Uⁿ⁺¹ − Uⁿ)/Δt, with the convection
+    /// Crank–Nicolson-centred, ½ (Uⁿ + Uⁿ⁺¹), on the mass flux of the α step (ignored while
+    /// BDF2 is on). The conservative Euler form leaves a first-order term
+    /// (Uⁿ⁺¹ − Uⁿ) ∇·(ρφ) = −Δt ∂U/∂t ∂ρ/∂t at the free surface whose mean over a wave period
+    /// is a forward stress: a surface current spins up that lengthens the waves by ~3 % at
+    /// Co 0.3 in 15 s. This form takes most of it out.
+    pub euler_cn: bool,
+    /// Second-order trapezoidal step (with `euler_cn`): a first iterate as above, then α
+    /// again from αⁿ with the mean flux ½ (φⁿ + φⁿ⁺¹) (two Euler stages averaged, SSP-RK2,
+    /// on a static mesh; one on a moving mesh), and momentum with the density
+    /// ½ (ρⁿ + ρⁿ⁺¹) in its time derivative and in the buoyancy (two outer iterations).
+    /// The explicit half of the Crank–Nicolson convection stays of Uⁿ on the second
+    /// iteration. Coarse case-1 tank (8 m, x = 3 m, 1.5 cm below the still-water level,
+    /// mean U over 14.4–16 s): a counter-current of −13.4 mm/s with one α stage and that
+    /// half of the iterate, −9.5 with the second α stage, +5.9 with Uⁿ (Co 0.4: −26, −15,
+    /// +6.6); with it the wavelength holds at +0.1 % (was drifting −0.1 %/s) and the height
+    /// 1 m after the generation zone at +0.1 % (was creeping up to +1.4 %).
+    /// The first iterate alone (α with φⁿ, buoyancy on ρⁿ⁺¹) is the neutral symplectic
+    /// Euler pair of the free surface: first order, its O(Δt) error at the surface leaves a
+    /// standing component in the tank (coarse case-1 tank, 8 m, 2–4 m array at 14.4–16 s:
+    /// R 0.010 against 0.0016 trapezoidal); the trapezoidal α with the buoyancy on ρⁿ⁺¹
+    /// damps the waves (0.81 and 0.62 of the target height 1 and 3 m after the generation
+    /// zone: the trapezoidal–implicit pair loses amplitude at ~(ωΔt)²/4 per step).
+    pub trapezoidal: bool,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            two_phase: true,
+            phases: Phases::PAPER,
+            gravity: [0.0, -9.81],
+            x_ref: [0.0, 0.0],
+            convection: Convection::LinearUpwind,
+            n_outer: 1,
+            n_corr: 2,
+            momentum_predictor: true,
+            alpha_subcycles: 1,
+            c_alpha: 1.0,
+            p_tol: 1e-9,
+            // interFoam's relTol of p_rgh in the benchmark's peer case (and OpenFOAM's
+            // tutorials). The last corrector solves to p_tol, so the waves do not see it:
+            // a 12 m tank at dx 0.02 (40 800 cells), 5.6 s of case-1 waves, elevations at 26
+            // gauges differ from those with 0.01 by 1.1e-9 m at most (H = 0.025 m); with
+            // the extrapolated first guess the bench tank takes 7.63 pressure iterations a
+            // step instead of 9.70 (20 + 200 steps)
+            p_rel_tol: 0.05,
+            p_final_rel_tol: 1e-6,
+            u_tol: 1e-9,
+            bdf2: false,
+            euler_cn: false,
+            trapezoidal: false,
+        }
+    }
+}

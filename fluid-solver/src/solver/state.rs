@@ -1,0 +1,81 @@
+//! The solution state, the report of a step and the error of a failed one; saving and
+//! restoring the state (what a coupling iteration does before it re-solves a step).
+
+use super::Solver;
+use crate::fvm;
+use crate::linalg::SolveStats;
+use serde::{Deserialize, Serialize};
+
+/// Complete solution state: what a coupling iteration restores to re-solve a step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct State {
+    pub time: f64,
+    pub step: usize,
+    pub u: Vec<[f64; 2]>,
+    pub p_rgh: Vec<f64>,
+    pub alpha: Vec<f64>,
+    /// Volumetric face flux (absolute), m²/s per m width.
+    pub phi: Vec<f64>,
+    pub points: Vec<[f64; 2]>,
+    /// Velocity and volume fraction one step back (second-order backward time scheme).
+    #[serde(default)]
+    pub u_prev: Vec<[f64; 2]>,
+    #[serde(default)]
+    pub alpha_prev: Vec<f64>,
+    /// Face flux one step back (the BDF2 part of the Rhie–Chow time correction).
+    #[serde(default)]
+    pub phi_prev: Vec<f64>,
+    /// Length of the previous step (0: no history yet).
+    #[serde(default)]
+    pub dt_prev: f64,
+    /// p_rgh one step back, for the initial guess of a step's first pressure solve (empty:
+    /// none).
+    #[serde(default)]
+    pub p_rgh_prev: Vec<f64>,
+}
+
+/// Report of one time step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepReport {
+    pub dt: f64,
+    pub pressure: SolveStats,
+    pub pressure_iterations: usize,
+    /// Gauss–Seidel sweeps of the momentum predictor (both components).
+    pub momentum_iterations: usize,
+    pub courant: f64,
+    pub alpha_min: f64,
+    pub alpha_max: f64,
+}
+
+/// Why a step could not be completed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SolveError {
+    #[error("step {step}, time {time} s: {cause}")]
+    Diverged {
+        step: usize,
+        time: f64,
+        cause: String,
+    },
+}
+
+impl Solver {
+    /// Saves the complete state.
+    pub fn save_state(&self) -> State {
+        let mut st = self.state.clone();
+        st.points.clone_from(&self.mesh.points);
+        st
+    }
+
+    /// Restores a saved state (fields and mesh points).
+    pub fn restore_state(&mut self, s: &State) {
+        self.state = s.clone();
+        self.p_guess = None;
+        self.moved = false;
+        self.at_rest = false;
+        if self.mesh.points != s.points {
+            self.mesh.set_points(s.points.clone());
+            self.recon_inv = fvm::reconstruct_inverse(&self.mesh);
+        }
+        self.update_properties();
+    }
+}

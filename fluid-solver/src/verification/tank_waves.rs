@@ -1,0 +1,150 @@
+//! The tank verification: wave height at two gauges, wavelength, and reflection from the
+//! absorption zone, from a gauge record of a run with waves.
+
+use super::harmonic::complex_amplitude;
+use crate::config::probes::Gauge;
+use crate::io::probes::GaugeRecord;
+use crate::waves::WavesConfig;
+
+/// Tank verification figures.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TankCheck {
+    pub h_gauge1: f64,
+    pub h_gauge2: f64,
+    pub wavelength: f64,
+    pub wavelength_theory: f64,
+    pub reflection: f64,
+}
+
+/// Analyses the record: gauges 0 and 1 are gauge1 and gauge2, gauges 2.. an array with
+/// spacing below λ/2 between them (for the phase slope and the incident/reflected split,
+/// least squares on Z(x) = a_I e^{ikx} + a_R e^{−ikx}).
+pub fn analyse(rec: &GaugeRecord, omega: f64, k_theory: f64, t0: f64) -> TankCheck {
+    analyse_window(rec, omega, k_theory, t0, f64::INFINITY)
+}
+
+/// [`analyse`] on the samples with t0 ≤ t < t1.
+pub fn analyse_window(rec: &GaugeRecord, omega: f64, k_theory: f64, t0: f64, t1: f64) -> TankCheck {
+    let z: Vec<(f64, f64)> = (0..rec.names.len())
+        .map(|g| complex_amplitude(&rec.window(g, t0, t1), omega))
+        .collect();
+    let h = |g: usize| 2.0 * z[g].0.hypot(z[g].1);
+    // phase slope over the array: η ~ cos(kx − ωt) → Z = A e^{ikx}, arg Z grows with k x
+    let arr: Vec<usize> = (2..rec.names.len()).collect();
+    let mut ph: Vec<(f64, f64)> = Vec::new();
+    let mut last = 0.0;
+    for (j, &g) in arr.iter().enumerate() {
+        let mut p = z[g].1.atan2(z[g].0);
+        if j > 0 {
+            while p - last > std::f64::consts::PI {
+                p -= 2.0 * std::f64::consts::PI;
+            }
+            while p - last < -std::f64::consts::PI {
+                p += 2.0 * std::f64::consts::PI;
+            }
+        }
+        last = p;
+        ph.push((rec.x[g], p));
+    }
+    let n = ph.len() as f64;
+    let (sx, sy) = ph.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+    let (mx, my) = (sx / n, sy / n);
+    let (mut sxy, mut sxx) = (0.0, 0.0);
+    for p in &ph {
+        sxy += (p.0 - mx) * (p.1 - my);
+        sxx += (p.0 - mx) * (p.0 - mx);
+    }
+    let k_meas = sxy / sxx;
+    // incident / reflected split with the theoretical k
+    let mut a = nalgebra::DMatrix::<f64>::zeros(2 * arr.len(), 4);
+    let mut b = nalgebra::DVector::<f64>::zeros(2 * arr.len());
+    for (j, &g) in arr.iter().enumerate() {
+        let (c, s) = ((k_theory * rec.x[g]).cos(), (k_theory * rec.x[g]).sin());
+        // (aI_re + i aI_im)(c + i s) + (aR_re + i aR_im)(c − i s)
+        a[(2 * j, 0)] = c;
+        a[(2 * j, 1)] = -s;
+        a[(2 * j, 2)] = c;
+        a[(2 * j, 3)] = s;
+        a[(2 * j + 1, 0)] = s;
+        a[(2 * j + 1, 1)] = c;
+        a[(2 * j + 1, 2)] = -s;
+        a[(2 * j + 1, 3)] = c;
+        b[2 * j] = z[g].0;
+        b[2 * j + 1] = z[g].1;
+    }
+    let ata = a.transpose() * &a;
+    let atb = a.transpose() * &b;
+    let sol = ata.lu().solve(&atb);
+    let reflection = sol
+        .map(|x| x[2].hypot(x[3]) / x[0].hypot(x[1]))
+        .unwrap_or(f64::NAN);
+    TankCheck {
+        h_gauge1: h(0),
+        h_gauge2: h(1),
+        wavelength: 2.0 * std::f64::consts::PI / k_meas,
+        wavelength_theory: 2.0 * std::f64::consts::PI / k_theory,
+        reflection,
+    }
+}
+
+/// Gauges of the verification: gauge1 1 m after the generation zone, gauge2 1 m before the
+/// absorption zone, and an array λ/8 apart from gauge1 to gauge2 (phase slope over several
+/// wavelengths, and the incident/reflected separation: at λ/4 a right-going component of
+/// wavenumber 3k would read as a reflected one, e^{3ikx_j} = e^{−ikx_j}).
+pub fn verification_gauges(waves: &WavesConfig, wavelength: f64) -> Vec<Gauge> {
+    let g1 = waves.generation_zone[1] + 1.0;
+    let g2 = waves.absorption_zone[0] - 1.0;
+    let mut g = vec![
+        Gauge {
+            name: "gauge1".into(),
+            x: g1,
+        },
+        Gauge {
+            name: "gauge2".into(),
+            x: g2,
+        },
+    ];
+    let n = ((g2 - g1) / (0.125 * wavelength)).floor() as usize;
+    for j in 0..=n {
+        g.push(Gauge {
+            name: format!("array{j}"),
+            x: g1 + j as f64 * 0.125 * wavelength,
+        });
+    }
+    g
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn analysis_recovers_incident_and_reflected_waves() {
+        let (k, w) = (2.0 * std::f64::consts::PI, 7.85);
+        let xs: Vec<f64> = [3.0, 8.0]
+            .into_iter()
+            .chain((0..8).map(|j| 8.0 - (7 - j) as f64 / 8.0))
+            .collect();
+        let mut rec = GaugeRecord {
+            names: (0..xs.len()).map(|j| format!("g{j}")).collect(),
+            x: xs.clone(),
+            time: Vec::new(),
+            eta: Vec::new(),
+        };
+        for n in 0..2000 {
+            let t = n as f64 * 0.002;
+            rec.time.push(t);
+            rec.eta.push(
+                xs.iter()
+                    .map(|&x| {
+                        0.0125 * (k * x - w * t).cos() + 0.0005 * (-k * x - w * t + 0.3).cos()
+                    })
+                    .collect(),
+            );
+        }
+        let c = analyse(&rec, w, k, 0.0);
+        assert!((c.reflection - 0.04).abs() < 1e-6, "{c:?}");
+        assert!((c.wavelength - 1.0).abs() < 0.02, "{c:?}");
+        assert!((c.h_gauge1 / 0.025 - 1.0).abs() < 0.05, "{c:?}");
+    }
+}
