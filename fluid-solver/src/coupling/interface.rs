@@ -62,6 +62,9 @@ pub struct FluidParticipant {
     disp: Vec<[f64; 2]>,
     vel: Vec<[f64; 2]>,
     last: Option<StepReport>,
+    /// A step has been solved from `start` and not committed: the next solve of the same
+    /// step starts its flux correction from that solve's ψ.
+    iterated: bool,
 }
 
 impl FluidParticipant {
@@ -119,6 +122,7 @@ impl FluidParticipant {
             disp: vec![[0.0; 2]; n],
             vel: vec![[0.0; 2]; n],
             last: None,
+            iterated: false,
         }
     }
 
@@ -179,11 +183,19 @@ impl FluidParticipant {
     }
 
     /// Solves one step from the start-of-step state with the current interface motion
-    /// (not committed).
+    /// (not committed). A solve after another of the same step (a coupling iteration)
+    /// starts its flux correction from the other's ψ.
     pub fn solve_step(&mut self, dt: f64) -> Result<StepReport, ApiError> {
+        let psi = self
+            .iterated
+            .then(|| std::mem::take(&mut self.solver.state.psi));
         self.solver.restore_state(&self.start);
         let pts = self.motion.points(&self.disp);
         self.solver.move_points(pts, dt);
+        if let Some(psi) = psi {
+            self.solver.flux_correction_guess(psi);
+        }
+        self.iterated = true;
         // the interface faces move as walls with the mean velocity of their two points
         for name in self.patches.clone() {
             let Some(p) = self.solver.mesh.patch(&name).cloned() else {
@@ -245,6 +257,7 @@ impl FluidParticipant {
     /// Commits the solved step.
     pub fn advance(&mut self) {
         self.start = self.solver.save_state();
+        self.iterated = false;
     }
 
     /// Complete state (fields, old fields, mesh points) at the start of the step.
@@ -252,9 +265,17 @@ impl FluidParticipant {
         self.start.clone()
     }
 
+    /// Whether `s` is the start of the step being solved (same step and time): restoring it
+    /// is then left to the next [`FluidParticipant::solve_step`], which starts from there
+    /// anyway.
+    pub fn starts_from(&self, s: &State) -> bool {
+        s.step == self.start.step && s.time.to_bits() == self.start.time.to_bits()
+    }
+
     pub fn restore_state(&mut self, s: &State) {
         self.start = s.clone();
         self.solver.restore_state(s);
+        self.iterated = false;
     }
 
     pub fn last_report(&self) -> Option<StepReport> {

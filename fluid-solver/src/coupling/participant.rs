@@ -29,7 +29,8 @@
 //! cell holding each point), `overwash.csv` (`time,overwash`,
 //! depth of water on the ice top at its middle, m), `fluid_forces.csv` (force on the ice,
 //! pressure and viscous parts, N/m: the total, then per patch), `fluid_steps.csv` (Courant
-//! number, α bounds, pressure iterations of the committed solve, water volume) and, with
+//! number, α bounds, pressure iterations of the committed solve, water volume, iterations
+//! of its flux correction after the mesh motion) and, with
 //! `vtk_interval`, `fluid_<k>.vtu` + `fluid.pvd` and beside each `.vtu` a
 //! `fluid_interface_<k>.csv` (centre, area vector and traction of every interface face).
 
@@ -254,7 +255,7 @@ impl CoupledFluidParticipant {
             steps_csv: csv(
                 out,
                 "fluid_steps.csv",
-                "time,courant,alpha_min,alpha_max,pressure_iterations,water_volume",
+                "time,courant,alpha_min,alpha_max,pressure_iterations,water_volume,flux_correction_iterations",
             )?,
             vtk: (vtk_interval > 0.0).then(|| crate::io::vtk::Series::new(out, "fluid")),
             vtk_interval,
@@ -299,12 +300,13 @@ impl CoupledFluidParticipant {
         if let Some(r) = self.fp.last_report() {
             writeln!(
                 self.steps_csv,
-                "{t:.9e},{:.4e},{:.9e},{:.9e},{},{:.12e}",
+                "{t:.9e},{:.4e},{:.9e},{:.9e},{},{:.12e},{}",
                 r.courant,
                 r.alpha_min,
                 r.alpha_max,
                 r.pressure_iterations,
-                s.water_volume()
+                s.water_volume(),
+                r.flux_correction_iterations
             )?;
             self.steps_csv.flush()?;
         }
@@ -396,7 +398,11 @@ impl Participant for CoupledFluidParticipant {
         Ok(())
     }
     fn restore_checkpoint(&mut self, _window: &Window) -> Result<(), BoxError> {
-        self.fp.restore_state(&self.checkpoint);
+        // the checkpoint of the window being iterated is where every solve starts from:
+        // nothing to do until that solve
+        if !self.fp.starts_from(&self.checkpoint) {
+            self.fp.restore_state(&self.checkpoint);
+        }
         Ok(())
     }
     fn solve(

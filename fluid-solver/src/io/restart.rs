@@ -15,8 +15,8 @@ use std::path::{Path, PathBuf};
 
 const MAGIC: &[u8; 8] = b"FSIFLUID";
 /// Format of the files this build writes and reads (2: [`State`] holds p_rgh one step
-/// back; format 1 files are refused, not misread).
-const FORMAT: u32 = 2;
+/// back; 3: and the flux correction's ψ; older files are refused, not misread).
+const FORMAT: u32 = 3;
 
 /// Why a restart file could not be written or used.
 #[derive(Debug, thiserror::Error)]

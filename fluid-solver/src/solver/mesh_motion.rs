@@ -14,6 +14,7 @@
 
 use super::Solver;
 use crate::fvm;
+use crate::linalg::SolveStats;
 
 impl Solver {
     /// Moves the mesh points to `new_points` for the coming step of length `dt`. The mesh
@@ -48,21 +49,32 @@ impl Solver {
 }
 
 impl Solver {
-    /// Makes `state.phi` divergence-free on the current mesh, wall fluxes unchanged.
-    pub(super) fn correct_moved_flux(&mut self) {
+    /// Makes `state.phi` divergence-free on the current mesh, wall fluxes unchanged. The
+    /// solve for ψ starts from `guess` (a coupling iteration before), else from the last
+    /// step's ψ (`state.psi`), else from zero; `state.psi` keeps the result. Returns the
+    /// statistics of the solve for ψ.
+    pub(super) fn correct_moved_flux(&mut self, guess: Option<Vec<f64>>) -> SolveStats {
         let nc = self.mesh.n_cells;
         let ni = self.mesh.n_internal();
         // ψ = 0 on open boundaries; in a closed box the level of ψ is free (the rhs sums
         // to zero when the walls' swept volumes do, as they must for incompressible water)
         let ones = vec![1.0; self.mesh.n_faces()];
         let phi = self.state.phi.clone();
-        let mut psi = vec![0.0; nc];
-        let rel = self.settings.p_final_rel_tol;
+        let mut psi = match guess {
+            Some(g) if g.len() == nc => g,
+            _ if self.state.psi.len() == nc => std::mem::take(&mut self.state.psi),
+            _ => vec![0.0; nc],
+        };
+        // to the absolute tolerance of the pressure solves only (the continuity error the
+        // step's last pressure solve leaves too): a tolerance relative to the initial
+        // residual would make a good guess no cheaper
         let lap = self.face_laplacian(&ones, |_, _| 0.0);
-        let _ = self.solve_face_laplacian(&lap, &phi, &mut psi, rel);
+        let stats = self.solve_face_laplacian(&lap, &phi, &mut psi, 0.0);
         let open: Vec<bool> = (ni..self.mesh.n_faces())
             .map(|f| !self.is_wall(f))
             .collect();
+        self.state.psi = psi;
+        let psi = &self.state.psi;
         let m = &self.mesh;
         let phi = &mut self.state.phi;
         for f in 0..ni {
@@ -74,5 +86,6 @@ impl Solver {
                 phi[f] += m.delta_coeff[f] * psi[m.owner[f]];
             }
         }
+        stats
     }
 }

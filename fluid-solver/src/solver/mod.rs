@@ -71,6 +71,9 @@ pub struct Solver {
     p_rel: f64,
     /// Initial guess of the next pressure solve instead of p_rgh, once ([`Solver::step`]).
     p_guess: Option<Vec<f64>>,
+    /// Initial guess of the next step's flux correction, once
+    /// ([`Solver::flux_correction_guess`]).
+    psi_guess: Option<Vec<f64>>,
 }
 
 fn bad(step: usize, time: f64, cause: String) -> SolveError {
@@ -109,6 +112,7 @@ impl Solver {
             phi_prev: Vec::new(),
             dt_prev: 0.0,
             p_rgh_prev: Vec::new(),
+            psi: Vec::new(),
         };
         let mut s = Solver {
             mesh_phi: vec![0.0; mesh.n_faces()],
@@ -132,6 +136,7 @@ impl Solver {
             at_rest: false,
             p_rel: 0.0,
             p_guess: None,
+            psi_guess: None,
         };
         s.v_old = s.mesh.volumes.clone();
         s.mean_face = s.mesh.face_mag.iter().sum::<f64>() / s.mesh.n_faces().max(1) as f64;
@@ -221,9 +226,12 @@ impl Solver {
         let rho_old = parallel::par_copy(&self.rho);
         // the α transport gets divergence-free fluxes on the moved mesh; the Rhie–Chow time
         // term keeps the old flux as it was (OpenFOAM: correctPhi acts on φ, not φ.oldTime())
-        if moved && self.settings.two_phase {
-            self.correct_moved_flux();
-        }
+        let flux_correction_iterations = if moved && self.settings.two_phase {
+            let guess = self.psi_guess.take();
+            self.correct_moved_flux(guess).iterations
+        } else {
+            0
+        };
         // φⁿ as the α step sees it (corrected on a moved mesh), for the trapezoidal mean
         let phi_alpha = if self.settings.trapezoidal {
             parallel::par_copy(&self.state.phi)
@@ -459,6 +467,7 @@ impl Solver {
             pressure: pstats,
             pressure_iterations: p_its,
             momentum_iterations: u_its,
+            flux_correction_iterations,
             courant,
             alpha_min: amin,
             alpha_max: amax,

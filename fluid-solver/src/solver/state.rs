@@ -32,6 +32,10 @@ pub struct State {
     /// none).
     #[serde(default)]
     pub p_rgh_prev: Vec<f64>,
+    /// Potential ψ of the last step's flux correction on a moved mesh, the initial guess of
+    /// the next one (empty: none).
+    #[serde(default)]
+    pub psi: Vec<f64>,
 }
 
 /// Report of one time step.
@@ -42,6 +46,8 @@ pub struct StepReport {
     pub pressure_iterations: usize,
     /// Gauss–Seidel sweeps of the momentum predictor (both components).
     pub momentum_iterations: usize,
+    /// Iterations of the flux correction after a mesh motion (0: the mesh did not move).
+    pub flux_correction_iterations: usize,
     pub courant: f64,
     pub alpha_min: f64,
     pub alpha_max: f64,
@@ -59,6 +65,16 @@ pub enum SolveError {
 }
 
 impl Solver {
+    /// Initial guess of the next step's flux correction on a moved mesh (instead of the
+    /// last step's ψ), from an earlier solve of the same step: the coupling iterations of a
+    /// window re-solve one step from the same start with nearly the same interface motion.
+    /// It changes where the solve starts, not what it converges to; a wrong length is
+    /// ignored. (The same for the pressure was tried: its solves stop at a tolerance
+    /// relative to their initial residual, and the coupled solves took more iterations.)
+    pub fn flux_correction_guess(&mut self, psi: Vec<f64>) {
+        self.psi_guess = Some(psi);
+    }
+
     /// Saves the complete state.
     pub fn save_state(&self) -> State {
         let mut st = self.state.clone();
