@@ -78,6 +78,10 @@ pub trait Acceleration: Send {
     /// the first of a new window.
     fn end_time_window(&mut self);
 
+    /// The next time window has another size than the last (adaptive windows): what was
+    /// learnt at the old size may not hold. Default: nothing to forget.
+    fn window_size_changed(&mut self) {}
+
     /// Diagnostics of the last update.
     fn info(&self) -> AccelerationInfo;
 

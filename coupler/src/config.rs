@@ -3,8 +3,9 @@
 //!
 //! ```toml
 //! [coupling]
-//! dt = 0.005                 # time-window size, s
+//! dt = 0.005                 # time-window size (with adaptive windows: the first), s
 //! end_time = 2.0             # s
+//! time_window = { type = "fixed" }  # or { type = "adaptive", max_dt = 0.01 }
 //! tolerance = 1e-5           # relative displacement residual
 //! max_iterations = 50
 //! non_converged_fatal = false
@@ -53,6 +54,55 @@ fn default_args() -> Vec<String> {
         .collect()
 }
 
+/// `coupling.time_window`: how the size of each time window is chosen.
+///
+/// ```toml
+/// time_window = { type = "fixed" }     # every window coupling.dt (the default)
+/// time_window = { type = "adaptive", max_dt = 0.01, min_dt = 1e-5, max_growth = 1.2 }
+/// ```
+///
+/// Adaptive: the first window is `coupling.dt`. After each window the participants give
+/// the largest next window they can take (the fluid's from its Courant number and
+/// `fluid.tank.max_courant`, paper eq. 6; the solid none), and the smallest of them and
+/// `max_dt` is the limit. The window stays as it is while it is within the limit and the
+/// limit leaves no room for `max_growth` times it; it grows by `max_growth` (up to `max_dt`)
+/// when there is room, and is cut to [`SHRINK_MARGIN`] × the limit when it exceeds it. It
+/// changes seldom because each change costs coupling iterations: IQN-ILS forgets the
+/// windows it reuses. The last window ends at `end_time`. Sizes are recorded in
+/// `coupling_steps.csv` (`dt`).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum TimeWindowConfig {
+    /// Every window `coupling.dt` (braces: so that a stray key beside the tag is refused).
+    Fixed {},
+    /// Windows from the participants' stable sizes.
+    Adaptive {
+        /// Largest window, s; ≥ coupling.dt.
+        max_dt: f64,
+        /// Smallest window, s (default coupling.dt / 100); a participant that asks for less
+        /// stops the run, naming itself and the size.
+        #[serde(default)]
+        min_dt: Option<f64>,
+        /// Largest ratio of a window to the one before (default 1.2), in (1, 10].
+        #[serde(default = "default_growth")]
+        max_growth: f64,
+    },
+}
+
+/// A window that exceeds the participants' limit is cut to this fraction of it, so that the
+/// next small rise of the fluid's Courant number does not force another change.
+pub const SHRINK_MARGIN: f64 = 0.9;
+
+impl Default for TimeWindowConfig {
+    fn default() -> Self {
+        TimeWindowConfig::Fixed {}
+    }
+}
+
+fn default_growth() -> f64 {
+    1.2
+}
+
 /// `[coupling]` of a case file.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -61,6 +111,9 @@ pub struct CouplingConfig {
     pub dt: f64,
     /// Simulated end time, s; ≥ dt. The run starts at t = 0.
     pub end_time: f64,
+    /// Fixed or adaptive time windows (default fixed), see [`TimeWindowConfig`].
+    #[serde(default)]
+    pub time_window: TimeWindowConfig,
     /// Relative tolerance of the interface-displacement residual ‖x̃ − x‖ / ‖x̃‖, in (0, 1).
     pub tolerance: f64,
     /// Floor of the reference norm of the relative residual, m (default 1e-9), ≥ 0.
@@ -138,6 +191,33 @@ impl CouplingConfig {
             self.end_time,
             "gives more than 1e8 time windows",
         )?;
+        if let TimeWindowConfig::Adaptive {
+            max_dt,
+            min_dt,
+            max_growth,
+        } = self.time_window
+        {
+            require(
+                max_dt.is_finite() && max_dt >= self.dt,
+                "coupling.time_window.max_dt",
+                max_dt,
+                &format!("must be >= coupling.dt = {} (s)", self.dt),
+            )?;
+            if let Some(m) = min_dt {
+                require(
+                    pos(m) && m <= self.dt,
+                    "coupling.time_window.min_dt",
+                    m,
+                    &format!("must be > 0 and <= coupling.dt = {} (s)", self.dt),
+                )?;
+            }
+            require(
+                max_growth.is_finite() && max_growth > 1.0 && max_growth <= 10.0,
+                "coupling.time_window.max_growth",
+                max_growth,
+                "must be in (1, 10]",
+            )?;
+        }
         self.residual().validate("coupling")?;
         require(
             (1..=10_000).contains(&self.max_iterations),
@@ -179,6 +259,63 @@ impl CouplingConfig {
             tolerance: self.tolerance,
             absolute_floor: self.absolute_floor,
         }
+    }
+
+    /// The smallest window of adaptive windows (s; `None` with fixed ones).
+    pub fn min_dt(&self) -> Option<f64> {
+        match self.time_window {
+            TimeWindowConfig::Fixed {} => None,
+            TimeWindowConfig::Adaptive { min_dt, .. } => Some(min_dt.unwrap_or(0.01 * self.dt)),
+        }
+    }
+
+    /// Size of the window after one of size `dt` ending at `time`, given the participants'
+    /// stable sizes (`None`: no limit). Fixed windows: always `coupling.dt`. Err: a
+    /// participant's limit (named) is below `min_dt`.
+    pub fn next_dt(
+        &self,
+        dt: f64,
+        time: f64,
+        limits: [(&str, Option<f64>); 2],
+    ) -> Result<f64, String> {
+        let TimeWindowConfig::Adaptive {
+            max_dt, max_growth, ..
+        } = self.time_window
+        else {
+            return Ok(self.dt);
+        };
+        let min_dt = self.min_dt().unwrap_or(0.0);
+        let mut limit = max_dt;
+        for (who, l) in limits {
+            if let Some(l) = l {
+                if l < min_dt {
+                    return Err(format!(
+                        "the {who} can take a next time window of {l:.3e} s only, below \
+                         coupling.time_window.min_dt = {min_dt:.3e} s (at t = {time:.6} s)"
+                    ));
+                }
+                limit = limit.min(l);
+            }
+        }
+        // the size changes seldom, each change costs coupling iterations (the acceleration
+        // forgets the windows before it): down to 0.9 x the limit when it is exceeded, up by
+        // max_growth when the limit leaves room for it (or to max_dt), else unchanged
+        let mut next = if dt > limit {
+            SHRINK_MARGIN * limit
+        } else if dt * max_growth <= limit {
+            dt * max_growth
+        } else if limit == max_dt {
+            max_dt
+        } else {
+            dt
+        };
+        // the last window ends at end_time; one shorter than a per mille of the others is
+        // folded into the one before
+        let left = self.end_time - time;
+        if left < next * (1.0 + 1e-3) {
+            next = left;
+        }
+        Ok(next.max(min_dt.min(left)))
     }
 
     /// Number of time windows: end_time / dt rounded to the nearest integer (a last window
@@ -274,6 +411,64 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(msg.contains("missing field `solid`"), "{msg}");
+    }
+
+    #[test]
+    fn adaptive_windows_follow_the_participants_within_growth_and_bounds() {
+        let fixed = CouplingConfig::parse(MINIMAL, p()).unwrap();
+        assert_eq!(fixed.time_window, TimeWindowConfig::Fixed {});
+        assert_eq!(fixed.min_dt(), None);
+        assert_eq!(
+            fixed.next_dt(0.01, 0.05, [("f", Some(1e-4)), ("s", None)]),
+            Ok(0.01)
+        );
+        let text = format!("{MINIMAL}time_window = {{ type = \"adaptive\", max_dt = 0.02 }}\n");
+        let c = CouplingConfig::parse(&text, p()).unwrap();
+        assert_eq!(c.min_dt(), Some(1e-4));
+        // growth limited to 1.2, then max_dt, then the smaller participant's limit
+        let next = |dt: f64, t: f64, f: Option<f64>, s: Option<f64>| {
+            c.next_dt(dt, t, [("fluid", f), ("solid", s)])
+        };
+        assert_eq!(next(0.01, 0.0, None, None), Ok(0.012));
+        assert_eq!(next(0.019, 0.0, None, None), Ok(0.02));
+        assert_eq!(next(0.01, 0.0, Some(0.005), Some(0.008)), Ok(0.9 * 0.005));
+        // within the limit but no room to grow: unchanged
+        assert_eq!(next(0.01, 0.0, Some(0.011), None), Ok(0.01));
+        // the last window ends at end_time (0.1), a remainder under a per mille folded in
+        assert!((next(0.01, 0.095, None, None).unwrap() - 0.005).abs() < 1e-15);
+        assert!((next(0.01, 0.08799, None, None).unwrap() - 0.01201).abs() < 1e-15);
+        let e = next(0.01, 0.05, Some(1e-5), None).unwrap_err();
+        assert!(
+            e.contains("the fluid can take a next time window of 1.000e-5 s only")
+                && e.contains("min_dt = 1.000e-4"),
+            "{e}"
+        );
+        for (field, bad) in [
+            ("max_dt", "{ type = \"adaptive\", max_dt = 0.001 }"),
+            (
+                "min_dt",
+                "{ type = \"adaptive\", max_dt = 0.1, min_dt = 0.5 }",
+            ),
+            (
+                "max_growth",
+                "{ type = \"adaptive\", max_dt = 0.1, max_growth = 1.0 }",
+            ),
+        ] {
+            let msg = CouplingConfig::parse(&format!("{MINIMAL}time_window = {bad}\n"), p())
+                .unwrap_err()
+                .to_string();
+            assert!(
+                msg.contains(&format!("coupling.time_window.{field}")),
+                "{msg}"
+            );
+        }
+        let msg = CouplingConfig::parse(
+            &format!("{MINIMAL}time_window = {{ type = \"fixed\", max_dt = 1 }}\n"),
+            p(),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(msg.contains("max_dt"), "{msg}");
     }
 
     #[test]

@@ -55,6 +55,8 @@ pub enum CouplerError {
         "the interface residual is not finite in time window {step}, iteration {iteration}: the coupling diverged"
     )]
     Diverged { step: u64, iteration: u32 },
+    #[error("after time window {step}: {message}")]
+    Window { step: u64, message: String },
 }
 
 /// Wall-time split, s.
@@ -230,6 +232,8 @@ pub struct Summary {
     pub windows: u64,
     pub iterations: u64,
     pub mean_iterations: f64,
+    /// Simulated time over windows, s.
+    pub mean_window_dt: f64,
     pub max_iterations_in_a_window: u32,
     pub non_converged_windows: u64,
     pub end_time: f64,
@@ -250,10 +254,9 @@ struct History {
     dir: PathBuf,
     rows: Vec<IterationRow>,
     window: Option<WindowRow>,
-    /// For the progress line: window size, end time, windows, start of the loop.
-    dt: f64,
+    /// For the progress line: end time, windows (`None`: adaptive), start of the loop.
     end_time: f64,
-    windows: u64,
+    windows: Option<u64>,
     loop_start: Instant,
 }
 
@@ -279,6 +282,7 @@ struct IterationRow {
 struct WindowRow {
     step: u64,
     time: f64,
+    dt: f64,
     iterations: u32,
     converged: bool,
     relative: f64,
@@ -310,9 +314,8 @@ impl History {
             dir: dir.to_path_buf(),
             rows: Vec::new(),
             window: None,
-            dt: config.dt,
             end_time: config.end_time,
-            windows: config.windows(),
+            windows: config.min_dt().is_none().then(|| config.windows()),
             loop_start: Instant::now(),
         })
     }
@@ -361,13 +364,13 @@ impl History {
         let Some(w) = self.window.take() else {
             return Ok(());
         };
-        let end = w.time + self.dt;
+        let end = w.time + w.dt;
         let sw = &w.wall;
         writeln!(
             self.steps,
             "{},{end},{},{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
             w.step,
-            self.dt,
+            w.dt,
             w.iterations,
             u8::from(w.converged),
             w.relative,
@@ -383,13 +386,19 @@ impl History {
         self.iterations.flush().map_err(|e| self.err(e))?;
         // A progress line on stdout for the supervisor (`fsi run`) to show.
         let elapsed = self.loop_start.elapsed().as_secs_f64();
-        let done = (w.step + 1) as f64 / self.windows as f64;
+        let done = match self.windows {
+            Some(n) => (w.step + 1) as f64 / n as f64,
+            None => end / self.end_time,
+        };
         println!(
             "progress time={end:.6} end={:.6} dt={} step={} windows={} iterations={} converged={} elapsed={elapsed:.1} remaining={:.1}",
             self.end_time,
-            self.dt,
+            match self.windows {
+                Some(_) => w.dt.to_string(),
+                None => format!("{:.4e}", w.dt),
+            },
             w.step + 1,
-            self.windows,
+            self.windows.map_or("?".into(), |n| n.to_string()),
             w.iterations,
             u8::from(w.converged),
             elapsed / done - elapsed
@@ -499,7 +508,11 @@ fn run_inner(
         .request_watching(Command::Initialize, window, |_| {}, &mut parts.solid)?;
     predictor.push_converged(0.0, &x);
 
-    let windows = config.windows();
+    // fixed windows: config.windows() of config.dt, window n at n dt; adaptive: until
+    // end_time, each window's size from the last one's (config.next_dt)
+    let fixed_windows = config.min_dt().is_none().then(|| config.windows());
+    let mut next_dt = config.dt;
+    let mut next_time = 0.0;
     let mut total = WallTimes::default();
     let (mut iterations_total, mut max_it, mut non_converged) = (0u64, 0u32, 0u64);
     let loop_start = Instant::now();
@@ -507,13 +520,19 @@ fn run_inner(
     let mut face_forces = vec![0.0; parts.fluid.output_len()];
     let mut x_tilde = vec![0.0; 4 * sg.points.len()];
     let mut pending = Pending::default();
-    for step in 0..windows {
-        let time = step as f64 * config.dt;
+    let mut step = 0u64;
+    let mut more = true;
+    let mut end_time = 0.0;
+    while more {
+        let (time, dt) = match fixed_windows {
+            Some(_) => (step as f64 * config.dt, config.dt),
+            None => (next_time, next_dt),
+        };
         *window = Window {
             step,
             iteration: 0,
             time,
-            dt: config.dt,
+            dt,
         };
         let window_start = Instant::now();
         let mut step_wall = WallTimes::default();
@@ -521,11 +540,13 @@ fn run_inner(
         if step == 0 {
             pending.send(parts, Command::WriteCheckpoint, window, 0)?;
         }
-        if let Some(p) = predictor.predict(time + config.dt) {
+        if let Some(p) = predictor.predict(time + dt) {
             x = p;
         }
         let mut converged;
         let mut last_relative;
+        // the participants' stable sizes of the next window, from the last iteration's replies
+        let (mut fluid_max_dt, mut solid_max_dt): (f64, f64);
         let mut k = 0u32;
         loop {
             window.iteration = k;
@@ -569,6 +590,7 @@ fn run_inner(
             face_forces.copy_from_slice(reply.payload());
             let (h, taken) = (*reply.header(), reply.received_ns());
             drop(reply);
+            fluid_max_dt = h.max_dt;
             it.book(Side::Fluid, t0, map_time, busy_before + h.busy_s);
             legs.record(
                 Side::Fluid,
@@ -610,6 +632,7 @@ fn run_inner(
             x_tilde.copy_from_slice(reply.payload());
             let (h, taken) = (*reply.header(), reply.received_ns());
             drop(reply);
+            solid_max_dt = h.max_dt;
             it.book(Side::Solid, t0, map_time, h.busy_s);
             legs.record(
                 Side::Solid,
@@ -668,13 +691,30 @@ fn run_inner(
         }
         // The window's result is the solid's answer to the last forces.
         x.copy_from_slice(&x_tilde);
-        let checkpoint = if step + 1 < windows {
-            flags::CHECKPOINT
-        } else {
-            0
+        more = match fixed_windows {
+            Some(n) => step + 1 < n,
+            None => {
+                next_time = time + dt;
+                let limit = |v: f64| (v > 0.0).then_some(v);
+                next_dt = config
+                    .next_dt(
+                        dt,
+                        next_time,
+                        [
+                            (parts.fluid.describe().as_str(), limit(fluid_max_dt)),
+                            (parts.solid.describe().as_str(), limit(solid_max_dt)),
+                        ],
+                    )
+                    .map_err(|message| CouplerError::Window { step, message })?;
+                if next_dt != dt {
+                    acc.window_size_changed();
+                }
+                config.end_time - next_time > 1e-9 * dt
+            }
         };
+        let checkpoint = if more { flags::CHECKPOINT } else { 0 };
         pending.send(parts, Command::Advance, window, checkpoint)?;
-        predictor.push_converged(time + config.dt, &x);
+        predictor.push_converged(time + dt, &x);
 
         iterations_total += u64::from(iterations);
         max_it = max_it.max(iterations);
@@ -685,19 +725,23 @@ fn run_inner(
         history.window = Some(WindowRow {
             step,
             time,
+            dt,
             iterations,
             converged,
             relative: last_relative,
             wall: step_wall,
         });
+        end_time = time + dt;
+        step += 1;
     }
+    let windows = step;
     // The last window's advance, and its history.
     let t0 = Instant::now();
     history.write_kept()?;
     let (busy, _) = pending.collect_fluid(parts)?;
     total.book(Side::Fluid, t0, 0.0, busy);
     pending.collect_solid(parts)?;
-    window.time = windows as f64 * config.dt;
+    window.time = end_time;
     let wall = loop_start.elapsed().as_secs_f64();
     // Everything not booked so far: the history and progress lines after each window.
     total.other += (wall - total.total()).max(0.0);
@@ -705,6 +749,7 @@ fn run_inner(
         windows,
         iterations: iterations_total,
         mean_iterations: iterations_total as f64 / windows.max(1) as f64,
+        mean_window_dt: end_time / windows.max(1) as f64,
         max_iterations_in_a_window: max_it,
         non_converged_windows: non_converged,
         end_time: window.time,

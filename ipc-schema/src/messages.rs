@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 
 /// Version of everything in this module and of the service layout in [`crate::transport`].
 /// Bump it when a message, a payload layout or a service QoS changes.
-pub const SCHEMA_VERSION: u32 = 4;
+pub const SCHEMA_VERSION: u32 = 5;
 
 /// The two solver roles of a coupled run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -137,7 +137,7 @@ impl Status {
 /// Fixed-layout header of every command and reply sample (shared memory, `#[repr(C)]`).
 /// The type name carries the schema version, so two layouts can never be confused.
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("fsi::StepHeader.v4")]
+#[type_name("fsi::StepHeader.v5")]
 #[repr(C)]
 pub struct StepHeader {
     /// Time-window index, 0 for the first window.
@@ -172,6 +172,11 @@ pub struct StepHeader {
     pub flags: u32,
     /// Zero (keeps the layout free of padding).
     pub reserved: u32,
+    /// In the reply to a solve: the largest size of the next time window that the
+    /// participant can take after this solve, s (the fluid's from its Courant number); 0: no
+    /// limit, and in commands. The coupler's adaptive windows (`coupling.time_window`) take
+    /// the smaller of both participants' values.
+    pub max_dt: f64,
 }
 
 /// Bits of [`StepHeader::flags`]: work folded into one request, so that it costs no
@@ -296,7 +301,7 @@ mod tests {
             assert_eq!(Command::from_u32(c as u32), Some(c));
         }
         assert_eq!(Command::from_u32(0), None);
-        assert_eq!(std::mem::size_of::<StepHeader>(), 80);
+        assert_eq!(std::mem::size_of::<StepHeader>(), 88);
         let (a, b) = (monotonic_ns(), monotonic_ns());
         assert!(a > 0 && b >= a);
     }

@@ -126,6 +126,13 @@ pub trait Participant {
     /// (zeroed, of [`Role::output_len`] values). Must not commit the step.
     fn solve(&mut self, window: &Window, input: &[f64], output: &mut [f64])
     -> Result<(), BoxError>;
+    /// The largest size of the next time window this participant can take after its last
+    /// solve, s, or `None` for no limit (the default). It goes back in the reply to every
+    /// solve ([`StepHeader::max_dt`]); the coupler's adaptive time windows take the smaller
+    /// of both participants' values from the last iteration of a window.
+    fn max_window_size(&self) -> Option<f64> {
+        None
+    }
     /// Commits the last solve; time becomes `window.time + window.dt`.
     fn advance(&mut self, window: &Window) -> Result<(), BoxError> {
         let _ = window;
@@ -353,6 +360,10 @@ fn drive<P: Participant + ?Sized>(
                     Ok(()) => {
                         out.user_header_mut().status = Status::Ok as u32;
                         out.user_header_mut().busy_s = started.elapsed().as_secs_f64();
+                        out.user_header_mut().max_dt = p
+                            .max_window_size()
+                            .filter(|v| v.is_finite() && *v > 0.0)
+                            .unwrap_or(0.0);
                         replies.send(out)?;
                         continue;
                     }

@@ -475,3 +475,71 @@ fn real_fluid_and_solid() {
         assert_eq!(csv(&out.join(f)).len(), rows, "{f}");
     }
 }
+
+/// Adaptive time windows (`coupling.time_window = { type = "adaptive", ... }`) on the real
+/// fluid and solid (`cases/test/ice-smoke`, the first window 2 ms): each window is at most
+/// `max_growth` (1.2) times the one before and `max_dt`, the fluid's Courant number stays at
+/// its `max_courant`, the windows end exactly at `end_time`, and every window converges.
+#[test]
+fn adaptive_windows_follow_the_fluids_courant_number() {
+    let run = TestRun::new("aw");
+    let text =
+        std::fs::read_to_string(fsi_tests::repo_root().join("cases/test/ice-smoke/case.toml"))
+            .unwrap()
+            .replace(
+                "dt = 0.005\nend_time = 0.05",
+                "dt = 0.002\nend_time = 0.05\ntime_window = { type = \"adaptive\", max_dt = 0.01 }",
+            )
+            .replacen("grading = 4.0\n", "grading = 4.0\nmax_courant = 3e-4\n", 1);
+    assert!(text.contains("adaptive") && text.contains("max_courant"));
+    let case = run.dir.join("case");
+    std::fs::create_dir_all(&case).unwrap();
+    std::fs::write(case.join("case.toml"), text).unwrap();
+    let [mut coupler, mut fluid, mut solid] =
+        run.spawn_with(&case, ("fluid-solver", &[]), ("solid-solver", &[]));
+    let (st, _) = wait_all(
+        &mut [&mut coupler, &mut fluid, &mut solid],
+        Duration::from_secs(300),
+    );
+    let all = logs(&[&coupler, &fluid, &solid]);
+    assert!(
+        st.iter().all(|s| s.is_some_and(|s| s.success())),
+        "{st:?}\n{all}"
+    );
+    let out = run.dir.join("out");
+    let steps = csv(&out.join("coupling_steps.csv"));
+    let num = |r: &std::collections::HashMap<String, String>, k: &str| r[k].parse::<f64>().unwrap();
+    let dts: Vec<f64> = steps.iter().map(|r| num(r, "dt")).collect();
+    assert_eq!(dts[0], 0.002);
+    for w in dts.windows(2) {
+        assert!(
+            w[1] <= 1.2 * w[0] * (1.0 + 1e-12) && w[1] <= 0.01 + 1e-15,
+            "{dts:?}"
+        );
+    }
+    assert!(
+        steps.iter().all(|r| r["converged"] == "1"),
+        "a window did not converge"
+    );
+    let end = num(steps.last().unwrap(), "time");
+    assert!((end - 0.05).abs() < 1e-12, "last window ends at {end}");
+    assert!((dts.iter().sum::<f64>() - 0.05).abs() < 1e-12);
+    // the Courant number of each committed solve (taken at its start) against the limit
+    let courant: Vec<f64> = csv(&out.join("fluid_steps.csv"))
+        .iter()
+        .map(|r| num(r, "courant"))
+        .collect();
+    assert_eq!(courant.len(), dts.len());
+    let limited = dts
+        .windows(2)
+        .filter(|w| w[1] < 1.2 * w[0] * (1.0 - 1e-9))
+        .count();
+    assert!(
+        courant.iter().all(|&c| c < 3e-4 * 1.2),
+        "Courant numbers {courant:?} for windows {dts:?}"
+    );
+    assert!(
+        limited > 0,
+        "the Courant limit never bit: {dts:?} {courant:?}"
+    );
+}

@@ -335,6 +335,16 @@ impl Acceleration for IqnIls {
             .retain(|(a, b), _| live.contains(a) && live.contains(b));
     }
 
+    /// The reused columns were taken at another window size and are dropped: the velocity
+    /// part of the interface vector scales with 1/Δt and the fluid's response to a
+    /// displacement with the window too. Reusing them across a halving of the window made
+    /// the coarse smoke case (`cases/test/ice-smoke`) diverge (relative residual 0.93 after
+    /// 50 iterations); the window after a change starts from the initial relaxation.
+    fn window_size_changed(&mut self) {
+        self.past.clear();
+        self.gram.clear();
+    }
+
     fn info(&self) -> AccelerationInfo {
         self.info
     }

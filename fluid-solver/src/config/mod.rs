@@ -33,7 +33,9 @@
 //! grading = 10.0          # largest / smallest cell in the graded parts (-), >= 1; default 10
 //! dt = 0.0005             # fixed time step (s), > 0; default 0.0005
 //! max_courant = 0.5       # optional: adaptive step for this largest Courant number (-), > 0;
-//!                         # absent: the fixed step dt
+//!                         # absent: the fixed step dt. In a coupled run: the fluid reports
+//!                         # the window size that keeps this Courant number to the coupler,
+//!                         # whose adaptive windows (coupling.time_window) follow it
 //! end_time = 10.0         # simulated time (s), > 0; default 10
 //! time_scheme = "euler"  # momentum time derivative: "euler" (default, the verified one) or
 //!                         # "backward" (BDF2, with the α flux extrapolated to mid-step; checked

@@ -21,7 +21,10 @@
 //! ```
 //!
 //! The time step of the fluid is the coupler's window size (`fluid.tank.dt` and
-//! `max_courant` are not used in a coupled run); `fluid.tank.end_time` is not used either.
+//! `fluid.tank.end_time` are not used in a coupled run). With `fluid.tank.max_courant`, the
+//! reply to every solve carries the largest next window that keeps the Courant number of
+//! the solved flux at that value (paper eq. 6), which the coupler's adaptive windows
+//! (`coupling.time_window = { type = "adaptive", ... }`) follow.
 //!
 //! Outputs in the run folder, every committed step, flushed row by row: `gauges.csv`
 //! (`time,<gauge>...`, free-surface elevation in m), `fluid_points.csv` (`time,<point>_ux,
@@ -183,6 +186,8 @@ pub struct CoupledFluidParticipant {
     vtk_interval: f64,
     next_vtk: f64,
     solved: bool,
+    /// `fluid.tank.max_courant`: the Courant number of the next window's stable size.
+    max_courant: Option<f64>,
 }
 
 fn csv(dir: &Path, name: &str, header: &str) -> std::io::Result<BufWriter<File>> {
@@ -261,6 +266,7 @@ impl CoupledFluidParticipant {
             vtk_interval,
             next_vtk: 0.0,
             solved: false,
+            max_courant: case.tank.max_courant,
         })
     }
 
@@ -436,6 +442,13 @@ impl Participant for CoupledFluidParticipant {
         self.write_forces(output);
         self.solved = true;
         Ok(())
+    }
+    fn max_window_size(&self) -> Option<f64> {
+        // the Courant number of the solved flux per second of step
+        let per_second = self.fp.solver.courant(1.0);
+        self.max_courant
+            .filter(|_| per_second > 0.0)
+            .map(|co| co / per_second)
     }
     fn advance(&mut self, _window: &Window) -> Result<(), BoxError> {
         if !self.solved {
