@@ -23,6 +23,7 @@
 // Index loops over DOFs, nodes and tensor components mirror the equations they implement.
 #![allow(clippy::needless_range_loop)]
 
+pub mod beam;
 pub mod bench;
 pub mod config;
 pub mod element;

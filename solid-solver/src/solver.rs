@@ -130,17 +130,24 @@ pub struct InterfaceGeometry {
     pub patches: Vec<String>,
 }
 
+/// Generalized-α / Newmark coefficients (see the module documentation); shared with the beam
+/// solver ([`crate::beam`]), so both solids integrate in time the same way.
 #[derive(Debug, Clone, Copy)]
-struct Coefficients {
-    alpha_m: f64,
-    alpha_f: f64,
-    beta: f64,
-    gamma: f64,
+pub(crate) struct Coefficients {
+    pub(crate) alpha_m: f64,
+    pub(crate) alpha_f: f64,
+    pub(crate) beta: f64,
+    pub(crate) gamma: f64,
 }
 
 impl Coefficients {
     fn new(cfg: &SolidConfig) -> Self {
-        match cfg.integrator {
+        Self::of(cfg.integrator, cfg.rho_infinity)
+    }
+
+    /// The coefficients of `integrator` (`rho_infinity` is used by generalized-α only).
+    pub(crate) fn of(integrator: Integrator, rho_infinity: f64) -> Self {
+        match integrator {
             Integrator::Newmark => Coefficients {
                 alpha_m: 0.0,
                 alpha_f: 0.0,
@@ -148,7 +155,7 @@ impl Coefficients {
                 gamma: 0.5,
             },
             Integrator::GeneralizedAlpha => {
-                let r = cfg.rho_infinity;
+                let r = rho_infinity;
                 let alpha_m = (2.0 * r - 1.0) / (r + 1.0);
                 let alpha_f = r / (r + 1.0);
                 Coefficients {
@@ -1209,7 +1216,7 @@ impl Solid {
 /// Estimated displacement error left after the last Newton update: |δu_k| · min(1, q) with
 /// the observed contraction q = |δu_k|/|δu_{k−1}| (for quadratic convergence the true error,
 /// ≈ |δu_k| q², is smaller still).
-fn remaining_error(increments: &[f64]) -> f64 {
+pub(crate) fn remaining_error(increments: &[f64]) -> f64 {
     match increments {
         [] => f64::INFINITY,
         [only] => *only,

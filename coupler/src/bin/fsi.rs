@@ -33,7 +33,7 @@ enum Cmd {
     },
     /// Run the verification cases of one area and write results/verify/<area>.json.
     Verify {
-        /// One of: solid, fluid, coupling, theory.
+        /// One of: solid, beam, fluid, coupling, theory.
         area: String,
         /// Further arguments for the area's executable (e.g. `--quick`).
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
@@ -61,6 +61,7 @@ enum Cmd {
 /// Which executable owns each verification/benchmark area.
 const AREAS: &[(&str, &str)] = &[
     ("solid", "solid-solver"),
+    ("beam", "beam-solver"),
     ("fluid", "fluid-solver"),
     ("coupling", "coupler"),
     ("theory", "wave-analysis"),
