@@ -8,6 +8,7 @@ fn every_participant_answers_version() {
     for name in [
         "fluid-solver",
         "solid-solver",
+        "beam-solver",
         "coupler",
         "wave-analysis",
         "fsi",

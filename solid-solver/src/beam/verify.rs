@@ -346,7 +346,7 @@ impl Sizes {
     }
 }
 
-/// Dead end load of the large-rotation case, P L²/D (tip rotation about 62°).
+/// Dead end load of the large-rotation case, P L²/D (tip rotation 69.6°).
 pub const LARGE_LOAD: f64 = 5.0;
 
 /// Runs every case, writing `out` as it goes.

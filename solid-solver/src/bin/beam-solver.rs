@@ -15,7 +15,7 @@ use std::process::ExitCode;
 
 /// Geometrically exact (Reissner) beam solid for the floating ice sheet.
 #[derive(Parser)]
-#[command(version)]
+#[command(name = "beam-solver", version)]
 struct Cli {
     #[command(subcommand)]
     command: Cmd,
