@@ -405,10 +405,11 @@ impl Participant for CoupledFluidParticipant {
     }
     fn restore_checkpoint(&mut self, _window: &Window) -> Result<(), BoxError> {
         // the checkpoint of the window being iterated is where every solve starts from:
-        // nothing to do until that solve
+        // nothing to do until that solve (and no advance before it)
         if !self.fp.starts_from(&self.checkpoint) {
             self.fp.restore_state(&self.checkpoint);
         }
+        self.solved = false;
         Ok(())
     }
     fn solve(
