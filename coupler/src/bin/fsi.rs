@@ -2,7 +2,9 @@
 //! builds the workspace first).
 //!
 //! * `fsi verify <area>` and `fsi bench <area>` hand over to the executable that owns the
-//!   area, which writes `results/verify/<area>.json` or `results/bench/<area>.json`.
+//!   area, which writes `results/verify/<area>.json` or `results/bench/<area>.json`;
+//!   `fsi verify beam` then runs case 19 coupled with each solid and adds the comparison
+//!   (not with `--quick`).
 //! * `fsi run [CASE]` starts the three participants of a coupled run.
 
 use clap::{Parser, Subcommand};
@@ -128,6 +130,155 @@ fn delegate(
     }
 }
 
+/// The coupled part of `fsi verify beam` (skipped with `--quick`): case 19 with the
+/// continuum solid (`cases/case19`) and with the beam (`cases/case19-beam`, the same fluid),
+/// each run and analysed under `<results>/verify/beam.runs/`. Appended to
+/// `results/verify/beam.json`: the beam's first-harmonic amplitude at A-E against the
+/// continuum's (within 5 %), both against the linear thin-plate theory, and R (eq. 23), T
+/// (eq. 24), the run's wall time and the solid's time per coupling iteration of both
+/// (reported, no tolerance). Fails when an entry fails.
+fn beam_coupled(results: &std::path::Path) -> Result<ExitCode, String> {
+    let out = results.join("verify").join("beam.json");
+    let root = results.join("verify").join("beam.runs");
+    let exe_dir = sibling("fsi")?
+        .parent()
+        .map(PathBuf::from)
+        .ok_or("cannot locate the folder of the fsi executable")?;
+    let mut runs = Vec::new();
+    for (solid, case) in [("continuum", "cases/case19"), ("beam", "cases/case19-beam")] {
+        eprintln!("[fsi] verify beam: coupled {case} ({solid} solid)");
+        let started = std::time::Instant::now();
+        let run_dir = coupler::supervisor::run(&coupler::supervisor::RunOptions {
+            case_dir: PathBuf::from(case),
+            results: root.clone(),
+            exe_dir: exe_dir.clone(),
+        })
+        .map_err(|e| format!("coupled {case}: {e}"))?;
+        let wall = started.elapsed().as_secs_f64();
+        let dir = run_dir.display().to_string();
+        pass_through("wave-analysis", "analyse", std::slice::from_ref(&dir))?;
+        runs.push((solid, run_dir, wall));
+    }
+    let read =
+        |p: PathBuf| std::fs::read_to_string(&p).map_err(|e| format!("{}: {e}", p.display()));
+    // point -> (first harmonic, theory), from analysis/amplitudes.csv
+    let amplitudes = |dir: &std::path::Path| -> Result<Vec<(String, f64, f64)>, String> {
+        let text = read(dir.join("analysis").join("amplitudes.csv"))?;
+        let mut rows = text
+            .lines()
+            .filter(|l| !l.starts_with('#') && !l.trim().is_empty());
+        let head: Vec<&str> = rows.next().unwrap_or_default().split(',').collect();
+        let col = |name: &str| {
+            head.iter().position(|c| *c == name).ok_or(format!(
+                "amplitudes.csv of {}: no column {name}",
+                dir.display()
+            ))
+        };
+        let (a, t) = (col("first_harmonic_amplitude_m")?, col("theory_m")?);
+        rows.map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            let num = |k: usize| f.get(k).and_then(|v| v.trim().parse::<f64>().ok());
+            match (num(a), num(t)) {
+                (Some(x), Some(y)) => Ok((f[0].to_string(), x, y)),
+                _ => Err(format!(
+                    "amplitudes.csv of {}: bad row `{l}`",
+                    dir.display()
+                )),
+            }
+        })
+        .collect()
+    };
+    let summary = |dir: &std::path::Path| -> Result<serde_json::Value, String> {
+        serde_json::from_str(&read(dir.join("analysis").join("summary.json"))?)
+            .map_err(|e| format!("summary.json of {}: {e}", dir.display()))
+    };
+    let entry =
+        |quantity: String, value: f64, reference: Option<f64>, unit: &str, tol: Option<f64>| {
+            let pass = match (reference, tol) {
+                (Some(r), Some(t)) => (value - r).abs() <= t * r.abs(),
+                _ => true,
+            };
+            serde_json::json!({
+                "case": "case19_coupled", "quantity": quantity, "value": value,
+                "reference": reference, "unit": unit, "tolerance": tol, "pass": pass,
+            })
+        };
+    let mut entries = Vec::new();
+    let (cont, beam) = (amplitudes(&runs[0].1)?, amplitudes(&runs[1].1)?);
+    for ((name, c, theory), (_, b, _)) in cont.iter().zip(&beam) {
+        entries.push(entry(
+            format!("amplitude_{name}_beam"),
+            *b,
+            Some(*c),
+            "m",
+            Some(0.05),
+        ));
+        entries.push(entry(
+            format!("amplitude_{name}_beam_vs_theory"),
+            *b,
+            Some(*theory),
+            "m",
+            None,
+        ));
+        entries.push(entry(
+            format!("amplitude_{name}_continuum_vs_theory"),
+            *c,
+            Some(*theory),
+            "m",
+            None,
+        ));
+    }
+    for (solid, dir, wall) in &runs {
+        let s = summary(dir)?;
+        let get = |k: &str| s.get(k).and_then(serde_json::Value::as_f64);
+        for (q, key, theory) in [("R_eq23", "r", "theory_r"), ("T_eq24", "t", "theory_t")] {
+            if let Some(v) = get(key) {
+                entries.push(entry(format!("{q}_{solid}"), v, get(theory), "1", None));
+            }
+        }
+        entries.push(entry(format!("wall_time_{solid}"), *wall, None, "s", None));
+        // the solid's callback time per coupling iteration (one implicit step)
+        let c: serde_json::Value = serde_json::from_str(&read(dir.join("coupling_summary.json"))?)
+            .map_err(|e| format!("coupling_summary.json of {}: {e}", dir.display()))?;
+        if let (Some(w), Some(n)) = (c["wall"]["solid"].as_f64(), c["iterations"].as_f64()) {
+            let ms = 1e3 * w / n.max(1.0);
+            entries.push(entry(
+                format!("solid_step_ms_{solid}"),
+                ms,
+                None,
+                "ms",
+                None,
+            ));
+        }
+    }
+    let mut list: Vec<serde_json::Value> = match std::fs::read_to_string(&out) {
+        Ok(t) => serde_json::from_str(&t).map_err(|e| format!("{}: {e}", out.display()))?,
+        Err(_) => Vec::new(),
+    };
+    let failed: Vec<String> = entries
+        .iter()
+        .filter(|e| e["pass"] == false)
+        .map(|e| {
+            format!(
+                "{} = {} (reference {})",
+                e["quantity"], e["value"], e["reference"]
+            )
+        })
+        .collect();
+    list.extend(entries);
+    let text = serde_json::to_string_pretty(&list).map_err(|e| e.to_string())?;
+    std::fs::write(&out, text).map_err(|e| format!("{}: {e}", out.display()))?;
+    eprintln!(
+        "fsi: added the coupled case-19 comparison to {}",
+        out.display()
+    );
+    if failed.is_empty() {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        Err(format!("verify beam: failed: {}", failed.join("; ")))
+    }
+}
+
 /// `fsi run [CASE]`.
 fn run(case: Option<&std::path::Path>, results: &std::path::Path) -> Result<ExitCode, String> {
     let case_dir = case
@@ -173,6 +324,9 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Cmd::Run { case } => run(case.as_deref(), &cli.results),
+        Cmd::Verify { area, args } if area == "beam" && !args.iter().any(|a| a == "--quick") => {
+            delegate("verify", area, args, &cli.results).and_then(|_| beam_coupled(&cli.results))
+        }
         Cmd::Verify { area, args } => delegate("verify", area, args, &cli.results),
         Cmd::Bench { area, args } => delegate("bench", area, args, &cli.results),
         Cmd::Analyse { args } => pass_through("wave-analysis", "analyse", args),
