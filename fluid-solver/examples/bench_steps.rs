@@ -20,7 +20,7 @@ fn main() {
         let mut cfg = tank_config(dx);
         if let Ok(scheme) = std::env::var("SCHEME") {
             // euler (the bench's), euler-cn or backward
-            cfg.time_scheme = scheme;
+            cfg.time_scheme = scheme.parse().expect("SCHEME");
         }
         if let Ok(tol) = std::env::var("P_TOL") {
             // pressure tolerance as a velocity (m/s), from the start (the hydrostatic

@@ -33,7 +33,7 @@ pub fn tank_config(dx: f64) -> TankConfig {
         dt: 0.0005,
         max_courant: None,
         end_time: 1.0,
-        time_scheme: "euler".into(),
+        time_scheme: crate::solver::TimeScheme::Euler,
         alpha_subcycles: 1,
         pressure_tolerance: crate::config::DEFAULT_TANK_PRESSURE_TOLERANCE,
         ice: Some(IceConfig {

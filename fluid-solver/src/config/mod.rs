@@ -41,10 +41,10 @@
 //!                         # "backward" (BDF2, with the α flux extrapolated to mid-step; checked
 //!                         # on a coarse tank only) or "euler-cn" (Euler in convective form with
 //!                         # Crank–Nicolson convection: far less spurious wave-driven surface
-//!                         # current, see Settings::euler_cn; checked on a coarse tank only)
+//!                         # current, see TimeScheme::EulerCn; checked on a coarse tank only)
 //!                         # or "trapezoidal" (second order: euler-cn with α, the buoyancy
 //!                         # and the ddt density time-centred, two outer iterations; no
-//!                         # standing component in the tank, see Settings::trapezoidal)
+//!                         # standing component in the tank, see TimeScheme::Trapezoidal)
 //! alpha_subcycles = 1     # explicit α sub-steps per time step (-), 1..=20; default 1
 //! pressure_tolerance = 1e-10 # pressure solves stop at this RMS continuity error of a cell,
 //!                         # as a velocity (m/s; over the mean face area), > 0; default 1e-10
@@ -65,6 +65,7 @@
 
 pub mod probes;
 
+use crate::solver::TimeScheme;
 use ipc_schema::case::{CaseError, require};
 use serde::Deserialize;
 
@@ -115,8 +116,8 @@ pub struct TankConfig {
     #[serde(default = "d_end")]
     pub end_time: f64,
     /// Time scheme: "euler", "euler-cn", "trapezoidal" or "backward" (BDF2); default "euler".
-    #[serde(default = "d_scheme")]
-    pub time_scheme: String,
+    #[serde(default)]
+    pub time_scheme: TimeScheme,
     /// Explicit α sub-steps per time step (-), default 1.
     #[serde(default = "d_subcycles")]
     pub alpha_subcycles: usize,
@@ -177,9 +178,6 @@ pub const DEFAULT_TANK_PRESSURE_TOLERANCE: f64 = 1e-10;
 fn d_p_tol() -> f64 {
     DEFAULT_TANK_PRESSURE_TOLERANCE
 }
-fn d_scheme() -> String {
-    "euler".into()
-}
 fn d_bt() -> f64 {
     0.005
 }
@@ -234,12 +232,6 @@ impl TankConfig {
             pos(co, "fluid.tank.max_courant")?;
         }
         pos(self.end_time, "fluid.tank.end_time")?;
-        require(
-            ["euler", "euler-cn", "trapezoidal", "backward"].contains(&self.time_scheme.as_str()),
-            "fluid.tank.time_scheme",
-            &self.time_scheme,
-            "must be \"euler\", \"euler-cn\", \"trapezoidal\" or \"backward\"",
-        )?;
         require(
             (1..=20).contains(&self.alpha_subcycles),
             "fluid.tank.alpha_subcycles",
@@ -524,6 +516,27 @@ mod tests {
         let c = s.cavity.unwrap();
         assert_eq!(c.cells, 128);
         assert_eq!(c.reynolds, 1000.0);
+    }
+
+    #[test]
+    fn time_scheme_is_one_of_four_names() {
+        let tank = "[fluid.tank]\nlength = 4.0\nheight = 0.5\ndepth = 0.3\ndx = 0.05\n\
+                    dy_surface = 0.004\n";
+        for t in TimeScheme::ALL {
+            let s = parse(&format!("{tank}time_scheme = \"{}\"\n", t.as_str())).unwrap();
+            assert_eq!(s.tank.unwrap().time_scheme, t);
+        }
+        assert_eq!(
+            parse(tank).unwrap().tank.unwrap().time_scheme,
+            TimeScheme::Euler
+        );
+        let e = parse(&format!("{tank}time_scheme = \"eulr\"\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("eulr") && e.contains("euler-cn") && e.contains("line 7"),
+            "{e}"
+        );
     }
 
     #[test]

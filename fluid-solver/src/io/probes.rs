@@ -221,7 +221,7 @@ mod tests {
             dt: 0.01,
             max_courant: None,
             end_time: 0.1,
-            time_scheme: "euler".into(),
+            time_scheme: crate::solver::TimeScheme::Euler,
             alpha_subcycles: 1,
             pressure_tolerance: 1e-13,
             ice: None,

@@ -27,7 +27,7 @@ mod settings;
 mod state;
 
 pub use forces::PatchForce;
-pub use settings::{Convection, PatchKind, Phases, Settings};
+pub use settings::{Convection, PatchKind, Phases, Settings, TimeScheme};
 pub use state::{SolveError, State, StepReport};
 
 use crate::fvm;
@@ -233,13 +233,13 @@ impl Solver {
             0
         };
         // φⁿ as the α step sees it (corrected on a moved mesh), for the trapezoidal mean
-        let phi_alpha = if self.settings.trapezoidal {
+        let phi_alpha = if self.settings.time_scheme.trapezoidal() {
             parallel::par_copy(&self.state.phi)
         } else {
             Vec::new()
         };
         // time derivative (a0 φⁿ⁺¹ + a1 φⁿ + a2 φⁿ⁻¹) / dt, variable-step BDF2 or Euler
-        let history = self.settings.bdf2
+        let history = self.settings.time_scheme.bdf2()
             && !moved
             && self.state.dt_prev > 0.0
             && self.state.u_prev.len() == u_old.len()
@@ -308,8 +308,8 @@ impl Solver {
         // (discrete continuity of the α step). With the symplectic Euler pair the mean made
         // things worse (coarse case-1 tank: R 0.021 against 0.010 with ρⁿ⁺¹).
         let cn_alpha = self.settings.two_phase
-            && self.settings.trapezoidal
-            && self.settings.euler_cn
+            && self.settings.time_scheme.trapezoidal()
+            && self.settings.time_scheme.euler_cn()
             && ddt.prev.is_none();
         let ddt_rho = |s: &Solver| -> Option<Vec<f64>> {
             cn_alpha.then(|| {

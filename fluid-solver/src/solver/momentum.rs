@@ -103,7 +103,7 @@ impl Solver {
                         // conservative form with the explicit (Euler) α transport is not
                         // mass-consistent at the interface and amplifies waves
                         -(rho_t[c] * v * (a1 * u_old[c][d] + a2 * u_prev[c][d]) / dt)
-                    } else if self.settings.euler_cn {
+                    } else if self.settings.time_scheme.euler_cn() {
                         -(a1 * rho_t[c] * v * u_old[c][d] / dt)
                     } else {
                         -(a1 * rho_old[c] * v_old * u_old[c][d] / dt)
@@ -112,9 +112,9 @@ impl Solver {
                 acc
             }
         };
-        let convective = ddt.prev.is_some() || self.settings.euler_cn;
+        let convective = ddt.prev.is_some() || self.settings.time_scheme.euler_cn();
         // implicit share of the convection: ½ with Crank–Nicolson, else all
-        let theta = if ddt.prev.is_none() && self.settings.euler_cn {
+        let theta = if ddt.prev.is_none() && self.settings.time_scheme.euler_cn() {
             0.5
         } else {
             1.0

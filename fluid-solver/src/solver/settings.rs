@@ -65,33 +65,8 @@ pub struct Settings {
     /// Relative tolerance of the last pressure solve of a step (p_tol applies too).
     pub p_final_rel_tol: f64,
     pub u_tol: f64,
-    /// Second-order backward (BDF2) time derivative of momentum on a static mesh (Euler on
-    /// the first step and while the mesh moves).
-    pub bdf2: bool,
-    /// Euler time derivative in convective form, ρⁿ⁺¹ (Uⁿ⁺¹ − Uⁿ)/Δt, with the convection
-    /// Crank–Nicolson-centred, ½ (Uⁿ + Uⁿ⁺¹), on the mass flux of the α step (ignored while
-    /// BDF2 is on). The conservative Euler form leaves a first-order term
-    /// (Uⁿ⁺¹ − Uⁿ) ∇·(ρφ) = −Δt ∂U/∂t ∂ρ/∂t at the free surface whose mean over a wave period
-    /// is a forward stress: a surface current spins up that lengthens the waves by ~3 % at
-    /// Co 0.3 in 15 s. This form takes most of it out.
-    pub euler_cn: bool,
-    /// Second-order trapezoidal step (with `euler_cn`): a first iterate as above, then α
-    /// again from αⁿ with the mean flux ½ (φⁿ + φⁿ⁺¹) (two Euler stages averaged, SSP-RK2,
-    /// on a static mesh; one on a moving mesh), and momentum with the density
-    /// ½ (ρⁿ + ρⁿ⁺¹) in its time derivative and in the buoyancy (two outer iterations).
-    /// The explicit half of the Crank–Nicolson convection stays of Uⁿ on the second
-    /// iteration. Coarse case-1 tank (8 m, x = 3 m, 1.5 cm below the still-water level,
-    /// mean U over 14.4–16 s): a counter-current of −13.4 mm/s with one α stage and that
-    /// half of the iterate, −9.5 with the second α stage, +5.9 with Uⁿ (Co 0.4: −26, −15,
-    /// +6.6); with it the wavelength holds at +0.1 % (was drifting −0.1 %/s) and the height
-    /// 1 m after the generation zone at +0.1 % (was creeping up to +1.4 %).
-    /// The first iterate alone (α with φⁿ, buoyancy on ρⁿ⁺¹) is the neutral symplectic
-    /// Euler pair of the free surface: first order, its O(Δt) error at the surface leaves a
-    /// standing component in the tank (coarse case-1 tank, 8 m, 2–4 m array at 14.4–16 s:
-    /// R 0.010 against 0.0016 trapezoidal); the trapezoidal α with the buoyancy on ρⁿ⁺¹
-    /// damps the waves (0.81 and 0.62 of the target height 1 and 3 m after the generation
-    /// zone: the trapezoidal–implicit pair loses amplitude at ~(ωΔt)²/4 per step).
-    pub trapezoidal: bool,
+    /// The time scheme ([`TimeScheme`]).
+    pub time_scheme: TimeScheme,
 }
 
 impl Default for Settings {
@@ -117,9 +92,92 @@ impl Default for Settings {
             p_rel_tol: 0.05,
             p_final_rel_tol: 1e-6,
             u_tol: 1e-9,
-            bdf2: false,
-            euler_cn: false,
-            trapezoidal: false,
+            time_scheme: TimeScheme::Euler,
         }
+    }
+}
+
+/// The time scheme of a step: `fluid.tank.time_scheme` of a case, one of "euler" (the
+/// default, the verified one), "euler-cn", "trapezoidal", "backward".
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TimeScheme {
+    /// Euler: first-order implicit momentum in conservative form, α explicit with φⁿ.
+    #[default]
+    Euler,
+    /// Euler time derivative in convective form, ρⁿ⁺¹ (Uⁿ⁺¹ − Uⁿ)/Δt, with the convection
+    /// Crank–Nicolson-centred, ½ (Uⁿ + Uⁿ⁺¹), on the mass flux of the α step (ignored while
+    /// BDF2 is on). The conservative Euler form leaves a first-order term
+    /// (Uⁿ⁺¹ − Uⁿ) ∇·(ρφ) = −Δt ∂U/∂t ∂ρ/∂t at the free surface whose mean over a wave period
+    /// is a forward stress: a surface current spins up that lengthens the waves by ~3 % at
+    /// Co 0.3 in 15 s. This form takes most of it out.
+    EulerCn,
+    /// Second-order trapezoidal step (with the convective form and Crank–Nicolson convection of [`TimeScheme::EulerCn`]): a first iterate as above, then α
+    /// again from αⁿ with the mean flux ½ (φⁿ + φⁿ⁺¹) (two Euler stages averaged, SSP-RK2,
+    /// on a static mesh; one on a moving mesh), and momentum with the density
+    /// ½ (ρⁿ + ρⁿ⁺¹) in its time derivative and in the buoyancy (two outer iterations).
+    /// The explicit half of the Crank–Nicolson convection stays of Uⁿ on the second
+    /// iteration. Coarse case-1 tank (8 m, x = 3 m, 1.5 cm below the still-water level,
+    /// mean U over 14.4–16 s): a counter-current of −13.4 mm/s with one α stage and that
+    /// half of the iterate, −9.5 with the second α stage, +5.9 with Uⁿ (Co 0.4: −26, −15,
+    /// +6.6); with it the wavelength holds at +0.1 % (was drifting −0.1 %/s) and the height
+    /// 1 m after the generation zone at +0.1 % (was creeping up to +1.4 %).
+    /// The first iterate alone (α with φⁿ, buoyancy on ρⁿ⁺¹) is the neutral symplectic
+    /// Euler pair of the free surface: first order, its O(Δt) error at the surface leaves a
+    /// standing component in the tank (coarse case-1 tank, 8 m, 2–4 m array at 14.4–16 s:
+    /// R 0.010 against 0.0016 trapezoidal); the trapezoidal α with the buoyancy on ρⁿ⁺¹
+    /// damps the waves (0.81 and 0.62 of the target height 1 and 3 m after the generation
+    /// zone: the trapezoidal–implicit pair loses amplitude at ~(ωΔt)²/4 per step).
+    Trapezoidal,
+    /// Second-order backward (BDF2) time derivative of momentum on a static mesh (Euler on
+    /// the first step and while the mesh moves).
+    Backward,
+}
+
+impl TimeScheme {
+    /// Every scheme, in the order of the documentation.
+    pub const ALL: [TimeScheme; 4] = [
+        TimeScheme::Euler,
+        TimeScheme::EulerCn,
+        TimeScheme::Trapezoidal,
+        TimeScheme::Backward,
+    ];
+
+    /// The name in a case file.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            TimeScheme::Euler => "euler",
+            TimeScheme::EulerCn => "euler-cn",
+            TimeScheme::Trapezoidal => "trapezoidal",
+            TimeScheme::Backward => "backward",
+        }
+    }
+
+    /// BDF2 momentum (backward).
+    pub fn bdf2(self) -> bool {
+        self == TimeScheme::Backward
+    }
+
+    /// Euler momentum in convective form with Crank–Nicolson convection (euler-cn, and the
+    /// first iterate of trapezoidal).
+    pub fn euler_cn(self) -> bool {
+        matches!(self, TimeScheme::EulerCn | TimeScheme::Trapezoidal)
+    }
+
+    /// The second-order trapezoidal step.
+    pub fn trapezoidal(self) -> bool {
+        self == TimeScheme::Trapezoidal
+    }
+}
+
+impl std::str::FromStr for TimeScheme {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        TimeScheme::ALL
+            .into_iter()
+            .find(|t| t.as_str() == s)
+            .ok_or_else(|| {
+                format!("unknown time scheme {s:?}: \"euler\", \"euler-cn\", \"trapezoidal\" or \"backward\"")
+            })
     }
 }

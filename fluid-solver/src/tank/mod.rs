@@ -93,9 +93,7 @@ pub fn solver(cfg: &TankConfig) -> Solver {
         // hydrostatic part measured from the still-water level
         x_ref: [0.0, cfg.depth],
         p_tol: cfg.pressure_tolerance,
-        bdf2: cfg.time_scheme == "backward",
-        euler_cn: cfg.time_scheme == "euler-cn" || cfg.time_scheme == "trapezoidal",
-        trapezoidal: cfg.time_scheme == "trapezoidal",
+        time_scheme: cfg.time_scheme,
         ..Settings::default()
     };
     let mut s = Solver::new(mesh, kinds, settings);
@@ -137,7 +135,7 @@ mod tests {
             dt: 0.005,
             max_courant: None,
             end_time: 1.0,
-            time_scheme: scheme.into(),
+            time_scheme: scheme.parse().expect("a time scheme"),
             alpha_subcycles: 1,
             pressure_tolerance: 1e-13,
             ice: None,

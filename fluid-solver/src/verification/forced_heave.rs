@@ -129,7 +129,7 @@ mod tests {
             dt: 0.05,
             max_courant: None,
             end_time: 1.0,
-            time_scheme: "backward".into(),
+            time_scheme: crate::solver::TimeScheme::Backward,
             alpha_subcycles: 1,
             pressure_tolerance: 1e-13,
             ice: Some(crate::config::IceConfig {

@@ -91,7 +91,7 @@ mod tests {
             dt: 0.01,
             max_courant: None,
             end_time: 0.5,
-            time_scheme: "backward".into(),
+            time_scheme: crate::solver::TimeScheme::Backward,
             alpha_subcycles: 1,
             pressure_tolerance: 1e-13,
             ice: Some(IceConfig {

@@ -15,7 +15,7 @@
 //! copy of the case-1 tank (2–4 m array, 14.4–16 s) R was 0.030 with U and α relaxed,
 //! 0.029 with U alone, 0.033 with τ ten times longer and 0.032 with a 6 m zone; it grows
 //! towards the generation zone and with time, and the second-order step
-//! (`time_scheme = "trapezoidal"`, see `Settings::trapezoidal`) removes it (the same
+//! (`time_scheme = "trapezoidal"`, see `TimeScheme::Trapezoidal`) removes it (the same
 //! 8 m copies at the paper's resolution, 8–16 s, one α stage: case 1 R 0.0003–0.0020,
 //! case 19 0.0009–0.0012).
 //!
