@@ -8,7 +8,7 @@
 //! Environment: DT (window, s; default 0.0005), RADIUS (mesh-motion radius, m; default 0.25).
 
 use fluid_solver::bench::{process_cpu_seconds, tank_config, waves_config};
-use fluid_solver::coupling::interface::FluidParticipant;
+use fluid_solver::coupling::interface::FluidInterface;
 use fluid_solver::tank::{self, ICE_PATCHES};
 use fluid_solver::waves::Relaxation;
 use std::time::Instant;
@@ -54,7 +54,7 @@ fn main() {
         // the coupled fluid
         let s = tank::solver(&cfg);
         let mut relax = Relaxation::new(&s, &waves_config(), cfg.depth);
-        let mut fp = FluidParticipant::new(s, &ICE_PATCHES, radius);
+        let mut fp = FluidInterface::new(s, &ICE_PATCHES, radius);
         let pts = fp.interface();
         let x_mid = 0.5
             * (pts

@@ -81,7 +81,7 @@ enum Cmd {
 fn couple(case: &std::path::Path, out: &std::path::Path) -> Result<(), String> {
     let cfg = fluid_solver::coupling::participant::read_case(case).map_err(|e| e.to_string())?;
     let link = ipc_schema::Link::from_env().map_err(|e| e.to_string())?;
-    let mut p = fluid_solver::coupling::participant::CoupledFluidParticipant::new(&cfg, out)
+    let mut p = fluid_solver::coupling::participant::FluidParticipant::new(&cfg, out)
         .map_err(|e| e.to_string())?;
     ipc_schema::participant::run(&mut p, &link).map_err(|e| e.to_string())
 }

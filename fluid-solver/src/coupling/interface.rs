@@ -1,5 +1,7 @@
-//! The fluid participant's library API (interfaces.md): the ice patches' points receive
-//! displacement and velocity, the interface faces return forces.
+//! [`FluidInterface`]: the fluid solver with its coupling interface, without any transport
+//! (the library API that [`super::participant::FluidParticipant`] drives and tests use):
+//! the ice patches' points receive displacement and velocity, the interface faces return
+//! forces.
 //!
 //! A coupling iteration is `set_interface_motion(d, v)` then `solve_step(dt)`, which always
 //! starts from the saved start-of-step state; `advance()` commits the step.
@@ -49,8 +51,8 @@ pub enum ApiError {
     Solve(#[from] SolveError),
 }
 
-/// The fluid solver with a moving, body-fitted interface.
-pub struct FluidParticipant {
+/// The fluid solver with a moving, body-fitted interface (no transport).
+pub struct FluidInterface {
     pub solver: Solver,
     motion: MeshMotion,
     patches: Vec<String>,
@@ -67,11 +69,11 @@ pub struct FluidParticipant {
     iterated: bool,
 }
 
-impl FluidParticipant {
+impl FluidInterface {
     /// `patches`: the interface patch names present in the mesh (others are skipped);
     /// `radius`: the mesh-motion radius (m), smaller than the distance from the interface to
     /// any other boundary.
-    pub fn new(solver: Solver, patches: &[&str], radius: f64) -> FluidParticipant {
+    pub fn new(solver: Solver, patches: &[&str], radius: f64) -> FluidInterface {
         let m = &solver.mesh;
         let names: Vec<String> = patches
             .iter()
@@ -112,7 +114,7 @@ impl FluidParticipant {
         let motion = MeshMotion::new(m.points.clone(), iface.clone(), &fixed, radius);
         let n = iface.len();
         let start = solver.save_state();
-        FluidParticipant {
+        FluidInterface {
             solver,
             motion,
             patches: names,
@@ -266,7 +268,7 @@ impl FluidParticipant {
     }
 
     /// Whether `s` is the start of the step being solved (same step and time): restoring it
-    /// is then left to the next [`FluidParticipant::solve_step`], which starts from there
+    /// is then left to the next [`FluidInterface::solve_step`], which starts from there
     /// anyway.
     pub fn starts_from(&self, s: &State) -> bool {
         s.step == self.start.step && s.time.to_bits() == self.start.time.to_bits()

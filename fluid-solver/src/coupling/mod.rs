@@ -1,5 +1,6 @@
-//! The fluid side of a coupled run: the participant API on a tank solver ([`interface`])
-//! and the participant of `fsi run` over the coupler's transport ([`participant`]).
+//! The fluid side of a coupled run: [`interface::FluidInterface`], the tank solver with its
+//! moving interface (no transport), and [`participant::FluidParticipant`], the participant
+//! of `fsi run` over the coupler's transport.
 
 pub mod interface;
 pub mod participant;

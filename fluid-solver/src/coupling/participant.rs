@@ -39,7 +39,7 @@
 
 use crate::config::TankConfig;
 use crate::config::probes::ProbesConfig;
-use crate::coupling::interface::FluidParticipant;
+use crate::coupling::interface::FluidInterface;
 use crate::io::probes::Column;
 use crate::tank::{self, ICE_PATCHES};
 use crate::waves::{Relaxation, WavesConfig};
@@ -164,9 +164,10 @@ pub fn read_case(path: &Path) -> Result<CoupledCase, CaseError> {
     })
 }
 
-/// The fluid participant.
-pub struct CoupledFluidParticipant {
-    fp: FluidParticipant,
+/// The fluid participant of a coupled run: a [`FluidInterface`] with its wave zones,
+/// probes and history files, driven by the coupler through [`Participant`].
+pub struct FluidParticipant {
+    fp: FluidInterface,
     geometry: InterfaceGeometry,
     relax: Option<Relaxation>,
     depth: f64,
@@ -197,7 +198,7 @@ fn csv(dir: &Path, name: &str, header: &str) -> std::io::Result<BufWriter<File>>
     Ok(w)
 }
 
-impl CoupledFluidParticipant {
+impl FluidParticipant {
     pub fn new(case: &CoupledCase, out: &Path) -> Result<Self, BoxError> {
         std::fs::create_dir_all(out)?;
         let solver = tank::solver(&case.tank);
@@ -219,7 +220,7 @@ impl CoupledFluidParticipant {
         let top = case.tank.depth - ice.draft() + ice.thickness;
         let overwash = Column::new(&solver, ice.x0 + 0.5 * ice.length, Some(top));
         let points = crate::io::probes::Points::new(&solver, &case.probes.points);
-        let fp = FluidParticipant::new(solver, &ICE_PATCHES, case.motion_radius);
+        let fp = FluidInterface::new(solver, &ICE_PATCHES, case.motion_radius);
         let g = fp.interface();
         let geometry = InterfaceGeometry {
             points: g.points,
@@ -238,7 +239,7 @@ impl CoupledFluidParticipant {
             }
         }
         let vtk_interval = case.participant.vtk_interval;
-        Ok(CoupledFluidParticipant {
+        Ok(FluidParticipant {
             checkpoint: fp.save_state(),
             fp,
             geometry,
@@ -376,7 +377,7 @@ impl CoupledFluidParticipant {
     }
 }
 
-impl Participant for CoupledFluidParticipant {
+impl Participant for FluidParticipant {
     fn role(&self) -> Role {
         Role::Fluid
     }

@@ -4,7 +4,7 @@
 
 use super::harmonic::harmonic_amplitude;
 use crate::config::TankConfig;
-use crate::coupling::interface::FluidParticipant;
+use crate::coupling::interface::FluidInterface;
 use crate::io::probes;
 use crate::solver::SolveError;
 use crate::tank;
@@ -54,7 +54,7 @@ pub fn run(cfg: &HeaveRun) -> Result<HeaveResult, SolveError> {
     tcfg.ice = Some(ice.clone());
     let s = tank::solver(&tcfg);
     let v0 = s.water_volume();
-    let mut p = FluidParticipant::new(s, &tank::ICE_PATCHES, cfg.radius);
+    let mut p = FluidInterface::new(s, &tank::ICE_PATCHES, cfg.radius);
     let n = p.n_points();
     let omega = 2.0 * std::f64::consts::PI / cfg.period;
     let dt = tcfg.dt;
