@@ -231,7 +231,11 @@ fn beam_coupled(results: &std::path::Path) -> Result<ExitCode, String> {
     for (solid, dir, wall) in &runs {
         let s = summary(dir)?;
         let get = |k: &str| s.get(k).and_then(serde_json::Value::as_f64);
-        for (q, key, theory) in [("R_eq23", "r", "theory_r"), ("T_eq24", "t", "theory_t")] {
+        for (q, key, theory) in [
+            ("R_eq23", "r", "theory_r"),
+            ("R_separation", "r_separated", "theory_r"),
+            ("T_eq24", "t", "theory_t"),
+        ] {
             if let Some(v) = get(key) {
                 entries.push(entry(format!("{q}_{solid}"), v, get(theory), "1", None));
             }
