@@ -2,6 +2,7 @@
 //! verification (`coupler verify`) and benchmark (`coupler bench`).
 
 use clap::{Parser, Subcommand};
+use coupler::bench::round_trip;
 use coupler::config::CouplingConfig;
 use coupler::time_loop::{self, Participants};
 use ipc_schema::report::{Entry, VerifyReport, write_json};
@@ -134,7 +135,7 @@ fn verify(out: &Path, quick: bool, case19: &Path) -> Result<(), BoxError> {
     for acc in ["aitken", "iqn-ils"] {
         let analyse = acc == "iqn-ils";
         let r =
-            coupler::bench_runs::run_one("case19", case19, acc, None, &root, &exe_dir, analyse)?;
+            coupler::bench::runs::run_one("case19", case19, acc, None, &root, &exe_dir, analyse)?;
         let tag = if acc == "aitken" { "aitken" } else { "iqn" };
         tracing::info!(
             "case19 {acc}: {} windows, {:.2} iterations per window (max {}), {} not converged",
@@ -151,7 +152,7 @@ fn verify(out: &Path, quick: bool, case19: &Path) -> Result<(), BoxError> {
             "1",
         ))?;
         if analyse {
-            for (name, a) in coupler::bench_runs::amplitudes(&r.run_dir)? {
+            for (name, a) in coupler::bench::runs::amplitudes(&r.run_dir)? {
                 report.push(Entry::new(
                     "case19",
                     format!("amplitude_{name}"),
@@ -174,13 +175,14 @@ fn exe_dir() -> Result<PathBuf, BoxError> {
 
 fn bench(out: &Path, samples: usize, cases: &str, end_time: Option<f64>) -> Result<(), BoxError> {
     let exe = std::env::current_exe()?;
-    let process = || time_loop::EchoIn::Process(exe.clone());
-    let p = time_loop::bench_round_trip(1000, samples, Duration::ZERO, process())?;
-    let t = time_loop::bench_round_trip(1000, samples, Duration::ZERO, time_loop::EchoIn::Thread)?;
+    let process = || round_trip::EchoIn::Process(exe.clone());
+    let p = round_trip::bench_round_trip(1000, samples, Duration::ZERO, process())?;
+    let t =
+        round_trip::bench_round_trip(1000, samples, Duration::ZERO, round_trip::EchoIn::Thread)?;
     // As in a coupled run, where the solid sleeps through the fluid's solve: both sides
     // have slept 15 ms before each round trip.
     let idle = Duration::from_millis(15);
-    let s = time_loop::bench_round_trip(1000, samples.min(300), idle, process())?;
+    let s = round_trip::bench_round_trip(1000, samples.min(300), idle, process())?;
     for (what, r) in [
         ("separate process", &p),
         ("thread of the coupler", &t),
@@ -223,7 +225,7 @@ fn bench(out: &Path, samples: usize, cases: &str, end_time: Option<f64>) -> Resu
             return Err(format!("--cases: `{item}` is not name=case-folder").into());
         };
         for acc in ["aitken", "iqn-ils"] {
-            let r = coupler::bench_runs::run_one(
+            let r = coupler::bench::runs::run_one(
                 name,
                 Path::new(dir),
                 acc,
@@ -275,7 +277,7 @@ fn main() -> ExitCode {
             end_time,
         } => bench(&out, samples, &cases, end_time),
         Cmd::BenchEcho { points } => Link::from_env()
-            .and_then(|link| time_loop::run_bench_echo(points, &link))
+            .and_then(|link| round_trip::run_bench_echo(points, &link))
             .map_err(Into::into),
     };
     match result {
