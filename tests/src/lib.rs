@@ -244,3 +244,24 @@ pub fn random_ms(lo: u64, hi: u64) -> std::time::Duration {
     z ^= z >> 31;
     std::time::Duration::from_millis(lo + z % (hi - lo).max(1))
 }
+
+/// The rows of a CSV file with a header line, each as column name -> text (panics naming
+/// the file if it cannot be read).
+pub fn csv(path: &std::path::Path) -> Vec<std::collections::HashMap<String, String>> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let head: Vec<String> = lines
+        .next()
+        .unwrap_or("")
+        .split(',')
+        .map(String::from)
+        .collect();
+    lines
+        .map(|l| {
+            head.iter()
+                .cloned()
+                .zip(l.split(',').map(String::from))
+                .collect()
+        })
+        .collect()
+}

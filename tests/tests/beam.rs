@@ -2,27 +2,8 @@
 //! beam, `solid-solver/src/beam`) by the unchanged coupler, on `cases/test/beam-smoke` (the
 //! ice-smoke tank with `coupling.solid = "beam-solver"` and a `[beam]` section, ten windows).
 
-use fsi_tests::{TestRun, wait_all};
+use fsi_tests::{TestRun, csv, wait_all};
 use std::time::Duration;
-
-fn csv(path: &std::path::Path) -> Vec<std::collections::HashMap<String, String>> {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut lines = text.lines();
-    let head: Vec<String> = lines
-        .next()
-        .unwrap_or("")
-        .split(',')
-        .map(String::from)
-        .collect();
-    lines
-        .map(|l| {
-            head.iter()
-                .cloned()
-                .zip(l.split(',').map(String::from))
-                .collect()
-        })
-        .collect()
-}
 
 /// Every window converges, the sheet starts from its floating equilibrium (the vertical
 /// fluid force equals its weight ρ_ice g L t and its mid-point hardly moves), and the beam

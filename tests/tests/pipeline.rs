@@ -1,28 +1,8 @@
 //! The three-process pipeline with the dummy participants: coupler + dummy-fluid +
 //! dummy-solid as separate processes over iceoryx2, each test in its own run (domain).
 
-use fsi_tests::{Proc, TestRun, random_ms, wait_all};
+use fsi_tests::{Proc, TestRun, csv, random_ms, wait_all};
 use std::time::Duration;
-
-/// Rows of a CSV file as maps of column name to value.
-fn csv(path: &std::path::Path) -> Vec<std::collections::HashMap<String, String>> {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut lines = text.lines();
-    let head: Vec<String> = lines
-        .next()
-        .unwrap_or("")
-        .split(',')
-        .map(String::from)
-        .collect();
-    lines
-        .map(|l| {
-            head.iter()
-                .cloned()
-                .zip(l.split(',').map(String::from))
-                .collect()
-        })
-        .collect()
-}
 
 /// ∫ d_y dx over the sheet from the dummy solid's final state (trapezoidal weights). Its
 /// exact value is 2 L P sin(2π t/T) / (π (k + c)); nodal values themselves oscillate by a few
@@ -421,16 +401,11 @@ fn real_solid_with_the_dummy_fluid() {
     );
 }
 
-/// The real fluid-solver and solid-solver through the pipeline (`cases/test/ice-smoke`: a
-/// coarse tank with the case-19 ice and barriers, ten windows): every window converges, the
-/// sheet starts from its floating equilibrium (the vertical fluid force equals its weight
-/// ρ_ice g L t and its mid-point hardly moves), and every history is written.
-#[test]
-fn real_fluid_and_solid() {
-    let run = TestRun::new("fs");
-    let case = fsi_tests::repo_root().join("cases/test/ice-smoke");
+/// Runs `case` with the real fluid-solver and solid-solver, asserts that all three processes
+/// succeed (their logs in the message otherwise) and returns the run folder.
+fn run_real(run: &TestRun, case: &std::path::Path) -> std::path::PathBuf {
     let [mut coupler, mut fluid, mut solid] =
-        run.spawn_with(&case, ("fluid-solver", &[]), ("solid-solver", &[]));
+        run.spawn_with(case, ("fluid-solver", &[]), ("solid-solver", &[]));
     let (st, _) = wait_all(
         &mut [&mut coupler, &mut fluid, &mut solid],
         Duration::from_secs(300),
@@ -440,7 +415,18 @@ fn real_fluid_and_solid() {
         st.iter().all(|s| s.is_some_and(|s| s.success())),
         "{st:?}\n{all}"
     );
-    let out = run.dir.join("out");
+    run.dir.join("out")
+}
+
+/// The real fluid-solver and solid-solver through the pipeline (`cases/test/ice-smoke`: a
+/// coarse tank with the case-19 ice and barriers, ten windows): every window converges, the
+/// sheet starts from its floating equilibrium (the vertical fluid force equals its weight
+/// ρ_ice g L t and its mid-point hardly moves), and every history is written.
+#[test]
+fn real_fluid_and_solid() {
+    let run = TestRun::new("fs");
+    let case = fsi_tests::repo_root().join("cases/test/ice-smoke");
+    let out = run_real(&run, &case);
     let steps = csv(&out.join("coupling_steps.csv"));
     assert_eq!(steps.len(), 10);
     assert!(
@@ -495,18 +481,7 @@ fn adaptive_windows_follow_the_fluids_courant_number() {
     let case = run.dir.join("case");
     std::fs::create_dir_all(&case).unwrap();
     std::fs::write(case.join("case.toml"), text).unwrap();
-    let [mut coupler, mut fluid, mut solid] =
-        run.spawn_with(&case, ("fluid-solver", &[]), ("solid-solver", &[]));
-    let (st, _) = wait_all(
-        &mut [&mut coupler, &mut fluid, &mut solid],
-        Duration::from_secs(300),
-    );
-    let all = logs(&[&coupler, &fluid, &solid]);
-    assert!(
-        st.iter().all(|s| s.is_some_and(|s| s.success())),
-        "{st:?}\n{all}"
-    );
-    let out = run.dir.join("out");
+    let out = run_real(&run, &case);
     let steps = csv(&out.join("coupling_steps.csv"));
     let num = |r: &std::collections::HashMap<String, String>, k: &str| r[k].parse::<f64>().unwrap();
     let dts: Vec<f64> = steps.iter().map(|r| num(r, "dt")).collect();

@@ -159,32 +159,42 @@ pub fn run_one(
 
 /// First-harmonic amplitudes (m) by point name from `RUN/analysis/amplitudes.csv`.
 pub fn amplitudes(run_dir: &Path) -> Result<Vec<(String, f64)>, BoxError> {
+    Ok(amplitude_columns(run_dir, &["first_harmonic_amplitude_m"])?
+        .into_iter()
+        .map(|(name, v)| (name, v[0]))
+        .collect())
+}
+
+/// The named columns of `RUN/analysis/amplitudes.csv` by point name, e.g.
+/// `first_harmonic_amplitude_m` and `theory_m`.
+pub fn amplitude_columns(
+    run_dir: &Path,
+    columns: &[&str],
+) -> Result<Vec<(String, Vec<f64>)>, BoxError> {
     let path = run_dir.join("analysis").join("amplitudes.csv");
     let text = std::fs::read_to_string(&path)
         .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let mut out = Vec::new();
-    let mut header: Option<Vec<String>> = None;
-    for line in text
+    let mut rows = text
         .lines()
-        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
-    {
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty());
+    let head: Vec<&str> = rows.next().unwrap_or_default().split(',').collect();
+    let cols = columns
+        .iter()
+        .map(|c| {
+            head.iter()
+                .position(|h| h == c)
+                .ok_or_else(|| format!("{}: no {c} column", path.display()))
+        })
+        .collect::<Result<Vec<usize>, String>>()?;
+    let mut out = Vec::new();
+    for line in rows {
         let f: Vec<&str> = line.split(',').collect();
-        match &header {
-            None => header = Some(f.iter().map(|s| s.to_string()).collect()),
-            Some(h) => {
-                let col = h
-                    .iter()
-                    .position(|c| c == "first_harmonic_amplitude_m")
-                    .ok_or_else(|| {
-                        format!("{}: no first_harmonic_amplitude_m column", path.display())
-                    })?;
-                let v: f64 = f
-                    .get(col)
-                    .and_then(|v| v.trim().parse().ok())
-                    .ok_or_else(|| format!("{}: bad row `{line}`", path.display()))?;
-                out.push((f[0].to_string(), v));
-            }
-        }
+        let values = cols
+            .iter()
+            .map(|&k| f.get(k).and_then(|v| v.trim().parse::<f64>().ok()))
+            .collect::<Option<Vec<f64>>>()
+            .ok_or_else(|| format!("{}: bad row `{line}`", path.display()))?;
+        out.push((f[0].to_string(), values));
     }
     Ok(out)
 }

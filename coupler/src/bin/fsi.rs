@@ -161,32 +161,10 @@ fn beam_coupled(results: &std::path::Path) -> Result<ExitCode, String> {
     }
     let read =
         |p: PathBuf| std::fs::read_to_string(&p).map_err(|e| format!("{}: {e}", p.display()));
-    // point -> (first harmonic, theory), from analysis/amplitudes.csv
-    let amplitudes = |dir: &std::path::Path| -> Result<Vec<(String, f64, f64)>, String> {
-        let text = read(dir.join("analysis").join("amplitudes.csv"))?;
-        let mut rows = text
-            .lines()
-            .filter(|l| !l.starts_with('#') && !l.trim().is_empty());
-        let head: Vec<&str> = rows.next().unwrap_or_default().split(',').collect();
-        let col = |name: &str| {
-            head.iter().position(|c| *c == name).ok_or(format!(
-                "amplitudes.csv of {}: no column {name}",
-                dir.display()
-            ))
-        };
-        let (a, t) = (col("first_harmonic_amplitude_m")?, col("theory_m")?);
-        rows.map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            let num = |k: usize| f.get(k).and_then(|v| v.trim().parse::<f64>().ok());
-            match (num(a), num(t)) {
-                (Some(x), Some(y)) => Ok((f[0].to_string(), x, y)),
-                _ => Err(format!(
-                    "amplitudes.csv of {}: bad row `{l}`",
-                    dir.display()
-                )),
-            }
-        })
-        .collect()
+    // point -> [first harmonic, theory], from analysis/amplitudes.csv
+    let amplitudes = |dir: &std::path::Path| {
+        coupler::bench::runs::amplitude_columns(dir, &["first_harmonic_amplitude_m", "theory_m"])
+            .map_err(|e| e.to_string())
     };
     let summary = |dir: &std::path::Path| -> Result<serde_json::Value, String> {
         serde_json::from_str(&read(dir.join("analysis").join("summary.json"))?)
@@ -205,7 +183,8 @@ fn beam_coupled(results: &std::path::Path) -> Result<ExitCode, String> {
         };
     let mut entries = Vec::new();
     let (cont, beam) = (amplitudes(&runs[0].1)?, amplitudes(&runs[1].1)?);
-    for ((name, c, theory), (_, b, _)) in cont.iter().zip(&beam) {
+    for ((name, c), (_, b)) in cont.iter().zip(&beam) {
+        let (c, b, theory) = (&c[0], &b[0], &c[1]);
         entries.push(entry(
             format!("amplitude_{name}_beam"),
             *b,

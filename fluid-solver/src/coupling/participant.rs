@@ -446,11 +446,11 @@ impl Participant for FluidParticipant {
         Ok(())
     }
     fn max_window_size(&self) -> Option<f64> {
-        // the Courant number of the solved flux per second of step
+        // the Courant number of the solved flux per second of step (a pass over the faces,
+        // only with a limit to report)
+        let co = self.max_courant?;
         let per_second = self.fp.solver.courant(1.0);
-        self.max_courant
-            .filter(|_| per_second > 0.0)
-            .map(|co| co / per_second)
+        (per_second > 0.0).then(|| co / per_second)
     }
     fn advance(&mut self, _window: &Window) -> Result<(), BoxError> {
         if !self.solved {

@@ -32,6 +32,8 @@
 
 use super::band::Band;
 use super::config::BeamConfig;
+/// Kinetic energy, strain energy, external work (J per m width): the continuum solid's type.
+pub use crate::solver::Energies;
 use crate::solver::{Coefficients, remaining_error};
 use ipc_schema::InterfaceGeometry;
 use serde::{Deserialize, Serialize};
@@ -95,20 +97,6 @@ pub struct StepReport {
     pub iterations: usize,
     pub residuals: Vec<f64>,
     pub increments: Vec<f64>,
-}
-
-/// Kinetic energy, strain energy, external work (J per m width).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Energies {
-    pub kinetic: f64,
-    pub strain: f64,
-    pub external_work: f64,
-}
-
-impl Energies {
-    pub fn total(&self) -> f64 {
-        self.kinetic + self.strain - self.external_work
-    }
 }
 
 /// A material point of the sheet: element, local coordinate ξ in [−1, 1], height η above the
