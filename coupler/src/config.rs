@@ -99,6 +99,10 @@ impl Default for TimeWindowConfig {
     }
 }
 
+fn default_checkpoint_interval() -> f64 {
+    1.0
+}
+
 fn default_growth() -> f64 {
     1.2
 }
@@ -154,6 +158,11 @@ pub struct CouplingConfig {
     /// Longest wait for a participant to connect at start, s (default 60); > 0.
     #[serde(default = "default_startup_timeout")]
     pub startup_timeout: f64,
+    /// Simulated time between restart checkpoints, s (default 1); 0: none. A checkpoint
+    /// is also written at the end of the run and when it is stopped by SIGINT or SIGTERM
+    /// (unless 0); `fsi run CASE --resume RUN` goes on from the last one.
+    #[serde(default = "default_checkpoint_interval")]
+    pub checkpoint_interval: f64,
 }
 
 impl CouplingConfig {
@@ -250,6 +259,12 @@ impl CouplingConfig {
             "coupling.startup_timeout",
             self.startup_timeout,
             "must be > 0 (s)",
+        )?;
+        require(
+            self.checkpoint_interval.is_finite() && self.checkpoint_interval >= 0.0,
+            "coupling.checkpoint_interval",
+            self.checkpoint_interval,
+            "must be >= 0 (s of simulated time; 0 = no restart checkpoints)",
         )
     }
 

@@ -9,6 +9,7 @@ pub mod config;
 pub mod convergence;
 pub mod mapping;
 pub mod predictor;
+pub mod restart;
 pub mod supervisor;
 pub mod time_loop;
 pub mod verify;

@@ -4,6 +4,7 @@
 use clap::{Parser, Subcommand};
 use coupler::bench::round_trip;
 use coupler::config::CouplingConfig;
+use coupler::restart::Checkpoints;
 use coupler::time_loop::{self, Participants};
 use ipc_schema::report::{Entry, VerifyReport, write_json};
 use ipc_schema::{Link, ParticipantLink, Role};
@@ -31,6 +32,9 @@ enum Cmd {
         /// Run id shared with the participants (default: the FSI_RUN_ID environment variable).
         #[arg(long)]
         run_id: Option<String>,
+        /// Go on from the last complete restart checkpoint in `<out>/checkpoints`.
+        #[arg(long)]
+        resume: bool,
     },
     /// Verification entries of the coupling numerics -> JSON list.
     Verify {
@@ -76,14 +80,33 @@ fn case_file(case: &Path) -> PathBuf {
     }
 }
 
-fn run(case: &Path, out: &Path, run_id: Option<String>) -> Result<(), BoxError> {
+fn run(case: &Path, out: &Path, run_id: Option<String>, resume: bool) -> Result<(), BoxError> {
     let file = case_file(case);
     let config = CouplingConfig::read(&file)?;
+    let mut checkpoints = if config.checkpoint_interval > 0.0 {
+        let text = std::fs::read_to_string(&file)?;
+        Some(Checkpoints::new(
+            out,
+            config.checkpoint_interval,
+            &text,
+            resume,
+        )?)
+    } else if resume {
+        return Err(format!(
+            "--resume: {} has coupling.checkpoint_interval = 0, so its runs write no checkpoints",
+            file.display()
+        )
+        .into());
+    } else {
+        None
+    };
+    coupler::restart::stop_on_signals();
     let mut link = match run_id {
         Some(id) => Link::new(&id)?,
         None => Link::from_env()?,
     };
     link.timeout = Duration::from_secs_f64(config.timeout);
+    link.checkpoints = checkpoints.as_ref().map(|c| c.root.clone());
     let node = link.create_node(ipc_schema::transport::COUPLER_NODE)?;
     let startup = Duration::from_secs_f64(config.startup_timeout);
     tracing::info!(
@@ -108,7 +131,7 @@ fn run(case: &Path, out: &Path, run_id: Option<String>) -> Result<(), BoxError> 
         }
     };
     let mut parts = Participants { fluid, solid };
-    let s = time_loop::run(&config, &mut parts, out)?;
+    let s = time_loop::run(&config, &mut parts, out, checkpoints.as_mut())?;
     tracing::info!(
         "finished: {} windows, {:.2} coupling iterations per window (max {}), {} not converged, coupler share {:.3} %",
         s.windows,
@@ -268,7 +291,12 @@ fn main() -> ExitCode {
     ipc_schema::logging::init();
     let cli = Cli::parse();
     let result = match cli.command {
-        Cmd::Run { case, out, run_id } => run(&case, &out, run_id),
+        Cmd::Run {
+            case,
+            out,
+            run_id,
+            resume,
+        } => run(&case, &out, run_id, resume),
         Cmd::Verify { out, quick, case19 } => verify(&out, quick, &case19),
         Cmd::Bench {
             out,
@@ -283,6 +311,14 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
+            // a stop asked for by a signal exits as the signal's default would (128 + n)
+            if let Some(coupler::time_loop::CouplerError::Interrupted { signal, .. }) =
+                e.downcast_ref::<coupler::time_loop::CouplerError>()
+            {
+                tracing::warn!("{e}");
+                eprintln!("coupler: {e}");
+                return ExitCode::from((128 + signal).clamp(0, 255) as u8);
+            }
             tracing::error!("{e}");
             eprintln!("coupler: error: {e}");
             ExitCode::FAILURE

@@ -31,8 +31,28 @@ pub enum RunError {
     Setup(String),
     #[error("{who} failed: {reason}")]
     Failed { who: String, reason: String },
-    #[error("interrupted by {0}; all processes stopped")]
-    Interrupted(&'static str),
+    #[error("interrupted by {}; all processes stopped", signal_name(*.0))]
+    Interrupted(i32),
+}
+
+fn signal_name(sig: i32) -> &'static str {
+    match sig {
+        libc::SIGINT => "Ctrl-C (SIGINT)",
+        libc::SIGTERM => "SIGTERM",
+        libc::SIGHUP => "SIGHUP",
+        _ => "a signal",
+    }
+}
+
+impl RunError {
+    /// The exit status of `fsi run` for this error: 128 + the signal for an interrupted
+    /// run (130 for SIGINT, 143 for SIGTERM), else 1.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            RunError::Interrupted(sig) => (128 + sig).clamp(0, 255) as u8,
+            _ => 1,
+        }
+    }
 }
 
 /// Last signal received (0 = none), set by the handler.
@@ -232,6 +252,37 @@ pub fn run_folder(results: &Path, case_dir: &Path, run_id: &str) -> PathBuf {
     results.join(name).join(run_id)
 }
 
+/// Checks before a resume that `run_dir` holds a complete checkpoint of the case in
+/// `case_file` (the coupler checks again; here the error comes before any process starts).
+fn check_resumable(
+    run_dir: &Path,
+    case_file: &Path,
+    config: &CouplingConfig,
+) -> Result<(), RunError> {
+    let setup = |m: String| RunError::Setup(format!("--resume {}: {m}", run_dir.display()));
+    if config.checkpoint_interval <= 0.0 {
+        return Err(setup(format!(
+            "{} has coupling.checkpoint_interval = 0: its runs write no checkpoints",
+            case_file.display()
+        )));
+    }
+    let root = run_dir.join("checkpoints");
+    let manifest =
+        ipc_schema::checkpoint::Manifest::read(&root).map_err(|e| setup(e.to_string()))?;
+    let text = std::fs::read_to_string(case_file)
+        .map_err(|e| setup(format!("cannot read {}: {e}", case_file.display())))?;
+    manifest
+        .check_case(&root, &text)
+        .map_err(|e| setup(format!("{e} (the case given is {})", case_file.display())))?;
+    eprintln!(
+        "[fsi] resuming {} from its checkpoint at t = {} s (window {})",
+        run_dir.display(),
+        manifest.time,
+        manifest.step
+    );
+    Ok(())
+}
+
 /// Options of [`run`].
 #[derive(Debug, Clone)]
 pub struct RunOptions {
@@ -241,6 +292,9 @@ pub struct RunOptions {
     pub results: PathBuf,
     /// Folder of the executables named by bare names (the folder of `fsi`).
     pub exe_dir: PathBuf,
+    /// Go on in this run folder from its last complete checkpoint instead of starting a
+    /// new run (`fsi run CASE --resume RUN`).
+    pub resume: Option<PathBuf>,
 }
 
 /// Runs one coupled case under supervision; returns the run folder.
@@ -253,9 +307,26 @@ pub fn run(options: &RunOptions) -> Result<PathBuf, RunError> {
     }
     let run_id = Link::new_run_id();
     let link = Link::new(&run_id).map_err(|e| RunError::Setup(e.to_string()))?;
-    let run_dir = run_folder(&options.results, case_dir, &run_id);
+    let run_dir = match &options.resume {
+        None => run_folder(&options.results, case_dir, &run_id),
+        Some(dir) => {
+            check_resumable(dir, &case_file, &config)?;
+            dir.clone()
+        }
+    };
     let case_copy = run_dir.join("case");
-    copy_dir(case_dir, &case_copy).map_err(|e| {
+    let same = |a: &Path, b: &Path| {
+        a.canonicalize()
+            .ok()
+            .is_some_and(|a| b.canonicalize().ok() == Some(a))
+    };
+    // (a resume may be given the run's own copy of the case)
+    let copied = if same(case_dir, &case_copy) {
+        Ok(())
+    } else {
+        copy_dir(case_dir, &case_copy)
+    };
+    copied.map_err(|e| {
         RunError::Setup(format!(
             "cannot copy the case into {}: {e}",
             case_copy.display()
@@ -275,12 +346,16 @@ pub fn run(options: &RunOptions) -> Result<PathBuf, RunError> {
     let fluid_exe = resolve_executable(&config.fluid, &options.exe_dir, case_dir);
     let solid_exe = resolve_executable(&config.solid, &options.exe_dir, case_dir);
     let coupler_exe = options.exe_dir.join("coupler");
-    let coupler_args: Vec<String> = vec![
+    let mut coupler_args: Vec<String> = vec![
         "run".into(),
         case_copy.display().to_string(),
         "--out".into(),
         run_dir.display().to_string(),
     ];
+    if options.resume.is_some() {
+        coupler_args.push("--resume".into());
+    }
+    let append = options.resume.is_some();
     let plan = [
         (
             "fluid",
@@ -296,7 +371,7 @@ pub fn run(options: &RunOptions) -> Result<PathBuf, RunError> {
     ];
     let mut procs: Vec<Supervised> = Vec::new();
     for (name, exe, args) in plan {
-        match spawn(name, &exe, &args, &run_id, &run_dir, &console) {
+        match spawn(name, &exe, &args, &run_id, &run_dir, &console, append) {
             Ok(p) => procs.push(p),
             Err(e) => {
                 drop(procs);
@@ -340,7 +415,8 @@ pub fn run(options: &RunOptions) -> Result<PathBuf, RunError> {
 enum Outcome {
     Success,
     Failed,
-    Interrupted(&'static str),
+    /// By this signal.
+    Interrupted(i32),
 }
 
 /// Who is to blame: a process killed by a signal we did not send; else a participant that
@@ -381,17 +457,36 @@ fn blame(statuses: &[(&str, Option<ExitStatus>, bool, Option<String>)]) -> RunEr
     }
 }
 
+/// How long a stop by a signal waits for the coupler to finish its window, write a
+/// checkpoint and stop the participants before everything is killed.
+const STOP_GRACE: Duration = Duration::from_secs(300);
+
 /// Polls the children until all are done, one fails, or a signal comes; then tears down.
+/// A signal is passed on to the coupler (SIGTERM), which stops the run at the next window's
+/// start after a checkpoint; a second signal, or the coupler taking longer than
+/// [`STOP_GRACE`], tears everything down at once.
 fn watch(procs: &mut [Supervised]) -> Outcome {
+    let mut stopping: Option<(i32, Instant)> = None;
     loop {
-        let sig = SIGNAL.load(Ordering::SeqCst);
+        let sig = SIGNAL.swap(0, Ordering::SeqCst);
+        if let Some((first, since)) = stopping {
+            let all_done = procs.iter_mut().all(|p| p.poll().is_some());
+            if sig != 0 || all_done || since.elapsed() > STOP_GRACE {
+                teardown(procs, Duration::from_millis(0));
+                return Outcome::Interrupted(first);
+            }
+            std::thread::sleep(Duration::from_millis(50));
+            continue;
+        }
         if sig != 0 {
-            teardown(procs, Duration::from_millis(0));
-            return Outcome::Interrupted(match sig {
-                libc::SIGINT => "Ctrl-C (SIGINT)",
-                libc::SIGTERM => "SIGTERM",
-                _ => "a signal",
-            });
+            eprintln!(
+                "[fsi] stopping at the next time window, after a checkpoint (a second signal stops at once)"
+            );
+            for p in procs.iter_mut().filter(|p| p.name == "coupler") {
+                p.signal(libc::SIGTERM);
+            }
+            stopping = Some((sig, Instant::now()));
+            continue;
         }
         let mut all_done = true;
         for p in procs.iter_mut() {
@@ -465,6 +560,7 @@ fn spawn(
     run_id: &str,
     run_dir: &Path,
     console: &Arc<Console>,
+    append: bool,
 ) -> Result<Supervised, String> {
     if !exe.is_file() {
         return Err(format!(
@@ -473,7 +569,12 @@ fn spawn(
         ));
     }
     let log_path = run_dir.join(format!("{name}.log"));
-    let log = std::fs::File::create(&log_path)
+    let log = std::fs::OpenOptions::new()
+        .create(true)
+        .write(true)
+        .append(append)
+        .truncate(!append)
+        .open(&log_path)
         .map_err(|e| format!("cannot create {}: {e}", log_path.display()))?;
     let log = Arc::new(Mutex::new(std::io::BufWriter::new(log)));
     let mut cmd = Command::new(exe);

@@ -22,6 +22,8 @@ use crate::config::CouplingConfig;
 use crate::convergence::displacement_part;
 use crate::mapping::{InterfaceMaps, MappingError};
 use crate::predictor::Predictor;
+use crate::restart::{Checkpoints, CouplerState};
+use ipc_schema::checkpoint::{self, HistoryFile, HistoryLengths};
 use ipc_schema::participant::ParticipantLink;
 use ipc_schema::{Command, StepHeader, TransportError, Window, flags, monotonic_ns};
 use serde::Serialize;
@@ -57,6 +59,18 @@ pub enum CouplerError {
     Diverged { step: u64, iteration: u32 },
     #[error("after time window {step}: {message}")]
     Window { step: u64, message: String },
+    #[error("restart checkpoint: {0}")]
+    Checkpoint(#[from] ipc_schema::checkpoint::CheckpointError),
+    #[error(
+        "stopped by signal {signal} at the start of time window {step} (t = {time:.6} s){}",
+        match checkpoint { Some(p) => format!("; checkpoint in {}", p.display()), None => String::new() }
+    )]
+    Interrupted {
+        signal: i32,
+        step: u64,
+        time: f64,
+        checkpoint: Option<PathBuf>,
+    },
 }
 
 /// Wall-time split, s.
@@ -249,8 +263,8 @@ pub struct Summary {
 /// fluid solves (after its next solve command went out), not between a reply and the next
 /// request.
 struct History {
-    steps: std::io::BufWriter<std::fs::File>,
-    iterations: std::io::BufWriter<std::fs::File>,
+    steps: HistoryFile,
+    iterations: HistoryFile,
     dir: PathBuf,
     rows: Vec<IterationRow>,
     window: Option<WindowRow>,
@@ -290,15 +304,21 @@ struct WindowRow {
 }
 
 impl History {
-    fn create(dir: &Path, config: &CouplingConfig) -> Result<History, CouplerError> {
+    /// Creates the files, or (`resume`: their lengths at the checkpoint) cuts them back.
+    fn create(
+        dir: &Path,
+        config: &CouplingConfig,
+        resume: Option<&HistoryLengths>,
+    ) -> Result<History, CouplerError> {
         let io = |path: PathBuf| move |source| CouplerError::Io { path, source };
         std::fs::create_dir_all(dir).map_err(io(dir.to_path_buf()))?;
         let open = |name: &str, header: &str| -> Result<_, CouplerError> {
             let path = dir.join(name);
-            let f = std::fs::File::create(&path).map_err(io(path.clone()))?;
-            let mut w = std::io::BufWriter::new(f);
-            writeln!(w, "{header}").map_err(io(path))?;
-            Ok(w)
+            match resume {
+                None => HistoryFile::create(&path, header),
+                Some(lengths) => checkpoint::resume_in(dir, name, lengths),
+            }
+            .map_err(io(path))
         };
         Ok(History {
             steps: open(
@@ -407,6 +427,12 @@ impl History {
         Ok(())
     }
 
+    /// Writes the rows kept and returns the lengths of both files.
+    fn lengths(&mut self) -> Result<HistoryLengths, CouplerError> {
+        self.write_kept()?;
+        checkpoint::lengths([&mut self.steps, &mut self.iterations]).map_err(|e| self.err(e))
+    }
+
     fn err(&self, source: std::io::Error) -> CouplerError {
         CouplerError::Io {
             path: self.dir.clone(),
@@ -443,12 +469,15 @@ impl Participants {
     }
 }
 
-/// Runs the coupled time loop to `config.end_time`, writing the history into `out`. On error
-/// the participants still alive are told to stop (abort) before it returns.
+/// Runs the coupled time loop to `config.end_time`, writing the history into `out`, with
+/// restart checkpoints if `checkpoints` is given (and from its `resume` checkpoint if it
+/// has one). On error the participants still alive are told to stop (abort) before it
+/// returns; after a stop by a signal ([`CouplerError::Interrupted`]) they stop normally.
 pub fn run(
     config: &CouplingConfig,
     parts: &mut Participants,
     out: &Path,
+    checkpoints: Option<&mut Checkpoints>,
 ) -> Result<Summary, CouplerError> {
     let mut window = Window {
         step: 0,
@@ -456,12 +485,40 @@ pub fn run(
         time: 0.0,
         dt: config.dt,
     };
-    let result = run_inner(config, parts, out, &mut window);
+    let result = run_inner(config, parts, out, &mut window, checkpoints);
     match &result {
-        Ok(_) => parts.stop_all(&window, false),
+        Ok(_) | Err(CouplerError::Interrupted { .. }) => parts.stop_all(&window, false),
         Err(_) => parts.stop_all(&window, true),
     }
     result
+}
+
+/// Saves the restart checkpoint at the start of `window` (step, time, dt): both
+/// participants' states (after the advance queued in `pending`), then the coupler's, then
+/// the manifest. Returns the checkpoint's folder.
+fn save_checkpoint(
+    c: &Checkpoints,
+    parts: &mut Participants,
+    pending: &mut Pending,
+    window: &Window,
+    state: CouplerState,
+    total: &mut WallTimes,
+) -> Result<PathBuf, CouplerError> {
+    let t0 = Instant::now();
+    pending.send(parts, Command::SaveState, window, 0)?;
+    let (busy, _) = pending.collect_fluid(parts)?;
+    total.book(Side::Fluid, t0, 0.0, busy);
+    pending.collect_solid(parts)?;
+    let dir = c.dir(window.step);
+    state.write(&dir)?;
+    c.publish(window.step, window.time)?;
+    tracing::info!(
+        "checkpoint at the start of window {} (t = {:.6} s): {}",
+        window.step,
+        window.time,
+        dir.display()
+    );
+    Ok(dir)
 }
 
 fn run_inner(
@@ -469,6 +526,7 @@ fn run_inner(
     parts: &mut Participants,
     out: &Path,
     window: &mut Window,
+    mut checkpoints: Option<&mut Checkpoints>,
 ) -> Result<Summary, CouplerError> {
     let (fg, sg) = (
         parts.fluid.geometry().clone(),
@@ -490,39 +548,115 @@ fn run_inner(
         fg.segments.len(),
         t.elapsed().as_secs_f64() * 1e3
     );
-    let mut history = History::create(out, config)?;
+    let resumed = match checkpoints.as_deref() {
+        Some(c) => match &c.resume {
+            Some(m) => Some(CouplerState::read(&m.folder(&c.root))?),
+            None => None,
+        },
+        None => None,
+    };
+    let mut history = History::create(out, config, resumed.as_ref().map(|s| &s.files))?;
     let mut acc: Box<dyn Acceleration> = config.acceleration.build();
     let mut predictor = Predictor::new(config.predictor);
     let residual = config.residual();
     let ns = 2 * sg.points.len();
     let nf = 2 * fg.points.len();
 
-    // Initialize: the solid's reply is the initial interface state x(0).
-    let mut x: Vec<f64> = parts
-        .solid
-        .request_watching(Command::Initialize, window, |_| {}, &mut parts.fluid)?
-        .payload()
-        .to_vec();
-    parts
-        .fluid
-        .request_watching(Command::Initialize, window, |_| {}, &mut parts.solid)?;
-    predictor.push_converged(0.0, &x);
-
     // fixed windows: config.windows() of config.dt, window n at n dt; adaptive: until
     // end_time, each window's size from the last one's (config.next_dt)
     let fixed_windows = config.min_dt().is_none().then(|| config.windows());
     let mut next_dt = config.dt;
     let mut next_time = 0.0;
-    let mut total = WallTimes::default();
     let (mut iterations_total, mut max_it, mut non_converged) = (0u64, 0u32, 0u64);
+    let mut step = 0u64;
+    let mut x: Vec<f64>;
+    match resumed {
+        None => {
+            // Initialize: the solid's reply is the initial interface state x(0).
+            x = parts
+                .solid
+                .request_watching(Command::Initialize, window, |_| {}, &mut parts.fluid)?
+                .payload()
+                .to_vec();
+            parts
+                .fluid
+                .request_watching(Command::Initialize, window, |_| {}, &mut parts.solid)?;
+            predictor.push_converged(0.0, &x);
+        }
+        Some(s) => {
+            if s.acceleration != acc.name() || s.x.len() != 4 * sg.points.len() {
+                return Err(CouplerError::Window {
+                    step: s.step,
+                    message: format!(
+                        "the checkpoint holds {} with {} interface values, this run {} with {}",
+                        s.acceleration,
+                        s.x.len(),
+                        acc.name(),
+                        4 * sg.points.len()
+                    ),
+                });
+            }
+            acc.load_state(&s.acceleration_state)
+                .map_err(|e| CouplerError::Window {
+                    step: s.step,
+                    message: format!("acceleration state of the checkpoint: {e}"),
+                })?;
+            (step, next_time, next_dt) = (s.step, s.time, s.dt);
+            (iterations_total, max_it, non_converged) = (
+                s.iterations,
+                s.max_iterations_in_a_window,
+                s.non_converged_windows,
+            );
+            x = s.x;
+            predictor = s.predictor;
+            *window = Window {
+                step,
+                iteration: 0,
+                time: next_time,
+                dt: next_dt,
+            };
+            let mut both = Pending::default();
+            both.send(parts, Command::Initialize, window, flags::RESUME)?;
+            both.collect_fluid(parts)?;
+            both.collect_solid(parts)?;
+            tracing::info!(
+                "resumed at the start of window {step} (t = {next_time:.6} s, dt = {next_dt} s)"
+            );
+        }
+    }
+    let first_step = step;
+    let mut total = WallTimes::default();
     let loop_start = Instant::now();
     history.loop_start = loop_start;
     let mut face_forces = vec![0.0; parts.fluid.output_len()];
     let mut x_tilde = vec![0.0; 4 * sg.points.len()];
     let mut pending = Pending::default();
-    let mut step = 0u64;
-    let mut more = true;
-    let mut end_time = 0.0;
+    let mut more = match fixed_windows {
+        Some(n) => step < n,
+        None => config.end_time - next_time > 1e-9 * next_dt,
+    };
+    let mut end_time = next_time;
+    // the state to save at the start of the window `step`
+    let snapshot = |step: u64,
+                    time: f64,
+                    dt: f64,
+                    x: &[f64],
+                    predictor: &Predictor,
+                    acc: &dyn Acceleration,
+                    totals: (u64, u32, u64),
+                    files: HistoryLengths| CouplerState {
+        step,
+        time,
+        dt,
+        x: x.to_vec(),
+        predictor: predictor.clone(),
+        acceleration: acc.name().to_string(),
+        acceleration_state: acc.save_state(),
+        iterations: totals.0,
+        max_iterations_in_a_window: totals.1,
+        non_converged_windows: totals.2,
+        files,
+    };
     while more {
         let (time, dt) = match fixed_windows {
             Some(_) => (step as f64 * config.dt, config.dt),
@@ -534,10 +668,47 @@ fn run_inner(
             time,
             dt,
         };
+        // A restart checkpoint at the window's start: now and then, and before a stop.
+        let signal = crate::restart::stop_requested();
+        if let Some(c) = checkpoints.as_deref_mut()
+            && step > first_step
+            && (signal.is_some() || c.due(time, dt))
+        {
+            let files = history.lengths()?;
+            let state = snapshot(
+                step,
+                time,
+                dt,
+                &x,
+                &predictor,
+                acc.as_ref(),
+                (iterations_total, max_it, non_converged),
+                files,
+            );
+            let dir = save_checkpoint(c, parts, &mut pending, window, state, &mut total)?;
+            c.schedule_after(time);
+            if let Some(signal) = signal {
+                return Err(CouplerError::Interrupted {
+                    signal,
+                    step,
+                    time,
+                    checkpoint: Some(dir),
+                });
+            }
+        }
+        if let Some(signal) = signal {
+            history.write_kept()?;
+            return Err(CouplerError::Interrupted {
+                signal,
+                step,
+                time,
+                checkpoint: None,
+            });
+        }
         let window_start = Instant::now();
         let mut step_wall = WallTimes::default();
         // Later windows' checkpoints come with the previous advance.
-        if step == 0 {
+        if step == first_step {
             pending.send(parts, Command::WriteCheckpoint, window, 0)?;
         }
         if let Some(p) = predictor.predict(time + dt) {
@@ -738,10 +909,33 @@ fn run_inner(
     // The last window's advance, and its history.
     let t0 = Instant::now();
     history.write_kept()?;
+    window.time = end_time;
+    if let Some(c) = checkpoints.as_deref()
+        && step > first_step
+    {
+        // the end state, from which a longer run of the case can go on
+        let files = history.lengths()?;
+        let state = snapshot(
+            step,
+            end_time,
+            next_dt,
+            &x,
+            &predictor,
+            acc.as_ref(),
+            (iterations_total, max_it, non_converged),
+            files,
+        );
+        *window = Window {
+            step,
+            iteration: 0,
+            time: end_time,
+            dt: next_dt,
+        };
+        save_checkpoint(c, parts, &mut pending, window, state, &mut total)?;
+    }
     let (busy, _) = pending.collect_fluid(parts)?;
     total.book(Side::Fluid, t0, 0.0, busy);
     pending.collect_solid(parts)?;
-    window.time = end_time;
     let wall = loop_start.elapsed().as_secs_f64();
     // Everything not booked so far: the history and progress lines after each window.
     total.other += (wall - total.total()).max(0.0);

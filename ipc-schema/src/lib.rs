@@ -8,6 +8,8 @@
 //!   handshake), [`geometry`]: the interface geometry of the handshake.
 //! * [`transport`]: the iceoryx2 domain of a run ([`Link`]), service names
 //!   `fsi/<run-id>/<role>/<channel>`, bounded waits with dead-peer checks, cleanup.
+//! * [`checkpoint`]: restart checkpoints of a coupled run on disk (atomic files, the
+//!   manifest, identity checks) and the resumable CSV-history writer.
 //! * [`participant`]: the [`Participant`] trait and the driver [`participant::run`] that a
 //!   solver calls, and the coupler's side of the same protocol ([`ParticipantLink`]).
 //!
@@ -15,6 +17,7 @@
 //! `ipc_schema::participant::run(&mut solver, &ipc_schema::Link::from_env()?)`.
 
 pub mod case;
+pub mod checkpoint;
 pub mod geometry;
 pub mod logging;
 pub mod messages;

@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 
 /// Version of everything in this module and of the service layout in [`crate::transport`].
 /// Bump it when a message, a payload layout or a service QoS changes.
-pub const SCHEMA_VERSION: u32 = 5;
+pub const SCHEMA_VERSION: u32 = 6;
 
 /// The two solver roles of a coupled run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -84,6 +84,10 @@ pub enum Command {
     /// Finish: `status` is [`Status::Ok`] for a normal end, [`Status::Abort`] when the run
     /// failed elsewhere.
     Stop = 6,
+    /// Write the complete committed state at the start of window `step` (a restart
+    /// checkpoint on disk, [`crate::checkpoint`]) into the checkpoint folder of that window
+    /// under the welcome's [`Welcome::checkpoints`].
+    SaveState = 7,
 }
 
 impl Command {
@@ -95,6 +99,7 @@ impl Command {
             4 => Command::WriteCheckpoint,
             5 => Command::Restore,
             6 => Command::Stop,
+            7 => Command::SaveState,
             _ => return None,
         })
     }
@@ -107,6 +112,7 @@ impl Command {
             Command::WriteCheckpoint => "write-checkpoint",
             Command::Restore => "restore",
             Command::Stop => "stop",
+            Command::SaveState => "save-state",
         }
     }
 }
@@ -137,7 +143,7 @@ impl Status {
 /// Fixed-layout header of every command and reply sample (shared memory, `#[repr(C)]`).
 /// The type name carries the schema version, so two layouts can never be confused.
 #[derive(Debug, Default, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("fsi::StepHeader.v5")]
+#[type_name("fsi::StepHeader.v6")]
 #[repr(C)]
 pub struct StepHeader {
     /// Time-window index, 0 for the first window.
@@ -188,8 +194,11 @@ pub mod flags {
     /// On [`Advance`](super::Command::Advance): write the next window's checkpoint right
     /// after committing (every window but the last); its window is step + 1 at time + dt.
     pub const CHECKPOINT: u32 = 2;
+    /// On [`Initialize`](super::Command::Initialize): resume from the restart checkpoint at
+    /// the start of window `step` instead of setting up afresh.
+    pub const RESUME: u32 = 4;
     /// Every bit defined.
-    pub const ALL: u32 = RESTORE | CHECKPOINT;
+    pub const ALL: u32 = RESTORE | CHECKPOINT | RESUME;
 }
 
 /// The system-wide monotonic clock (`CLOCK_MONOTONIC`), ns: the same clock in every process
@@ -235,6 +244,9 @@ pub struct Welcome {
     pub accepted: bool,
     /// Why the participant was refused (empty when accepted).
     pub message: String,
+    /// The run's folder of restart checkpoints ([`crate::checkpoint`]; empty: the run
+    /// writes none).
+    pub checkpoints: String,
 }
 
 /// Version-prefixed bincode encoding of a start-up message.

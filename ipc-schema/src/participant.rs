@@ -5,11 +5,14 @@
 //!
 //! ```text
 //! initialize                                   once, reply = initial output
+//!   (initialize[resume]                        instead, in a resumed run: load_state)
 //! write-checkpoint                             start of the first window
 //! solve-iteration(input) -> output             iteration 0
 //! solve-iteration[restore](input) -> output    iterations 1, 2, ... until converged
 //! advance[checkpoint]                          window converged: commit, then save the
 //! ...                                          next window's start (not after the last)
+//! save-state                                   now and then at a window's start, and at
+//!                                              the end: a restart checkpoint on disk
 //! stop                                         end of run (or abort)
 //! ```
 //!
@@ -55,6 +58,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+use crate::checkpoint;
 use crate::geometry::InterfaceGeometry;
 use crate::messages::{
     Command, Hello, Role, SCHEMA_VERSION, Status, StepHeader, Welcome, decode_versioned,
@@ -132,6 +136,24 @@ pub trait Participant {
     /// of both participants' values from the last iteration of a window.
     fn max_window_size(&self) -> Option<f64> {
         None
+    }
+    /// The complete committed state at the start of `window` (after the previous window's
+    /// advance) for a restart checkpoint on disk: everything [`Participant::load_state`]
+    /// needs to go on as if the run had not stopped, the lengths of the history files
+    /// included. The driver writes it, atomically and marked with the participant's name
+    /// and build, into the window's checkpoint folder ([`crate::checkpoint`]). The default
+    /// refuses, so a run that asks for checkpoints (`coupling.checkpoint_interval`) fails at
+    /// the first with this participant's name.
+    fn save_state(&mut self, window: &Window) -> Result<Vec<u8>, BoxError> {
+        let _ = window;
+        Err(format!("{} cannot write restart checkpoints", self.name()).into())
+    }
+    /// Instead of [`Participant::initialize`] in a resumed run: takes up `state` (written by
+    /// [`Participant::save_state`] at the start of `window`) and reopens the history files
+    /// cut back to that time. The in-memory checkpoint follows with `write-checkpoint`.
+    fn load_state(&mut self, window: &Window, state: &[u8]) -> Result<(), BoxError> {
+        let _ = (window, state);
+        Err(format!("{} cannot resume from a restart checkpoint", self.name()).into())
     }
     /// Commits the last solve; time becomes `window.time + window.dt`.
     fn advance(&mut self, window: &Window) -> Result<(), BoxError> {
@@ -266,6 +288,7 @@ fn drive<P: Participant + ?Sized>(
     if let Ok(Welcome {
         accepted: false,
         message,
+        ..
     }) = welcome
     {
         return Err(TransportError::Refused(message));
@@ -278,7 +301,9 @@ fn drive<P: Participant + ?Sized>(
             ours: options.schema_version,
         });
     }
-    welcome.map_err(TransportError::Protocol)?;
+    let welcome = welcome.map_err(TransportError::Protocol)?;
+    let checkpoints =
+        (!welcome.checkpoints.is_empty()).then(|| std::path::PathBuf::from(&welcome.checkpoints));
     tracing::info!("{} ({r}): accepted by the coupler", hello.name);
 
     // `h`: the command's header with the participant's time stamps (received, started).
@@ -322,10 +347,21 @@ fn drive<P: Participant + ?Sized>(
                 cmd.as_str()
             )));
         }
-        let (restore, checkpoint) = (
+        let (restore, checkpoint, resume) = (
             cmd == Command::SolveIteration && h.flags & flags::RESTORE != 0,
             cmd == Command::Advance && h.flags & flags::CHECKPOINT != 0,
+            cmd == Command::Initialize && h.flags & flags::RESUME != 0,
         );
+        // the folder of this window's restart checkpoint
+        let step_dir = || -> Result<std::path::PathBuf, BoxError> {
+            let root = checkpoints.as_ref().ok_or_else(|| {
+                format!(
+                    "{} without a checkpoint folder (the coupler's welcome named none)",
+                    cmd.as_str()
+                )
+            })?;
+            Ok(checkpoint::step_dir(root, w.step))
+        };
         h.flags = 0;
         tracing::debug!(step = h.step, iteration = h.iteration, "{}", cmd.as_str());
         let started = Instant::now();
@@ -343,7 +379,15 @@ fn drive<P: Participant + ?Sized>(
                 // The output is written straight into the loaned shared-memory sample.
                 let mut out = replies.loan(h, n_out)?;
                 watchdog.busy(true);
-                let res = if cmd == Command::Initialize {
+                let res = if resume {
+                    step_dir().and_then(|dir| {
+                        let file = checkpoint::state_file(&dir, role);
+                        let state = checkpoint::decode_state(&file, &hello.name, w.step)?;
+                        p.load_state(&w, &state).map_err(|e| {
+                            format!("cannot resume from {}: {e}", file.display()).into()
+                        })
+                    })
+                } else if cmd == Command::Initialize {
                     p.initialize(&w, out.payload_mut())
                 } else {
                     let restored = if restore {
@@ -374,6 +418,15 @@ fn drive<P: Participant + ?Sized>(
                 }
             }
             Command::WriteCheckpoint => watchdog.during(|| p.write_checkpoint(&w)),
+            Command::SaveState => watchdog.during(|| {
+                let file = checkpoint::state_file(&step_dir()?, role);
+                let state = p.save_state(&w)?;
+                checkpoint::write_atomic(
+                    &file,
+                    &checkpoint::encode_state(&hello.name, w.step, &state),
+                )?;
+                Ok(())
+            }),
             Command::Restore => watchdog.during(|| p.restore_checkpoint(&w)),
             Command::Advance => watchdog.during(|| {
                 p.advance(&w)?;
@@ -599,6 +652,7 @@ impl ParticipantLink {
             let welcome = Welcome {
                 accepted: false,
                 message: e.to_string(),
+                checkpoints: String::new(),
             };
             if let Ok(b) = encode_versioned(SCHEMA_VERSION, &welcome) {
                 let _ = welcome_tx.send(&b);
@@ -647,6 +701,11 @@ impl ParticipantLink {
         let welcome = Welcome {
             accepted: true,
             message: String::new(),
+            checkpoints: link
+                .checkpoints
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_default(),
         };
         let delivered = welcome_tx
             .send(&encode_versioned(SCHEMA_VERSION, &welcome).map_err(TransportError::Protocol)?)?;

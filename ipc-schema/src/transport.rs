@@ -111,6 +111,9 @@ pub struct Link {
     /// about 45 µs on this project's 2-core VM against 5 µs for a polling one; a coupling
     /// iteration has four such hand-overs.
     pub spin: Duration,
+    /// The coupler's side: the run's folder of restart checkpoints, told to the
+    /// participants in the welcome (`None`: the run writes none).
+    pub checkpoints: Option<std::path::PathBuf>,
 }
 
 impl Link {
@@ -128,6 +131,7 @@ impl Link {
             run_id: run_id.to_string(),
             timeout: Duration::from_secs_f64(DEFAULT_TIMEOUT_S),
             spin: DEFAULT_SPIN,
+            checkpoints: None,
         })
     }
 

@@ -3,10 +3,13 @@
 use clap::{Parser, Subcommand};
 use ipc_schema::participant::{self, Participant, Window};
 use ipc_schema::{InterfaceGeometry, Role};
-use solid_solver::output::Output;
+use solid_solver::output::{Output, OutputState};
 use solid_solver::{Solid, State};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+
+/// The error of a history write before `initialize` or a resume.
+const NOT_OPEN: &str = "the history files are not open (no initialize or resume)";
 
 /// St. Venant-Kirchhoff total-Lagrangian solid solver for the floating ice sheet.
 #[derive(Parser)]
@@ -166,9 +169,20 @@ struct SolidParticipant {
     solid: Solid,
     geometry: InterfaceGeometry,
     checkpoint: State,
-    output: Output,
+    /// The run folder, and its writers once `initialize` created them (or a resume
+    /// reopened them).
+    out: PathBuf,
+    output: Option<Output>,
     vtk_interval: f64,
     next_vtk: f64,
+}
+
+/// What a restart checkpoint holds of the participant.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct SavedState {
+    state: State,
+    next_vtk: f64,
+    output: OutputState,
 }
 
 impl SolidParticipant {
@@ -186,15 +200,19 @@ impl SolidParticipant {
             patches: g.patches.clone(),
         };
         geometry.validate()?;
-        let output = Output::create(out, &solid)?;
         Ok(SolidParticipant {
             checkpoint: solid.save_state(),
             solid,
             geometry,
-            output,
+            out: out.to_path_buf(),
+            output: None,
             vtk_interval,
             next_vtk: vtk_interval,
         })
+    }
+
+    fn files(&mut self) -> Result<&mut Output, BoxError> {
+        Ok(self.output.as_mut().ok_or(NOT_OPEN)?)
     }
 
     fn write_interface(&self, out: &mut [f64]) {
@@ -225,9 +243,44 @@ impl Participant for SolidParticipant {
             "solid participant ready"
         );
         let s = self.solid.save_state();
-        self.output.history(&mut self.solid, &s)?;
-        self.output.vtk(&self.solid, &s)?;
+        let files = self.output.insert(Output::create(&self.out, &self.solid)?);
+        files.history(&mut self.solid, &s)?;
+        files.vtk(&self.solid, &s)?;
         self.write_interface(output);
+        Ok(())
+    }
+    fn save_state(&mut self, _window: &Window) -> Result<Vec<u8>, BoxError> {
+        let saved = SavedState {
+            state: self.solid.save_state(),
+            next_vtk: self.next_vtk,
+            output: self.files()?.save_state()?,
+        };
+        Ok(bincode::serde::encode_to_vec(
+            &saved,
+            bincode::config::standard(),
+        )?)
+    }
+    fn load_state(&mut self, window: &Window, state: &[u8]) -> Result<(), BoxError> {
+        let (saved, _): (SavedState, usize) =
+            bincode::serde::decode_from_slice(state, bincode::config::standard())?;
+        // (its own time, a sum of the window sizes, may differ from the coupler's n dt in
+        // the last bits)
+        if (saved.state.time - window.time).abs() > 1e-9 * window.dt {
+            return Err(format!(
+                "the checkpoint is at t = {} s, the coupler's window at {} s",
+                saved.state.time, window.time
+            )
+            .into());
+        }
+        self.solid.restore_state(&saved.state)?;
+        self.checkpoint = saved.state;
+        self.next_vtk = saved.next_vtk;
+        self.output = Some(Output::resume(&self.out, saved.output)?);
+        tracing::info!(
+            time = window.time,
+            step = window.step,
+            "solid participant resumed"
+        );
         Ok(())
     }
     fn write_checkpoint(&mut self, _window: &Window) -> Result<(), BoxError> {
@@ -270,9 +323,10 @@ impl Participant for SolidParticipant {
             return Err("advance without a solved time window".into());
         }
         let s = self.solid.save_state();
-        self.output.history(&mut self.solid, &s)?;
+        let files = self.output.as_mut().ok_or(NOT_OPEN)?;
+        files.history(&mut self.solid, &s)?;
         if self.vtk_interval > 0.0 && s.time >= self.next_vtk * (1.0 - 1e-9) {
-            self.output.vtk(&self.solid, &s)?;
+            files.vtk(&self.solid, &s)?;
             while self.next_vtk <= s.time * (1.0 + 1e-9) {
                 self.next_vtk += self.vtk_interval;
             }
@@ -281,7 +335,9 @@ impl Participant for SolidParticipant {
     }
     fn finalize(&mut self) -> Result<(), BoxError> {
         let s = self.solid.save_state();
-        self.output.vtk(&self.solid, &s)?;
+        if let Some(files) = &mut self.output {
+            files.vtk(&self.solid, &s)?;
+        }
         Ok(())
     }
 }

@@ -278,6 +278,13 @@ impl Participant for SpringSolid {
         self.time = w.time + w.dt;
         Ok(())
     }
+    fn save_state(&mut self, _: &Window) -> Result<Vec<u8>, BoxError> {
+        Ok(serde_json::to_vec(&(&self.committed, self.time))?)
+    }
+    fn load_state(&mut self, _: &Window, state: &[u8]) -> Result<(), BoxError> {
+        (self.committed, self.time) = serde_json::from_slice(state)?;
+        Ok(())
+    }
     /// Writes `dummy_solid.csv`: x, d_x, d_y, exact d_y at the final time.
     fn finalize(&mut self) -> Result<(), BoxError> {
         let mut text = String::from("x,d_x,d_y,d_y_exact\n");
@@ -323,6 +330,13 @@ impl Participant for PressureFluid {
     }
     fn interface(&self) -> InterfaceGeometry {
         self.geometry.clone()
+    }
+    /// Stateless: its pressure is a function of time.
+    fn save_state(&mut self, _: &Window) -> Result<Vec<u8>, BoxError> {
+        Ok(Vec::new())
+    }
+    fn load_state(&mut self, _: &Window, _: &[u8]) -> Result<(), BoxError> {
+        Ok(())
     }
     fn solve(&mut self, w: &Window, motion: &[f64], out: &mut [f64]) -> Result<(), BoxError> {
         fail_if(&self.args, w)?;

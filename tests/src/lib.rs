@@ -1,6 +1,7 @@
 //! Helpers for the process-spawning integration tests in `tests/tests/`.
 
 pub mod dummy;
+pub mod restart;
 
 use std::path::PathBuf;
 

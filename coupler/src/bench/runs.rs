@@ -118,6 +118,7 @@ pub fn run_one(
         case_dir: dest,
         results: root.join("runs"),
         exe_dir: exe_dir.to_path_buf(),
+        resume: None,
     })?;
     if analyse {
         let exe = exe_dir.join("wave-analysis");

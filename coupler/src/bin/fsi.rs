@@ -30,8 +30,14 @@ enum Cmd {
     /// Run a coupled case as three processes (fluid, solid, coupler) under supervision;
     /// results in <results>/<case>/<run-id>/.
     Run {
-        /// Case folder holding case.toml (default: the built-in demo, cases/case19).
+        /// Case folder holding case.toml (default: the built-in demo, cases/case19; with
+        /// --resume: the run's own copy, RUN_DIR/case).
         case: Option<PathBuf>,
+        /// Go on in the run folder RUN_DIR from its last complete checkpoint (written every
+        /// coupling.checkpoint_interval, at the end and on Ctrl-C / SIGTERM); the case may
+        /// differ from the run's only in coupling.end_time and coupling.checkpoint_interval.
+        #[arg(long, value_name = "RUN_DIR")]
+        resume: Option<PathBuf>,
     },
     /// Run the verification cases of one area and write results/verify/<area>.json.
     Verify {
@@ -152,6 +158,7 @@ fn beam_coupled(results: &std::path::Path) -> Result<ExitCode, String> {
             case_dir: PathBuf::from(case),
             results: root.clone(),
             exe_dir: exe_dir.clone(),
+            resume: None,
         })
         .map_err(|e| format!("coupled {case}: {e}"))?;
         let wall = started.elapsed().as_secs_f64();
@@ -262,11 +269,17 @@ fn beam_coupled(results: &std::path::Path) -> Result<ExitCode, String> {
     }
 }
 
-/// `fsi run [CASE]`.
-fn run(case: Option<&std::path::Path>, results: &std::path::Path) -> Result<ExitCode, String> {
-    let case_dir = case
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("cases/case19"));
+/// `fsi run [CASE] [--resume RUN_DIR]`.
+fn run(
+    case: Option<&std::path::Path>,
+    resume: Option<&std::path::Path>,
+    results: &std::path::Path,
+) -> Result<ExitCode, String> {
+    let case_dir = match (case, resume) {
+        (Some(c), _) => PathBuf::from(c),
+        (None, Some(r)) => r.join("case"),
+        (None, None) => PathBuf::from("cases/case19"),
+    };
     let case_dir = if case_dir.is_file() {
         case_dir.parent().map(PathBuf::from).unwrap_or_default()
     } else {
@@ -283,6 +296,7 @@ fn run(case: Option<&std::path::Path>, results: &std::path::Path) -> Result<Exit
         case_dir,
         results: results.to_path_buf(),
         exe_dir,
+        resume: resume.map(PathBuf::from),
     };
     match coupler::supervisor::run(&options) {
         // A case that carries an `analysis.toml` is analysed at once (R, T, overwash,
@@ -296,7 +310,7 @@ fn run(case: Option<&std::path::Path>, results: &std::path::Path) -> Result<Exit
         Ok(_) => Ok(ExitCode::SUCCESS),
         Err(e @ coupler::supervisor::RunError::Interrupted(_)) => {
             eprintln!("fsi: {e}");
-            Ok(ExitCode::from(130))
+            Ok(ExitCode::from(e.exit_code()))
         }
         Err(e) => Err(e.to_string()),
     }
@@ -306,7 +320,7 @@ fn main() -> ExitCode {
     ipc_schema::logging::init();
     let cli = Cli::parse();
     let result = match &cli.command {
-        Cmd::Run { case } => run(case.as_deref(), &cli.results),
+        Cmd::Run { case, resume } => run(case.as_deref(), resume.as_deref(), &cli.results),
         Cmd::Verify { area, args } if area == "beam" && !args.iter().any(|a| a == "--quick") => {
             delegate("verify", area, args, &cli.results).and_then(|_| beam_coupled(&cli.results))
         }

@@ -44,9 +44,10 @@ use crate::io::probes::Column;
 use crate::tank::{self, ICE_PATCHES};
 use crate::waves::{Relaxation, WavesConfig};
 use ipc_schema::case::{CaseError, require};
+use ipc_schema::checkpoint::{self, HistoryFile, HistoryLengths};
 use ipc_schema::participant::{Participant, Window};
 use ipc_schema::{BoxError, InterfaceGeometry, Role};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -178,11 +179,10 @@ pub struct FluidParticipant {
     overwash: Column,
     checkpoint: crate::solver::State,
     out: PathBuf,
-    gauges_csv: BufWriter<File>,
-    points_csv: BufWriter<File>,
-    overwash_csv: BufWriter<File>,
-    forces_csv: BufWriter<File>,
-    steps_csv: BufWriter<File>,
+    /// History files and their header lines, in [`HISTORIES`] order; created at
+    /// `initialize` or reopened at a resume.
+    files: Vec<HistoryFile>,
+    headers: [String; 5],
     vtk: Option<crate::io::vtk::Series>,
     vtk_interval: f64,
     next_vtk: f64,
@@ -191,11 +191,30 @@ pub struct FluidParticipant {
     max_courant: Option<f64>,
 }
 
-fn csv(dir: &Path, name: &str, header: &str) -> std::io::Result<BufWriter<File>> {
-    let mut w = BufWriter::new(File::create(dir.join(name))?);
-    writeln!(w, "{header}")?;
-    w.flush()?;
-    Ok(w)
+/// The history files of the fluid participant.
+const HISTORIES: [&str; 5] = [
+    "gauges.csv",
+    "fluid_points.csv",
+    "overwash.csv",
+    "fluid_forces.csv",
+    "fluid_steps.csv",
+];
+const GAUGES: usize = 0;
+const POINTS: usize = 1;
+const OVERWASH: usize = 2;
+const FORCES: usize = 3;
+const STEPS: usize = 4;
+
+/// What a restart checkpoint holds of the fluid participant: the start-of-window state,
+/// the pressure hierarchy's aggregates (so that the solves go on bitwise as before), the
+/// VTK series and the history files' lengths.
+#[derive(Serialize, Deserialize)]
+struct SavedState {
+    state: crate::solver::State,
+    amg_aggregates: Option<Vec<Vec<u32>>>,
+    vtk: Vec<(f64, String)>,
+    next_vtk: f64,
+    files: HistoryLengths,
 }
 
 impl FluidParticipant {
@@ -239,6 +258,13 @@ impl FluidParticipant {
             }
         }
         let vtk_interval = case.participant.vtk_interval;
+        let headers = [
+            format!("time,{}", names.join(",")),
+            crate::io::probes::Points::header(&case.probes.points),
+            "time,overwash".to_string(),
+            forces_header,
+            "time,courant,alpha_min,alpha_max,pressure_iterations,water_volume,flux_correction_iterations".to_string(),
+        ];
         Ok(FluidParticipant {
             checkpoint: fp.save_state(),
             fp,
@@ -250,19 +276,8 @@ impl FluidParticipant {
             points,
             overwash,
             out: out.to_path_buf(),
-            gauges_csv: csv(out, "gauges.csv", &format!("time,{}", names.join(",")))?,
-            points_csv: csv(
-                out,
-                "fluid_points.csv",
-                &crate::io::probes::Points::header(&case.probes.points),
-            )?,
-            overwash_csv: csv(out, "overwash.csv", "time,overwash")?,
-            forces_csv: csv(out, "fluid_forces.csv", &forces_header)?,
-            steps_csv: csv(
-                out,
-                "fluid_steps.csv",
-                "time,courant,alpha_min,alpha_max,pressure_iterations,water_volume,flux_correction_iterations",
-            )?,
+            files: Vec::new(),
+            headers,
             vtk: (vtk_interval > 0.0).then(|| crate::io::vtk::Series::new(out, "fluid")),
             vtk_interval,
             next_vtk: 0.0,
@@ -274,16 +289,22 @@ impl FluidParticipant {
     fn write_histories(&mut self) -> std::io::Result<()> {
         let s = &self.fp.solver;
         let t = s.state.time;
+        let files = &mut self.files;
+        if files.len() != HISTORIES.len() {
+            return Err(std::io::Error::other(
+                "the history files are not open (no initialize or resume)",
+            ));
+        }
         let mut row = format!("{t:.9e}");
         for (_, c) in &self.gauges {
             row.push_str(&format!(",{:.9e}", c.water(s) - self.depth));
         }
-        writeln!(self.gauges_csv, "{row}")?;
-        self.gauges_csv.flush()?;
-        writeln!(self.points_csv, "{}", self.points.row(s))?;
-        self.points_csv.flush()?;
-        writeln!(self.overwash_csv, "{t:.9e},{:.9e}", self.overwash.water(s))?;
-        self.overwash_csv.flush()?;
+        writeln!(files[GAUGES], "{row}")?;
+        files[GAUGES].flush()?;
+        writeln!(files[POINTS], "{}", self.points.row(s))?;
+        files[POINTS].flush()?;
+        writeln!(files[OVERWASH], "{t:.9e},{:.9e}", self.overwash.water(s))?;
+        files[OVERWASH].flush()?;
         let mut f = crate::solver::PatchForce::default();
         let mut row = format!("{t:.9e}");
         let mut per_patch = String::new();
@@ -302,11 +323,11 @@ impl FluidParticipant {
             ",{:.9e},{:.9e},{:.9e},{:.9e}{per_patch}",
             f.pressure[0], f.pressure[1], f.viscous[0], f.viscous[1]
         ));
-        writeln!(self.forces_csv, "{row}")?;
-        self.forces_csv.flush()?;
+        writeln!(files[FORCES], "{row}")?;
+        files[FORCES].flush()?;
         if let Some(r) = self.fp.last_report() {
             writeln!(
-                self.steps_csv,
+                files[STEPS],
                 "{t:.9e},{:.4e},{:.9e},{:.9e},{},{:.12e},{}",
                 r.courant,
                 r.alpha_min,
@@ -315,7 +336,7 @@ impl FluidParticipant {
                 s.water_volume(),
                 r.flux_correction_iterations
             )?;
-            self.steps_csv.flush()?;
+            files[STEPS].flush()?;
         }
         let mut written = None;
         if let Some(v) = &mut self.vtk
@@ -397,7 +418,67 @@ impl Participant for FluidParticipant {
             out = %self.out.display(),
             "fluid participant ready"
         );
+        self.files = HISTORIES
+            .iter()
+            .zip(&self.headers)
+            .map(|(name, header)| HistoryFile::create(&self.out.join(name), header))
+            .collect::<std::io::Result<_>>()?;
         self.write_histories()?;
+        Ok(())
+    }
+    fn save_state(&mut self, _window: &Window) -> Result<Vec<u8>, BoxError> {
+        let saved = SavedState {
+            state: self.fp.save_state(),
+            amg_aggregates: self.fp.solver.amg_aggregates(),
+            vtk: self
+                .vtk
+                .as_ref()
+                .map(|v| v.files().to_vec())
+                .unwrap_or_default(),
+            next_vtk: self.next_vtk,
+            files: checkpoint::lengths(&mut self.files)?,
+        };
+        Ok(bincode::serde::encode_to_vec(
+            &saved,
+            bincode::config::standard(),
+        )?)
+    }
+    fn load_state(&mut self, window: &Window, state: &[u8]) -> Result<(), BoxError> {
+        let (saved, _): (SavedState, usize) =
+            bincode::serde::decode_from_slice(state, bincode::config::standard())?;
+        if !crate::io::restart::fits(&saved.state, &self.fp.solver) {
+            return Err("the checkpoint's fields have other sizes than this mesh".into());
+        }
+        // (its own time, a sum of the window sizes, may differ from the coupler's n dt in
+        // the last bits)
+        if (saved.state.time - window.time).abs() > 1e-9 * window.dt {
+            return Err(format!(
+                "the checkpoint is at t = {} s, the coupler's window at {} s",
+                saved.state.time, window.time
+            )
+            .into());
+        }
+        self.fp.restore_state(&saved.state);
+        self.checkpoint = saved.state;
+        if let Some(aggregates) = saved.amg_aggregates {
+            self.fp.solver.use_amg_aggregates(aggregates);
+        }
+        if self.vtk.is_some() {
+            self.vtk = Some(crate::io::vtk::Series::resume(
+                &self.out, "fluid", saved.vtk,
+            ));
+        }
+        self.next_vtk = saved.next_vtk;
+        self.files = HISTORIES
+            .iter()
+            .map(|name| checkpoint::resume_in(&self.out, name, &saved.files))
+            .collect::<std::io::Result<_>>()?;
+        self.solved = false;
+        tracing::info!(
+            time = window.time,
+            step = window.step,
+            "fluid participant resumed"
+        );
         Ok(())
     }
     fn write_checkpoint(&mut self, _window: &Window) -> Result<(), BoxError> {

@@ -40,11 +40,7 @@ pub enum RestartError {
 
 /// FNV-1a hash of some bytes (of a case file's text, say): the fingerprint that ties a
 /// restart file to the case that wrote it.
-pub fn fingerprint(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-    })
-}
+pub use ipc_schema::checkpoint::fingerprint;
 
 #[derive(Serialize, serde::Deserialize)]
 struct Head {
@@ -143,18 +139,22 @@ pub fn read<E: DeserializeOwned>(
     }
     let state: State =
         bincode::serde::decode_from_std_read(&mut f, cfg).map_err(|e| decode("state", e))?;
-    let n = s.mesh.n_cells;
-    let sizes_ok = state.u.len() == n
-        && state.p_rgh.len() == n
-        && state.alpha.len() == n
-        && state.phi.len() == s.mesh.n_faces()
-        && state.points.len() == s.mesh.points.len();
-    if !sizes_ok {
+    if !fits(&state, s) {
         return Err(format("field sizes differ from the mesh's".into()));
     }
     let extra: E =
         bincode::serde::decode_from_std_read(&mut f, cfg).map_err(|e| decode("records", e))?;
     Ok((state, extra))
+}
+
+/// Whether the fields of `state` have the sizes of `s`'s mesh.
+pub fn fits(state: &State, s: &Solver) -> bool {
+    let n = s.mesh.n_cells;
+    state.u.len() == n
+        && state.p_rgh.len() == n
+        && state.alpha.len() == n
+        && state.phi.len() == s.mesh.n_faces()
+        && state.points.len() == s.mesh.points.len()
 }
 
 #[cfg(test)]

@@ -113,6 +113,20 @@ impl Series {
         }
     }
 
+    /// A series that goes on after `files` ([`Series::files`] of the run before a restart).
+    pub fn resume(dir: &Path, name: &str, files: Vec<(f64, String)>) -> Series {
+        Series {
+            dir: dir.to_path_buf(),
+            name: name.to_string(),
+            files,
+        }
+    }
+
+    /// Time and file name of every file written.
+    pub fn files(&self) -> &[(f64, String)] {
+        &self.files
+    }
+
     /// Number of files written.
     pub fn len(&self) -> usize {
         self.files.len()

@@ -80,6 +80,33 @@ mod tests {
     }
 
     #[test]
+    fn a_hierarchy_rebuilt_on_saved_aggregates_solves_bitwise_the_same() {
+        // built for one matrix, updated for another: as a restarted run rebuilds it
+        let (pat, b) = poisson(256);
+        // the same pattern, other values (still symmetric positive definite)
+        let mut second = pat.csr.clone();
+        second.val.iter_mut().for_each(|v| *v *= 1.5);
+        for i in 0..second.n {
+            let k = second.diag_pos[i] as usize;
+            second.val[k] *= 1.0 + 0.01 * ((i % 7) as f64);
+        }
+        let mut straight = Amg::new(&pat.csr);
+        straight.update(&second);
+        let mut rebuilt = Amg::with_aggregates(&second, &straight.aggregates()).unwrap();
+        assert!(rebuilt.n_levels() >= 3);
+        let (mut x1, mut x2) = (vec![0.0; b.len()], vec![0.0; b.len()]);
+        let s1 = pcg_amg(&second, &mut straight, &mut x1, &b, 1e-10, 0.0, 200);
+        let s2 = pcg_amg(&second, &mut rebuilt, &mut x2, &b, 1e-10, 0.0, 200);
+        assert!(
+            s1.converged && s1.iterations == s2.iterations,
+            "{s1:?} {s2:?}"
+        );
+        assert!(x1.iter().zip(&x2).all(|(a, b)| a.to_bits() == b.to_bits()));
+        // aggregates of another size are refused
+        assert!(Amg::with_aggregates(&poisson(64).0.csr, &straight.aggregates()).is_none());
+    }
+
+    #[test]
     fn a_matrix_of_coarsest_size_is_solved_directly() {
         let (pat, b) = poisson(32);
         assert!(pat.csr.n <= DIRECT_MAX);

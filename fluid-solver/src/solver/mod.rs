@@ -51,6 +51,9 @@ pub struct Solver {
     amg: Option<Amg>,
     /// Id of the [`FaceLaplacian`] that `pattern` and `amg` hold (0: none yet).
     amg_of: u64,
+    /// Aggregates of a saved hierarchy that `amg` is to be built on
+    /// ([`Solver::use_amg_aggregates`]).
+    amg_aggregates: Option<Vec<Vec<u32>>>,
     recon_inv: Vec<[f64; 3]>,
     pub state: State,
     /// Mesh flux of each face over the last step (swept volume / dt).
@@ -125,6 +128,7 @@ impl Solver {
             mom_pattern: None,
             amg: None,
             amg_of: 0,
+            amg_aggregates: None,
             recon_inv,
             state,
             closed,

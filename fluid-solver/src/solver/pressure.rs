@@ -200,7 +200,18 @@ impl Solver {
             self.pattern.fill(&lap.diag, &lap.up, &lap.up);
             match &mut self.amg {
                 Some(a) => a.update(&self.pattern.csr),
-                None => self.amg = Some(Amg::new(&self.pattern.csr)),
+                None => {
+                    let saved = self.amg_aggregates.take().and_then(|g| {
+                        let amg = Amg::with_aggregates(&self.pattern.csr, &g);
+                        if amg.is_none() {
+                            tracing::warn!(
+                                "the saved AMG aggregates do not fit the pressure matrix; aggregating afresh"
+                            );
+                        }
+                        amg
+                    });
+                    self.amg = Some(saved.unwrap_or_else(|| Amg::new(&self.pattern.csr)));
+                }
             }
             self.amg_of = lap.id;
         }

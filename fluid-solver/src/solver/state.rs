@@ -83,6 +83,21 @@ impl Solver {
     }
 
     /// Restores a saved state (fields and mesh points).
+    /// The aggregates of the pressure hierarchy (`None` before the first pressure solve):
+    /// with the [`State`], what a restart needs to solve bitwise as the run before it
+    /// (the aggregation is made once, from the first step's matrix).
+    pub fn amg_aggregates(&self) -> Option<Vec<Vec<u32>>> {
+        self.amg.as_ref().map(|a| a.aggregates())
+    }
+
+    /// Builds the pressure hierarchy on `aggregates` ([`Solver::amg_aggregates`] of the run
+    /// being restarted) instead of aggregating afresh, at the next pressure solve.
+    pub fn use_amg_aggregates(&mut self, aggregates: Vec<Vec<u32>>) {
+        self.amg = None;
+        self.amg_of = 0;
+        self.amg_aggregates = Some(aggregates);
+    }
+
     pub fn restore_state(&mut self, s: &State) {
         self.state = s.clone();
         self.p_guess = None;

@@ -7,39 +7,64 @@
 //! bending moment, interpolated to the nodes) as point data. Rows are flushed as written.
 
 use super::model::{Beam, NDOF, State};
-use std::fs::File;
-use std::io::{BufWriter, Write};
+use ipc_schema::checkpoint::{self, HistoryFile, HistoryLengths};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Writers of one run folder.
 pub struct Output {
     dir: PathBuf,
-    points: BufWriter<File>,
-    energy: BufWriter<File>,
+    points: HistoryFile,
+    energy: HistoryFile,
     vtk: Vec<(f64, String)>,
+}
+
+/// What a restart checkpoint keeps of an [`Output`]: the history files' lengths and the
+/// VTK files written.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct OutputState {
+    pub files: HistoryLengths,
+    pub vtk: Vec<(f64, String)>,
 }
 
 impl Output {
     /// Creates `dir` and the CSV files with their headers.
     pub fn create(dir: &Path, beam: &Beam) -> std::io::Result<Output> {
         std::fs::create_dir_all(dir)?;
-        let mut points = BufWriter::new(File::create(dir.join("points.csv"))?);
         let mut header = String::from("time");
         for p in beam.probes() {
             for c in ["ux", "uy", "vx", "vy"] {
                 header.push_str(&format!(",{}_{c}", p.name));
             }
         }
-        writeln!(points, "{header}")?;
-        points.flush()?;
-        let mut energy = BufWriter::new(File::create(dir.join("energy.csv"))?);
-        writeln!(energy, "time,step,kinetic,strain,external_work,total")?;
-        energy.flush()?;
+        let points = HistoryFile::create(&dir.join("points.csv"), &header)?;
+        let energy = HistoryFile::create(
+            &dir.join("energy.csv"),
+            "time,step,kinetic,strain,external_work,total",
+        )?;
         Ok(Output {
             dir: dir.to_path_buf(),
             points,
             energy,
             vtk: Vec::new(),
+        })
+    }
+
+    /// Reopens the files of `dir` cut back to a checkpoint's `saved` state.
+    pub fn resume(dir: &Path, saved: OutputState) -> std::io::Result<Output> {
+        Ok(Output {
+            dir: dir.to_path_buf(),
+            points: checkpoint::resume_in(dir, "points.csv", &saved.files)?,
+            energy: checkpoint::resume_in(dir, "energy.csv", &saved.files)?,
+            vtk: saved.vtk,
+        })
+    }
+
+    /// The state a restart checkpoint keeps (the files flushed).
+    pub fn save_state(&mut self) -> std::io::Result<OutputState> {
+        Ok(OutputState {
+            files: checkpoint::lengths([&mut self.points, &mut self.energy])?,
+            vtk: self.vtk.clone(),
         })
     }
 

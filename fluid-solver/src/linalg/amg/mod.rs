@@ -42,22 +42,66 @@ pub struct Amg {
 pub(super) const DIRECT_MAX: usize = COARSE_PAR_MIN;
 
 impl Amg {
+    /// The hierarchy of `a`, aggregated from its values.
     pub fn new(a: &Csr) -> Amg {
+        Amg::build(a, None)
+    }
+
+    /// The hierarchy of `a` on the aggregates of another hierarchy ([`Amg::aggregates`]),
+    /// its values refreshed from `a` as [`Amg::update`] does: a hierarchy built for an
+    /// earlier matrix of the same pattern and updated since comes back the same, bitwise
+    /// (a restarted run's). `None` if the aggregates do not fit `a`.
+    pub fn with_aggregates(a: &Csr, aggregates: &[Vec<u32>]) -> Option<Amg> {
+        let mut n = a.n;
+        for agg in aggregates {
+            if agg.len() != n {
+                return None;
+            }
+            n = agg.iter().max().map_or(0, |&g| g as usize + 1);
+            let mut seen = vec![false; n];
+            agg.iter().for_each(|&g| seen[g as usize] = true);
+            if seen.contains(&false) {
+                return None;
+            }
+        }
+        let mut amg = Amg::build(a, Some(aggregates));
+        amg.update(a);
+        Some(amg)
+    }
+
+    /// The aggregate of each row on every level but the coarsest, finest first.
+    pub fn aggregates(&self) -> Vec<Vec<u32>> {
+        self.transfers.iter().map(|t| t.agg.clone()).collect()
+    }
+
+    fn build(a: &Csr, given: Option<&[Vec<u32>]>) -> Amg {
         let mut transfers = Vec::new();
         let mut ops: Vec<Csr> = Vec::new();
         while transfers.len() < 30 {
             let cur = ops.last().unwrap_or(a);
-            if cur.n <= DIRECT_MAX {
-                break;
-            }
-            let (agg1, nc1) = pairwise(cur);
-            let (mut c1, m1) = galerkin_pattern(cur, &agg1, nc1);
-            restrict_values(cur, &m1, &mut c1);
-            let (agg2, nc2) = pairwise(&c1);
-            let agg: Vec<usize> = agg1.iter().map(|&g| agg2[g]).collect();
-            if nc2 as f64 > 0.9 * cur.n as f64 {
-                break;
-            }
+            let (agg, nc2) = match given {
+                Some(levels) => {
+                    let Some(g) = levels.get(transfers.len()) else {
+                        break;
+                    };
+                    let nc = g.iter().max().map_or(0, |&c| c as usize + 1);
+                    (g.iter().map(|&c| c as usize).collect::<Vec<usize>>(), nc)
+                }
+                None => {
+                    if cur.n <= DIRECT_MAX {
+                        break;
+                    }
+                    let (agg1, nc1) = pairwise(cur);
+                    let (mut c1, m1) = galerkin_pattern(cur, &agg1, nc1);
+                    restrict_values(cur, &m1, &mut c1);
+                    let (agg2, nc2) = pairwise(&c1);
+                    let agg: Vec<usize> = agg1.iter().map(|&g| agg2[g]).collect();
+                    if nc2 as f64 > 0.9 * cur.n as f64 {
+                        break;
+                    }
+                    (agg, nc2)
+                }
+            };
             let (mut coarse, map) = galerkin_pattern(cur, &agg, nc2);
             restrict_values(cur, &map, &mut coarse);
             let (mut val32, mut inv) = (Vec::new(), Vec::new());
