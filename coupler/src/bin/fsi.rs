@@ -59,6 +59,13 @@ enum Cmd {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
+    /// Stop-and-resume soak (not for CI): N short coupled runs, each killed with SIGKILL
+    /// at a random window and resumed, compared with an unstopped run (`--runs N`,
+    /// `--seed S`).
+    Soak {
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
     /// Linear thin-plate theory for a case: R, T, plate displacement, wavelengths.
     Theory {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
@@ -90,6 +97,20 @@ fn owner(area: &str) -> Result<&'static str, String> {
 fn sibling(name: &str) -> Result<PathBuf, String> {
     let here = std::env::current_exe().map_err(|e| format!("cannot locate fsi executable: {e}"))?;
     Ok(here.with_file_name(name))
+}
+
+/// Runs the sibling executable `name` with `args` and maps its exit status.
+fn run_sibling(name: &str, args: &[String]) -> Result<ExitCode, String> {
+    let exe = sibling(name)?;
+    let status = Command::new(&exe)
+        .args(args)
+        .status()
+        .map_err(|e| format!("cannot start {}: {e}", exe.display()))?;
+    if status.success() {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        Err(format!("{name} failed ({status})"))
+    }
 }
 
 /// Runs `<exe> <verb> [args...]` and maps its exit status.
@@ -328,6 +349,7 @@ fn main() -> ExitCode {
         Cmd::Bench { area, args } => delegate("bench", area, args, &cli.results),
         Cmd::Analyse { args } => pass_through("wave-analysis", "analyse", args),
         Cmd::Theory { args } => pass_through("wave-analysis", "theory", args),
+        Cmd::Soak { args } => run_sibling("restart-soak", args),
     };
     match result {
         Ok(code) => code,
