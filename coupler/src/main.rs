@@ -35,6 +35,9 @@ enum Cmd {
         /// Go on from the last complete restart checkpoint in `<out>/checkpoints`.
         #[arg(long)]
         resume: bool,
+        /// With --resume: take participant states written by another build (warned).
+        #[arg(long)]
+        any_build: bool,
     },
     /// Verification entries of the coupling numerics -> JSON list.
     Verify {
@@ -80,17 +83,20 @@ fn case_file(case: &Path) -> PathBuf {
     }
 }
 
-fn run(case: &Path, out: &Path, run_id: Option<String>, resume: bool) -> Result<(), BoxError> {
+fn run(
+    case: &Path,
+    out: &Path,
+    run_id: Option<String>,
+    resume: bool,
+    any_build: bool,
+) -> Result<(), BoxError> {
     let file = case_file(case);
     let config = CouplingConfig::read(&file)?;
     let mut checkpoints = if config.checkpoint_interval > 0.0 {
         let text = std::fs::read_to_string(&file)?;
-        Some(Checkpoints::new(
-            out,
-            config.checkpoint_interval,
-            &text,
-            resume,
-        )?)
+        let mut c = Checkpoints::new(out, config.checkpoint_interval, &text, resume)?;
+        c.any_build = any_build;
+        Some(c)
     } else if resume {
         return Err(format!(
             "--resume: {} has coupling.checkpoint_interval = 0, so its runs write no checkpoints",
@@ -296,7 +302,8 @@ fn main() -> ExitCode {
             out,
             run_id,
             resume,
-        } => run(&case, &out, run_id, resume),
+            any_build,
+        } => run(&case, &out, run_id, resume, any_build),
         Cmd::Verify { out, quick, case19 } => verify(&out, quick, &case19),
         Cmd::Bench {
             out,

@@ -22,8 +22,11 @@ pub struct CouplerState {
     /// The interface state `[d | v]` at the solid nodes that the window starts from.
     pub x: Vec<f64>,
     pub predictor: Predictor,
-    /// [`crate::acceleration::Acceleration::name`] and its saved history.
+    /// [`crate::acceleration::Acceleration::name`], its configuration (`Debug`) and its
+    /// saved history.
     pub acceleration: String,
+    #[serde(default)]
+    pub acceleration_config: String,
     pub acceleration_state: serde_json::Value,
     /// Totals since t = 0, for the run's summary.
     pub iterations: u64,
@@ -69,6 +72,10 @@ pub struct Checkpoints {
     pub case: u64,
     /// The checkpoint to resume from, already checked against the case.
     pub resume: Option<Manifest>,
+    /// [`checkpoint::numerics_fingerprint`] of the case being run.
+    pub numerics: u64,
+    /// Resume from participant states of another build too (`--any-build`).
+    pub any_build: bool,
     /// Simulated time of the next periodic checkpoint, s.
     next: f64,
 }
@@ -95,6 +102,8 @@ impl Checkpoints {
             root,
             interval,
             case: checkpoint::case_fingerprint(case_text),
+            numerics: checkpoint::numerics_fingerprint(case_text),
+            any_build: false,
             resume,
             next: 0.0,
         };
@@ -117,6 +126,15 @@ impl Checkpoints {
         }
     }
 
+    /// Whether the run resumes with other coupling numerics than the checkpoint's run
+    /// ([`checkpoint::NUMERICS_CHANGES`]): it then starts its windows, predictor and (if
+    /// that changed) acceleration afresh from the checkpoint's state.
+    pub fn numerics_changed(&self) -> bool {
+        self.resume
+            .as_ref()
+            .is_some_and(|m| m.numerics != self.numerics)
+    }
+
     /// The folder of the checkpoint at the start of window `step`.
     pub fn dir(&self, step: u64) -> PathBuf {
         checkpoint::step_dir(&self.root, step)
@@ -129,6 +147,7 @@ impl Checkpoints {
             time,
             schema: ipc_schema::SCHEMA_VERSION,
             case: self.case,
+            numerics: self.numerics,
             dir: checkpoint::step_dir(Path::new(""), step)
                 .display()
                 .to_string(),

@@ -274,6 +274,16 @@ fn check_resumable(
     manifest
         .check_case(&root, &text)
         .map_err(|e| setup(format!("{e} (the case given is {})", case_file.display())))?;
+    let before =
+        std::fs::read_to_string(run_dir.join("case").join("case.toml")).unwrap_or_default();
+    let changed = ipc_schema::checkpoint::numerics_changed(&before, &text);
+    if !changed.is_empty() {
+        eprintln!(
+            "[fsi] warning: changed since the checkpoint: coupling.{}; the resumed run goes on \
+             with the new numerics and does not repeat the run it resumes",
+            changed.join(", coupling.")
+        );
+    }
     eprintln!(
         "[fsi] resuming {} from its checkpoint at t = {} s (window {})",
         run_dir.display(),
@@ -295,6 +305,8 @@ pub struct RunOptions {
     /// Go on in this run folder from its last complete checkpoint instead of starting a
     /// new run (`fsi run CASE --resume RUN`).
     pub resume: Option<PathBuf>,
+    /// With `resume`: take participant states written by another build (`--any-build`).
+    pub any_build: bool,
 }
 
 /// Runs one coupled case under supervision; returns the run folder.
@@ -354,6 +366,9 @@ pub fn run(options: &RunOptions) -> Result<PathBuf, RunError> {
     ];
     if options.resume.is_some() {
         coupler_args.push("--resume".into());
+        if options.any_build {
+            coupler_args.push("--any-build".into());
+        }
     }
     let append = options.resume.is_some();
     let plan = [

@@ -564,7 +564,10 @@ fn run_inner(
 
     // fixed windows: config.windows() of config.dt, window n at n dt; adaptive: until
     // end_time, each window's size from the last one's (config.next_dt)
-    let fixed_windows = config.min_dt().is_none().then(|| config.windows());
+    let mut fixed_windows = config.min_dt().is_none().then(|| config.windows());
+    // fixed windows: window n starts at base_time + (n - base_step) dt (after a resume with
+    // other numerics, from the checkpoint's window)
+    let (mut base_step, mut base_time) = (0u64, 0.0f64);
     let mut next_dt = config.dt;
     let mut next_time = 0.0;
     let (mut iterations_total, mut max_it, mut non_converged) = (0u64, 0u32, 0u64);
@@ -584,23 +587,31 @@ fn run_inner(
             predictor.push_converged(0.0, &x);
         }
         Some(s) => {
-            if s.acceleration != acc.name() || s.x.len() != 4 * sg.points.len() {
+            if s.x.len() != 4 * sg.points.len() {
                 return Err(CouplerError::Window {
                     step: s.step,
                     message: format!(
-                        "the checkpoint holds {} with {} interface values, this run {} with {}",
-                        s.acceleration,
+                        "the checkpoint holds {} interface values, this run {}",
                         s.x.len(),
-                        acc.name(),
                         4 * sg.points.len()
                     ),
                 });
             }
-            acc.load_state(&s.acceleration_state)
-                .map_err(|e| CouplerError::Window {
-                    step: s.step,
-                    message: format!("acceleration state of the checkpoint: {e}"),
-                })?;
+            let changed = checkpoints.as_deref().is_some_and(|c| c.numerics_changed());
+            let same_acceleration = s.acceleration == acc.name()
+                && s.acceleration_config == format!("{:?}", config.acceleration);
+            if same_acceleration {
+                acc.load_state(&s.acceleration_state)
+                    .map_err(|e| CouplerError::Window {
+                        step: s.step,
+                        message: format!("acceleration state of the checkpoint: {e}"),
+                    })?;
+            } else {
+                tracing::warn!(
+                    "the acceleration differs from the checkpoint's ({}): it starts afresh",
+                    s.acceleration
+                );
+            }
             (step, next_time, next_dt) = (s.step, s.time, s.dt);
             (iterations_total, max_it, non_converged) = (
                 s.iterations,
@@ -609,6 +620,30 @@ fn run_inner(
             );
             x = s.x;
             predictor = s.predictor;
+            if changed {
+                tracing::warn!(
+                    "the coupling numerics differ from the checkpoint's run: windows of \
+                     coupling.dt and the predictor start afresh at t = {} s, and the run does \
+                     not repeat the one it resumes",
+                    s.time
+                );
+                next_dt = config.dt;
+                if next_dt != s.dt {
+                    acc.window_size_changed();
+                }
+                (base_step, base_time) = (s.step, s.time);
+                fixed_windows = fixed_windows.map(|_| {
+                    let n = ((config.end_time - s.time) / config.dt - 1e-3).ceil();
+                    s.step
+                        + if n.is_finite() && n > 0.0 {
+                            n as u64
+                        } else {
+                            0
+                        }
+                });
+                predictor = Predictor::new(config.predictor);
+                predictor.push_converged(s.time, &x);
+            }
             *window = Window {
                 step,
                 iteration: 0,
@@ -616,7 +651,9 @@ fn run_inner(
                 dt: next_dt,
             };
             let mut both = Pending::default();
-            both.send(parts, Command::Initialize, window, flags::RESUME)?;
+            let any = checkpoints.as_deref().is_some_and(|c| c.any_build);
+            let bits = flags::RESUME | if any { flags::ANY_BUILD } else { 0 };
+            both.send(parts, Command::Initialize, window, bits)?;
             both.collect_fluid(parts)?;
             both.collect_solid(parts)?;
             tracing::info!(
@@ -625,6 +662,7 @@ fn run_inner(
         }
     }
     let first_step = step;
+    history.windows = fixed_windows;
     let mut total = WallTimes::default();
     let loop_start = Instant::now();
     history.loop_start = loop_start;
@@ -651,6 +689,7 @@ fn run_inner(
         x: x.to_vec(),
         predictor: predictor.clone(),
         acceleration: acc.name().to_string(),
+        acceleration_config: format!("{:?}", config.acceleration),
         acceleration_state: acc.save_state(),
         iterations: totals.0,
         max_iterations_in_a_window: totals.1,
@@ -659,7 +698,8 @@ fn run_inner(
     };
     while more {
         let (time, dt) = match fixed_windows {
-            Some(_) => (step as f64 * config.dt, config.dt),
+            Some(_) if base_step == 0 => (step as f64 * config.dt, config.dt),
+            Some(_) => (base_time + (step - base_step) as f64 * config.dt, config.dt),
             None => (next_time, next_dt),
         };
         *window = Window {

@@ -67,19 +67,36 @@ pub fn fingerprint(bytes: &[u8]) -> u64 {
     })
 }
 
-/// The keys of `[coupling]` a resumed run may change: how long it runs and how often it
-/// writes checkpoints.
-pub const RESUMABLE_CHANGES: [&str; 2] = ["end_time", "checkpoint_interval"];
+/// The keys of `[coupling]` that do not change what a run computes: how long it runs, how
+/// often it writes checkpoints and how long it waits. A resume may change them freely.
+pub const RESUMABLE_CHANGES: [&str; 4] = [
+    "end_time",
+    "checkpoint_interval",
+    "timeout",
+    "startup_timeout",
+];
 
-/// Fingerprint of a case file's text: of its parsed TOML without [`RESUMABLE_CHANGES`], so
-/// that comments, layout and the run's length do not count. Text that is not TOML is
-/// hashed as it is.
-pub fn case_fingerprint(text: &str) -> u64 {
+/// The keys of `[coupling]` that choose the coupling numerics (window size, tolerance,
+/// acceleration, predictor). A resume may change them, with a warning: the run then no
+/// longer repeats the one it resumes, bitwise or otherwise (the acceleration starts afresh
+/// if it changed). The physics (every other section) and the mapping may not change.
+pub const NUMERICS_CHANGES: [&str; 8] = [
+    "dt",
+    "time_window",
+    "tolerance",
+    "absolute_floor",
+    "max_iterations",
+    "non_converged_fatal",
+    "acceleration",
+    "predictor",
+];
+
+fn fingerprint_without(text: &str, keys: &[&str]) -> u64 {
     match text.parse::<toml::Table>() {
         Ok(mut t) => {
             if let Some(toml::Value::Table(c)) = t.get_mut("coupling") {
-                for k in RESUMABLE_CHANGES {
-                    c.remove(k);
+                for k in keys {
+                    c.remove(*k);
                 }
             }
             // tables are sorted maps: the serialization is canonical
@@ -87,6 +104,41 @@ pub fn case_fingerprint(text: &str) -> u64 {
         }
         Err(_) => fingerprint(text.as_bytes()),
     }
+}
+
+/// Fingerprint of the case a checkpoint belongs to: of the parsed TOML without the
+/// coupling keys a resume may change ([`RESUMABLE_CHANGES`], [`NUMERICS_CHANGES`]), so
+/// that comments and layout do not count either. Text that is not TOML is hashed as it is.
+pub fn case_fingerprint(text: &str) -> u64 {
+    let keys: Vec<&str> = RESUMABLE_CHANGES
+        .iter()
+        .chain(&NUMERICS_CHANGES)
+        .copied()
+        .collect();
+    fingerprint_without(text, &keys)
+}
+
+/// Fingerprint of a case with its coupling numerics ([`RESUMABLE_CHANGES`] left out): equal
+/// for a resume that repeats the run it resumes.
+pub fn numerics_fingerprint(text: &str) -> u64 {
+    fingerprint_without(text, &RESUMABLE_CHANGES)
+}
+
+/// The [`NUMERICS_CHANGES`] keys whose values differ between two case texts.
+pub fn numerics_changed(before: &str, now: &str) -> Vec<String> {
+    let coupling = |t: &str| {
+        t.parse::<toml::Table>()
+            .ok()
+            .and_then(|t| t.get("coupling").cloned())
+            .and_then(|c| c.as_table().cloned())
+            .unwrap_or_default()
+    };
+    let (a, b) = (coupling(before), coupling(now));
+    NUMERICS_CHANGES
+        .iter()
+        .filter(|k| a.get(**k) != b.get(**k))
+        .map(|k| k.to_string())
+        .collect()
 }
 
 /// Fingerprint of the running executable's file (computed once): what "the same build"
@@ -152,9 +204,15 @@ pub fn encode_state(name: &str, step: u64, state: &[u8]) -> Vec<u8> {
     out
 }
 
-/// Reads `path` written by [`encode_state`] of the same schema, participant, build and
-/// window; returns the participant's own bytes.
-pub fn decode_state(path: &Path, name: &str, step: u64) -> Result<Vec<u8>, CheckpointError> {
+/// Reads `path` written by [`encode_state`] of the same schema, participant, build (unless
+/// `any_build`: then another build is only warned about) and window; returns the
+/// participant's own bytes.
+pub fn decode_state(
+    path: &Path,
+    name: &str,
+    step: u64,
+    any_build: bool,
+) -> Result<Vec<u8>, CheckpointError> {
     let bytes = std::fs::read(path).map_err(io("read", path))?;
     let format = |what: &str| CheckpointError::Format {
         path: path.to_path_buf(),
@@ -180,11 +238,22 @@ pub fn decode_state(path: &Path, name: &str, step: u64) -> Result<Vec<u8>, Check
     if head.name != name {
         return Err(mismatch("participant", head.name, name.to_string()));
     }
-    if head.build != build_id() {
+    if head.build != build_id() && any_build {
+        tracing::warn!(
+            "{}: written by another build of {name} ({:016x}, this one {:016x}); going on as asked (--any-build)",
+            path.display(),
+            head.build,
+            build_id()
+        );
+    } else if head.build != build_id() {
         return Err(mismatch(
             "another build of the participant: executable fingerprint",
             format!("{:016x}", head.build),
-            format!("{:016x} (rebuilt since the checkpoint)", build_id()),
+            format!(
+                "{:016x} (rebuilt since the checkpoint; `fsi run --resume RUN --any-build` \
+                 takes the state anyway)",
+                build_id()
+            ),
         ));
     }
     if head.step != step {
@@ -207,6 +276,9 @@ pub struct Manifest {
     pub schema: u32,
     /// [`case_fingerprint`] of the case that wrote it.
     pub case: u64,
+    /// [`numerics_fingerprint`] of it.
+    #[serde(default)]
+    pub numerics: u64,
     /// The folder, relative to the checkpoints folder.
     pub dir: String,
 }
@@ -247,8 +319,8 @@ impl Manifest {
         if self.case != ours {
             return Err(CheckpointError::Mismatch {
                 path: root.join(Self::FILE),
-                what: "another case (it may differ only in coupling.end_time and \
-                       coupling.checkpoint_interval): case fingerprint",
+                what: "another case (a resume may change the [coupling] numerics and \
+                       end_time, never the physics or the mapping): case fingerprint",
                 found: format!("{:016x}", self.case),
                 expected: format!("{ours:016x}"),
             });
@@ -390,8 +462,14 @@ mod tests {
         let a = "[coupling]\ndt = 0.01\nend_time = 1.0\n[solid]\nlength = 1.0\n";
         let b = "# comment\n[solid]\nlength = 1.0\n[coupling]\nend_time = 5.0\ndt = 0.01\ncheckpoint_interval = 0.5\n";
         assert_eq!(case_fingerprint(a), case_fingerprint(b));
+        // the coupling numerics may change, the physics not
         let c = a.replace("dt = 0.01", "dt = 0.02");
-        assert_ne!(case_fingerprint(a), case_fingerprint(&c));
+        assert_eq!(case_fingerprint(a), case_fingerprint(&c));
+        assert_ne!(numerics_fingerprint(a), numerics_fingerprint(&c));
+        assert_eq!(numerics_fingerprint(a), numerics_fingerprint(b));
+        assert_eq!(numerics_changed(a, &c), ["dt"]);
+        let d = a.replace("length = 1.0", "length = 2.0");
+        assert_ne!(case_fingerprint(a), case_fingerprint(&d));
     }
 
     #[test]
@@ -399,16 +477,20 @@ mod tests {
         let d = tmp("state");
         let p = d.join("fluid.bin");
         write_atomic(&p, &encode_state("fluid-solver", 7, b"abc")).unwrap();
-        assert_eq!(decode_state(&p, "fluid-solver", 7).unwrap(), b"abc");
-        let e = decode_state(&p, "other", 7).unwrap_err().to_string();
+        assert_eq!(decode_state(&p, "fluid-solver", 7, false).unwrap(), b"abc");
+        let e = decode_state(&p, "other", 7, false).unwrap_err().to_string();
         assert!(
             e.contains("participant fluid-solver, this run has other"),
             "{e}"
         );
-        let e = decode_state(&p, "fluid-solver", 8).unwrap_err().to_string();
+        let e = decode_state(&p, "fluid-solver", 8, false)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("time window 7, this run has 8"), "{e}");
         std::fs::write(&p, b"junk").unwrap();
-        let e = decode_state(&p, "fluid-solver", 7).unwrap_err().to_string();
+        let e = decode_state(&p, "fluid-solver", 7, false)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("not a checkpoint"), "{e}");
         assert!(!d.join("fluid.bin.tmp").exists());
     }
@@ -429,6 +511,7 @@ mod tests {
             time: 0.9,
             schema: SCHEMA_VERSION,
             case: case_fingerprint(case),
+            numerics: numerics_fingerprint(case),
             dir: step_dir(Path::new(""), 9).display().to_string(),
         };
         m.publish(&root).unwrap();
@@ -437,7 +520,7 @@ mod tests {
         assert_eq!(back, m);
         back.check_case(&root, &case.replace("1.0", "3.0")).unwrap();
         let e = back
-            .check_case(&root, &case.replace("0.1", "0.2"))
+            .check_case(&root, &format!("{case}[solid]\nlength = 1.0\n"))
             .unwrap_err()
             .to_string();
         assert!(e.contains("another case"), "{e}");

@@ -197,8 +197,11 @@ pub mod flags {
     /// On [`Initialize`](super::Command::Initialize): resume from the restart checkpoint at
     /// the start of window `step` instead of setting up afresh.
     pub const RESUME: u32 = 4;
+    /// With [`RESUME`]: take a checkpoint written by another build of the participant (a
+    /// warning instead of a refusal; `fsi run --resume RUN --any-build`).
+    pub const ANY_BUILD: u32 = 8;
     /// Every bit defined.
-    pub const ALL: u32 = RESTORE | CHECKPOINT | RESUME;
+    pub const ALL: u32 = RESTORE | CHECKPOINT | RESUME | ANY_BUILD;
 }
 
 /// The system-wide monotonic clock (`CLOCK_MONOTONIC`), ns: the same clock in every process

@@ -352,6 +352,7 @@ fn drive<P: Participant + ?Sized>(
             cmd == Command::Advance && h.flags & flags::CHECKPOINT != 0,
             cmd == Command::Initialize && h.flags & flags::RESUME != 0,
         );
+        let any_build = h.flags & flags::ANY_BUILD != 0;
         // the folder of this window's restart checkpoint
         let step_dir = || -> Result<std::path::PathBuf, BoxError> {
             let root = checkpoints.as_ref().ok_or_else(|| {
@@ -382,7 +383,8 @@ fn drive<P: Participant + ?Sized>(
                 let res = if resume {
                     step_dir().and_then(|dir| {
                         let file = checkpoint::state_file(&dir, role);
-                        let state = checkpoint::decode_state(&file, &hello.name, w.step)?;
+                        let state =
+                            checkpoint::decode_state(&file, &hello.name, w.step, any_build)?;
                         p.load_state(&w, &state).map_err(|e| {
                             format!("cannot resume from {}: {e}", file.display()).into()
                         })

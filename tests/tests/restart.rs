@@ -48,8 +48,8 @@ fn a_run_killed_at_a_random_window_and_resumed_ends_as_the_straight_run() {
 }
 
 /// SIGTERM to `fsi run`: the run stops at the next window after a checkpoint and exits
-/// 143; `--resume` finishes it as the straight run. A resume with another case (another
-/// dt) or of a folder without a checkpoint is refused, saying why.
+/// 143; `--resume` finishes it as the straight run. A resume with other physics (another
+/// Young's modulus) or of a folder without a checkpoint is refused, saying why.
 #[test]
 fn a_run_stopped_by_sigterm_resumes_and_other_cases_are_refused() {
     let root = scratch("term");
@@ -80,14 +80,14 @@ fn a_run_stopped_by_sigterm_resumes_and_other_cases_are_refused() {
     let windows = fsi_tests::restart::windows_done(&run_dir);
     assert!(windows < 60, "stopped before the end: {windows} windows");
 
-    // another dt: refused before anything starts
+    // other physics (another Young's modulus): refused before anything starts
     let other = root.join("other-case");
     std::fs::create_dir_all(&other).unwrap();
     std::fs::write(
         other.join("case.toml"),
         std::fs::read_to_string(case.join("case.toml"))
             .unwrap()
-            .replace("dt = 0.005", "dt = 0.004"),
+            .replace("youngs_modulus = 0.87e9", "youngs_modulus = 0.9e9"),
     )
     .unwrap();
     let dir = run_dir.to_str().unwrap();

@@ -119,6 +119,7 @@ pub fn run_one(
         results: root.join("runs"),
         exe_dir: exe_dir.to_path_buf(),
         resume: None,
+        any_build: false,
     })?;
     if analyse {
         let exe = exe_dir.join("wave-analysis");

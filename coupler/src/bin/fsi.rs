@@ -38,6 +38,11 @@ enum Cmd {
         /// differ from the run's only in coupling.end_time and coupling.checkpoint_interval.
         #[arg(long, value_name = "RUN_DIR")]
         resume: Option<PathBuf>,
+        /// With --resume: take the participants' states even when they were written by
+        /// another build of them (a warning instead of a refusal; a state whose layout
+        /// changed is still refused).
+        #[arg(long, requires = "resume")]
+        any_build: bool,
     },
     /// Run the verification cases of one area and write results/verify/<area>.json.
     Verify {
@@ -180,6 +185,7 @@ fn beam_coupled(results: &std::path::Path) -> Result<ExitCode, String> {
             results: root.clone(),
             exe_dir: exe_dir.clone(),
             resume: None,
+            any_build: false,
         })
         .map_err(|e| format!("coupled {case}: {e}"))?;
         let wall = started.elapsed().as_secs_f64();
@@ -294,6 +300,7 @@ fn beam_coupled(results: &std::path::Path) -> Result<ExitCode, String> {
 fn run(
     case: Option<&std::path::Path>,
     resume: Option<&std::path::Path>,
+    any_build: bool,
     results: &std::path::Path,
 ) -> Result<ExitCode, String> {
     let case_dir = match (case, resume) {
@@ -318,6 +325,7 @@ fn run(
         results: results.to_path_buf(),
         exe_dir,
         resume: resume.map(PathBuf::from),
+        any_build,
     };
     match coupler::supervisor::run(&options) {
         // A case that carries an `analysis.toml` is analysed at once (R, T, overwash,
@@ -341,7 +349,11 @@ fn main() -> ExitCode {
     ipc_schema::logging::init();
     let cli = Cli::parse();
     let result = match &cli.command {
-        Cmd::Run { case, resume } => run(case.as_deref(), resume.as_deref(), &cli.results),
+        Cmd::Run {
+            case,
+            resume,
+            any_build,
+        } => run(case.as_deref(), resume.as_deref(), *any_build, &cli.results),
         Cmd::Verify { area, args } if area == "beam" && !args.iter().any(|a| a == "--quick") => {
             delegate("verify", area, args, &cli.results).and_then(|_| beam_coupled(&cli.results))
         }
