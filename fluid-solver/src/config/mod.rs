@@ -51,6 +51,12 @@
 //!                         # (1e-13 until 2026-12-19: coarse case-1 tank, 8 s, gauges equal
 //!                         # to 1e-10 m = 4e-9 H; still water max_speed 2.1e-7 m/s against
 //!                         # 3.5e-11; the bench tank's pressure iterations 16.7 -> 8.2 a step)
+//! max_failed_steps = 10   # successive steps in which a linear solve (pressure, flux
+//!                         # correction, momentum) may stop at its iteration limit short of
+//!                         # its tolerance: each is warned about and counted (the
+//!                         # failed_solves column of the step history), and the run stops
+//!                         # with an error in the next one; 0..=1000000, default 10
+//!                         # (0: the first such step stops the run)
 //! [fluid.tank.ice]        # optional: the ice sheet as a hole at its equilibrium draft
 //! x0 = 5.0                # x of the leading edge (m); the sheet must lie inside the tank
 //! length = 1.0            # L (m), > 0
@@ -125,6 +131,10 @@ pub struct TankConfig {
     /// [`DEFAULT_TANK_PRESSURE_TOLERANCE`].
     #[serde(default = "d_p_tol")]
     pub pressure_tolerance: f64,
+    /// Successive steps with failed linear solves before the run stops (-), default
+    /// [`crate::solver::DEFAULT_MAX_FAILED_STEPS`] ([`crate::solver::Settings::max_failed_steps`]).
+    #[serde(default = "d_max_failed")]
+    pub max_failed_steps: usize,
     /// The ice sheet.
     pub ice: Option<IceConfig>,
 }
@@ -177,6 +187,9 @@ fn d_subcycles() -> usize {
 pub const DEFAULT_TANK_PRESSURE_TOLERANCE: f64 = 1e-10;
 fn d_p_tol() -> f64 {
     DEFAULT_TANK_PRESSURE_TOLERANCE
+}
+fn d_max_failed() -> usize {
+    crate::solver::DEFAULT_MAX_FAILED_STEPS
 }
 fn d_bt() -> f64 {
     0.005
@@ -239,6 +252,12 @@ impl TankConfig {
             "must be 1..=20",
         )?;
         pos(self.pressure_tolerance, "fluid.tank.pressure_tolerance")?;
+        require(
+            self.max_failed_steps <= 1_000_000,
+            "fluid.tank.max_failed_steps",
+            self.max_failed_steps,
+            "must be 0..=1000000",
+        )?;
         if let Some(ice) = &self.ice {
             ice.validate(self)?;
         }
@@ -590,6 +609,17 @@ mod tests {
             e.contains("fluid.tank.pressure_tolerance = -0.000000001: must be > 0"),
             "{e}"
         );
+        let e = parse(&format!("{tank}max_failed_steps = 2000000\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("fluid.tank.max_failed_steps = 2000000: must be 0..=1000000"),
+            "{e}"
+        );
+        let e = parse(&format!("{tank}max_failed_steps = -1\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("max_failed_steps"), "{e}");
         let e = parse(&format!("{tank}alpha_subcycles = 0\n"))
             .unwrap_err()
             .to_string();

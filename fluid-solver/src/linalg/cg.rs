@@ -138,6 +138,7 @@ pub fn pcg_amg(
         iterations: it,
         initial_residual: r0,
         final_residual: res,
+        tolerance: target,
         converged: res <= target,
     }
 }

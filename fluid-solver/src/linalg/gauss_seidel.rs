@@ -41,6 +41,7 @@ pub fn gauss_seidel(
         iterations: it,
         initial_residual: r0,
         final_residual: res,
+        tolerance: target,
         converged: res <= target,
     }
 }

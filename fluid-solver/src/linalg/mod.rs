@@ -26,6 +26,10 @@ pub struct SolveStats {
     pub iterations: usize,
     pub initial_residual: f64,
     pub final_residual: f64,
+    /// The residual the solve stopped at or below when it converged, max(rel ‖r₀‖, abs).
+    pub tolerance: f64,
+    /// `final_residual <= tolerance`: false when the solve stopped at its iteration limit
+    /// (or broke down) short of it.
     pub converged: bool,
 }
 

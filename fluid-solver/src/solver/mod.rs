@@ -14,6 +14,12 @@
 //! scheme (upwind low-order flux, van Leer plus interface compression high-order flux,
 //! Zalesak/MULES limiter against the local extrema), in sub-cycles.
 //!
+//! A linear solve of a step that stops at its iteration limit short of its tolerance (a
+//! pressure corrector, the flux correction after a mesh motion, a momentum predictor
+//! component; α is explicit) is a failed solve: the step counts them and names the worst in
+//! its [`StepReport`], warns, and fails with [`SolveError::FailedSolves`] once they came in
+//! more successive steps than [`Settings::max_failed_steps`].
+//!
 //! The step ([`Solver::step`], here) and its parts, in child modules of `impl Solver`:
 //! `settings`, `state`, `alpha` (VOF), `momentum`, `pressure` (PISO), `mesh_motion` (mesh
 //! fluxes, correctPhi) and `forces`.
@@ -27,14 +33,15 @@ mod settings;
 mod state;
 
 pub use forces::PatchForce;
-pub use settings::{Convection, PatchKind, Phases, Settings, TimeScheme};
-pub use state::{SolveError, State, StepReport};
+pub use settings::{Convection, DEFAULT_MAX_FAILED_STEPS, PatchKind, Phases, Settings, TimeScheme};
+pub use state::{FailedSolve, SolveError, State, StepReport};
 
 use crate::fvm;
 use crate::linalg::{self, Amg, MeshPattern, SolveStats};
 use crate::mesh::{Mesh, dot, sub};
 use crate::parallel;
 use momentum::TimeTerms;
+use state::{FailedSteps, Failures};
 
 /// The flow solver on one mesh.
 pub struct Solver {
@@ -74,6 +81,8 @@ pub struct Solver {
     /// Initial guess of the next step's flux correction, once
     /// ([`Solver::flux_correction_guess`]).
     psi_guess: Option<Vec<f64>>,
+    /// Successive steps with failed linear solves ([`Settings::max_failed_steps`]).
+    failed_steps: FailedSteps,
 }
 
 fn bad(step: usize, time: f64, cause: String) -> SolveError {
@@ -137,6 +146,7 @@ impl Solver {
             p_rel: 0.0,
             p_guess: None,
             psi_guess: None,
+            failed_steps: FailedSteps::default(),
         };
         s.v_old = s.mesh.volumes.clone();
         s.mean_face = s.mesh.face_mag.iter().sum::<f64>() / s.mesh.n_faces().max(1) as f64;
@@ -226,9 +236,12 @@ impl Solver {
         let rho_old = parallel::par_copy(&self.rho);
         // the α transport gets divergence-free fluxes on the moved mesh; the Rhie–Chow time
         // term keeps the old flux as it was (OpenFOAM: correctPhi acts on φ, not φ.oldTime())
+        let mut failures = Failures::default();
         let flux_correction_iterations = if moved && self.settings.two_phase {
             let guess = self.psi_guess.take();
-            self.correct_moved_flux(guess).iterations
+            let st = self.correct_moved_flux(guess);
+            failures.check("flux_correction", &st);
+            st.iterations
         } else {
             0
         };
@@ -330,6 +343,7 @@ impl Solver {
             iterations: 0,
             initial_residual: 0.0,
             final_residual: 0.0,
+            tolerance: 0.0,
             converged: true,
         };
         let mut p_its = 0;
@@ -391,8 +405,9 @@ impl Solver {
                 );
                 let u = &self.state.u;
                 let mut xs = parallel::par_columns(nc, |c| u[c]);
-                for (x, b) in xs.iter_mut().zip(&bs) {
+                for ((x, b), name) in xs.iter_mut().zip(&bs).zip(["momentum_x", "momentum_y"]) {
                     let st = linalg::gauss_seidel(&eq.a.csr, x, b, 1e-4, self.settings.u_tol, 50);
+                    failures.check(name, &st);
                     u_its += st.iterations;
                 }
                 let [x0, x1] = &xs;
@@ -416,6 +431,7 @@ impl Solver {
                     final_residual = st.final_residual,
                     "pressure solve"
                 );
+                failures.check("pressure", &st);
                 p_its += st.iterations;
                 pstats = st;
             }
@@ -456,6 +472,31 @@ impl Solver {
                 format!("volume fraction out of bounds: [{amin}, {amax}]"),
             ));
         }
+        // failed linear solves: counted, warned about, and the end of the run once they come
+        // in more successive steps than allowed
+        let failed_steps_in_row = self.failed_steps.record(step, failures.count > 0);
+        if let Some(worst) = failures.worst {
+            tracing::warn!(
+                step,
+                time,
+                solver = worst.solver,
+                iterations = worst.iterations,
+                residual = worst.residual,
+                tolerance = worst.tolerance,
+                failed_solves = failures.count,
+                successive_steps = failed_steps_in_row,
+                "fluid: linear solves stopped short of their tolerance (the worst named)"
+            );
+            if failed_steps_in_row > self.settings.max_failed_steps {
+                return Err(SolveError::FailedSolves {
+                    step,
+                    time,
+                    steps: failed_steps_in_row,
+                    limit: self.settings.max_failed_steps,
+                    worst,
+                });
+            }
+        }
         self.state.step = step;
         self.state.time = time;
         self.state.u_prev = u_old;
@@ -471,6 +512,9 @@ impl Solver {
             courant,
             alpha_min: amin,
             alpha_max: amax,
+            failed_solves: failures.count,
+            worst_failed: failures.worst,
+            failed_steps_in_row,
         })
     }
 }
@@ -509,5 +553,127 @@ mod tests {
             }
             assert_eq!(s.state.p_rgh_prev, p, "history advanced to pⁿ");
         }
+    }
+
+    /// Runs `f` with the tracing events of this thread at warn and above written to a
+    /// string.
+    fn capture_warnings<T>(f: impl FnOnce() -> T) -> (T, String) {
+        #[derive(Clone, Default)]
+        struct Buf(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);
+        impl std::io::Write for Buf {
+            fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+                self.0.lock().unwrap().extend_from_slice(b);
+                Ok(b.len())
+            }
+            fn flush(&mut self) -> std::io::Result<()> {
+                Ok(())
+            }
+        }
+        let buf = Buf::default();
+        let w = buf.clone();
+        let sub = tracing_subscriber::fmt()
+            .with_max_level(tracing::Level::WARN)
+            .with_ansi(false)
+            .with_writer(move || w.clone())
+            .finish();
+        let r = tracing::subscriber::with_default(sub, f);
+        let text = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
+        (r, text)
+    }
+
+    /// A closed box of water (64 × 64 cells: the pressure's AMG has two levels) whose
+    /// velocity is not divergence-free: its first pressure solves have work to do.
+    fn stirred_box(settings: Settings) -> Solver {
+        let m = blockmesh::box_mesh(1.0, 1.0, 64, 64, false);
+        let kinds = vec![PatchKind::Wall { velocity: [0.0; 2] }; m.patches.len()];
+        let mut s = Solver::new(m, kinds, settings);
+        s.set_hydrostatic_p_rgh();
+        let xs = s.mesh.cell_centres.clone();
+        for (u, x) in s.state.u.iter_mut().zip(&xs) {
+            *u = [0.1 * (3.0 * x[0]).sin(), 0.05 * (2.0 * x[1]).cos()];
+        }
+        s
+    }
+
+    /// The same steps with enough iterations reach every tolerance: nothing is counted.
+    #[test]
+    fn converged_solves_are_not_counted() {
+        let mut s = stirred_box(Settings::default());
+        for _ in 0..2 {
+            let r = s.step(1e-3).unwrap();
+            assert_eq!(r.failed_solves, 0, "{r:?}");
+            assert!(r.worst_failed.is_none() && r.failed_steps_in_row == 0);
+            assert!(r.pressure.converged && r.pressure.final_residual <= r.pressure.tolerance);
+        }
+    }
+
+    /// Pressure solves limited to one iteration stop short of their tolerance: each step
+    /// counts them, names the worst and warns with step, time, solver, iterations and
+    /// residual; a re-solve of a step from its start (a coupling iteration) counts once;
+    /// the step after `max_failed_steps` such steps in a row fails with an error naming the
+    /// limit.
+    #[test]
+    fn failed_pressure_solves_are_counted_warned_and_stop_the_run_past_the_limit() {
+        let settings = Settings {
+            p_max_iterations: 1,
+            max_failed_steps: 2,
+            ..Settings::default()
+        };
+        let mut s = stirred_box(settings);
+        let dt = 1e-3;
+        let (r, log) = capture_warnings(|| s.step(dt).unwrap());
+        assert!(r.failed_solves >= 1, "{r:?}");
+        assert_eq!(r.failed_steps_in_row, 1);
+        let worst = r.worst_failed.expect("a worst failed solve");
+        assert_eq!(
+            (worst.solver, worst.iterations),
+            ("pressure", 1),
+            "{worst:?}"
+        );
+        assert!(worst.residual > worst.tolerance && worst.tolerance > 0.0);
+        assert!(!r.pressure.converged);
+        for want in [
+            "WARN",
+            "step=1",
+            "time=0.001",
+            "solver=\"pressure\"",
+            "iterations=1",
+            "residual=",
+            "tolerance=",
+            "successive_steps=1",
+        ] {
+            assert!(log.contains(want), "{want} in {log}");
+        }
+        // step 2, solved twice from the same start: the second counts as the same step
+        let start = s.save_state();
+        let r = s.step(dt).unwrap();
+        assert_eq!(r.failed_steps_in_row, 2, "{r:?}");
+        s.restore_state(&start);
+        let again = s.step(dt).unwrap();
+        assert_eq!(again.failed_steps_in_row, 2, "{again:?}");
+        assert_eq!(again.failed_solves, r.failed_solves);
+        let time = s.state.time;
+        let e = s.step(dt).unwrap_err();
+        let SolveError::FailedSolves {
+            step,
+            steps,
+            limit,
+            worst,
+            ..
+        } = &e
+        else {
+            panic!("{e}");
+        };
+        assert_eq!((*step, *steps, *limit, worst.solver), (3, 3, 2, "pressure"));
+        let text = e.to_string();
+        assert!(
+            text.contains("step 3, time ")
+                && text.contains("in 3 successive steps, more than the 2 allowed")
+                && text.contains("fluid.tank.max_failed_steps")
+                && text.contains("pressure solve stopped after 1 iterations"),
+            "{text}"
+        );
+        // the failed step is not committed
+        assert_eq!((s.state.step, s.state.time), (2, time));
     }
 }

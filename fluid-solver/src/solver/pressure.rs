@@ -37,15 +37,30 @@ pub(super) struct FaceLaplacian {
 
 impl Solver {
     /// Sets p_rgh to the discrete hydrostatic state of the current α (p = 0 at the
-    /// atmosphere) and the fluxes to zero.
-    pub fn set_hydrostatic_p_rgh(&mut self) {
+    /// atmosphere) and the fluxes to zero. Returns the statistics of its pressure solve; one
+    /// that stops short of its tolerance is warned about (the steps then start from a
+    /// state a little out of balance, which they correct).
+    pub fn set_hydrostatic_p_rgh(&mut self) -> SolveStats {
         // the pressure equation with φ* = φ_g: its solution balances φ_g on every face
         let rau = vec![1.0; self.mesh.n_cells];
         let phig = self.buoyancy_flux(&rau);
         self.p_guess = None;
-        let _ = self.solve_pressure(&rau, &phig);
+        // the face force flux is for the velocity correction of a step: none here
+        let (_force, stats) = self.solve_pressure(&rau, &phig);
+        if !stats.converged {
+            tracing::warn!(
+                step = self.state.step,
+                time = self.state.time,
+                solver = "hydrostatic pressure",
+                iterations = stats.iterations,
+                residual = stats.final_residual,
+                tolerance = stats.tolerance,
+                "fluid: the initial hydrostatic pressure solve stopped short of its tolerance"
+            );
+        }
         self.state.phi = vec![0.0; self.mesh.n_faces()];
         self.state.p_rgh_prev.clear();
+        stats
     }
 
     /// The initial guess of a step's first pressure solve: p_rgh extrapolated linearly in
@@ -213,7 +228,7 @@ impl Solver {
             rel_tol,
             // p_tol is a velocity: the RMS continuity error per cell over a mean face area
             self.settings.p_tol * (nc as f64).sqrt() * self.mean_face,
-            500,
+            self.settings.p_max_iterations,
         )
     }
 

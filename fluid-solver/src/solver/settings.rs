@@ -67,7 +67,23 @@ pub struct Settings {
     pub u_tol: f64,
     /// The time scheme ([`TimeScheme`]).
     pub time_scheme: TimeScheme,
+    /// Iteration limit of each pressure solve and of the flux correction after a mesh
+    /// motion (AMG-preconditioned CG), default 500. A solve that stops there short of its
+    /// tolerance is a failed solve ([`crate::solver::StepReport::failed_solves`]).
+    pub p_max_iterations: usize,
+    /// Successive steps with failed linear solves (pressure, flux correction, momentum
+    /// predictor) that a run tolerates: [`crate::solver::Solver::step`] fails with
+    /// [`crate::solver::SolveError::FailedSolves`] in the next one. Default
+    /// [`DEFAULT_MAX_FAILED_STEPS`]; 0 stops at the first step with a failed solve.
+    pub max_failed_steps: usize,
 }
+
+/// Default [`Settings::max_failed_steps`] and `fluid.tank.max_failed_steps`: a solve that
+/// stops short of its tolerance now and then (a pressure solve in a step of violent
+/// interface motion, say) leaves an error the next steps correct; ten steps in a row mean
+/// the solves no longer reach their tolerance at all (a tolerance below the round-off
+/// floor, a diverging flow) and the results are not what was asked for.
+pub const DEFAULT_MAX_FAILED_STEPS: usize = 10;
 
 impl Default for Settings {
     fn default() -> Self {
@@ -93,6 +109,8 @@ impl Default for Settings {
             p_final_rel_tol: 1e-6,
             u_tol: 1e-9,
             time_scheme: TimeScheme::Euler,
+            p_max_iterations: 500,
+            max_failed_steps: DEFAULT_MAX_FAILED_STEPS,
         }
     }
 }

@@ -42,6 +42,7 @@ pub struct State {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepReport {
     pub dt: f64,
+    /// The last pressure solve of the step.
     pub pressure: SolveStats,
     pub pressure_iterations: usize,
     /// Gauss–Seidel sweeps of the momentum predictor (both components).
@@ -51,6 +52,100 @@ pub struct StepReport {
     pub courant: f64,
     pub alpha_min: f64,
     pub alpha_max: f64,
+    /// Linear solves of the step that stopped short of their tolerance (pressure correctors,
+    /// flux correction, momentum predictor components; α is explicit and does not iterate).
+    pub failed_solves: usize,
+    /// The worst of them: the largest final residual over its tolerance.
+    pub worst_failed: Option<FailedSolve>,
+    /// Successive steps up to this one with failed solves (0: none in this one); the step
+    /// fails once it passes [`super::Settings::max_failed_steps`].
+    pub failed_steps_in_row: usize,
+}
+
+/// A linear solve of a step that stopped short of its tolerance (at its iteration limit).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FailedSolve {
+    /// Which solve: `"pressure"`, `"flux_correction"`, `"momentum_x"` or `"momentum_y"`.
+    pub solver: &'static str,
+    pub iterations: usize,
+    /// The residual 2-norm reached and the one asked for.
+    pub residual: f64,
+    pub tolerance: f64,
+}
+
+impl FailedSolve {
+    /// `residual / tolerance` (how far short the solve stopped).
+    pub fn excess(&self) -> f64 {
+        self.residual / self.tolerance
+    }
+}
+
+impl std::fmt::Display for FailedSolve {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        write!(
+            f,
+            "{} solve stopped after {} iterations at residual {:.3e} (tolerance {:.3e})",
+            self.solver, self.iterations, self.residual, self.tolerance
+        )
+    }
+}
+
+/// The failed solves of one step, as they come ([`StepReport::failed_solves`]).
+#[derive(Debug, Default)]
+pub(super) struct Failures {
+    pub(super) count: usize,
+    pub(super) worst: Option<FailedSolve>,
+}
+
+impl Failures {
+    /// Counts the solve `st` of `solver` if it did not converge.
+    pub(super) fn check(&mut self, solver: &'static str, st: &SolveStats) {
+        if st.converged {
+            return;
+        }
+        self.count += 1;
+        let f = FailedSolve {
+            solver,
+            iterations: st.iterations,
+            residual: st.final_residual,
+            tolerance: st.tolerance,
+        };
+        // a NaN excess (0/0) is no worse than what is there
+        if self.worst.is_none_or(|w| f.excess() > w.excess()) {
+            self.worst = Some(f);
+        }
+    }
+}
+
+/// The successive steps with failed solves, kept by step number so that a re-solve of a
+/// step from its start (a coupling iteration) counts once: the count ending at the last
+/// step recorded and the one ending at the step before it. Not part of [`State`]: a run
+/// resumed from a restart file counts afresh.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct FailedSteps {
+    step: usize,
+    in_row: usize,
+    before: usize,
+}
+
+impl FailedSteps {
+    /// Records the outcome of step `step` (a step after a restore to an earlier state starts
+    /// a new count); returns the successive steps with failures ending at it.
+    pub(super) fn record(&mut self, step: usize, failed: bool) -> usize {
+        let before = if step == self.step {
+            self.before
+        } else if step == self.step + 1 {
+            self.in_row
+        } else {
+            0
+        };
+        *self = FailedSteps {
+            step,
+            in_row: if failed { before + 1 } else { 0 },
+            before,
+        };
+        self.in_row
+    }
 }
 
 /// Why a step could not be completed.
@@ -61,6 +156,20 @@ pub enum SolveError {
         step: usize,
         time: f64,
         cause: String,
+    },
+    /// Linear solves failed in more successive steps than
+    /// [`super::Settings::max_failed_steps`] allows.
+    #[error(
+        "step {step}, time {time} s: linear solves stopped short of their tolerance in {steps} \
+         successive steps, more than the {limit} allowed (fluid.tank.max_failed_steps); the \
+         worst of this step: {worst}"
+    )]
+    FailedSolves {
+        step: usize,
+        time: f64,
+        steps: usize,
+        limit: usize,
+        worst: FailedSolve,
     },
 }
 

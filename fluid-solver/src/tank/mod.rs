@@ -94,6 +94,7 @@ pub fn solver(cfg: &TankConfig) -> Solver {
         x_ref: [0.0, cfg.depth],
         p_tol: cfg.pressure_tolerance,
         time_scheme: cfg.time_scheme,
+        max_failed_steps: cfg.max_failed_steps,
         ..Settings::default()
     };
     let mut s = Solver::new(mesh, kinds, settings);
@@ -138,6 +139,7 @@ mod tests {
             time_scheme: scheme.parse().expect("a time scheme"),
             alpha_subcycles: 1,
             pressure_tolerance: 1e-13,
+            max_failed_steps: crate::solver::DEFAULT_MAX_FAILED_STEPS,
             ice: None,
         };
         let mut s = solver(&cfg);

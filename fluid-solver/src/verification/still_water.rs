@@ -94,6 +94,7 @@ mod tests {
             time_scheme: crate::solver::TimeScheme::Backward,
             alpha_subcycles: 1,
             pressure_tolerance: 1e-13,
+            max_failed_steps: crate::solver::DEFAULT_MAX_FAILED_STEPS,
             ice: Some(IceConfig {
                 x0: 0.6,
                 length: 0.8,
