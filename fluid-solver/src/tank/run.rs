@@ -48,26 +48,82 @@ struct Progress {
     eta: Vec<Vec<f64>>,
     /// Point-probe CSV rows so far.
     point_rows: Vec<String>,
+    /// Step-history CSV rows so far ([`STEPS_HEADER`]).
+    step_rows: Vec<String>,
     dt: f64,
     steps: usize,
     p_its: usize,
     u_its: usize,
+    /// Steps with failed linear solves so far.
+    failed_steps: usize,
+}
+
+/// The files a tank run writes as it goes, row by row (each optional).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Outputs<'a> {
+    /// The gauges: `time,<gauge names>`, free-surface elevation (m).
+    pub gauges: Option<&'a Path>,
+    /// The point probes: [`Points::header`] (written only with points).
+    pub points: Option<&'a Path>,
+    /// The step history: [`STEPS_HEADER`].
+    pub steps: Option<&'a Path>,
+}
+
+/// Header of the step history of a tank run: per step its end time and length, Courant
+/// number, α range, pressure iterations (all correctors), momentum sweeps (both
+/// components), flux-correction iterations (0: the mesh did not move), and the linear
+/// solves that stopped short of their tolerance ([`crate::solver::StepReport::failed_solves`]).
+pub const STEPS_HEADER: &str = "time,dt,courant,alpha_min,alpha_max,pressure_iterations,\
+                                momentum_iterations,flux_correction_iterations,failed_solves";
+
+fn step_row(time: f64, r: &crate::solver::StepReport) -> String {
+    format!(
+        "{time:.9e},{:.9e},{:.6e},{:.9e},{:.9e},{},{},{},{}",
+        r.dt,
+        r.courant,
+        r.alpha_min,
+        r.alpha_max,
+        r.pressure_iterations,
+        r.momentum_iterations,
+        r.flux_correction_iterations,
+        r.failed_solves
+    )
 }
 
 /// Runs the tank with waves until `cfg.end_time`, recording the gauges every step and
-/// writing them to `csv` (header `time,<gauge names>`) as they come, and the point probes
-/// to `points_csv` (header [`Points::header`]); with `checkpoints`, from the last one and
-/// writing new ones.
+/// writing them, the point probes and the step history to `out` as they come; with
+/// `checkpoints`, from the last one and writing new ones. A run stopped by failed linear
+/// solves ([`SolveError::FailedSolves`]) keeps its files up to the step before.
 pub fn run(
     cfg: &TankConfig,
     waves: &WavesConfig,
     gauges: &[Gauge],
-    csv: Option<&Path>,
     points: &[Point],
-    points_csv: Option<&Path>,
+    out: Outputs,
     checkpoints: Option<&Checkpoints>,
 ) -> Result<GaugeRecord, SolveError> {
-    let mut s = tank::solver(cfg);
+    run_solver(
+        tank::solver(cfg),
+        cfg,
+        waves,
+        gauges,
+        points,
+        out,
+        checkpoints,
+    )
+}
+
+/// [`run`] with the tank's solver `s` ([`tank::solver`] of `cfg`, its settings changed in
+/// tests).
+fn run_solver(
+    mut s: Solver,
+    cfg: &TankConfig,
+    waves: &WavesConfig,
+    gauges: &[Gauge],
+    points: &[Point],
+    out: Outputs,
+    checkpoints: Option<&Checkpoints>,
+) -> Result<GaugeRecord, SolveError> {
     let mut relax = Relaxation::new(&s, waves, cfg.depth);
     let xs: Vec<f64> = gauges.iter().map(|g| g.x).collect();
     let cols = Columns::new(&s, &xs);
@@ -83,10 +139,12 @@ pub fn run(
     } else {
         vec![probes.row(&s)]
     };
+    let mut step_rows = Vec::new();
     let mut dt = cfg.dt;
     let mut steps = 0;
     let mut p_its = 0usize;
     let mut u_its = 0usize;
+    let mut failed_steps = 0usize;
     let fail = |time: f64, cause: String| SolveError::Diverged {
         step: 0,
         time,
@@ -96,27 +154,32 @@ pub fn run(
         let (state, p): (_, Progress) = crate::io::restart::read(c.path, &s, c.fingerprint)
             .map_err(|e| fail(0.0, format!("cannot resume: {e}")))?;
         s.restore_state(&state);
-        (rec.time, rec.eta, point_rows) = (p.time, p.eta, p.point_rows);
+        (rec.time, rec.eta) = (p.time, p.eta);
+        (point_rows, step_rows) = (p.point_rows, p.step_rows);
         (dt, steps, p_its, u_its) = (p.dt, p.steps, p.p_its, p.u_its);
+        failed_steps = p.failed_steps;
         tracing::info!(time = s.state.time, steps, file = %c.path.display(), "wave tank resumed");
     }
-    let save = |s: &Solver, rec: &GaugeRecord, point_rows: &[String], p: [usize; 3], dt| {
+    let save = |s: &Solver, rec: &GaugeRecord, rows: [&[String]; 2], p: [usize; 4], dt| {
         let Some(c) = checkpoints else { return Ok(()) };
         let progress = Progress {
             time: rec.time.clone(),
             eta: rec.eta.clone(),
-            point_rows: point_rows.to_vec(),
+            point_rows: rows[0].to_vec(),
+            step_rows: rows[1].to_vec(),
             dt,
             steps: p[0],
             p_its: p[1],
             u_its: p[2],
+            failed_steps: p[3],
         };
         crate::io::restart::write(c.path, s, c.fingerprint, &progress)
             .map_err(|e| fail(s.state.time, e.to_string()))
     };
     let io = |e: std::io::Error| fail(0.0, format!("cannot write the gauge file: {e}"));
+    let io_steps = |e: std::io::Error| fail(0.0, format!("cannot write the step history: {e}"));
     // the files start with the records so far (all of them after a resume)
-    let mut file = match csv {
+    let mut file = match out.gauges {
         Some(p) => {
             if let Some(d) = p.parent() {
                 std::fs::create_dir_all(d).map_err(io)?;
@@ -130,7 +193,7 @@ pub fn run(
         }
         None => None,
     };
-    let mut pfile = match points_csv {
+    let mut pfile = match out.points {
         Some(p) if !points.is_empty() => {
             let mut f = std::io::BufWriter::new(std::fs::File::create(p).map_err(io)?);
             writeln!(f, "{}", Points::header(points)).map_err(io)?;
@@ -140,6 +203,17 @@ pub fn run(
             Some(f)
         }
         _ => None,
+    };
+    let mut sfile = match out.steps {
+        Some(p) => {
+            let mut f = std::io::BufWriter::new(std::fs::File::create(p).map_err(io_steps)?);
+            writeln!(f, "{STEPS_HEADER}").map_err(io_steps)?;
+            for r in &step_rows {
+                writeln!(f, "{r}").map_err(io_steps)?;
+            }
+            Some(f)
+        }
+        None => None,
     };
     let dx_min = cfg.dy_surface.min(cfg.dx);
     let t0 = std::time::Instant::now();
@@ -156,17 +230,25 @@ pub fn run(
         let r = match r {
             Ok(r) => r,
             Err(e) => {
-                if let Some(f) = file.as_mut() {
-                    let _ = f.flush();
-                }
-                if let Some(f) = pfile.as_mut() {
-                    let _ = f.flush();
+                // best effort: the solver's error is the one to report
+                for f in [file.as_mut(), pfile.as_mut(), sfile.as_mut()]
+                    .into_iter()
+                    .flatten()
+                {
+                    if let Err(fe) = f.flush() {
+                        tracing::warn!("cannot flush a wave tank output: {fe}");
+                    }
                 }
                 return Err(e);
             }
         };
         p_its += r.pressure_iterations;
         u_its += r.momentum_iterations;
+        failed_steps += usize::from(r.failed_solves > 0);
+        step_rows.push(step_row(s.state.time, &r));
+        if let Some(f) = sfile.as_mut() {
+            writeln!(f, "{}", step_rows[step_rows.len() - 1]).map_err(io_steps)?;
+        }
         let t_now = s.state.time;
         relax.apply(&mut s, t_now, dt);
         steps += 1;
@@ -182,7 +264,13 @@ pub fn run(
             }
         }
         if s.state.time >= next_checkpoint - 1e-9 {
-            save(&s, &rec, &point_rows, [steps, p_its, u_its], dt)?;
+            save(
+                &s,
+                &rec,
+                [&point_rows, &step_rows],
+                [steps, p_its, u_its, failed_steps],
+                dt,
+            )?;
             next_checkpoint += every;
         }
         if steps % 250 == 0 {
@@ -192,6 +280,7 @@ pub fn run(
                 courant = r.courant,
                 p_iters_mean = p_its as f64 / steps as f64,
                 u_sweeps_mean = u_its as f64 / steps as f64,
+                failed_steps,
                 wall_s = t0.elapsed().as_secs_f64(),
                 "wave tank"
             );
@@ -203,8 +292,24 @@ pub fn run(
     if let Some(mut f) = pfile {
         f.flush().map_err(io)?;
     }
+    if let Some(mut f) = sfile {
+        f.flush().map_err(io_steps)?;
+    }
+    if failed_steps > 0 {
+        tracing::warn!(
+            failed_steps,
+            steps,
+            "wave tank: steps with linear solves short of their tolerance"
+        );
+    }
     // the end state too: a resumed finished run goes straight to its analysis
-    save(&s, &rec, &point_rows, [steps, p_its, u_its], dt)?;
+    save(
+        &s,
+        &rec,
+        [&point_rows, &step_rows],
+        [steps, p_its, u_its, failed_steps],
+        dt,
+    )?;
     Ok(rec)
 }
 
@@ -257,13 +362,27 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("fsi-tank-resume-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let (mut cfg, waves, gauges, points) = small_tank();
-        let (csv, pcsv) = (dir.join("g.csv"), dir.join("p.csv"));
+        let (csv, pcsv, scsv) = (dir.join("g.csv"), dir.join("p.csv"), dir.join("s.csv"));
+        let out = Outputs {
+            gauges: Some(&csv),
+            points: Some(&pcsv),
+            steps: Some(&scsv),
+        };
         let run = |cfg: &TankConfig, ck: Option<&Checkpoints>| {
-            run(cfg, &waves, &gauges, Some(&csv), &points, Some(&pcsv), ck).unwrap()
+            run(cfg, &waves, &gauges, &points, out, ck).unwrap()
         };
         let straight = run(&cfg, None);
         let straight_csv = std::fs::read_to_string(&csv).unwrap();
         let straight_points = std::fs::read_to_string(&pcsv).unwrap();
+        let straight_steps = std::fs::read_to_string(&scsv).unwrap();
+        assert!(straight_steps.starts_with("time,dt,courant,"));
+        assert!(
+            straight_steps
+                .lines()
+                .skip(1)
+                .all(|l| l.ends_with(",0") && l.split(',').count() == 9),
+            "no failed solves: {straight_steps}"
+        );
         // stopped at 0.25 s (checkpoints every 0.1 s and at the end), then resumed to 0.4 s:
         // the same steps but for round-off in the times (0.25 is reached exactly)
         let path = dir.join("r.bin");
@@ -295,14 +414,74 @@ mod tests {
             lines(&std::fs::read_to_string(&pcsv).unwrap()),
             lines(&straight_points)
         );
+        assert_eq!(
+            lines(&std::fs::read_to_string(&scsv).unwrap()),
+            lines(&straight_steps)
+        );
+        assert_eq!(lines(&straight_steps), straight.time.len());
         // a restart file of another case is refused by name
         ck.fingerprint = 8;
-        let e = super::run(&cfg, &waves, &gauges, None, &points, None, Some(&ck)).unwrap_err();
+        let no_files = Outputs::default();
+        let e = super::run(&cfg, &waves, &gauges, &points, no_files, Some(&ck)).unwrap_err();
         assert!(
             e.to_string()
                 .contains("case fingerprint = 7, this run has 8"),
             "{e}"
         );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// Pressure solves of one iteration on a stirred tank stop short of their tolerance:
+    /// every step's are counted in the step history, and the run stops with an error naming
+    /// the limit in the step after `max_failed_steps`, its files kept up to the step before.
+    #[test]
+    fn failed_solves_are_written_and_stop_the_run_past_the_limit() {
+        let dir = std::env::temp_dir().join(format!("fsi-tank-failed-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (mut cfg, waves, gauges, points) = small_tank();
+        // 150 x 19 cells: the pressure's AMG has two levels (one would solve exactly)
+        cfg.dx = 0.02;
+        cfg.max_failed_steps = 3;
+        let mut s = tank::solver(&cfg);
+        s.settings.p_max_iterations = 1;
+        let xs = s.mesh.cell_centres.clone();
+        for (u, x) in s.state.u.iter_mut().zip(&xs) {
+            *u = [0.02 * (3.0 * x[0]).sin(), 0.01 * (5.0 * x[1]).cos()];
+        }
+        let scsv = dir.join("s.csv");
+        let out = Outputs {
+            steps: Some(&scsv),
+            ..Outputs::default()
+        };
+        let e = run_solver(s, &cfg, &waves, &gauges, &points, out, None).unwrap_err();
+        let SolveError::FailedSolves {
+            step,
+            steps,
+            limit,
+            worst,
+            ..
+        } = &e
+        else {
+            panic!("{e}");
+        };
+        assert_eq!((*step, *steps, *limit), (4, 4, 3), "{e}");
+        assert_eq!(worst.solver, "pressure", "{e}");
+        assert!(worst.residual > worst.tolerance, "{e}");
+        let text = e.to_string();
+        assert!(
+            text.starts_with("step 4, time ")
+                && text.contains("in 4 successive steps, more than the 3 allowed")
+                && text.contains("fluid.tank.max_failed_steps")
+                && text.contains("pressure solve stopped after 1 iterations"),
+            "{text}"
+        );
+        let steps_csv = std::fs::read_to_string(&scsv).unwrap();
+        let rows: Vec<&str> = steps_csv.lines().skip(1).collect();
+        assert_eq!(rows.len(), 3, "{steps_csv}");
+        for r in rows {
+            let failed: usize = r.rsplit(',').next().unwrap().parse().unwrap();
+            assert!(failed >= 1, "{r}");
+        }
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

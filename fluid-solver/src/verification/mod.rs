@@ -283,8 +283,10 @@ pub fn read_wave_case(path: &Path) -> Result<(config::TankConfig, waves::WavesCo
 }
 
 /// The wave-tank entries of one case: gauge heights, wavelength, reflection.
-/// Its restart file `fluid_<name>_restart.bin` in `out_dir` is written every simulated
-/// second; with `resume`, the run goes on from it (if it was written for the same case file).
+/// Its gauges, point probes and step history go to `fluid_<name>_{gauges,points,steps}.csv`
+/// in `out_dir` ([`tank::run::STEPS_HEADER`]). Its restart file `fluid_<name>_restart.bin`
+/// in `out_dir` is written every simulated second; with `resume`, the run goes on from it
+/// (if it was written for the same case file).
 pub fn tank_entries(
     name: &str,
     path: &Path,
@@ -311,6 +313,7 @@ pub fn tank_entries(
     probes.validate(tank.length, tank.height).map_err(in_file)?;
     let csv = out_dir.join(format!("fluid_{name}_gauges.csv"));
     let points_csv = out_dir.join(format!("fluid_{name}_points.csv"));
+    let steps_csv = out_dir.join(format!("fluid_{name}_steps.csv"));
     let restart = out_dir.join(format!("fluid_{name}_restart.bin"));
     let checkpoints = tank::run::Checkpoints {
         path: &restart,
@@ -319,13 +322,17 @@ pub fn tank_entries(
         resume,
     };
     let t0 = std::time::Instant::now();
+    let outputs = tank::run::Outputs {
+        gauges: Some(&csv),
+        points: Some(&points_csv),
+        steps: Some(&steps_csv),
+    };
     let rec = tank::run::run(
         &tank,
         &w,
         &gauges,
-        Some(&csv),
         &probes.points,
-        Some(&points_csv),
+        outputs,
         Some(&checkpoints),
     )
     .map_err(|e| e.to_string())?;
