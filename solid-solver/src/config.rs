@@ -32,6 +32,10 @@ use crate::expr::Expr;
 use ipc_schema::case::{CaseError, require};
 use serde::{Deserialize, Serialize};
 
+/// Largest `solid.max_failed_steps` and `beam.max_failed_steps` (a million steps: longer
+/// than any run; a larger value is a mistake, not a wish for no limit).
+pub const MAX_FAILED_STEPS_LIMIT: usize = 1_000_000;
+
 /// Names of the four boundary patches of the meshed rectangle.
 pub const PATCHES: [&str; 4] = ["bottom", "right", "top", "left"];
 
@@ -212,6 +216,15 @@ pub struct SolidConfig {
     /// Newton iterations per step before the step is declared diverged, >= 1. Default 25.
     #[serde(default = "default_newton_max")]
     pub newton_max_iterations: usize,
+    /// Successive dynamic steps whose Newton may stop at `newton_max_iterations` short of its
+    /// tolerance before the run stops, 0..=1000000. Default 0: the first such step stops the
+    /// run (an iterate out of equilibrium is not kept). With N > 0 such a step keeps its last
+    /// iterate, is warned about (step, time, iterations, residual, tolerance) and counted
+    /// in its [`crate::StepReport`]; the run stops in the (N+1)-th successive one. A
+    /// re-solve of the same step (a coupling iteration) counts once. Static load steps and a
+    /// factorization that fails stop the run at once.
+    #[serde(default)]
+    pub max_failed_steps: usize,
     /// Interval between VTK outputs (s); 0 writes only the initial and final states.
     /// Default 0. In a static run every load step is written when > 0.
     #[serde(default)]
@@ -317,6 +330,7 @@ impl SolidConfig {
             newton_tolerance: default_newton_tol(),
             tangent: default_tangent(),
             newton_max_iterations: default_newton_max(),
+            max_failed_steps: 0,
             vtk_interval: 0.0,
             interface: default_interface(),
             fixed: Vec::new(),
@@ -437,6 +451,12 @@ impl SolidConfig {
             "solid.newton_max_iterations",
             self.newton_max_iterations,
             "must be >= 1",
+        )?;
+        require(
+            self.max_failed_steps <= MAX_FAILED_STEPS_LIMIT,
+            "solid.max_failed_steps",
+            self.max_failed_steps,
+            "must be 0..=1000000",
         )?;
         require(
             self.vtk_interval.is_finite() && self.vtk_interval >= 0.0,

@@ -2,7 +2,9 @@
 //!
 //! Reads `[solid]` of `CASE_DIR/case.toml`, solves (dynamic or static), and writes into the
 //! output folder `points.csv`, `energy.csv`, `solid_*.vtu` + `solid.pvd` and a copy of the
-//! case file. A Newton failure stops the run with the step, time and residual; the histories
+//! case file. A Newton failure stops the run with the step, time and residual (with
+//! `solid.max_failed_steps` = N > 0, the (N+1)-th successive step whose Newton stops short
+//! of its tolerance: the ones before are kept, warned about and counted); the histories
 //! up to the last good state, and a VTK file of that state, stay written.
 
 use crate::config::{Analysis, SolidConfig};
@@ -31,6 +33,9 @@ pub struct RunSummary {
     pub out: PathBuf,
     pub steps: usize,
     pub newton_iterations: usize,
+    /// Steps whose Newton stopped short of its tolerance and were kept
+    /// (`solid.max_failed_steps` > 0).
+    pub failed_steps: usize,
     pub time: f64,
 }
 
@@ -66,6 +71,7 @@ pub fn run_config(cfg: SolidConfig, out: &Path) -> Result<RunSummary, BoxError> 
     );
     let mut newton = 0;
     let mut steps = 0;
+    let mut failed_steps = 0;
     let result: Result<(), BoxError> = match cfg.analysis {
         Analysis::Static => (|| {
             for k in 1..=cfg.load_steps {
@@ -89,6 +95,7 @@ pub fn run_config(cfg: SolidConfig, out: &Path) -> Result<RunSummary, BoxError> 
                 let rep = solid.solve_step(dt)?;
                 solid.advance();
                 newton += rep.iterations;
+                failed_steps += usize::from(rep.failed_solves > 0);
                 steps += 1;
                 let s = solid.save_state();
                 output.history(&mut solid, &s)?;
@@ -103,6 +110,13 @@ pub fn run_config(cfg: SolidConfig, out: &Path) -> Result<RunSummary, BoxError> 
             Ok(())
         })(),
     };
+    if failed_steps > 0 {
+        tracing::warn!(
+            failed_steps,
+            steps,
+            "solid: steps whose Newton stopped short of its tolerance"
+        );
+    }
     if let Err(e) = result {
         let s = solid.save_state();
         tracing::error!(
@@ -117,6 +131,7 @@ pub fn run_config(cfg: SolidConfig, out: &Path) -> Result<RunSummary, BoxError> 
         out: out.to_path_buf(),
         steps,
         newton_iterations: newton,
+        failed_steps,
         time: solid.state().time,
     })
 }

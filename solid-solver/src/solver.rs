@@ -97,6 +97,92 @@ pub struct StepReport {
     pub residuals: Vec<f64>,
     /// 2-norm of each Newton update (m).
     pub increments: Vec<f64>,
+    /// Solves of the step that stopped short of their tolerance: 0, or 1 when Newton stopped
+    /// at `newton_max_iterations` and the step kept its last iterate (`max_failed_steps` > 0).
+    pub failed_solves: usize,
+    /// The worst of them (the largest residual over its tolerance).
+    pub worst_failed: Option<FailedSolve>,
+    /// Successive steps up to this one with failed solves (0: this one had none).
+    pub failed_steps_in_row: usize,
+}
+
+impl StepReport {
+    /// The report of a step whose solves all reached their tolerance.
+    pub(crate) fn converged(
+        iterations: usize,
+        residuals: Vec<f64>,
+        increments: Vec<f64>,
+    ) -> StepReport {
+        StepReport {
+            iterations,
+            residuals,
+            increments,
+            failed_solves: 0,
+            worst_failed: None,
+            failed_steps_in_row: 0,
+        }
+    }
+}
+
+/// A solve of a step that stopped short of its tolerance (at its iteration limit).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FailedSolve {
+    /// Which solve: `"newton"`.
+    pub solver: &'static str,
+    pub iterations: usize,
+    /// The residual reached and the one asked for (N per m width).
+    pub residual: f64,
+    pub tolerance: f64,
+}
+
+impl std::fmt::Display for FailedSolve {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        write!(
+            f,
+            "{} stopped after {} iterations at residual {:.3e} (tolerance {:.3e})",
+            self.solver, self.iterations, self.residual, self.tolerance
+        )
+    }
+}
+
+/// The successive steps with failed solves, kept by step number so that a re-solve of a
+/// step (a coupling iteration) counts once: the count ending at the last step recorded and
+/// the one ending at the step before it.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct FailedSteps {
+    step: usize,
+    in_row: usize,
+    before: usize,
+}
+
+impl FailedSteps {
+    /// Records the outcome of step `step` (a step after a restore to an earlier state starts
+    /// a new count); returns the successive steps with failures ending at it.
+    pub(crate) fn record(&mut self, step: usize, failed: bool) -> usize {
+        let before = if step == self.step {
+            self.before
+        } else if step == self.step + 1 {
+            self.in_row
+        } else {
+            0
+        };
+        *self = FailedSteps {
+            step,
+            in_row: if failed { before + 1 } else { 0 },
+            before,
+        };
+        self.in_row
+    }
+}
+
+/// Why Newton stopped at its iteration limit is an error: the reason of
+/// [`SolidError::Newton`] (`field` the setting of the limit).
+pub(crate) fn too_many_failed_steps(in_row: usize, limit: usize, field: &str) -> String {
+    if limit == 0 {
+        "no convergence".into()
+    } else {
+        format!("no convergence in {in_row} successive steps (more than {field} = {limit})")
+    }
 }
 
 /// Kinetic energy ½ vᵀMv, strain energy ∫W dV, external work (J per m width).
@@ -254,6 +340,7 @@ pub struct Solid {
     coeff: Coefficients,
     state: State,
     trial: Option<State>,
+    failed_steps: FailedSteps,
     /// Log every step's Newton history at `info` (else `debug`).
     pub verbose: bool,
 }
@@ -422,6 +509,7 @@ impl Solid {
                 external_work: 0.0,
             },
             trial: None,
+            failed_steps: FailedSteps::default(),
             verbose: false,
             mass,
             pattern,
@@ -923,6 +1011,7 @@ impl Solid {
         let tol = self.cfg.newton_tolerance;
         let max_it = self.cfg.newton_max_iterations;
         let mut iterations = 0;
+        let (mut failed, mut in_row) = (None, 0);
         loop {
             accel(&u1, &mut a1);
             for d in 0..n {
@@ -967,7 +1056,29 @@ impl Solid {
                 break;
             }
             if iterations >= max_it {
-                return Err(fail("no convergence", iterations));
+                let limit = self.cfg.max_failed_steps;
+                in_row = self.failed_steps.record(step, true);
+                if in_row > limit {
+                    let why = too_many_failed_steps(in_row, limit, "solid.max_failed_steps");
+                    return Err(fail(&why, iterations));
+                }
+                tracing::warn!(
+                    step,
+                    time = t1,
+                    solver = "newton",
+                    iterations,
+                    residual = res,
+                    tolerance = target,
+                    successive_steps = in_row,
+                    "solid: Newton stopped short of its tolerance; the step keeps its last iterate"
+                );
+                failed = Some(FailedSolve {
+                    solver: "newton",
+                    iterations,
+                    residual: res,
+                    tolerance: target,
+                });
+                break;
             }
             let lin_err = |e: FactorError| SolidError::Linear {
                 step,
@@ -1013,10 +1124,17 @@ impl Solid {
             a: a1,
             f_ext: f_ext1,
         });
+        let failed_steps_in_row = match failed {
+            Some(_) => in_row,
+            None => self.failed_steps.record(step, false),
+        };
         Ok(StepReport {
             iterations,
             residuals,
             increments,
+            failed_solves: usize::from(failed.is_some()),
+            worst_failed: failed,
+            failed_steps_in_row,
         })
     }
 
@@ -1134,11 +1252,7 @@ impl Solid {
             f_ext,
         };
         self.trial = None;
-        Ok(StepReport {
-            iterations,
-            residuals,
-            increments,
-        })
+        Ok(StepReport::converged(iterations, residuals, increments))
     }
 
     /// Displacement and velocity of each probe in a state: `[ux, uy, vx, vy]`.

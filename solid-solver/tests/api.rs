@@ -172,6 +172,82 @@ fn newton_failure_names_step_time_residual_and_keeps_histories() {
     std::fs::remove_dir_all(dir).unwrap();
 }
 
+/// With `max_failed_steps = 2` the steps whose single Newton iteration falls short keep
+/// their iterate and report it; the third in a row stops the run, naming the limit; the
+/// histories hold every step before.
+#[test]
+fn newton_failures_are_counted_and_stop_the_run_past_the_limit() {
+    let mut cfg = strip();
+    cfg.newton_max_iterations = 1;
+    cfg.max_failed_steps = 2;
+    cfg.time_step = 0.01;
+    cfg.end_time = 1.0;
+    cfg.traction.push(Traction {
+        patch: "right".into(),
+        x: "0".into(),
+        y: "-1e5*t^2".into(),
+    });
+    let mut s = Solid::new(cfg.clone()).unwrap();
+    let mut reports = Vec::new();
+    let err = loop {
+        let start = s.save_state();
+        match s.solve_step(0.01) {
+            Ok(r) => {
+                if r.failed_solves > 0 {
+                    // a re-solve of the step (a coupling iteration) counts once
+                    s.restore_state(&start).unwrap();
+                    let again = s.solve_step(0.01).unwrap();
+                    assert_eq!(again.failed_steps_in_row, r.failed_steps_in_row);
+                }
+                reports.push(r);
+                assert!(s.advance());
+            }
+            Err(e) => break e,
+        }
+        assert!(reports.len() < 100, "no failure");
+    };
+    let n = reports.len();
+    assert!(n >= 2);
+    for (k, r) in reports[n - 2..].iter().enumerate() {
+        assert_eq!(
+            (r.failed_solves, r.failed_steps_in_row),
+            (1, k + 1),
+            "{r:?}"
+        );
+        let w = r.worst_failed.unwrap();
+        assert_eq!((w.solver, w.iterations), ("newton", 1));
+        assert!(w.residual > w.tolerance);
+    }
+    assert!(reports[..n - 2].iter().all(|r| r.failed_solves == 0));
+    let text = err.to_string();
+    assert!(
+        text.starts_with(&format!("Newton failed at step {}, ", n + 1))
+            && text.contains(
+                "no convergence in 3 successive steps (more than solid.max_failed_steps = 2) \
+                 after 1 iterations, residual"
+            ),
+        "{text}"
+    );
+    // the standalone run: the same steps, its histories up to the step before
+    let dir = std::env::temp_dir().join(format!("solid-fail-limit-{}", std::process::id()));
+    let e = solid_solver::run::run_config(cfg, &dir).unwrap_err();
+    assert_eq!(e.to_string(), text);
+    let points = std::fs::read_to_string(dir.join("energy.csv")).unwrap();
+    assert_eq!(points.lines().count(), 1 + 1 + n);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn max_failed_steps_is_validated_by_name() {
+    let mut cfg = strip();
+    cfg.max_failed_steps = 2_000_000;
+    let e = cfg.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("solid.max_failed_steps = 2000000: must be 0..=1000000"),
+        "{e}"
+    );
+}
+
 #[test]
 fn standalone_static_run_of_the_csm1_case_writes_outputs() {
     let dir = std::env::temp_dir().join(format!("solid-csm1-{}", std::process::id()));

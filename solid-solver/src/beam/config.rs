@@ -6,7 +6,7 @@
 //! `solid.cells` means nothing to a beam). Where a field means the same as in `[solid]` it
 //! has the same name and units: `length`, `thickness`, `origin`, `density`, `youngs_modulus`,
 //! `poisson_ratio`, `plane`, `gravity`, `integrator`, `rho_infinity`, `newton_tolerance`,
-//! `newton_max_iterations`, `vtk_interval`, `interface`, `fixed`, `probe`. So a `[solid]`
+//! `newton_max_iterations`, `max_failed_steps`, `vtk_interval`, `interface`, `fixed`, `probe`. So a `[solid]`
 //! section of the sheet becomes a `[beam]` section by renaming it and replacing
 //! `cells = [nx, ny]` with `elements = nx` (see `cases/case19-beam/case.toml`).
 //!
@@ -126,6 +126,10 @@ pub struct BeamConfig {
     /// Newton iterations per step before the step is declared diverged, >= 1. Default 25.
     #[serde(default = "default_newton_max")]
     pub newton_max_iterations: usize,
+    /// Successive dynamic steps whose Newton may stop short of its tolerance before the run
+    /// stops, 0..=1000000; default 0 (the first one stops it). As `solid.max_failed_steps`.
+    #[serde(default)]
+    pub max_failed_steps: usize,
     /// Interval between VTK outputs (s), >= 0; 0 writes only the first and last states.
     /// Default 0.
     #[serde(default)]
@@ -219,6 +223,7 @@ impl BeamConfig {
             rho_infinity: default_rho_inf(),
             newton_tolerance: default_newton_tol(),
             newton_max_iterations: default_newton_max(),
+            max_failed_steps: 0,
             vtk_interval: 0.0,
             interface: default_interface(),
             fixed: Vec::new(),
@@ -296,6 +301,12 @@ impl BeamConfig {
             "beam.newton_max_iterations",
             self.newton_max_iterations,
             "must be >= 1",
+        )?;
+        require(
+            self.max_failed_steps <= crate::config::MAX_FAILED_STEPS_LIMIT,
+            "beam.max_failed_steps",
+            self.max_failed_steps,
+            "must be 0..=1000000",
         )?;
         require(
             self.vtk_interval.is_finite() && self.vtk_interval >= 0.0,

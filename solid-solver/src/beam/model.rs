@@ -34,7 +34,9 @@ use super::band::Band;
 use super::config::BeamConfig;
 /// Kinetic energy, strain energy, external work (J per m width): the continuum solid's type.
 pub use crate::solver::Energies;
-use crate::solver::{Coefficients, remaining_error};
+use crate::solver::{
+    Coefficients, FailedSolve, FailedSteps, remaining_error, too_many_failed_steps,
+};
 use ipc_schema::InterfaceGeometry;
 use serde::{Deserialize, Serialize};
 
@@ -91,13 +93,9 @@ pub struct State {
     pub external_work: f64,
 }
 
-/// What one step did.
-#[derive(Debug, Clone, PartialEq)]
-pub struct StepReport {
-    pub iterations: usize,
-    pub residuals: Vec<f64>,
-    pub increments: Vec<f64>,
-}
+/// What one step did: the continuum solid's report ([`crate::StepReport`]), with the
+/// beam's Newton as its `"newton"` solve.
+pub use crate::solver::StepReport;
 
 /// A material point of the sheet: element, local coordinate ξ in [−1, 1], height η above the
 /// centreline.
@@ -168,6 +166,7 @@ pub struct Beam {
     coeff: Coefficients,
     state: State,
     trial: Option<State>,
+    failed_steps: FailedSteps,
     /// Log every step's Newton history at `info` (else `debug`).
     pub verbose: bool,
 }
@@ -216,6 +215,7 @@ impl Beam {
                 external_work: 0.0,
             },
             trial: None,
+            failed_steps: FailedSteps::default(),
             verbose: false,
             cfg,
         };
@@ -837,6 +837,7 @@ impl Beam {
         let (mut residuals, mut increments) = (Vec::new(), Vec::new());
         let tol = self.cfg.newton_tolerance;
         let mut iterations = 0;
+        let (mut failed, mut in_row) = (None, 0);
         loop {
             accel(&u1, &mut a1);
             for d in 0..n {
@@ -875,7 +876,29 @@ impl Beam {
                 break;
             }
             if iterations >= self.cfg.newton_max_iterations {
-                return Err(fail("no convergence", iterations));
+                let limit = self.cfg.max_failed_steps;
+                in_row = self.failed_steps.record(step, true);
+                if in_row > limit {
+                    let why = too_many_failed_steps(in_row, limit, "beam.max_failed_steps");
+                    return Err(fail(&why, iterations));
+                }
+                tracing::warn!(
+                    step,
+                    time = t1,
+                    solver = "newton",
+                    iterations,
+                    residual = res,
+                    tolerance = target,
+                    successive_steps = in_row,
+                    "beam: Newton stopped short of its tolerance; the step keeps its last iterate"
+                );
+                failed = Some(FailedSolve {
+                    solver: "newton",
+                    iterations,
+                    residual: res,
+                    tolerance: target,
+                });
+                break;
             }
             // The follower moments of the interface forces: −(1 − α_f) ∂f_ext/∂θ.
             for (node, d) in dm.iter().enumerate() {
@@ -916,10 +939,17 @@ impl Beam {
             a: a1,
             f_ext: f_ext1,
         });
+        let failed_steps_in_row = match failed {
+            Some(_) => in_row,
+            None => self.failed_steps.record(step, false),
+        };
         Ok(StepReport {
             iterations,
             residuals,
             increments,
+            failed_solves: usize::from(failed.is_some()),
+            worst_failed: failed,
+            failed_steps_in_row,
         })
     }
 
@@ -1014,14 +1044,7 @@ impl Beam {
                 break;
             }
         }
-        Ok((
-            u,
-            StepReport {
-                iterations,
-                residuals,
-                increments,
-            },
-        ))
+        Ok((u, StepReport::converged(iterations, residuals, increments)))
     }
 
     fn log_newton(&self, step: usize, time: f64, residuals: &[f64], increments: &[f64]) {
@@ -1247,5 +1270,100 @@ mod tests {
         b.restore_state(&start).unwrap();
         b.solve_step(2e-3).unwrap();
         assert_eq!(first, b.interface_displacement());
+    }
+
+    /// Runs `f` with the tracing events of this thread at warn and above written to a
+    /// string.
+    fn capture_warnings<T>(f: impl FnOnce() -> T) -> (T, String) {
+        #[derive(Clone, Default)]
+        struct Buf(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);
+        impl std::io::Write for Buf {
+            fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+                self.0.lock().unwrap().extend_from_slice(b);
+                Ok(b.len())
+            }
+            fn flush(&mut self) -> std::io::Result<()> {
+                Ok(())
+            }
+        }
+        let buf = Buf::default();
+        let w = buf.clone();
+        let sub = tracing_subscriber::fmt()
+            .with_max_level(tracing::Level::WARN)
+            .with_ansi(false)
+            .with_writer(move || w.clone())
+            .finish();
+        let r = tracing::subscriber::with_default(sub, f);
+        let text = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
+        (r, text)
+    }
+
+    /// Newton limited to one iteration under a tip load that bends the clamped sheet far
+    /// (a nonlinear response): each step keeps its last iterate and reports the failed
+    /// solve, warned with step, time, solver, iterations and residual; a re-solve of a
+    /// step counts once; the step after `max_failed_steps` such steps in a row fails.
+    #[test]
+    fn newton_stopped_short_is_counted_warned_and_stops_past_the_limit() {
+        let mut cfg = BeamConfig::sheet(1.0, 0.01, 8, 905.0, 1.6e9, 0.4);
+        cfg.fixed.push(super::super::config::Fixed {
+            patch: Some("left".into()),
+            point: None,
+            components: "xy".into(),
+        });
+        cfg.newton_max_iterations = 1;
+        cfg.max_failed_steps = 2;
+        let mut b = Beam::new(cfg).unwrap();
+        let tip = b
+            .outline()
+            .iter()
+            .position(|p| p.node == b.n_nodes() - 1 && p.eta == 0.0)
+            .unwrap();
+        let mut f = vec![0.0; 2 * b.outline().len()];
+        // static tip deflection 3 L by linear theory
+        f[2 * tip + 1] = -9.0 * b.config().bending_stiffness();
+        b.set_interface_nodal_forces(&f).unwrap();
+        let dt = 0.05;
+        let (r, log) = capture_warnings(|| b.solve_step(dt).unwrap());
+        assert_eq!((r.failed_solves, r.failed_steps_in_row), (1, 1), "{r:?}");
+        let worst = r.worst_failed.unwrap();
+        assert_eq!((worst.solver, worst.iterations), ("newton", 1));
+        assert!(worst.residual > worst.tolerance, "{worst:?}");
+        for want in [
+            "WARN",
+            "step=1",
+            "time=0.05",
+            "solver=\"newton\"",
+            "iterations=1",
+            "residual=",
+            "tolerance=",
+            "successive_steps=1",
+        ] {
+            assert!(log.contains(want), "{want} in {log}");
+        }
+        assert!(b.advance());
+        let start = b.save_state();
+        assert_eq!(b.solve_step(dt).unwrap().failed_steps_in_row, 2);
+        b.restore_state(&start).unwrap();
+        assert_eq!(b.solve_step(dt).unwrap().failed_steps_in_row, 2);
+        assert!(b.advance());
+        let e = b.solve_step(dt).unwrap_err();
+        let BeamError::Newton {
+            step,
+            iterations,
+            ref reason,
+            ..
+        } = e
+        else {
+            panic!("{e}");
+        };
+        assert_eq!((step, iterations), (3, 1), "{e}");
+        assert_eq!(
+            reason,
+            "no convergence in 3 successive steps (more than beam.max_failed_steps = 2)"
+        );
+        assert!(
+            e.to_string().starts_with("Newton failed at step 3, "),
+            "{e}"
+        );
     }
 }
