@@ -46,7 +46,6 @@ impl Solver {
             return Vec::new();
         };
         let m = &self.mesh;
-        let ni = m.n_internal();
         p.faces()
             .map(|f| {
                 let o = m.owner[f];
@@ -55,7 +54,6 @@ impl Solver {
                 let ub = self.u_boundary(&self.state.u, f);
                 let uo = self.state.u[o];
                 let dc = self.mu[o] * m.delta_coeff[f];
-                let _ = ni;
                 PatchForce {
                     pressure: [pb * s[0], pb * s[1]],
                     viscous: [dc * (uo[0] - ub[0]), dc * (uo[1] - ub[1])],
