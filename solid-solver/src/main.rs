@@ -92,16 +92,11 @@ fn run(cli: Cli) -> Result<(), BoxError> {
             };
             let cases = cases.unwrap_or_else(solid_solver::verify::default_cases_dir);
             let report = solid_solver::verify::run_all(&out, &cases, sizes)?;
-            for e in report.entries() {
-                println!(
-                    "{:<16} {:<26} {:>14} {:>14} {}",
-                    e.case,
-                    e.quantity,
-                    e.value.map_or("null".into(), |v| format!("{v:.6e}")),
-                    e.reference.map_or("-".into(), |v| format!("{v:.6e}")),
-                    e.unit
-                );
-            }
+            print!("{}", ipc_schema::report::listing(report.entries()));
+            // a failing entry: the table of failures, then a non-zero exit
+            let verdict = report.finish();
+            eprint!("{verdict}");
+            verdict.into_result()?;
         }
         Cmd::Couple { case_dir, out } => {
             let cfg = solid_solver::run::read_case(&case_dir)?;

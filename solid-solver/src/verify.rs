@@ -1,26 +1,34 @@
 //! Verification cases of issue 2, each a function of its mesh size so that `cargo test` runs
 //! small versions and `solid-solver verify` the full ones. `run_all` writes the entries of
-//! `results/verify/solid.json`.
+//! `results/verify/solid.json`, each with its tolerance and verdict; `solid-solver verify`
+//! fails (non-zero exit, a table of the failures) when any entry fails.
 //!
-//! | case | quantity | reference |
-//! |---|---|---|
-//! | `cantilever` | `tip_deflection` (3 meshes) | Euler–Bernoulli P L³/(3D), plane-strain D |
-//! | `freefree`, `cantilever` | `f1`, `f2`, `f3` | Euler–Bernoulli (β_n L)²/(2π L²) √(D/(ρt)) |
-//! | `csm1` | `ux_A`, `uy_A` | Turek & Hron (2006) |
-//! | `csm3` | `ux_A_mean`, `ux_A_amp`, `uy_A_mean`, `uy_A_amp`, `freq` | Turek & Hron (2006) |
-//! | `energy` | `drift` | none (requirement: below 0.1% over 50 periods) |
-//! | `large_rotation` | `tip_rotation`, Newton iterations | none published |
+//! | case | quantity | reference | tolerance |
+//! |---|---|---|---|
+//! | `cantilever` | `tip_deflection`, `tip_deflection_<nx>x<ny>` (3 meshes) | Euler–Bernoulli P L³/(3D), plane-strain D | relative 1 % with 4 cells through the thickness; shown beside the reference with fewer |
+//! | `freefree`, `cantilever` | `f1`, `f2`, `f3` | Euler–Bernoulli (β_n L)²/(2π L²) √(D/(ρt)) | relative 1 % |
+//! | `csm1` | `ux_A`, `uy_A` | Turek & Hron (2006) | relative 1 % |
+//! | `csm3` | `ux_A_mean`, `ux_A_amp`, `uy_A_mean`, `uy_A_amp`, `freq` | Turek & Hron (2006) | relative 2 % |
+//! | `energy` | `drift` | 0 (undamped Newmark conserves energy) | absolute 1e-3 (issue 2: below 0.1 % over 50 periods) |
+//! | `large_rotation` | `tip_rotation` | inextensible elastica ([`elastica_tip_rotation`], not published) | relative 1 % |
+//! | `large_rotation` | `newton_iterations_max`, `_mean` | – | reported |
+//!
+//! The tolerances are issue 2's criteria, asserted as well by the small versions in
+//! `tests/verification.rs` (and the elastica's 1 % there): 1 % against the thin-beam theory,
+//! which neglects shear and rotary inertia (t/L = 0.01: the Timoshenko correction of the
+//! frequencies is 0.01–0.25 %, `beam::verify`), and against the static CSM1; 2 % for the
+//! dynamic CSM3, whose last-period figures depend on the time step as well.
 //!
 //! Turek–Hron: the flag (0.35 m x 0.02 m, right end at x = 0.6, centred on y = 0.2) is
-//! attached to the rigid cylinder (centre (0.2, 0.2), radius 0.05); the attachment is
-//! modelled as a straight clamped left end at x = 0.25 (u = 0 on the whole left edge), i.e.
-//! the small curved sliver between the cylinder surface and x = 0.25 is left out.
+//! attached to the rigid cylinder (centre (0.2, 0.2), radius 0.05); as in the benchmark the
+//! body is the rectangle x ∈ [0.2, 0.6], y ∈ [0.19, 0.21] minus the cylinder's disc,
+//! clamped along the arc (`cases/verify/csm1`, `csm3`).
 
 use crate::config::{Analysis, Fixed, Probe, SolidConfig, Traction};
 use crate::modal;
 use crate::run::read_case;
 use crate::solver::Solid;
-use ipc_schema::report::{Entry, VerifyReport};
+use ipc_schema::report::{Entry, Tolerance, VerifyReport};
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
@@ -369,31 +377,58 @@ fn rel(v: f64, r: f64) -> f64 {
     (v - r).abs() / r.abs()
 }
 
+/// Relative tolerance of the cantilever, the frequencies, CSM1 and the large rotation.
+pub const TOLERANCE: f64 = 0.01;
+/// Relative tolerance of CSM3.
+pub const CSM3_TOLERANCE: f64 = 0.02;
+/// Largest relative energy drift over 50 periods (issue 2).
+pub const ENERGY_DRIFT: f64 = 1e-3;
+
 /// Runs every case and writes the entries to `out` as they come.
 ///
 /// # Errors
 /// A case that cannot be read or run (entries so far stay in the file).
 pub fn run_all(out: &Path, cases: &Path, sizes: Sizes) -> Result<VerifyReport, BoxError> {
     let mut report = VerifyReport::create(out)?;
-    let push =
-        |r: &mut VerifyReport, case: &str, q: &str, v: f64, reference: Option<f64>, unit: &str| {
-            if let Some(rv) = reference {
-                tracing::info!(
-                    "{case} {q}: {v:.6e} vs {rv:.6e} {unit} ({:.3}%)",
-                    100.0 * rel(v, rv)
-                );
-            }
-            r.push(Entry::new(case, q, v, reference, unit))
-        };
+    let push = |r: &mut VerifyReport,
+                case: &str,
+                q: &str,
+                v: f64,
+                reference: Option<f64>,
+                unit: &str,
+                tolerance: Option<Tolerance>| {
+        if let Some(rv) = reference {
+            tracing::info!(
+                "{case} {q}: {v:.6e} vs {rv:.6e} {unit} ({:.3}%)",
+                100.0 * rel(v, rv)
+            );
+        }
+        let e = Entry::new(case, q, v, reference, unit);
+        r.push(match tolerance {
+            Some(t) => e.within(t),
+            None => e,
+        })
+    };
+    let tol = Some(Tolerance::Relative(TOLERANCE));
 
     // 1. Cantilever tip deflection on three meshes; `tip_deflection` is the paper's 100 x 4
     // mesh (or the middle one).
     for (k, cells) in sizes.cantilever.iter().enumerate() {
         let (v, r) = cantilever_tip(*cells)?;
         let name = format!("tip_deflection_{}x{}", cells[0], cells[1]);
-        push(&mut report, "cantilever", &name, v, Some(r), "m")?;
+        // issue 2: within 1 % at 4 cells through the thickness
+        let t = if cells[1] >= 4 { tol } else { None };
+        push(&mut report, "cantilever", &name, v, Some(r), "m", t)?;
         if k == 1 {
-            push(&mut report, "cantilever", "tip_deflection", v, Some(r), "m")?;
+            push(
+                &mut report,
+                "cantilever",
+                "tip_deflection",
+                v,
+                Some(r),
+                "m",
+                t,
+            )?;
         }
     }
 
@@ -408,6 +443,7 @@ pub fn run_all(out: &Path, cases: &Path, sizes: Sizes) -> Result<VerifyReport, B
                 f[i],
                 Some(r[i]),
                 "Hz",
+                tol,
             )?;
         }
     }
@@ -426,6 +462,7 @@ pub fn run_all(out: &Path, cases: &Path, sizes: Sizes) -> Result<VerifyReport, B
         ux,
         Some(turek_hron::CSM1_UX),
         "m",
+        tol,
     )?;
     push(
         &mut report,
@@ -434,6 +471,7 @@ pub fn run_all(out: &Path, cases: &Path, sizes: Sizes) -> Result<VerifyReport, B
         uy,
         Some(turek_hron::CSM1_UY),
         "m",
+        tol,
     )?;
     let mut c3 = read_case(&cases.join("verify/csm3"))?;
     if let Some(c) = sizes.csm {
@@ -444,6 +482,7 @@ pub fn run_all(out: &Path, cases: &Path, sizes: Sizes) -> Result<VerifyReport, B
     }
     let o = csm3(c3)?;
     use turek_hron as th;
+    let tol3 = Some(Tolerance::Relative(CSM3_TOLERANCE));
     push(
         &mut report,
         "csm3",
@@ -451,6 +490,7 @@ pub fn run_all(out: &Path, cases: &Path, sizes: Sizes) -> Result<VerifyReport, B
         o.ux_mean,
         Some(th::CSM3_UX_MEAN),
         "m",
+        tol3,
     )?;
     push(
         &mut report,
@@ -459,6 +499,7 @@ pub fn run_all(out: &Path, cases: &Path, sizes: Sizes) -> Result<VerifyReport, B
         o.ux_amp,
         Some(th::CSM3_UX_AMP),
         "m",
+        tol3,
     )?;
     push(
         &mut report,
@@ -467,6 +508,7 @@ pub fn run_all(out: &Path, cases: &Path, sizes: Sizes) -> Result<VerifyReport, B
         o.uy_mean,
         Some(th::CSM3_UY_MEAN),
         "m",
+        tol3,
     )?;
     push(
         &mut report,
@@ -475,6 +517,7 @@ pub fn run_all(out: &Path, cases: &Path, sizes: Sizes) -> Result<VerifyReport, B
         o.uy_amp,
         Some(th::CSM3_UY_AMP),
         "m",
+        tol3,
     )?;
     push(
         &mut report,
@@ -483,27 +526,38 @@ pub fn run_all(out: &Path, cases: &Path, sizes: Sizes) -> Result<VerifyReport, B
         o.freq,
         Some(th::CSM3_FREQ),
         "Hz",
+        tol3,
     )?;
 
     // 4. Energy drift over 50 periods.
     let drift = energy_drift(sizes.energy, 50.0, sizes.energy_steps_per_period)?;
-    push(&mut report, "energy", "drift", drift, None, "1")?;
+    let drift_tol = Some(Tolerance::Absolute(ENERGY_DRIFT));
+    push(
+        &mut report,
+        "energy",
+        "drift",
+        drift,
+        Some(0.0),
+        "1",
+        drift_tol,
+    )?;
 
     // 5. Large rotation.
     let load = 5.0;
     let (rot, its) = large_rotation(sizes.large_rotation, load, 10)?;
+    let elastica = elastica_tip_rotation(load);
     tracing::info!(
-        "large_rotation: tip rotation {rot:.3} deg (inextensible elastica {:.3} deg), Newton \
-         iterations per load step {its:?}",
-        elastica_tip_rotation(load)
+        "large_rotation: tip rotation {rot:.3} deg (inextensible elastica {elastica:.3} deg), \
+         Newton iterations per load step {its:?}"
     );
     push(
         &mut report,
         "large_rotation",
         "tip_rotation",
         rot.abs(),
-        None,
+        Some(elastica.abs()),
         "deg",
+        tol,
     )?;
     let max = its.iter().copied().max().unwrap_or(0);
     let mean = its.iter().sum::<usize>() as f64 / its.len().max(1) as f64;
@@ -514,6 +568,7 @@ pub fn run_all(out: &Path, cases: &Path, sizes: Sizes) -> Result<VerifyReport, B
         max as f64,
         None,
         "1",
+        None,
     )?;
     push(
         &mut report,
@@ -522,6 +577,7 @@ pub fn run_all(out: &Path, cases: &Path, sizes: Sizes) -> Result<VerifyReport, B
         mean,
         None,
         "1",
+        None,
     )?;
     Ok(report)
 }

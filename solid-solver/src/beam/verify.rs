@@ -1,14 +1,17 @@
 //! Verification of the beam (`beam-solver verify`, `./fsi verify beam` →
-//! `results/verify/beam.json`). Every entry carries a relative `tolerance` and `pass`; the
-//! command fails if any entry fails.
+//! `results/verify/beam.json`, entries of [`ipc_schema::report`]). Every checked entry
+//! carries a relative `tolerance` and `pass`, `newton_iterations_max` is reported only; the
+//! command fails (non-zero exit, a table of the failures) if any entry fails.
 //!
 //! | case | quantity | reference | tolerance |
 //! |---|---|---|---|
 //! | `freefree`, `cantilever` | `f1`–`f3` | Euler–Bernoulli (β_n L)²/(2π L²) √(D/(ρt)), plane-strain D | 0.5 % |
 //! | `freefree`, `cantilever` | `f1_timoshenko`–`f3_timoshenko` | EB with the first-order Timoshenko correction (below) | 0.05 % |
-//! | `cantilever` | `tip_deflection` | P L³/(3D) (+ shear P L/(kGt)) | 0.1 % |
+//! | `cantilever` | `tip_deflection` | Euler–Bernoulli P L³/(3D) | 0.1 % |
+//! | `cantilever` | `tip_deflection_timoshenko` | P L³/(3D) + shear P L/(kGt) | 1e-6 (the beam's own kinematics: exact to round-off) |
 //! | `large_rotation` | `tip_ux`, `tip_uy`, `tip_rotation` | the continuum solid (9-node SVK, plane strain) on the same load | 2 % |
 //! | `large_rotation` | `tip_rotation_elastica` | inextensible elastica ([`crate::verify::elastica_tip_rotation`]) | 1 % |
+//! | `large_rotation` | `newton_iterations_max` | – | reported |
 //!
 //! The sheet is the paper's 1 m × 0.01 m with case-1 ice (E = 1.6 GPa, ν = 0.4,
 //! ρ = 905 kg/m³), plane strain.
@@ -25,87 +28,27 @@ use super::config::{BeamConfig, Fixed, Probe};
 use super::model::Beam;
 use crate::verify::{BETA_L_CLAMPED_FREE, BETA_L_FREE_FREE, ICE, SHEET, elastica_tip_rotation};
 use crate::{Solid, SolidConfig};
+use ipc_schema::report::{Entry, Tolerance, VerifyReport};
 use nalgebra::DMatrix;
-use serde::Serialize;
 use std::f64::consts::PI;
 use std::path::Path;
 
 type BoxError = Box<dyn std::error::Error + Send + Sync>;
 
-/// One verified quantity, with its relative tolerance and verdict.
-#[derive(Debug, Clone, Serialize, PartialEq)]
-pub struct Entry {
-    pub case: String,
-    pub quantity: String,
-    pub value: Option<f64>,
-    pub reference: Option<f64>,
-    pub unit: String,
-    /// Relative tolerance |value − reference| / |reference|; `None` for a reported number.
-    pub tolerance: Option<f64>,
-    pub pass: bool,
-}
-
-impl Entry {
-    pub fn new(
-        case: &str,
-        quantity: &str,
-        value: f64,
-        reference: Option<f64>,
-        unit: &str,
-        tolerance: Option<f64>,
-    ) -> Self {
-        let pass = value.is_finite()
-            && match (reference, tolerance) {
-                (Some(r), Some(tol)) => r.is_finite() && (value - r).abs() <= tol * r.abs(),
-                _ => true,
-            };
-        Entry {
-            case: case.into(),
-            quantity: quantity.into(),
-            value: value.is_finite().then_some(value),
-            reference: reference.filter(|r| r.is_finite()),
-            unit: unit.into(),
-            tolerance,
-            pass,
-        }
-    }
-}
-
-/// The entries, rewritten to their file after every push.
-pub struct Report {
-    path: std::path::PathBuf,
-    entries: Vec<Entry>,
-}
-
-impl Report {
-    pub fn create(path: &Path) -> std::io::Result<Report> {
-        let r = Report {
-            path: path.to_path_buf(),
-            entries: Vec::new(),
-        };
-        ipc_schema::report::write_json(&r.path, &r.entries)?;
-        Ok(r)
-    }
-    pub fn push(&mut self, e: Entry) -> std::io::Result<()> {
-        let dev = match (e.value, e.reference) {
-            (Some(v), Some(r)) => format!(" ({:+.4}%)", 100.0 * (v - r) / r.abs()),
-            _ => String::new(),
-        };
-        tracing::info!(
-            "{} {}: {:?} vs {:?} {}{dev} tolerance {:?}: {}",
-            e.case,
-            e.quantity,
-            e.value,
-            e.reference,
-            e.unit,
-            e.tolerance,
-            if e.pass { "pass" } else { "FAIL" }
-        );
-        self.entries.push(e);
-        ipc_schema::report::write_json(&self.path, &self.entries)
-    }
-    pub fn entries(&self) -> &[Entry] {
-        &self.entries
+/// A beam entry (the shared [`Entry`]): within the relative `tolerance` of `reference`, or
+/// reported only (`tolerance` `None`).
+fn entry(
+    case: &str,
+    quantity: &str,
+    value: f64,
+    reference: Option<f64>,
+    unit: &str,
+    tolerance: Option<f64>,
+) -> Entry {
+    let e = Entry::new(case, quantity, value, reference, unit);
+    match tolerance {
+        Some(t) => e.within(Tolerance::Relative(t)),
+        None => e,
     }
 }
 
@@ -353,18 +296,18 @@ pub const LARGE_LOAD: f64 = 5.0;
 ///
 /// # Errors
 /// A case that cannot be run (the entries so far stay written).
-pub fn run_all(out: &Path, sizes: Sizes) -> Result<Report, BoxError> {
-    let mut report = Report::create(out)?;
+pub fn run_all(out: &Path, sizes: Sizes) -> Result<VerifyReport, BoxError> {
+    let mut report = VerifyReport::create(out)?;
     for (case, clamped) in [("freefree", false), ("cantilever", true)] {
         let (f, r, factor) = sheet_frequencies(sizes.elements, clamped)?;
         for i in 0..3 {
             let q = format!("f{}", i + 1);
-            report.push(Entry::new(case, &q, f[i], Some(r[i]), "Hz", Some(5e-3)))?;
+            report.push(entry(case, &q, f[i], Some(r[i]), "Hz", Some(5e-3)))?;
         }
         for i in 0..3 {
             let q = format!("f{}_timoshenko", i + 1);
             let rt = r[i] * factor[i];
-            report.push(Entry::new(case, &q, f[i], Some(rt), "Hz", Some(5e-4)))?;
+            report.push(entry(case, &q, f[i], Some(rt), "Hz", Some(5e-4)))?;
         }
     }
     // Small end load: tip deflection 1e-4 L (geometric nonlinearity ~1e-8).
@@ -374,7 +317,7 @@ pub fn run_all(out: &Path, sizes: Sizes) -> Result<Report, BoxError> {
     let p = small * cfg.bending_stiffness() / cfg.length.powi(2);
     let eb = -p * cfg.length.powi(3) / (3.0 * cfg.bending_stiffness());
     let shear = -p * cfg.length / (cfg.shear_correction * cfg.shear_modulus() * cfg.thickness);
-    report.push(Entry::new(
+    report.push(entry(
         "cantilever",
         "tip_deflection",
         tip[1],
@@ -382,7 +325,7 @@ pub fn run_all(out: &Path, sizes: Sizes) -> Result<Report, BoxError> {
         "m",
         Some(1e-3),
     ))?;
-    report.push(Entry::new(
+    report.push(entry(
         "cantilever",
         "tip_deflection_timoshenko",
         tip[1],
@@ -402,23 +345,9 @@ pub fn run_all(out: &Path, sizes: Sizes) -> Result<Report, BoxError> {
         t0.elapsed().as_secs_f64()
     );
     let case = "large_rotation";
-    report.push(Entry::new(
-        case,
-        "tip_ux",
-        bt[0],
-        Some(ct[0]),
-        "m",
-        Some(0.02),
-    ))?;
-    report.push(Entry::new(
-        case,
-        "tip_uy",
-        bt[1],
-        Some(ct[1]),
-        "m",
-        Some(0.02),
-    ))?;
-    report.push(Entry::new(
+    report.push(entry(case, "tip_ux", bt[0], Some(ct[0]), "m", Some(0.02)))?;
+    report.push(entry(case, "tip_uy", bt[1], Some(ct[1]), "m", Some(0.02)))?;
+    report.push(entry(
         case,
         "tip_rotation",
         brot.abs(),
@@ -426,7 +355,7 @@ pub fn run_all(out: &Path, sizes: Sizes) -> Result<Report, BoxError> {
         "deg",
         Some(0.02),
     ))?;
-    report.push(Entry::new(
+    report.push(entry(
         case,
         "tip_rotation_elastica",
         brot.abs(),
@@ -435,14 +364,7 @@ pub fn run_all(out: &Path, sizes: Sizes) -> Result<Report, BoxError> {
         Some(0.01),
     ))?;
     let max = its.iter().copied().max().unwrap_or(0) as f64;
-    report.push(Entry::new(
-        case,
-        "newton_iterations_max",
-        max,
-        None,
-        "1",
-        None,
-    ))?;
+    report.push(entry(case, "newton_iterations_max", max, None, "1", None))?;
     Ok(report)
 }
 
@@ -506,9 +428,15 @@ mod tests {
 
     #[test]
     fn entry_verdict() {
-        assert!(Entry::new("c", "q", 1.004, Some(1.0), "1", Some(5e-3)).pass);
-        assert!(!Entry::new("c", "q", 1.006, Some(1.0), "1", Some(5e-3)).pass);
-        assert!(!Entry::new("c", "q", f64::NAN, Some(1.0), "1", Some(5e-3)).pass);
-        assert!(Entry::new("c", "q", 3.0, None, "1", None).pass);
+        let pass = |v: f64| entry("c", "q", v, Some(1.0), "1", Some(5e-3)).pass;
+        assert_eq!(pass(1.004), Some(true));
+        assert_eq!(pass(1.006), Some(false));
+        assert_eq!(pass(f64::NAN), Some(false));
+        let e = entry("c", "q", 3.0, None, "1", None);
+        assert_eq!((e.tolerance, e.pass), (None, None));
+        assert_eq!(
+            entry("c", "q", 1.0, Some(1.0), "1", Some(5e-3)).tolerance,
+            Some(Tolerance::Relative(5e-3))
+        );
     }
 }

@@ -56,23 +56,11 @@ fn run(cli: Cli) -> Result<(), BoxError> {
             use solid_solver::beam::verify::{Sizes, run_all};
             let sizes = if quick { Sizes::quick() } else { Sizes::full() };
             let report = run_all(&out, sizes)?;
-            let mut failed = 0;
-            for e in report.entries() {
-                println!(
-                    "{:<16} {:<26} {:>14} {:>14} {:<4} {:>8} {}",
-                    e.case,
-                    e.quantity,
-                    e.value.map_or("null".into(), |v| format!("{v:.6e}")),
-                    e.reference.map_or("-".into(), |v| format!("{v:.6e}")),
-                    e.unit,
-                    e.tolerance.map_or("-".into(), |v| format!("{v:.1e}")),
-                    if e.pass { "pass" } else { "FAIL" }
-                );
-                failed += usize::from(!e.pass);
-            }
-            if failed > 0 {
-                return Err(format!("{failed} verification entries failed").into());
-            }
+            print!("{}", ipc_schema::report::listing(report.entries()));
+            // a failing entry: the table of failures, then a non-zero exit
+            let verdict = report.finish();
+            eprint!("{verdict}");
+            verdict.into_result()?;
         }
     }
     Ok(())
