@@ -2,6 +2,16 @@
 //!
 //! Unit square, lid `u = 1` at y = 1, `Re = U L / ν`; run in time with PISO until the
 //! velocity change per unit time falls below a tolerance (steady state).
+//!
+//! * **Checked:** u(x = 0.5, y) on the vertical and v(x, y = 0.5) on the horizontal centre
+//!   line at Ghia's 17 + 17 points, and their largest deviations `max_dev_u`, `max_dev_v`.
+//! * **Reference:** Ghia, Ghia & Shin, J. Comput. Phys. 48 (1982) 387–411, Tables I and II
+//!   (Re = 100 and 1000 copied into `data/ghia_1982.json`, with their sources). At another
+//!   Re the profiles are reported at the same points without reference.
+//! * **Tolerance:** absolute [`MAX_DEVIATION`] = 0.02 (lid speed 1) on every point, issue 3's
+//!   criterion on the 128 × 128 mesh: Ghia's values are themselves a numerical solution
+//!   (129 × 129 multigrid, 5 decimals), and 0.02 leaves room for the discretisation error of
+//!   either (the unit test below meets it already on 32 cells at Re 100).
 
 use crate::mesh::blockmesh;
 use crate::solver::{Convection, PatchKind, Phases, Settings, SolveError, Solver};
@@ -18,10 +28,32 @@ pub struct GhiaProfiles {
     pub v_vs_x: Vec<(f64, f64)>,
 }
 
-/// Ghia's profiles for `re` (100, 400, 1000, ... as tabulated), or `None`.
+/// Largest deviation from Ghia's profiles that passes (lid speed 1; issue 3).
+pub const MAX_DEVIATION: f64 = 0.02;
+
+/// Name of the cavity case at `re` in the report: `cavity_re100`, ...
+pub fn case_name(re: f64) -> String {
+    if re == re.round() {
+        format!("cavity_re{}", re as i64)
+    } else {
+        format!("cavity_re{re}")
+    }
+}
+
+/// Ghia's sample points (the same at every Re they tabulate), with Re = 100's values: where
+/// the profiles of a Re without reference are reported.
+pub fn ghia_points() -> Option<GhiaProfiles> {
+    ghia(100.0)
+}
+
+/// Ghia's profiles for `re` (as tabulated in `data/ghia_1982.json`: 100 and 1000), or
+/// `None`.
 pub fn ghia(re: f64) -> Option<GhiaProfiles> {
+    if re != re.round() {
+        return None;
+    }
     let v: serde_json::Value = serde_json::from_str(GHIA_JSON).ok()?;
-    let key = format!("{}", re.round() as i64);
+    let key = format!("{}", re as i64);
     let read = |name: &str| -> Option<Vec<(f64, f64)>> {
         v["values"][name][&key]
             .as_array()?
@@ -181,6 +213,9 @@ mod tests {
         assert_eq!(g.v_vs_x.len(), 17);
         assert!(ghia(1000.0).is_some());
         assert!(ghia(123.0).is_none());
+        assert!(ghia(100.4).is_none());
+        assert_eq!(case_name(100.0), "cavity_re100");
+        assert_eq!(case_name(250.5), "cavity_re250.5");
     }
 
     #[test]
@@ -197,7 +232,7 @@ mod tests {
         assert!(r.residual < 1e-5, "{r:?}");
         // second order at 32 cells: within 0.02 of Ghia (0.02 is the 128-cell criterion)
         assert!(
-            r.max_dev_u < 0.02 && r.max_dev_v < 0.02,
+            r.max_dev_u < MAX_DEVIATION && r.max_dev_v < MAX_DEVIATION,
             "{} {}",
             r.max_dev_u,
             r.max_dev_v

@@ -3,6 +3,20 @@
 //! A column of width `a` and height `n² a` stands at the left wall of a box; the surge front
 //! `z` is the largest x of the water on the floor, reported as `Z = z / a` at
 //! `T = t sqrt(2 g / a)`.
+//!
+//! * **Checked:** the front `front_at_T=<T>` at the experiment's times T ≤ 3, compared at
+//!   T − ΔT with the time-origin shift ΔT ([`best_shift`], reported as `time_shift`); beside
+//!   it the unshifted front (not judged); the water volume and the bounds of α.
+//! * **Reference:** Martin & Moyce, Phil. Trans. R. Soc. A 244 (1952) 312–324, column
+//!   a = 2.25 in, n² = 2 (`data/dam_break_martin_moyce.json`). The experiment's gate takes
+//!   time to open, so its time origin lags the simulation's.
+//! * **Tolerance:** relative [`FRONT_TOLERANCE`] = 5 % on the shifted front (issue 3's
+//!   criterion against the experiment, with the shift stated); volume drift absolute 1e-12
+//!   and α within 1e-6 of [0, 1] (the unit test's bounds: the VOF scheme conserves and
+//!   bounds to round-off).
+
+/// Relative tolerance of the surge front against Martin & Moyce (issue 3).
+pub const FRONT_TOLERANCE: f64 = 0.05;
 
 use crate::config::DamBreakConfig;
 use crate::mesh::blockmesh;

@@ -1,6 +1,14 @@
 //! Forced heave: the ice sheet moved rigidly, `y = A (1 − cos ωt)`, in still water. The vertical
 //! force amplitude is compared with the hydrostatic restoring force ρ g L A, and the waves
 //! radiated to both sides (gauges at equal distances from the sheet) must be equal.
+//!
+//! * **Checked:** `radiated_asymmetry` |a_left − a_right| / mean of the first-harmonic wave
+//!   amplitudes at equal distances left and right of the sheet; the water volume.
+//! * **Reference:** symmetry (exact: 0) and conservation (0). The force amplitude is shown
+//!   beside the hydrostatic ρ_w g L A without a verdict: at the verification's 1 s period
+//!   added mass and radiation damping change it (no closed form here).
+//! * **Tolerance:** absolute 0.02 on the asymmetry (issue 3, item 6: equal within 2 %),
+//!   1e-10 on the volume drift (the unit test's bound).
 
 use super::harmonic::harmonic_amplitude;
 use crate::config::TankConfig;

@@ -1,6 +1,12 @@
 //! Space-conservation (GCL) check: a closed box full of water at rest whose interior points
 //! oscillate, `x = x₀ + A sin(ωt) sin(πx₀/Lx) sin(πy₀/Ly) e`, with the boundary fixed. With
 //! mesh fluxes from swept areas the velocity stays zero and α stays one to round-off.
+//!
+//! * **Checked:** the largest speed, the largest |α − 1| and the space-conservation error
+//!   |V_new − V_old − Σ swept| / V of any cell at any step (`moving_mesh_gcl`).
+//! * **Reference:** exact: 0 for all three (the fluid is at rest whatever the mesh does).
+//! * **Tolerance:** round-off: absolute 1e-10 m/s on the speed and 1e-12 on α (issue 3,
+//!   item 5), 1e-13 on the conservation error (the unit test below).
 
 use crate::mesh::blockmesh;
 use crate::solver::{Convection, PatchKind, Settings, SolveError, Solver};

@@ -1,5 +1,35 @@
 //! `fluid-solver verify`: the verification cases of issue 3, each writing its entries to
-//! the report as soon as it is done.
+//! the report as soon as it is done; the command fails (non-zero exit, a table of the
+//! failing entries) when any entry is outside its tolerance
+//! ([`ipc_schema::report::Verdict`]).
+//!
+//! The tolerances are issue 3's criteria ("Verification", items 1-6) unless a line says
+//! otherwise; "reported" entries carry no tolerance (`pass: null`).
+//!
+//! | case | quantity | reference (source) | tolerance |
+//! |---|---|---|---|
+//! | `cavity_re<Re>` | `max_dev_u`, `max_dev_v` | 0: largest deviation from Ghia, Ghia & Shin (1982) | absolute 0.02 (lid speed 1) |
+//! | | `u_at_y=<y>`, `v_at_x=<x>` | Ghia et al. Tables I, II (Re 100, 1000) | absolute 0.02 (the same criterion point by point) |
+//! | | `steady_residual` | – | reported |
+//! | `dam_break` | `front_at_T=<T>` (T ≤ 3) | Martin & Moyce (1952), n² = 2, at T − `time_shift` | relative 5 % |
+//! | | `front_unshifted_at_T=<T>` | the same, no shift | shown beside it, not judged |
+//! | | `volume_drift`, `alpha_min`, `alpha_max` | 0, 0, 1 (exact) | absolute 1e-12, 1e-6, 1e-6 (the unit test's bounds) |
+//! | `still_water` | `max_speed` | 0 (exact) | absolute 1e-3 m/s |
+//! | | `volume_drift` | 0 | absolute 1e-10 |
+//! | | `alpha_min`, `alpha_max` | 0, 1 | absolute 1e-6 |
+//! | | `buoyancy_balance`, `buoyancy_balance_error` | exact two-phase hydrostatics, 0 | absolute 1e-4 |
+//! | `tank_case01`, `tank_case19` | `H_gauge1`, `H_gauge2` | the target wave height | relative 3 % |
+//! | | `wavelength` | linear dispersion relation | relative 1 % |
+//! | | `reflection` | 0 | absolute 0.03 |
+//! | `moving_mesh_gcl` | `max_speed`, `alpha_change` | 0 (exact) | absolute 1e-10 m/s, 1e-12 |
+//! | | `max_scl_error` | 0 (exact) | absolute 1e-13 (the unit test's bound) |
+//! | `forced_heave` | `force_amplitude` | hydrostatic ρ g L A | shown beside it, not judged (issue 3: "compared with") |
+//! | | `radiated_asymmetry` | 0 | absolute 0.02 |
+//! | | `volume_drift` | 0 | absolute 1e-10 (the unit test's bound) |
+//!
+//! The cavity runs at any Reynolds number its case file gives (`fluid-solver run`): at
+//! Ghia's Re (100, 1000 in `data/ghia_1982.json`) compared, at any other Re its profiles
+//! at Ghia's points are reported without reference.
 
 pub mod cavity;
 pub mod dam_break;
@@ -14,11 +44,15 @@ use crate::config::probes::ProbesConfig;
 use crate::tank;
 use crate::waves;
 use cavity::CavityRun;
-use ipc_schema::report::{Entry, VerifyReport};
+use ipc_schema::report::{Entry, Tolerance, VerifyReport};
 use std::path::{Path, PathBuf};
 
 /// Error of a verification or case run, with a message for the user.
 pub type RunError = String;
+
+/// How far α may leave [0, 1] (issue 3, item 3): `alpha_min` within this of 0 and
+/// `alpha_max` of 1.
+pub const ALPHA_BOUND: f64 = 1e-6;
 
 fn case_file(path: &Path) -> PathBuf {
     if path.is_dir() {
@@ -28,15 +62,24 @@ fn case_file(path: &Path) -> PathBuf {
     }
 }
 
-/// The cavity entries at one Reynolds number.
+/// The cavity entries at one Reynolds number: compared with Ghia et al. where they tabulate
+/// this Re, otherwise the profiles at Ghia's points reported without reference.
 pub fn cavity_entries(
     cfg: &config::CavityConfig,
     report: &mut VerifyReport,
 ) -> Result<(), RunError> {
     let re = cfg.reynolds;
-    let reference = cavity::ghia(re).ok_or_else(|| {
-        format!("fluid.cavity.reynolds = {re}: Ghia et al. tabulate only Re = 100 and 1000 here")
-    })?;
+    let reference = cavity::ghia(re);
+    if reference.is_none() {
+        tracing::warn!(
+            "fluid.cavity.reynolds = {re}: Ghia et al. are tabulated here for Re = 100 and 1000 \
+             only; the profiles at their points are reported without reference"
+        );
+    }
+    let points = reference
+        .clone()
+        .or_else(cavity::ghia_points)
+        .ok_or("the Ghia et al. data (fluid-solver/data/ghia_1982.json) cannot be read")?;
     let run = CavityRun {
         reynolds: re,
         cells: cfg.cells,
@@ -45,7 +88,7 @@ pub fn cavity_entries(
         steady_tol: cfg.steady_tol,
     };
     let t0 = std::time::Instant::now();
-    let r = cavity::run(&run, &reference).map_err(|e| e.to_string())?;
+    let r = cavity::run(&run, &points).map_err(|e| e.to_string())?;
     tracing::info!(
         re,
         cells = cfg.cells,
@@ -55,31 +98,35 @@ pub fn cavity_entries(
         wall_s = t0.elapsed().as_secs_f64(),
         "cavity done"
     );
-    let case = format!("cavity_re{}", re.round() as i64);
+    let case = cavity::case_name(re);
     let push = |rep: &mut VerifyReport, e: Entry| rep.push(e).map_err(|e| e.to_string());
-    push(
-        report,
-        Entry::new(&case, "max_dev_u", r.max_dev_u, Some(0.02), "-"),
-    )?;
-    push(
-        report,
-        Entry::new(&case, "max_dev_v", r.max_dev_v, Some(0.02), "-"),
-    )?;
-    push(
-        report,
-        Entry::new(&case, "steady_residual", r.residual, None, "1/s"),
-    )?;
-    for (y, v, g) in &r.u_at_y {
+    // issue 3: max_dev_u and max_dev_v at most 0.02 (lid speed 1); each profile point then
+    // lies within 0.02 of Ghia's value
+    let tol = Tolerance::Absolute(cavity::MAX_DEVIATION);
+    let compared = reference.is_some();
+    if compared {
         push(
             report,
-            Entry::new(&case, format!("u_at_y={y}"), *v, Some(*g), "-"),
+            Entry::checked(&case, "max_dev_u", r.max_dev_u, 0.0, "-", tol),
+        )?;
+        push(
+            report,
+            Entry::checked(&case, "max_dev_v", r.max_dev_v, 0.0, "-", tol),
         )?;
     }
+    push(
+        report,
+        Entry::reported(&case, "steady_residual", r.residual, "1/s"),
+    )?;
+    let point = |q: String, v: f64, g: f64| {
+        let e = Entry::new(&case, q, v, compared.then_some(g), "-");
+        if compared { e.within(tol) } else { e }
+    };
+    for (y, v, g) in &r.u_at_y {
+        push(report, point(format!("u_at_y={y}"), *v, *g))?;
+    }
     for (x, v, g) in &r.v_at_x {
-        push(
-            report,
-            Entry::new(&case, format!("v_at_x={x}"), *v, Some(*g), "-"),
-        )?;
+        push(report, point(format!("v_at_x={x}"), *v, *g))?;
     }
     Ok(())
 }
@@ -107,33 +154,42 @@ pub fn dam_break_entries(
         worst_relative_deviation = worst,
         "dam break: simulated front compared at T - time_shift (experiment's time origin lags)"
     );
-    push(
-        report,
-        Entry::new("dam_break", "time_shift", shift, None, "-"),
-    )?;
+    let c = "dam_break";
+    push(report, Entry::reported(c, "time_shift", shift, "-"))?;
     for (t, z) in data {
         if t <= cfg.t_end + 1e-9 {
             let v = dam_break::z_at(&r.history, (t - shift).max(0.0));
-            push(
-                report,
-                Entry::new("dam_break", format!("front_at_T={t}"), v, Some(z), "-"),
-            )?;
+            let q = format!("front_at_T={t}");
+            let tol = Tolerance::Relative(dam_break::FRONT_TOLERANCE);
+            push(report, Entry::checked(c, q, v, z, "-", tol))?;
+            // beside it, not judged: the front without the time-origin shift
             let raw = dam_break::z_at(&r.history, t);
             let q = format!("front_unshifted_at_T={t}");
-            push(report, Entry::new("dam_break", q, raw, Some(z), "-"))?;
+            push(report, Entry::new(c, q, raw, Some(z), "-"))?;
         }
     }
+    // exact conservation and boundedness, to the bounds of the unit test
+    // (dam_break::tests::coarse_dam_break_is_bounded_conservative_and_runs_out)
+    let drift = r.volume_drift;
     push(
         report,
-        Entry::new("dam_break", "volume_drift", r.volume_drift, None, "-"),
+        Entry::checked(
+            c,
+            "volume_drift",
+            drift,
+            0.0,
+            "-",
+            Tolerance::Absolute(1e-12),
+        ),
+    )?;
+    let bound = Tolerance::Absolute(ALPHA_BOUND);
+    push(
+        report,
+        Entry::checked(c, "alpha_min", r.alpha_min, 0.0, "-", bound),
     )?;
     push(
         report,
-        Entry::new("dam_break", "alpha_min", r.alpha_min, None, "-"),
-    )?;
-    push(
-        report,
-        Entry::new("dam_break", "alpha_max", r.alpha_max, None, "-"),
+        Entry::checked(c, "alpha_max", r.alpha_max, 1.0, "-", bound),
     )?;
     Ok(())
 }
@@ -154,36 +210,51 @@ pub fn still_water_entries(
     );
     let c = "still_water";
     let push = |rep: &mut VerifyReport, e: Entry| rep.push(e).map_err(|e| e.to_string());
-    push(report, Entry::new(c, "max_speed", r.max_speed, None, "m/s"))?;
+    let abs = Tolerance::Absolute;
+    // issue 3, item 3: max_speed below 1e-3 m/s, volume_drift below 1e-10, alpha within
+    // 1e-6 of [0, 1], buoyancy_balance within 1e-4
     push(
         report,
-        Entry::new(c, "volume_drift", r.volume_drift, None, "-"),
+        Entry::checked(c, "max_speed", r.max_speed, 0.0, "m/s", abs(1e-3)),
     )?;
-    push(report, Entry::new(c, "alpha_min", r.alpha_min, None, "-"))?;
-    push(report, Entry::new(c, "alpha_max", r.alpha_max, None, "-"))?;
+    push(
+        report,
+        Entry::checked(c, "volume_drift", r.volume_drift, 0.0, "-", abs(1e-10)),
+    )?;
+    let bound = abs(ALPHA_BOUND);
+    push(
+        report,
+        Entry::checked(c, "alpha_min", r.alpha_min, 0.0, "-", bound),
+    )?;
+    push(
+        report,
+        Entry::checked(c, "alpha_max", r.alpha_max, 1.0, "-", bound),
+    )?;
     if cfg.ice.is_some() {
         // reference: the exact two-phase hydrostatic value, the air's buoyancy on the
         // freeboard rho_air (t - d) / (rho_ice t), not a published number
         push(
             report,
-            Entry::new(
+            Entry::checked(
                 c,
                 "buoyancy_balance",
                 r.buoyancy_balance,
-                Some(r.buoyancy_balance_exact),
+                r.buoyancy_balance_exact,
                 "-",
+                abs(1e-4),
             ),
         )?;
         // the issue's 1e-4 criterion applies to the error against exact hydrostatics: at
         // the draft rho_ice t / rho_water the air's buoyancy alone makes F/W - 1 = 1.05e-4
         push(
             report,
-            Entry::new(
+            Entry::checked(
                 c,
                 "buoyancy_balance_error",
                 r.buoyancy_balance - r.buoyancy_balance_exact,
-                Some(0.0),
+                0.0,
                 "-",
+                abs(1e-4),
             ),
         )?;
     }
@@ -200,14 +271,20 @@ pub fn gcl_entries(report: &mut VerifyReport) -> Result<(), RunError> {
     );
     let c = "moving_mesh_gcl";
     let push = |rep: &mut VerifyReport, e: Entry| rep.push(e).map_err(|e| e.to_string());
-    push(report, Entry::new(c, "max_speed", r.max_speed, None, "m/s"))?;
+    let abs = Tolerance::Absolute;
+    // issue 3, item 5: max_speed at round-off (1e-10 m/s), alpha_change 1e-12; the space
+    // conservation error to the unit test's 1e-13 (gcl::tests)
     push(
         report,
-        Entry::new(c, "alpha_change", r.alpha_change, None, "-"),
+        Entry::checked(c, "max_speed", r.max_speed, 0.0, "m/s", abs(1e-10)),
     )?;
     push(
         report,
-        Entry::new(c, "max_scl_error", r.max_scl_error, None, "-"),
+        Entry::checked(c, "alpha_change", r.alpha_change, 0.0, "-", abs(1e-12)),
+    )?;
+    push(
+        report,
+        Entry::checked(c, "max_scl_error", r.max_scl_error, 0.0, "-", abs(1e-13)),
     )?;
     Ok(())
 }
@@ -238,6 +315,8 @@ pub fn forced_heave_entries(
     );
     let c = "forced_heave";
     let push = |rep: &mut VerifyReport, e: Entry| rep.push(e).map_err(|e| e.to_string());
+    // shown beside the hydrostatic restoring force, not judged: at 1 s the added mass and
+    // the radiation damping make it another number (issue 3 asks it "compared with")
     push(
         report,
         Entry::new(
@@ -248,21 +327,37 @@ pub fn forced_heave_entries(
             "N/m",
         ),
     )?;
+    // issue 3, item 6: the waves radiated to both sides equal within 2 %
     push(
         report,
-        Entry::new(c, "radiated_asymmetry", r.radiated_asymmetry, None, "-"),
+        Entry::checked(
+            c,
+            "radiated_asymmetry",
+            r.radiated_asymmetry,
+            0.0,
+            "-",
+            Tolerance::Absolute(0.02),
+        ),
     )?;
     push(
         report,
-        Entry::new(c, "wave_amplitude_left", r.wave_left, None, "m"),
+        Entry::reported(c, "wave_amplitude_left", r.wave_left, "m"),
     )?;
     push(
         report,
-        Entry::new(c, "wave_amplitude_right", r.wave_right, None, "m"),
+        Entry::reported(c, "wave_amplitude_right", r.wave_right, "m"),
     )?;
+    // the unit test's bound (forced_heave::tests)
     push(
         report,
-        Entry::new(c, "volume_drift", r.volume_drift, None, "-"),
+        Entry::checked(
+            c,
+            "volume_drift",
+            r.volume_drift,
+            0.0,
+            "-",
+            Tolerance::Absolute(1e-10),
+        ),
     )?;
     Ok(())
 }
@@ -353,17 +448,28 @@ pub fn tank_entries(
         case = name, wall_s = t0.elapsed().as_secs_f64(), gauges = %csv.display(),
         analysed_from = t_fit, "wave tank done"
     );
+    // issue 3, item 4: gauge heights within 3 % of the target, wavelength within 1 % of the
+    // dispersion relation, reflection below 0.03
+    let rel = Tolerance::Relative;
     Ok(vec![
-        Entry::new(name, "H_gauge1", c.h_gauge1, Some(w.height), "m"),
-        Entry::new(name, "H_gauge2", c.h_gauge2, Some(w.height), "m"),
-        Entry::new(
+        Entry::checked(name, "H_gauge1", c.h_gauge1, w.height, "m", rel(0.03)),
+        Entry::checked(name, "H_gauge2", c.h_gauge2, w.height, "m", rel(0.03)),
+        Entry::checked(
             name,
             "wavelength",
             c.wavelength,
-            Some(c.wavelength_theory),
+            c.wavelength_theory,
             "m",
+            rel(0.01),
         ),
-        Entry::new(name, "reflection", c.reflection, None, "-"),
+        Entry::checked(
+            name,
+            "reflection",
+            c.reflection,
+            0.0,
+            "-",
+            Tolerance::Absolute(0.03),
+        ),
     ])
 }
 
@@ -430,11 +536,15 @@ pub fn run_all(
             }
         }
     })?;
-    let (_, failures) = shared.into_inner().unwrap_or_else(|e| e.into_inner());
-    if failures.is_empty() {
-        Ok(())
-    } else {
-        Err(failures.join("; "))
+    let (report, failures) = shared.into_inner().unwrap_or_else(|e| e.into_inner());
+    // the verdict of every entry written, those of the cases that ran to the end and of any
+    // that stopped half-way
+    let verdict = report.finish();
+    eprint!("{verdict}");
+    match (failures.is_empty(), verdict.into_result()) {
+        (true, result) => result,
+        (false, Ok(())) => Err(failures.join("; ")),
+        (false, Err(e)) => Err(format!("{}; {e}", failures.join("; "))),
     }
 }
 
@@ -509,9 +619,31 @@ fn other_cases(
     Ok(())
 }
 
-/// Runs one case folder and prints its entries.
+/// Runs one case folder and prints its entries, then the verdict; an entry that fails
+/// makes it an error. A coupled case (`[coupling]` with `[fluid.tank.ice]`) is refused: it
+/// runs with `./fsi run CASE`. A tank with `[waves]` runs the wave-tank verification
+/// ([`tank_entries`], gauges in `results/fluid/<case>/`), one without the still-water check.
 pub fn run_case(case: &Path) -> Result<(), RunError> {
     let path = case_file(case);
+    let text = ipc_schema::case::read(&path).map_err(|e| e.to_string())?;
+    let has = |name: &str| -> Result<bool, RunError> {
+        ipc_schema::case::section::<serde::de::IgnoredAny>(&text, name, &path)
+            .map(|s| s.is_some())
+            .map_err(|e| e.to_string())
+    };
+    // before the [fluid] section is read: a coupled case's has fields of its own
+    let fluid: Option<serde_json::Value> =
+        ipc_schema::case::section(&text, "fluid", &path).map_err(|e| e.to_string())?;
+    let ice = fluid.is_some_and(|f| f["tank"]["ice"].is_object());
+    if has("coupling")? && ice {
+        return Err(format!(
+            "{} is a coupled case ([coupling] with [fluid.tank.ice]): `fluid-solver run` runs \
+             the standalone cases only (cavity, dam break, a tank in still water or waves). Run \
+             it coupled with `./fsi run {}`",
+            path.display(),
+            case.display()
+        ));
+    }
     let sec = config::read(&path).map_err(|e| e.to_string())?;
     let out = std::env::temp_dir().join(format!("fluid-run-{}.json", std::process::id()));
     let mut report = VerifyReport::create(&out).map_err(|e| e.to_string())?;
@@ -521,15 +653,62 @@ pub fn run_case(case: &Path) -> Result<(), RunError> {
     if let Some(d) = &sec.dam_break {
         dam_break_entries(d, &mut report)?;
     }
-    if let Some(t) = &sec.tank {
-        still_water_entries(t, &mut report)?;
+    if sec.tank.is_some() {
+        if has("waves")? {
+            let name = path
+                .parent()
+                .and_then(|d| d.file_name())
+                .map_or("tank".into(), |n| n.to_string_lossy().into_owned());
+            let dir = Path::new("results").join("fluid").join(&name);
+            std::fs::create_dir_all(&dir)
+                .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+            eprintln!(
+                "fluid-solver: {}: wave tank with [waves]; gauges in {}",
+                path.display(),
+                dir.display()
+            );
+            for e in tank_entries(&name, &path, &dir, false)? {
+                report.push(e).map_err(|e| e.to_string())?;
+            }
+        } else if let Some(t) = &sec.tank {
+            eprintln!(
+                "fluid-solver: {}: tank without [waves]: the still-water check ({} s)",
+                path.display(),
+                t.end_time
+            );
+            still_water_entries(t, &mut report)?;
+        }
     }
     for e in report.entries() {
+        let verdict = match e.pass {
+            Some(true) => "pass".to_string(),
+            Some(false) => "FAIL".to_string(),
+            None => "reported".to_string(),
+        };
+        let tolerance = e
+            .tolerance
+            .map_or(String::new(), |t| format!(" within {t}"));
         println!(
-            "{} {} = {:?} (reference {:?}) {}",
+            "{} {} = {:?} (reference {:?}{tolerance}) {}: {verdict}",
             e.case, e.quantity, e.value, e.reference, e.unit
         );
     }
+    let verdict = report.finish();
     let _ = std::fs::remove_file(&out);
+    println!(
+        "{} entries: {} pass, {} fail, {} reported only",
+        verdict.entries,
+        verdict.passed,
+        verdict.failures.len(),
+        verdict.reported
+    );
+    if verdict.failed() {
+        eprint!("failed entries:\n{}", verdict.table());
+        return Err(format!(
+            "{} of {} entries failed",
+            verdict.failures.len(),
+            verdict.entries
+        ));
+    }
     Ok(())
 }

@@ -1,5 +1,16 @@
 //! Still water in the tank with the floating ice sheet: the water must stay at rest, keep
 //! its volume, and carry the ice (buoyancy balance).
+//!
+//! * **Checked:** the largest speed, the water volume, the bounds of α and the vertical
+//!   fluid force on the ice over its weight, minus one (`buoyancy_balance`), over the case's
+//!   end time (`cases/verify/still_water`: the case-1 tank, 10 s).
+//! * **Reference:** exact: rest, no drift, α in [0, 1], and the two-phase hydrostatic
+//!   balance, whose air column on the freeboard adds ρ_air (t − d)/(ρ_ice t) ≈ 1.05e-4 to
+//!   F/W − 1 (`buoyancy_balance_exact`; no published number).
+//! * **Tolerance:** issue 3's: absolute 1e-3 m/s on the speed, 1e-10 on the volume drift,
+//!   1e-6 on α, 1e-4 on the buoyancy balance against the exact value (issue 3: two-phase
+//!   solvers get the balance wrong surprisingly often); with the consistent face buoyancy
+//!   of the p_rgh formulation they are met at round-off.
 
 use crate::config::TankConfig;
 use crate::solver::SolveError;

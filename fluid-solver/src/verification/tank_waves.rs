@@ -1,5 +1,16 @@
 //! The tank verification: wave height at two gauges, wavelength, and reflection from the
 //! absorption zone, from a gauge record of a run with waves.
+//!
+//! * **Checked** (`tank_case01`, `tank_case19`: waves of paper cases 1 and 19 in a tank
+//!   without ice at the paper's resolution): `H_gauge1` 1 m after the generation zone,
+//!   `H_gauge2` 1 m before the absorption zone, the `wavelength` from the phase slope of a
+//!   gauge array, and the `reflection` coefficient of the absorption zone (incident and
+//!   reflected waves separated over the array), over the last 4 periods.
+//! * **Reference:** the target height H of `[waves]`; the linear dispersion relation
+//!   ω² = g k tanh(k h); no reflection (0).
+//! * **Tolerance:** issue 3, item 4: relative 3 % on the heights, relative 1 % on the
+//!   wavelength, absolute 0.03 on the reflection, at the paper's resolution: the errors a
+//!   coupled run inherits in the waves that reach the ice.
 
 use super::harmonic::complex_amplitude;
 use crate::config::probes::Gauge;
