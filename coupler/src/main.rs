@@ -125,9 +125,18 @@ fn verify(out: &Path, quick: bool, case19: &Path) -> Result<(), BoxError> {
     for entry in coupler::verify::numerics_entries() {
         report.push(entry)?;
     }
-    if quick {
-        return Ok(());
+    if !quick {
+        case19_entries(&mut report, out, case19)?;
     }
+    // a failing entry: the table of failures, then a non-zero exit
+    let verdict = report.finish();
+    eprint!("{verdict}");
+    Ok(verdict.into_result()?)
+}
+
+/// The coarse case 19 with Aitken and IQN-ILS: iterations per window and amplitudes at A-E,
+/// reported only.
+fn case19_entries(report: &mut VerifyReport, out: &Path, case19: &Path) -> Result<(), BoxError> {
     // The coarse case 19 as three processes, with Aitken and with IQN-ILS (same tolerance,
     // predictor and initial relaxation); the IQN-ILS run is analysed for the amplitudes.
     let root = out.with_extension("runs");
@@ -144,20 +153,18 @@ fn verify(out: &Path, quick: bool, case19: &Path) -> Result<(), BoxError> {
             r.max_iterations_in_a_window,
             r.non_converged_windows
         );
-        report.push(Entry::new(
+        report.push(Entry::reported(
             "case19",
             format!("mean_iterations_{tag}"),
             r.mean_iterations,
-            None,
             "1",
         ))?;
         if analyse {
             for (name, a) in coupler::bench::runs::amplitudes(&r.run_dir)? {
-                report.push(Entry::new(
+                report.push(Entry::reported(
                     "case19",
                     format!("amplitude_{name}"),
                     a,
-                    None,
                     "m",
                 ))?;
             }

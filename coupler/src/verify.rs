@@ -1,21 +1,31 @@
 //! Verification of the coupling numerics on problems with known answers
-//! (`./fsi verify coupling`), and the problem set-ups the unit tests share.
+//! (`./fsi verify coupling`), and the problem set-ups the unit tests share. Each entry
+//! carries its tolerance and verdict; `coupler verify` fails (non-zero exit, a table of the
+//! failures) when any entry fails.
 //!
 //! * `mapping.force_conservation`: worst relative error of the total force, Σ F_s = Σ f_t,
 //!   over both mapping methods on a straight and a curved (circular-arc) boundary discretised
-//!   twice without matching points. Exact in theory (rows of H sum to one); round-off only.
+//!   twice without matching points. Exact in theory (rows of H sum to one): reference 0,
+//!   absolute tolerance 1e-12 (round-off; as `mapping::tests::force_and_moment_are_conserved`).
+//! * `mapping.moment_conservation`: the same for the total moment, where H reproduces the
+//!   positions of the face centres (straight boundary, and the arc with RBF): exact,
+//!   reference 0, absolute 1e-12 (the same test).
 //! * `mapping.order`: observed order of nearest projection for a smooth field on refined
-//!   non-matching discretisations of a circular arc (theory: 2).
+//!   non-matching discretisations of a circular arc: reference 2 (theory), absolute
+//!   tolerance 0.1 (the bound of the unit test below: an observed order is an estimate).
 //! * `iqn.linear_iterations`: IQN-ILS updates until the iterate is the fixed point of a
-//!   10-dimensional linear map with an added-mass-like spectrum (theory: n + 1 = 11; the
-//!   coupling loop needs one further evaluation to see the zero residual).
+//!   10-dimensional linear map with an added-mass-like spectrum: reference n + 1 = 11
+//!   (theory: the quasi-Newton secant equations span the space after n updates; the coupling
+//!   loop needs one further evaluation to see the zero residual), exact (absolute 0).
+//! * `aitken.linear_iterations`, and the coupled case 19 of `coupler verify` (iterations per
+//!   window, amplitudes at A–E): reported only, no reference.
 
 use crate::acceleration::{Acceleration, Aitken, IqnIls};
 use crate::convergence::RelativeResidual;
 use crate::mapping::{
     Mapping, MappingConfig, MappingError, Polyline, face_centres, force_and_moment,
 };
-use ipc_schema::report::Entry;
+use ipc_schema::report::{Entry, Tolerance};
 use nalgebra::{DMatrix, DVector};
 
 /// The coupling-numerics entries of `results/verify/coupling.json`.
@@ -50,28 +60,32 @@ pub fn numerics_entries() -> Vec<Entry> {
             }
         }
     }
-    entries.push(Entry::new(
+    let round_off = Tolerance::Absolute(1e-12);
+    entries.push(Entry::checked(
         "mapping",
         "force_conservation",
         force,
-        None,
+        0.0,
         "1",
+        round_off,
     ));
-    entries.push(Entry::new(
+    entries.push(Entry::checked(
         "mapping",
         "moment_conservation",
         moment,
-        None,
+        0.0,
         "1",
+        round_off,
     ));
     let (orders, errors) = mapping_order(&MappingConfig::NearestProjection, &[32, 64, 128, 256]);
     tracing::info!(?orders, ?errors, "nearest-projection convergence on an arc");
-    entries.push(Entry::new(
+    entries.push(Entry::checked(
         "mapping",
         "order",
         orders.last().copied().unwrap_or(f64::NAN),
-        Some(2.0),
+        2.0,
         "1",
+        Tolerance::Absolute(0.1),
     ));
 
     let n = 10;
@@ -83,12 +97,13 @@ pub fn numerics_entries() -> Vec<Entry> {
     } else {
         f64::NAN
     };
-    entries.push(Entry::new(
+    entries.push(Entry::checked(
         "iqn",
         "linear_iterations",
         value,
-        Some((n + 1) as f64),
+        (n + 1) as f64,
         "1",
+        Tolerance::Absolute(0.0),
     ));
     let mut aitken = Aitken::new(0.1, 1e-4, 1.0);
     let run = solve_fixed_point(&p, &mut aitken, &vec![0.0; n], 1e-10, 5000);
@@ -97,7 +112,7 @@ pub fn numerics_entries() -> Vec<Entry> {
     } else {
         f64::NAN
     };
-    entries.push(Entry::new("aitken", "linear_iterations", value, None, "1"));
+    entries.push(Entry::reported("aitken", "linear_iterations", value, "1"));
     entries
 }
 
@@ -456,6 +471,11 @@ mod tests {
         let i = get("iqn", "linear_iterations");
         assert_eq!(i.value, Some(11.0));
         assert_eq!(i.reference, Some(11.0));
+        // every checked entry passes; Aitken's count is reported only
+        for e in &entries {
+            assert!(!e.failed(), "{e:?}");
+        }
+        assert_eq!(get("aitken", "linear_iterations").pass, None);
     }
 
     #[test]

@@ -153,7 +153,7 @@ mod tests {
                 G,
             );
             assert!(
-                (l - c.wavelength).abs() < 0.006 * c.wavelength,
+                (l - c.wavelength).abs() < crate::cli::TABLE1_WAVELENGTH_TOLERANCE * c.wavelength,
                 "{}: {l}",
                 c.name()
             );

@@ -5,7 +5,7 @@ use crate::dispersion::Plate;
 use crate::plot::{Figure, Series, Style};
 use crate::run::{AnalysisSection, IncidentSource, analyse_run, summary_plots, theory_curves};
 use crate::theory::{Converged, PlateProblem, PlateSolution};
-use ipc_schema::report::{Entry, VerifyReport};
+use ipc_schema::report::{Entry, Tolerance, VerifyReport};
 use std::path::{Path, PathBuf};
 
 /// Points of case 19 at which the paper gives vibration amplitudes (Fig. 5): distance from
@@ -337,9 +337,25 @@ pub fn analyse(
 /// (case number, R, T, energy error, modes) of one verified case.
 type CaseSummary = (f64, f64, f64, f64, f64);
 
+/// Table 1's wavelengths agree with the linear dispersion relation to their 2–3 significant
+/// figures: within this relative tolerance (`cases::tests`).
+pub const TABLE1_WAVELENGTH_TOLERANCE: f64 = 0.006;
+
+/// Largest |R + T − 1| of the converged linear theory (issue 5: R + T = 1 to 1e-8).
+pub const ENERGY_TOLERANCE: f64 = 1e-8;
+
 /// `wave-analysis verify --out PATH`: for case01..case19 of Table 1, R, T, energy_error,
 /// wavelength_open (reference: Table 1's stated λ), wavelength_plate, modes; for case19
 /// W_A..W_E. Convergence histories go to `<out stem>_convergence.csv`, figures beside.
+///
+/// * **Checked:** `energy_error` |R + T − 1| against 0 (a lossless scatterer conserves
+///   energy), absolute [`ENERGY_TOLERANCE`] = 1e-8 (issue 5; the theory's unit tests assert
+///   it from 4 to 40 modes); `wavelength_open` against Table 1's λ of the
+///   paper (the linear open-water wavelength, published to 2–3 significant figures),
+///   relative [`TABLE1_WAVELENGTH_TOLERANCE`] = 0.6 % (that rounding).
+/// * **Reported only** (no published value): R, T, `wavelength_plate`, `modes`, W_A..W_E.
+///
+/// Fails (after writing every entry and figure) when an entry fails.
 pub fn verify(out: &Path, quick: bool) -> Result<(), String> {
     let mut report =
         VerifyReport::create(out).map_err(|e| format!("cannot write {}: {e}", out.display()))?;
@@ -388,26 +404,33 @@ pub fn verify(out: &Path, quick: bool) -> Result<(), String> {
             conv_result.change
         );
         let entries = [
-            Entry::new(&name, "R", s.r, None, "-"),
-            Entry::new(&name, "T", s.t, None, "-"),
-            Entry::new(&name, "energy_error", s.energy_error(), None, "-"),
+            Entry::reported(&name, "R", s.r, "-"),
+            Entry::reported(&name, "T", s.t, "-"),
+            Entry::checked(
+                &name,
+                "energy_error",
+                s.energy_error(),
+                0.0,
+                "-",
+                Tolerance::Absolute(ENERGY_TOLERANCE),
+            ),
             // Table 1's λ is the linear open-water wavelength of its period and depth,
             // published to 2–3 significant figures.
-            Entry::new(
+            Entry::checked(
                 &name,
                 "wavelength_open",
                 2.0 * std::f64::consts::PI / s.k_open,
-                Some(c.wavelength),
+                c.wavelength,
                 "m",
+                Tolerance::Relative(TABLE1_WAVELENGTH_TOLERANCE),
             ),
-            Entry::new(
+            Entry::reported(
                 &name,
                 "wavelength_plate",
                 2.0 * std::f64::consts::PI / s.k_plate,
-                None,
                 "m",
             ),
-            Entry::new(&name, "modes", (s.evanescent + 1) as f64, None, "-"),
+            Entry::reported(&name, "modes", (s.evanescent + 1) as f64, "-"),
         ];
         for e in entries {
             report.push(e).map_err(io)?;
@@ -417,9 +440,7 @@ pub fn verify(out: &Path, quick: bool) -> Result<(), String> {
             for (q, x) in POINTS_CASE19 {
                 let w = s.displacement(x).norm() * amp;
                 println!("  {q} (x = {x} m): {w:.6e} m");
-                report
-                    .push(Entry::new(&name, q, w, None, "m"))
-                    .map_err(io)?;
+                report.push(Entry::reported(&name, q, w, "m")).map_err(io)?;
             }
             displacement_figure(
                 s,
@@ -498,7 +519,10 @@ pub fn verify(out: &Path, quick: bool) -> Result<(), String> {
         out.display(),
         report.entries().len()
     );
-    Ok(())
+    // a failing entry: the table of failures, then a non-zero exit
+    let verdict = report.finish();
+    eprint!("{verdict}");
+    verdict.into_result()
 }
 
 #[cfg(test)]
@@ -571,10 +595,15 @@ mod tests {
         for e in list {
             let q = e["quantity"].as_str().unwrap();
             assert!(e["value"].is_number(), "{e}");
-            if q == "wavelength_open" {
-                assert!(e["reference"].is_number());
+            // checked: the wavelength against Table 1, the energy error against 0; the
+            // others reported only
+            if q == "wavelength_open" || q == "energy_error" {
+                assert!(e["reference"].is_number(), "{e}");
+                assert!(e["tolerance"].is_object(), "{e}");
+                assert_eq!(e["pass"], true, "{e}");
             } else {
                 assert!(e["reference"].is_null(), "{e}");
+                assert!(e["tolerance"].is_null() && e["pass"].is_null(), "{e}");
             }
             if q == "energy_error" {
                 assert!(e["value"].as_f64().unwrap() < 1e-8, "{e}");
