@@ -4,10 +4,13 @@
 //! * `fsi verify <area>` and `fsi bench <area>` hand over to the executable that owns the
 //!   area, which writes `results/verify/<area>.json` or `results/bench/<area>.json`;
 //!   `fsi verify beam` then runs case 19 coupled with each solid and adds the comparison
-//!   (not with `--quick`).
+//!   (not with `--quick`). The owner prints the table of failing entries and exits non-zero
+//!   when any entry fails; `fsi verify` then reads the file back, judges it again
+//!   ([`ipc_schema::report::Verdict`]), prints the counts and fails too.
 //! * `fsi run [CASE]` starts the three participants of a coupled run.
 
 use clap::{Parser, Subcommand};
+use ipc_schema::report::{Entry, Tolerance, Verdict, VerifyReport};
 use std::path::PathBuf;
 use std::process::{Command, ExitCode};
 
@@ -101,8 +104,23 @@ fn pass_through(exe_name: &str, verb: &str, args: &[String]) -> Result<ExitCode,
     }
 }
 
+/// The verdict of a verification file, printed: the counts, and the table of failures when
+/// `table` (the owning executable has printed it already otherwise). `Err` when an entry
+/// fails.
+fn judge(out: &std::path::Path, table: bool) -> Result<Verdict, String> {
+    let verdict =
+        Verdict::of_file(out).map_err(|e| format!("cannot read {}: {e}", out.display()))?;
+    if table {
+        eprint!("fsi: {verdict}");
+    } else {
+        eprintln!("fsi: {}", verdict.summary());
+    }
+    verdict.clone().into_result().map(|()| verdict)
+}
+
 /// Runs `<owner> <verb> --out <results>/<verb>/<area>.json [args...]` from the folder of this
-/// executable and returns its exit status.
+/// executable and returns its exit status; for `verify`, the file's verdict as well (a
+/// failing entry is an error even if the owner exited 0).
 fn delegate(
     verb: &str,
     area: &str,
@@ -119,15 +137,19 @@ fn delegate(
         .args(args)
         .status()
         .map_err(|e| format!("cannot start {}: {e}", exe.display()))?;
-    if status.success() {
-        eprintln!("fsi: wrote {}", out.display());
-        Ok(ExitCode::SUCCESS)
-    } else {
-        Err(format!(
+    // the verdict of the entries written (up to a failure of the run too)
+    let verdict = (verb == "verify" && out.is_file()).then(|| judge(&out, false));
+    if !status.success() {
+        return Err(format!(
             "{exe_name} {verb} failed ({status}); entries written so far are in {}",
             out.display()
-        ))
+        ));
     }
+    if let Some(v) = verdict {
+        v?;
+    }
+    eprintln!("fsi: wrote {}", out.display());
+    Ok(ExitCode::SUCCESS)
 }
 
 /// The coupled part of `fsi verify beam` (skipped with `--quick`): case 19 with the
@@ -170,16 +192,14 @@ fn beam_coupled(results: &std::path::Path) -> Result<ExitCode, String> {
         serde_json::from_str(&read(dir.join("analysis").join("summary.json"))?)
             .map_err(|e| format!("summary.json of {}: {e}", dir.display()))
     };
+    // relative tolerance `tol`, or reported (shown beside the theory where one is given)
     let entry =
         |quantity: String, value: f64, reference: Option<f64>, unit: &str, tol: Option<f64>| {
-            let pass = match (reference, tol) {
-                (Some(r), Some(t)) => (value - r).abs() <= t * r.abs(),
-                _ => true,
-            };
-            serde_json::json!({
-                "case": "case19_coupled", "quantity": quantity, "value": value,
-                "reference": reference, "unit": unit, "tolerance": tol, "pass": pass,
-            })
+            let e = Entry::new("case19_coupled", quantity, value, reference, unit);
+            match tol {
+                Some(t) => e.within(Tolerance::Relative(t)),
+                None => e,
+            }
         };
     let mut entries = Vec::new();
     let (cont, beam) = (amplitudes(&runs[0].1)?, amplitudes(&runs[1].1)?);
@@ -234,32 +254,21 @@ fn beam_coupled(results: &std::path::Path) -> Result<ExitCode, String> {
             ));
         }
     }
-    let mut list: Vec<serde_json::Value> = match std::fs::read_to_string(&out) {
-        Ok(t) => serde_json::from_str(&t).map_err(|e| format!("{}: {e}", out.display()))?,
-        Err(_) => Vec::new(),
-    };
-    let failed: Vec<String> = entries
-        .iter()
-        .filter(|e| e["pass"] == false)
-        .map(|e| {
-            format!(
-                "{} = {} (reference {})",
-                e["quantity"], e["value"], e["reference"]
-            )
-        })
-        .collect();
-    list.extend(entries);
-    let text = serde_json::to_string_pretty(&list).map_err(|e| e.to_string())?;
-    std::fs::write(&out, text).map_err(|e| format!("{}: {e}", out.display()))?;
+    // the beam-solver's entries stay, an earlier comparison is replaced
+    let mut report = VerifyReport::update(&out, |case| case == "case19_coupled")
+        .map_err(|e| format!("{}: {e}", out.display()))?;
+    for e in entries {
+        report
+            .push(e)
+            .map_err(|e| format!("{}: {e}", out.display()))?;
+    }
     eprintln!(
         "fsi: added the coupled case-19 comparison to {}",
         out.display()
     );
-    if failed.is_empty() {
-        Ok(ExitCode::SUCCESS)
-    } else {
-        Err(format!("verify beam: failed: {}", failed.join("; ")))
-    }
+    // the verdict of the whole file, the beam-solver's entries and these
+    judge(&out, true)?;
+    Ok(ExitCode::SUCCESS)
 }
 
 /// `fsi run [CASE]`.
@@ -321,5 +330,40 @@ fn main() -> ExitCode {
             eprintln!("fsi: error: {msg}");
             ExitCode::FAILURE
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A verification file with a failing entry makes `fsi verify` fail (`main` turns the
+    /// `Err` into a non-zero exit); reported-only entries do not.
+    #[test]
+    fn a_failing_entry_fails_the_verification() {
+        let dir = std::env::temp_dir().join(format!("fsi-judge-{}", std::process::id()));
+        let out = dir.join("area.json");
+        let mut report = VerifyReport::create(&out).unwrap();
+        let tol = Tolerance::Relative(0.01);
+        report
+            .push(Entry::checked("c", "ok", 1.005, 1.0, "m", tol))
+            .unwrap();
+        report
+            .push(Entry::reported("c", "steps", 12.0, "1"))
+            .unwrap();
+        let v = judge(&out, true).unwrap();
+        assert_eq!((v.entries, v.passed, v.reported), (2, 1, 1));
+        report
+            .push(Entry::checked("c", "off", 1.02, 1.0, "m", tol))
+            .unwrap();
+        let e = judge(&out, true).unwrap_err();
+        assert!(e.starts_with("1 of 3 entries failed"), "{e}");
+        // a file whose `pass` says true is judged again
+        let text = std::fs::read_to_string(&out)
+            .unwrap()
+            .replace("\"pass\": false", "\"pass\": true");
+        std::fs::write(&out, text).unwrap();
+        assert!(judge(&out, false).is_err());
+        std::fs::remove_dir_all(dir).unwrap();
     }
 }
