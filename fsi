@@ -37,4 +37,7 @@ if [ "${1:-}" = test ]; then
     exec cargo test --workspace "$@"
 fi
 cargo build --release --workspace --bins --quiet
-exec "$root/target/release/fsi" "$@"
+# the executables are where cargo put them: CARGO_TARGET_DIR (relative to the root) or target/
+target_dir="${CARGO_TARGET_DIR:-target}"
+case "$target_dir" in /*) ;; *) target_dir="$root/$target_dir" ;; esac
+exec "$target_dir/release/fsi" "$@"
