@@ -308,6 +308,7 @@ impl Participant for SolidParticipant {
             step = window.step,
             iteration = window.iteration,
             newton = rep.iterations,
+            failed_solves = rep.failed_solves,
             "solid solve"
         );
         self.write_interface(output);

@@ -33,7 +33,9 @@
 //! depth of water on the ice top at its middle, m), `fluid_forces.csv` (force on the ice,
 //! pressure and viscous parts, N/m: the total, then per patch), `fluid_steps.csv` (Courant
 //! number, α bounds, pressure iterations of the committed solve, water volume, iterations
-//! of its flux correction after the mesh motion) and, with
+//! of its flux correction after the mesh motion, linear solves that stopped short of their
+//! tolerance (`fluid.tank.max_failed_steps` successive steps with one stop the run)) and,
+//! with
 //! `vtk_interval`, `fluid_<k>.vtu` + `fluid.pvd` and beside each `.vtu` a
 //! `fluid_interface_<k>.csv` (centre, area vector and traction of every interface face).
 
@@ -263,7 +265,7 @@ impl FluidParticipant {
             crate::io::probes::Points::header(&case.probes.points),
             "time,overwash".to_string(),
             forces_header,
-            "time,courant,alpha_min,alpha_max,pressure_iterations,water_volume,flux_correction_iterations".to_string(),
+            "time,courant,alpha_min,alpha_max,pressure_iterations,water_volume,flux_correction_iterations,failed_solves".to_string(),
         ];
         Ok(FluidParticipant {
             checkpoint: fp.save_state(),
@@ -328,13 +330,14 @@ impl FluidParticipant {
         if let Some(r) = self.fp.last_report() {
             writeln!(
                 files[STEPS],
-                "{t:.9e},{:.4e},{:.9e},{:.9e},{},{:.12e},{}",
+                "{t:.9e},{:.4e},{:.9e},{:.9e},{},{:.12e},{},{}",
                 r.courant,
                 r.alpha_min,
                 r.alpha_max,
                 r.pressure_iterations,
                 s.water_volume(),
-                r.flux_correction_iterations
+                r.flux_correction_iterations,
+                r.failed_solves
             )?;
             files[STEPS].flush()?;
         }

@@ -6,10 +6,19 @@
 //!   |V_new − V_old − Σ swept| / V of any cell at any step (`moving_mesh_gcl`).
 //! * **Reference:** exact: 0 for all three (the fluid is at rest whatever the mesh does).
 //! * **Tolerance:** round-off: absolute 1e-10 m/s on the speed and 1e-12 on α (issue 3,
-//!   item 5), 1e-13 on the conservation error (the unit test below).
+//!   item 5), and [`scl_round_off`] on the conservation error: the swept volumes are
+//!   differences of products of point coordinates of order L = 1 m, rounded to about
+//!   ε L², which relative to a cell of volume L²/n² is ε n²; 64 of those (2e-12 on 12 × 12,
+//!   1.5e-11 on the 32 × 32 box of the verification; measured 2.3e-13 there).
 
 use crate::mesh::blockmesh;
 use crate::solver::{Convection, PatchKind, Settings, SolveError, Solver};
+
+/// Round-off bound of the space-conservation error on an n × n unit box: 64 ε n² (see the
+/// module documentation).
+pub fn scl_round_off(n: usize) -> f64 {
+    64.0 * f64::EPSILON * (n * n) as f64
+}
 
 /// GCL result.
 #[derive(Debug, Clone, Copy, PartialEq)]

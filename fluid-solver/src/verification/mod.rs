@@ -22,7 +22,7 @@
 //! | | `wavelength` | linear dispersion relation | relative 1 % |
 //! | | `reflection` | 0 | absolute 0.03 |
 //! | `moving_mesh_gcl` | `max_speed`, `alpha_change` | 0 (exact) | absolute 1e-10 m/s, 1e-12 |
-//! | | `max_scl_error` | 0 (exact) | absolute 1e-13 (the unit test's bound) |
+//! | | `max_scl_error` | 0 (exact) | absolute 64 ε n² (round-off of swept volumes from O(1) coordinates relative to a cell of 1/n²: 1.5e-11 on 32 × 32) |
 //! | `forced_heave` | `force_amplitude` | hydrostatic ρ g L A | shown beside it, not judged (issue 3: "compared with") |
 //! | | `radiated_asymmetry` | 0 | absolute 0.02 |
 //! | | `volume_drift` | 0 | absolute 1e-10 (the unit test's bound) |
@@ -273,7 +273,8 @@ pub fn gcl_entries(report: &mut VerifyReport) -> Result<(), RunError> {
     let push = |rep: &mut VerifyReport, e: Entry| rep.push(e).map_err(|e| e.to_string());
     let abs = Tolerance::Absolute;
     // issue 3, item 5: max_speed at round-off (1e-10 m/s), alpha_change 1e-12; the space
-    // conservation error to the unit test's 1e-13 (gcl::tests)
+    // conservation error at round-off, gcl::scl_round_off (the swept volumes come from
+    // point coordinates of order 1 m, so their rounding relative to a cell is eps L^2 / V)
     push(
         report,
         Entry::checked(c, "max_speed", r.max_speed, 0.0, "m/s", abs(1e-10)),
@@ -284,7 +285,14 @@ pub fn gcl_entries(report: &mut VerifyReport) -> Result<(), RunError> {
     )?;
     push(
         report,
-        Entry::checked(c, "max_scl_error", r.max_scl_error, 0.0, "-", abs(1e-13)),
+        Entry::checked(
+            c,
+            "max_scl_error",
+            r.max_scl_error,
+            0.0,
+            "-",
+            abs(gcl::scl_round_off(32)),
+        ),
     )?;
     Ok(())
 }

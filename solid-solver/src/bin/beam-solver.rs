@@ -223,6 +223,7 @@ impl Participant for BeamParticipant {
             step = window.step,
             iteration = window.iteration,
             newton = rep.iterations,
+            failed_solves = rep.failed_solves,
             "beam solve"
         );
         self.write_interface(output);
