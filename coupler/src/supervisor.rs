@@ -326,6 +326,32 @@ pub fn run(options: &RunOptions) -> Result<PathBuf, RunError> {
             dir.clone()
         }
     };
+    // a run folder inside the case folder would copy the case into itself without end
+    // (the run folder does not exist yet: its deepest existing ancestor is resolved)
+    let abs = |p: &Path| {
+        let p = std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+        let mut base = p.as_path();
+        let mut rest = Vec::new();
+        while !base.exists() {
+            match (base.parent(), base.file_name()) {
+                (Some(parent), Some(name)) => {
+                    rest.push(name.to_os_string());
+                    base = parent;
+                }
+                _ => break,
+            }
+        }
+        let mut out = base.canonicalize().unwrap_or_else(|_| base.to_path_buf());
+        out.extend(rest.iter().rev());
+        out
+    };
+    if options.resume.is_none() && abs(&run_dir).starts_with(abs(case_dir)) {
+        return Err(RunError::Setup(format!(
+            "the results folder {} lies inside the case folder {}: choose results outside it (fsi --results DIR)",
+            options.results.display(),
+            case_dir.display()
+        )));
+    }
     let case_copy = run_dir.join("case");
     let same = |a: &Path, b: &Path| {
         a.canonicalize()
@@ -709,6 +735,22 @@ mod tests {
         assert_eq!(f, PathBuf::from("results/test/dummy/r1"));
         let f = run_folder(Path::new("results"), Path::new("/tmp/mycase"), "r1");
         assert_eq!(f, PathBuf::from("results/mycase/r1"));
+    }
+
+    #[test]
+    fn results_inside_the_case_folder_are_refused() {
+        let case = Path::new(env!("CARGO_MANIFEST_DIR")).join("../cases/test/dummy");
+        let e = run(&RunOptions {
+            case_dir: case.clone(),
+            results: case.join("results"),
+            exe_dir: PathBuf::from("."),
+            resume: None,
+            any_build: false,
+        })
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("lies inside the case folder"), "{e}");
+        assert!(!case.join("results").exists());
     }
 
     #[test]

@@ -272,6 +272,9 @@ struct History {
     end_time: f64,
     windows: Option<u64>,
     loop_start: Instant,
+    /// Window and time at which this process's loop began (after a resume: the checkpoint's),
+    /// for the estimate of the time left.
+    start: (u64, f64),
 }
 
 impl Drop for History {
@@ -337,6 +340,7 @@ impl History {
             end_time: config.end_time,
             windows: config.min_dt().is_none().then(|| config.windows()),
             loop_start: Instant::now(),
+            start: (0, 0.0),
         })
     }
 
@@ -406,9 +410,10 @@ impl History {
         self.iterations.flush().map_err(|e| self.err(e))?;
         // A progress line on stdout for the supervisor (`fsi run`) to show.
         let elapsed = self.loop_start.elapsed().as_secs_f64();
+        let (s0, t0) = self.start;
         let done = match self.windows {
-            Some(n) => (w.step + 1) as f64 / n as f64,
-            None => end / self.end_time,
+            Some(n) => (w.step + 1 - s0) as f64 / (n - s0).max(1) as f64,
+            None => (end - t0) / (self.end_time - t0),
         };
         println!(
             "progress time={end:.6} end={:.6} dt={} step={} windows={} iterations={} converged={} elapsed={elapsed:.1} remaining={:.1}",
@@ -613,6 +618,10 @@ fn run_inner(
                 );
             }
             (step, next_time, next_dt) = (s.step, s.time, s.dt);
+            // (a checkpoint may hold a window cut to the end of its run)
+            if next_dt < config.min_dt().unwrap_or(0.0) {
+                next_dt = config.dt;
+            }
             (iterations_total, max_it, non_converged) = (
                 s.iterations,
                 s.max_iterations_in_a_window,
@@ -666,6 +675,7 @@ fn run_inner(
     let mut total = WallTimes::default();
     let loop_start = Instant::now();
     history.loop_start = loop_start;
+    history.start = (step, next_time);
     let mut face_forces = vec![0.0; parts.fluid.output_len()];
     let mut x_tilde = vec![0.0; 4 * sg.points.len()];
     let mut pending = Pending::default();
@@ -953,12 +963,18 @@ fn run_inner(
     if let Some(c) = checkpoints.as_deref()
         && step > first_step
     {
-        // the end state, from which a longer run of the case can go on
+        // the end state, from which a longer run of the case can go on: with the size of
+        // the last window (the controller's next one is cut to what is left of the run,
+        // none, and a longer run goes on from the last full one)
         let files = history.lengths()?;
+        let last_dt = match fixed_windows {
+            Some(_) => config.dt,
+            None => window.dt,
+        };
         let state = snapshot(
             step,
             end_time,
-            next_dt,
+            last_dt,
             &x,
             &predictor,
             acc.as_ref(),
@@ -969,7 +985,7 @@ fn run_inner(
             step,
             iteration: 0,
             time: end_time,
-            dt: next_dt,
+            dt: last_dt,
         };
         save_checkpoint(c, parts, &mut pending, window, state, &mut total)?;
     }

@@ -305,6 +305,66 @@ fn beam_coupled(results: &std::path::Path) -> Result<ExitCode, String> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// Options of `fsi bench coupled`.
+#[derive(Parser)]
+#[command(name = "fsi bench coupled")]
+struct CoupledBench {
+    /// The case (its [coupling] gives the reference settings).
+    #[arg(long, default_value = "cases/case01-paper")]
+    case: PathBuf,
+    /// End of the spin-up with adaptive windows, s (kept and reused once there).
+    #[arg(long, default_value_t = 10.0)]
+    spinup_end: f64,
+    /// The timed span after it, s.
+    #[arg(long, default_value_t = 2.0)]
+    span: f64,
+    /// Largest adaptive window of the benchmarked settings, s.
+    #[arg(long, default_value_t = 0.0025)]
+    max_dt: f64,
+    /// Skip the reference span (and the accuracy comparison).
+    #[arg(long)]
+    no_reference: bool,
+}
+
+/// `fsi bench coupled`: see `coupler::bench::coupled`.
+fn bench_coupled(args: &[String], results: &std::path::Path) -> Result<ExitCode, String> {
+    let a = CoupledBench::try_parse_from(
+        std::iter::once("fsi bench coupled".to_string()).chain(args.iter().cloned()),
+    )
+    .map_err(|e| e.to_string())?;
+    for (name, v) in [
+        ("--spinup-end", a.spinup_end),
+        ("--span", a.span),
+        ("--max-dt", a.max_dt),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(format!("{name} {v}: must be > 0 (s)"));
+        }
+    }
+    let exe_dir = sibling("fsi")?
+        .parent()
+        .map(PathBuf::from)
+        .ok_or("cannot locate the folder of the fsi executable")?;
+    let out = results.join("bench").join("coupled.json");
+    let json = coupler::bench::coupled::run(&coupler::bench::coupled::Options {
+        case: a.case,
+        spinup_end: a.spinup_end,
+        span: a.span,
+        max_dt: a.max_dt,
+        reference: !a.no_reference,
+        root: results.join("bench").join("coupled.runs"),
+        exe_dir,
+    })
+    .map_err(|e| e.to_string())?;
+    ipc_schema::report::write_json(&out, &json).map_err(|e| format!("{}: {e}", out.display()))?;
+    eprintln!(
+        "fsi: wrote {}\n{}",
+        out.display(),
+        serde_json::to_string_pretty(&json).unwrap_or_default()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
 /// `fsi run [CASE] [--resume RUN_DIR]`.
 fn run(
     case: Option<&std::path::Path>,
@@ -367,6 +427,7 @@ fn main() -> ExitCode {
             delegate("verify", area, args, &cli.results).and_then(|_| beam_coupled(&cli.results))
         }
         Cmd::Verify { area, args } => delegate("verify", area, args, &cli.results),
+        Cmd::Bench { area, args } if area == "coupled" => bench_coupled(args, &cli.results),
         Cmd::Bench { area, args } => delegate("bench", area, args, &cli.results),
         Cmd::Analyse { args } => pass_through("wave-analysis", "analyse", args),
         Cmd::Theory { args } => pass_through("wave-analysis", "theory", args),

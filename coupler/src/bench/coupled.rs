@@ -1,0 +1,349 @@
+//! `fsi bench coupled`: the wall time of a coupled case in developed waves (issue 19).
+//!
+//! 1. **Spin-up** (`<root>/runs/spinup/`): the case with adaptive time windows runs (or
+//!    resumes) to `spinup_end`, writing checkpoints; once it is there it is kept and
+//!    reused by later benchmarks (`--any-build` takes its states after a rebuild).
+//! 2. **Timed span**: copies of the spin-up's run folder resume to `spinup_end + span`,
+//!    once with the benchmarked settings (`fast`: adaptive windows, `max_dt`) and once with
+//!    the case's own settings (`reference`, e.g. the paper's fixed 0.5 ms), each timed by
+//!    the coupler's own clock over the span alone (`coupling_summary.json`).
+//! 3. **Accuracy**: the first-harmonic amplitudes over the whole wave periods of the span,
+//!    at every gauge and at every solid probe (vertical displacement), and the incident,
+//!    reflected and transmitted waves by separation, of both runs: the benchmarked settings
+//!    must be within 1 % of the reference.
+//!
+//! Only the `[coupling]` section differs between the three cases, so the checkpoint of the
+//! spin-up fits both (a resume may change the coupling numerics).
+
+use crate::supervisor::{self, RunOptions};
+use ipc_schema::checkpoint::Manifest;
+use serde_json::{Value, json};
+use std::path::{Path, PathBuf};
+use wave_analysis::signal::{Table, Window, analyse};
+
+type BoxError = Box<dyn std::error::Error>;
+
+/// What `fsi bench coupled` runs.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// The case folder (its `[coupling]` is the reference's settings).
+    pub case: PathBuf,
+    /// End of the spin-up, s: after the waves have passed the ice.
+    pub spinup_end: f64,
+    /// The timed span, s (≥ 2 whole wave periods).
+    pub span: f64,
+    /// Largest adaptive window of the benchmarked settings, s.
+    pub max_dt: f64,
+    /// Run the reference span as well (the accuracy comparison needs it).
+    pub reference: bool,
+    /// `results/bench/coupled.runs`.
+    pub root: PathBuf,
+    pub exe_dir: PathBuf,
+}
+
+/// Copies the case folder to `dest` with its `[coupling]` edited by `edit`.
+fn variant(case: &Path, dest: &Path, edit: &dyn Fn(&mut toml::Table)) -> Result<(), BoxError> {
+    std::fs::create_dir_all(dest)?;
+    for e in std::fs::read_dir(case)? {
+        let e = e?;
+        if e.file_type()?.is_file() && e.file_name() != "case.toml" {
+            std::fs::copy(e.path(), dest.join(e.file_name()))?;
+        }
+    }
+    let text = std::fs::read_to_string(case.join("case.toml"))?;
+    let mut t: toml::Table = text.parse()?;
+    let coupling = t
+        .get_mut("coupling")
+        .and_then(|c| c.as_table_mut())
+        .ok_or("the case has no [coupling]")?;
+    edit(coupling);
+    let header = format!(
+        "# written by `fsi bench coupled` from {} (only [coupling] edited)\n",
+        case.display()
+    );
+    std::fs::write(dest.join("case.toml"), header + &toml::to_string(&t)?)?;
+    Ok(())
+}
+
+fn adaptive(c: &mut toml::Table, end: f64, max_dt: f64) {
+    let mut w = toml::Table::new();
+    w.insert("type".into(), "adaptive".into());
+    w.insert("max_dt".into(), max_dt.into());
+    c.insert("time_window".into(), toml::Value::Table(w));
+    c.insert("end_time".into(), end.into());
+    c.insert("checkpoint_interval".into(), 0.5.into());
+}
+
+/// The newest run folder under `dir`.
+fn newest(dir: &Path) -> Option<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .ok()?
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.is_dir())
+        .collect();
+    v.sort();
+    v.pop()
+}
+
+/// Copies a run folder (without its VTK files).
+fn copy_run(from: &Path, to: &Path) -> std::io::Result<()> {
+    std::fs::create_dir_all(to)?;
+    for e in std::fs::read_dir(from)? {
+        let e = e?;
+        let target = to.join(e.file_name());
+        let name = e.file_name().to_string_lossy().to_string();
+        if e.file_type()?.is_dir() {
+            copy_run(&e.path(), &target)?;
+        } else if !name.ends_with(".vtu") {
+            std::fs::copy(e.path(), target)?;
+        }
+    }
+    Ok(())
+}
+
+/// Runs `case` under supervision (`resume`: in that folder).
+fn supervise(o: &Options, case: &Path, resume: Option<PathBuf>) -> Result<PathBuf, BoxError> {
+    Ok(supervisor::run(&RunOptions {
+        case_dir: case.to_path_buf(),
+        results: o.root.join("runs"),
+        exe_dir: o.exe_dir.clone(),
+        any_build: resume.is_some(),
+        resume,
+    })?)
+}
+
+/// The spin-up's run folder at `spinup_end`, run or resumed as needed.
+fn spinup(o: &Options) -> Result<(PathBuf, Manifest), BoxError> {
+    let case = o.root.join("cases").join("spinup");
+    let (end, max_dt) = (o.spinup_end, o.max_dt);
+    variant(&o.case, &case, &|c| adaptive(c, end, max_dt))?;
+    let existing = newest(&o.root.join("runs").join("spinup"));
+    let ready = |dir: &Path| {
+        Manifest::read(&dir.join("checkpoints"))
+            .ok()
+            .filter(|m| m.time >= end - 1e-9)
+    };
+    let dir = match existing {
+        Some(d) if ready(&d).is_some() => d,
+        Some(d) if Manifest::read(&d.join("checkpoints")).is_ok() => {
+            tracing::info!("resuming the spin-up in {}", d.display());
+            supervise(o, &case, Some(d))?
+        }
+        _ => {
+            tracing::info!("spin-up of {} to {end} s", o.case.display());
+            supervise(o, &case, None)?
+        }
+    };
+    let m = ready(&dir)
+        .ok_or_else(|| format!("the spin-up in {} did not reach {end} s", dir.display()))?;
+    Ok((dir, m))
+}
+
+/// The span's figures of one timed run.
+struct Timed {
+    dir: PathBuf,
+    json: Value,
+}
+
+fn timed(
+    o: &Options,
+    name: &str,
+    spin: &(PathBuf, Manifest),
+    edit: &dyn Fn(&mut toml::Table),
+) -> Result<Timed, BoxError> {
+    let case = o.root.join("cases").join(name);
+    variant(&o.case, &case, edit)?;
+    let id = spin.0.file_name().ok_or("run folder")?;
+    let dir = o.root.join("runs").join(name).join(id);
+    let _ = std::fs::remove_dir_all(&dir);
+    copy_run(&spin.0, &dir)?;
+    let started = std::time::Instant::now();
+    supervise(o, &case, Some(dir.clone()))?;
+    let wall_outer = started.elapsed().as_secs_f64();
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("coupling_summary.json"))?)?;
+    let (t0, t1) = (spin.1.time, o.spinup_end + o.span);
+    let (mut windows, mut its, mut max_it, mut not_conv, mut max_res) =
+        (0u64, 0.0, 0.0f64, 0u64, 0.0f64);
+    let text = std::fs::read_to_string(dir.join("coupling_steps.csv"))?;
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let col = |name: &str| {
+        head.iter()
+            .position(|h| *h == name)
+            .ok_or_else(|| format!("coupling_steps.csv has no column {name}"))
+    };
+    let (c_step, c_it, c_conv, c_res) = (
+        col("step")?,
+        col("iterations")?,
+        col("converged")?,
+        col("relative_residual")?,
+    );
+    for line in lines {
+        let f: Vec<f64> = line
+            .split(',')
+            .map(|v| v.parse().unwrap_or(f64::NAN))
+            .collect();
+        if f.len() == head.len() && f[c_step] as u64 >= spin.1.step {
+            windows += 1;
+            its += f[c_it];
+            max_it = max_it.max(f[c_it]);
+            if f[c_conv] < 0.5 {
+                not_conv += 1;
+            }
+            max_res = max_res.max(f[c_res]);
+        }
+    }
+    let wall = &summary["wall"];
+    let part = |k: &str| wall[k].as_f64().unwrap_or(0.0);
+    let total = ["fluid", "solid", "numerics", "transport", "other"]
+        .iter()
+        .map(|k| part(k))
+        .sum::<f64>();
+    let simulated = t1 - t0;
+    let per_s = total / simulated;
+    Ok(Timed {
+        dir: dir.clone(),
+        json: json!({
+            "run_dir": dir.display().to_string(),
+            "simulated_s": simulated,
+            "wall_s": total,
+            "wall_s_with_start_up": wall_outer,
+            "wall_s_per_simulated_s": per_s,
+            "projected_wall_h_20s": per_s * 20.0 / 3600.0,
+            "windows": windows,
+            "mean_window_dt_s": simulated / windows.max(1) as f64,
+            "mean_coupling_iterations": its / windows.max(1) as f64,
+            "max_coupling_iterations": max_it,
+            "non_converged_windows": not_conv,
+            "max_relative_residual": max_res,
+            "fluid_share": part("fluid") / total,
+            "solid_share": part("solid") / total,
+            "coupler_share": 1.0 - (part("fluid") + part("solid")) / total,
+        }),
+    })
+}
+
+/// First-harmonic amplitudes over the whole periods of [t0, t1]: every gauge (m), every
+/// solid probe's vertical displacement (m), and incident, reflected (separation over the
+/// gauges before the ice) and transmitted (the last gauge) waves.
+fn amplitudes(
+    dir: &Path,
+    case: &toml::Table,
+    t0: f64,
+    t1: f64,
+) -> Result<Vec<(String, f64)>, BoxError> {
+    let num =
+        |v: Option<&toml::Value>| v.and_then(|v| v.as_float().or(v.as_integer().map(|i| i as f64)));
+    let period = num(case.get("waves").and_then(|w| w.get("period"))).ok_or("waves.period")?;
+    let depth = num(case
+        .get("fluid")
+        .and_then(|f| f.get("tank"))
+        .and_then(|t| t.get("depth")))
+    .ok_or("fluid.tank.depth")?;
+    let ice_x = num(case
+        .get("fluid")
+        .and_then(|f| f.get("tank"))
+        .and_then(|t| t.get("ice"))
+        .and_then(|i| i.get("x0")))
+    .ok_or("fluid.tank.ice.x0")?;
+    let window = Window::whole_periods(t0, t1, period, "the timed span".into())?;
+    let mut out = Vec::new();
+    let gauges = Table::read(&dir.join("gauges.csv"))?;
+    let time = &gauges.time;
+    let mut upstream = (Vec::new(), Vec::new());
+    let mut last = None;
+    let list = case
+        .get("probes")
+        .and_then(|p| p.get("gauges"))
+        .and_then(|g| g.as_array())
+        .cloned()
+        .unwrap_or_default();
+    for g in &list {
+        let name = g
+            .get("name")
+            .and_then(|n| n.as_str())
+            .ok_or("probes.gauges[].name")?;
+        let x = num(g.get("x")).ok_or("probes.gauges[].x")?;
+        let a = analyse(time, gauges.column(name)?, &window)?;
+        out.push((format!("gauge_{name}"), a.first_harmonic.norm()));
+        if x < ice_x {
+            upstream.0.push(x);
+            upstream.1.push(a.first_harmonic);
+        } else {
+            last = Some(a.first_harmonic.norm());
+        }
+    }
+    let omega = 2.0 * std::f64::consts::PI / period;
+    let k = wave_analysis::dispersion::open_water_wavenumber(omega, depth, 9.81);
+    if upstream.0.len() >= 2 {
+        let s = wave_analysis::separation::separate(&upstream.0, &upstream.1, k)?;
+        out.push(("incident".into(), s.incident.norm()));
+        out.push(("reflected".into(), s.reflected.norm()));
+        if let Some(t) = last {
+            out.push(("transmitted".into(), t));
+        }
+    }
+    let points = Table::read(&dir.join("points.csv"))?;
+    let pt = &points.time;
+    for name in points.names.iter().filter(|n| n.ends_with("_uy")) {
+        let a = analyse(pt, points.column(name)?, &window)?;
+        out.push((
+            format!("probe_{}", name.trim_end_matches("_uy")),
+            a.first_harmonic.norm(),
+        ));
+    }
+    Ok(out)
+}
+
+/// Runs the benchmark; the JSON of `results/bench/coupled.json`.
+pub fn run(o: &Options) -> Result<Value, BoxError> {
+    let spin = spinup(o)?;
+    let case_text = std::fs::read_to_string(o.case.join("case.toml"))?;
+    let case: toml::Table = case_text.parse()?;
+    let cells = std::fs::read_to_string(spin.0.join("fluid.log"))
+        .ok()
+        .and_then(|l| {
+            l.split("cells=")
+                .nth(1)
+                .and_then(|r| r.split_whitespace().next()?.parse::<u64>().ok())
+        });
+    let (end, max_dt) = (o.spinup_end + o.span, o.max_dt);
+    let fast = timed(o, "fast", &spin, &|c| adaptive(c, end, max_dt))?;
+    let mut out = json!({
+        "case": o.case.display().to_string(),
+        "cells": cells,
+        "spinup_end_s": spin.1.time,
+        "settings": format!("adaptive windows, max_dt = {max_dt} s, fluid.tank.max_courant of the case"),
+    });
+    if let (Value::Object(m), Value::Object(f)) = (&mut out, &fast.json) {
+        m.extend(f.clone());
+    }
+    if o.reference {
+        let reference = timed(o, "reference", &spin, &|c| {
+            c.insert("end_time".into(), end.into());
+            c.insert("checkpoint_interval".into(), 0.5.into());
+        })?;
+        let (t0, t1) = (spin.1.time, end);
+        let a = amplitudes(&fast.dir, &case, t0, t1)?;
+        let b = amplitudes(&reference.dir, &case, t0, t1)?;
+        let mut worst: f64 = 0.0;
+        let mut rows = serde_json::Map::new();
+        for ((name, x), (_, y)) in a.iter().zip(&b) {
+            let rel = (x - y).abs() / y.abs().max(1e-300);
+            worst = worst.max(rel);
+            rows.insert(
+                name.clone(),
+                json!({"value": x, "reference": y, "relative_difference": rel}),
+            );
+        }
+        if let Value::Object(m) = &mut out {
+            m.insert("reference".into(), reference.json);
+            m.insert("first_harmonics".into(), Value::Object(rows));
+            m.insert("max_relative_difference".into(), worst.into());
+            m.insert("within_1_percent".into(), (worst <= 0.01).into());
+        }
+    }
+    Ok(out)
+}
