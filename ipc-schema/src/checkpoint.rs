@@ -220,7 +220,7 @@ pub fn decode_state(
     };
     let body = bytes.strip_prefix(MAGIC).ok_or_else(|| format("header"))?;
     let (head, used): (StateHead, usize) =
-        bincode::serde::decode_from_slice(body, bincode::config::standard())
+        bincode::serde::decode_from_slice(body, bincode::config::standard().with_limit::<4096>())
             .map_err(|e| format(&e.to_string()))?;
     let mismatch = |what, found: String, expected: String| CheckpointError::Mismatch {
         path: path.to_path_buf(),

@@ -10,6 +10,7 @@
 //!   `fsi/<run-id>/<role>/<channel>`, bounded waits with dead-peer checks, cleanup.
 //! * [`checkpoint`]: restart checkpoints of a coupled run on disk (atomic files, the
 //!   manifest, identity checks) and the resumable CSV-history writer.
+//! * [`fuzz`]: bad-input variants of case files for the readers' property tests.
 //! * [`participant`]: the [`Participant`] trait and the driver [`participant::run`] that a
 //!   solver calls, and the coupler's side of the same protocol ([`ParticipantLink`]).
 //!
@@ -18,6 +19,7 @@
 
 pub mod case;
 pub mod checkpoint;
+pub mod fuzz;
 pub mod geometry;
 pub mod logging;
 pub mod messages;

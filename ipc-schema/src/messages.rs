@@ -272,7 +272,9 @@ pub fn decode_versioned<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<
     let body = bytes
         .get(4..)
         .ok_or("start-up message shorter than its version")?;
-    bincode::serde::decode_from_slice::<T, _>(body, bincode::config::standard())
+    // bounded: a corrupted length prefix cannot ask for more than the message could hold
+    let config = bincode::config::standard().with_limit::<{ 1 << 20 }>();
+    bincode::serde::decode_from_slice::<T, _>(body, config)
         .map(|(v, _)| v)
         .map_err(|e| format!("cannot decode start-up message: {e}"))
 }

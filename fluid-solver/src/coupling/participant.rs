@@ -447,8 +447,11 @@ impl Participant for FluidParticipant {
         )?)
     }
     fn load_state(&mut self, window: &Window, state: &[u8]) -> Result<(), BoxError> {
-        let (saved, _): (SavedState, usize) =
-            bincode::serde::decode_from_slice(state, bincode::config::standard())?;
+        let (saved, _): (SavedState, usize) = bincode::serde::decode_from_slice(
+            state,
+            // a corrupted length cannot ask for more than 4 GiB
+            bincode::config::standard().with_limit::<{ 1 << 32 }>(),
+        )?;
         if !crate::io::restart::fits(&saved.state, &self.fp.solver) {
             return Err("the checkpoint's fields have other sizes than this mesh".into());
         }

@@ -171,8 +171,11 @@ impl Participant for BeamParticipant {
         )?)
     }
     fn load_state(&mut self, window: &Window, state: &[u8]) -> Result<(), BoxError> {
-        let (saved, _): (SavedState, usize) =
-            bincode::serde::decode_from_slice(state, bincode::config::standard())?;
+        let (saved, _): (SavedState, usize) = bincode::serde::decode_from_slice(
+            state,
+            // a corrupted length cannot ask for more than 4 GiB
+            bincode::config::standard().with_limit::<{ 1 << 32 }>(),
+        )?;
         // (its own time, a sum of the window sizes, may differ from the coupler's n dt in
         // the last bits)
         if (saved.state.time - window.time).abs() > 1e-9 * window.dt {
