@@ -57,6 +57,26 @@ pub enum CouplerError {
         "the interface residual is not finite in time window {step}, iteration {iteration}: the coupling diverged"
     )]
     Diverged { step: u64, iteration: u32 },
+    #[error(
+        "{participant} returned a non-finite {quantity} (value {index}) in time window {step} (t = {time:.6} s), iteration {iteration}: the run diverged; its last checkpoint and every history are kept"
+    )]
+    NotFinite {
+        participant: String,
+        quantity: &'static str,
+        index: usize,
+        step: u64,
+        time: f64,
+        iteration: u32,
+    },
+    #[error(
+        "the coupling iterations diverge in time window {step} (t = {time:.6} s): the interface displacement residual grew in each of the last {DIVERGING_ITERATIONS} iterations, to {residual:.3e} m in iteration {iteration}, more than {DIVERGED_GROWTH:.0e} times the first iteration's; its last checkpoint and every history are kept"
+    )]
+    Diverging {
+        step: u64,
+        time: f64,
+        iteration: u32,
+        residual: f64,
+    },
     #[error("after time window {step}: {message}")]
     Window { step: u64, message: String },
     #[error("restart checkpoint: {0}")]
@@ -72,6 +92,12 @@ pub enum CouplerError {
         checkpoint: Option<PathBuf>,
     },
 }
+
+/// The coupling iterations of a window are taken as diverging when the residual norm grew
+/// in this many successive iterations ...
+pub const DIVERGING_ITERATIONS: usize = 5;
+/// ... to more than this many times the window's first residual norm.
+pub const DIVERGED_GROWTH: f64 = 1e3;
 
 /// Wall-time split, s.
 #[derive(Debug, Clone, Copy, Default, Serialize)]
@@ -766,6 +792,7 @@ fn run_inner(
         }
         let mut converged;
         let mut last_relative;
+        let (mut grown, mut first_norm, mut last_norm) = (0usize, 0.0f64, 0.0f64);
         // the participants' stable sizes of the next window, from the last iteration's replies
         let (mut fluid_max_dt, mut solid_max_dt): (f64, f64);
         let mut k = 0u32;
@@ -811,6 +838,16 @@ fn run_inner(
             face_forces.copy_from_slice(reply.payload());
             let (h, taken) = (*reply.header(), reply.received_ns());
             drop(reply);
+            if let Some(index) = face_forces.iter().position(|v| !v.is_finite()) {
+                return Err(CouplerError::NotFinite {
+                    participant: parts.fluid.describe(),
+                    quantity: "interface face force",
+                    index,
+                    step,
+                    time,
+                    iteration: k,
+                });
+            }
             fluid_max_dt = h.max_dt;
             it.book(Side::Fluid, t0, map_time, busy_before + h.busy_s);
             legs.record(
@@ -853,6 +890,20 @@ fn run_inner(
             x_tilde.copy_from_slice(reply.payload());
             let (h, taken) = (*reply.header(), reply.received_ns());
             drop(reply);
+            if let Some(index) = x_tilde.iter().position(|v| !v.is_finite()) {
+                return Err(CouplerError::NotFinite {
+                    participant: parts.solid.describe(),
+                    quantity: if index < ns {
+                        "interface displacement"
+                    } else {
+                        "interface velocity"
+                    },
+                    index,
+                    step,
+                    time,
+                    iteration: k,
+                });
+            }
             solid_max_dt = h.max_dt;
             it.book(Side::Solid, t0, map_time, h.busy_s);
             legs.record(
@@ -868,6 +919,26 @@ fn run_inner(
             let check = residual.check(displacement_part(&x), displacement_part(&x_tilde));
             if !check.relative.is_finite() {
                 return Err(CouplerError::Diverged { step, iteration: k });
+            }
+            // growing residuals (the norm: the relative residual stays near 1 when x̃ grows
+            // with the residual)
+            let norm = check.residual_norm;
+            grown = if k > 0 && norm > last_norm {
+                grown + 1
+            } else {
+                0
+            };
+            if k == 0 {
+                first_norm = norm;
+            }
+            last_norm = norm;
+            if grown >= DIVERGING_ITERATIONS && norm > DIVERGED_GROWTH * first_norm {
+                return Err(CouplerError::Diverging {
+                    step,
+                    time,
+                    iteration: k,
+                    residual: norm,
+                });
             }
             last_relative = check.relative;
             converged = check.converged;

@@ -188,6 +188,9 @@ pub struct DummyArgs {
     /// Fail the solve of this time window (tests of a failing participant).
     #[arg(long)]
     pub fail_at_step: Option<u64>,
+    /// Return a NaN in the output of this time window (tests of a diverging run).
+    #[arg(long)]
+    pub nan_at_step: Option<u64>,
 }
 
 fn fail_if(args: &DummyArgs, w: &Window) -> Result<(), BoxError> {
@@ -353,6 +356,9 @@ impl Participant for PressureFluid {
                 - c.restoring * dy;
             out[2 * j] = 0.0;
             out[2 * j + 1] = p * (xb - xa);
+        }
+        if self.args.nan_at_step == Some(w.step) {
+            out[1] = f64::NAN;
         }
         Ok(())
     }

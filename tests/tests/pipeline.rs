@@ -213,6 +213,52 @@ fn failing_participant_is_named() {
     );
 }
 
+/// A participant that returns a NaN stops the run with a message naming the window, the
+/// iteration, the participant and the quantity.
+#[test]
+fn a_non_finite_output_stops_the_run_naming_who_and_what() {
+    let run = TestRun::new("nan");
+    let case = run.write_case("end_time = 0.1", "");
+    let [mut coupler, mut fluid, mut solid] = run.spawn_three(&case, &["--nan-at-step", "3"], &[]);
+    let (st, _) = wait_all(
+        &mut [&mut coupler, &mut fluid, &mut solid],
+        Duration::from_secs(10),
+    );
+    let all = logs(&[&coupler, &fluid, &solid]);
+    assert!(st[0].is_some_and(|s| !s.success()), "{st:?}\n{all}");
+    let text = coupler.log_text();
+    assert!(
+        text.contains("fluid (dummy-fluid, pid")
+            && text.contains("non-finite interface face force (value 1) in time window 3")
+            && text.contains("iteration 0"),
+        "{text}"
+    );
+}
+
+/// Plain (unrelaxed) iterations with a restoring pressure four times the spring's
+/// stiffness grow the residual fourfold each iteration: the run stops as diverging, naming
+/// the window, long before max_iterations.
+#[test]
+fn diverging_coupling_iterations_stop_the_run() {
+    let run = TestRun::new("div");
+    let case = run.write_case(
+        "end_time = 0.1\nacceleration = { type = \"constant\", relaxation = 1.0 }\nmax_iterations = 50",
+        "restoring = 400.0",
+    );
+    let [mut coupler, mut fluid, mut solid] = run.spawn_three(&case, &[], &[]);
+    let (st, _) = wait_all(
+        &mut [&mut coupler, &mut fluid, &mut solid],
+        Duration::from_secs(20),
+    );
+    let all = logs(&[&coupler, &fluid, &solid]);
+    assert!(st[0].is_some_and(|s| !s.success()), "{st:?}\n{all}");
+    let text = coupler.log_text();
+    assert!(
+        text.contains("the coupling iterations diverge in time window 0"),
+        "{text}"
+    );
+}
+
 #[test]
 fn two_concurrent_runs_do_not_interfere() {
     let (a, b) = (TestRun::new("ca"), TestRun::new("cb"));

@@ -193,6 +193,10 @@ pub struct FluidParticipant {
     max_courant: Option<f64>,
 }
 
+/// A solve whose Courant number exceeds this many times max(1, `fluid.tank.max_courant`)
+/// has blown up, and fails.
+const COURANT_BLOW_UP: f64 = 10.0;
+
 /// The history files of the fluid participant.
 const HISTORIES: [&str; 5] = [
     "gauges.csv",
@@ -518,6 +522,16 @@ impl Participant for FluidParticipant {
         }
         self.fp.set_interface_motion(&input[..n], &input[n..])?;
         let r = self.fp.solve_step(window.dt)?;
+        // a Courant number far beyond any stable step: the run has blown up
+        let blow_up = COURANT_BLOW_UP * self.max_courant.unwrap_or(1.0).max(1.0);
+        if !(r.courant <= blow_up) {
+            return Err(format!(
+                "the Courant number of the solved flux is {:.3e}, above the blow-up limit {blow_up} \
+                 (10 x max(1, fluid.tank.max_courant)) with a window of {} s: the run diverged",
+                r.courant, window.dt
+            )
+            .into());
+        }
         if let Some(relax) = &mut self.relax {
             relax.apply(&mut self.fp.solver, window.time + window.dt, window.dt);
         }
