@@ -524,7 +524,7 @@ impl Participant for FluidParticipant {
         let r = self.fp.solve_step(window.dt)?;
         // a Courant number far beyond any stable step: the run has blown up
         let blow_up = COURANT_BLOW_UP * self.max_courant.unwrap_or(1.0).max(1.0);
-        if !(r.courant <= blow_up) {
+        if r.courant.is_nan() || r.courant > blow_up {
             return Err(format!(
                 "the Courant number of the solved flux is {:.3e}, above the blow-up limit {blow_up} \
                  (10 x max(1, fluid.tank.max_courant)) with a window of {} s: the run diverged",
