@@ -93,6 +93,61 @@ pub enum TransportError {
     Aborted,
     #[error("{0}")]
     Participant(String),
+    #[error("invalid environment variable {var}={value:?}: {allowed}")]
+    Env {
+        var: &'static str,
+        value: String,
+        allowed: &'static str,
+    },
+}
+
+/// Environment variable of `fsi run`: `all` echoes every participant log line.
+pub const ENV_ECHO: &str = "FSI_ECHO";
+
+/// What each `FSI_*` variable read by the run's processes allows.
+const ALLOWED_TIMEOUT: &str = "must be a finite number of seconds > 0 (e.g. 30 or 0.5)";
+const ALLOWED_SPIN: &str = "must be a whole number of microseconds >= 0 (0: never spin)";
+const ALLOWED_ECHO: &str = "must be \"all\" (echo every participant log line) or unset";
+
+fn parse_timeout(s: &str) -> Option<Duration> {
+    let t = s.trim().parse::<f64>().ok()?;
+    (t.is_finite() && t > 0.0 && t < 1e9).then(|| Duration::from_secs_f64(t))
+}
+
+fn parse_spin(s: &str) -> Option<Duration> {
+    s.trim().parse::<u64>().ok().map(Duration::from_micros)
+}
+
+/// The value of `var` parsed by `parse`: `Ok(None)` when unset, an error naming the variable,
+/// its value and `allowed` when set to something `parse` refuses (or not UTF-8).
+fn env_value<T>(
+    var: &'static str,
+    parse: impl Fn(&str) -> Option<T>,
+    allowed: &'static str,
+) -> Result<Option<T>, TransportError> {
+    match std::env::var(var) {
+        Err(std::env::VarError::NotPresent) => Ok(None),
+        Err(std::env::VarError::NotUnicode(v)) => Err(TransportError::Env {
+            var,
+            value: v.to_string_lossy().into_owned(),
+            allowed,
+        }),
+        Ok(v) => parse(&v).map(Some).ok_or(TransportError::Env {
+            var,
+            value: v,
+            allowed,
+        }),
+    }
+}
+
+/// Checks every `FSI_*` variable the run's processes read ([`ENV_TIMEOUT`], [`ENV_SPIN_US`],
+/// [`ENV_ECHO`]); `fsi run` calls it before it starts anything, and [`Link::from_env`]
+/// refuses the same values.
+pub fn check_env() -> Result<(), TransportError> {
+    env_value(ENV_TIMEOUT, parse_timeout, ALLOWED_TIMEOUT)?;
+    env_value(ENV_SPIN_US, parse_spin, ALLOWED_SPIN)?;
+    env_value(ENV_ECHO, |v| (v == "all").then_some(()), ALLOWED_ECHO)?;
+    Ok(())
 }
 
 /// Wraps any iceoryx2 error (all implement `Display`) with what was being done.
@@ -140,18 +195,11 @@ impl Link {
     pub fn from_env() -> Result<Link, TransportError> {
         let id = std::env::var(ENV_RUN_ID).map_err(|_| TransportError::NoRunId)?;
         let mut link = Link::new(&id)?;
-        if let Some(t) = std::env::var(ENV_TIMEOUT)
-            .ok()
-            .and_then(|s| s.parse::<f64>().ok())
-            .filter(|t| t.is_finite() && *t > 0.0)
-        {
-            link.timeout = Duration::from_secs_f64(t);
+        if let Some(t) = env_value(ENV_TIMEOUT, parse_timeout, ALLOWED_TIMEOUT)? {
+            link.timeout = t;
         }
-        if let Some(us) = std::env::var(ENV_SPIN_US)
-            .ok()
-            .and_then(|s| s.parse::<u64>().ok())
-        {
-            link.spin = Duration::from_micros(us);
+        if let Some(spin) = env_value(ENV_SPIN_US, parse_spin, ALLOWED_SPIN)? {
+            link.spin = spin;
         }
         Ok(link)
     }
@@ -259,9 +307,45 @@ impl Link {
     }
 }
 
+/// The pid of the process that made `run_id` with [`Link::new_run_id`]
+/// (`<date>-<time>-<pid>-<n>`), if it has that form.
+pub fn run_id_pid(run_id: &str) -> Option<u32> {
+    let parts: Vec<&str> = run_id.split('-').collect();
+    match parts[..] {
+        [date, time, pid, n]
+            if date.len() == 8
+                && time.len() == 6
+                && [date, time, n]
+                    .iter()
+                    .all(|p| p.bytes().all(|b| b.is_ascii_digit())) =>
+        {
+            pid.parse().ok()
+        }
+        _ => None,
+    }
+}
+
+/// Whether process `pid` exists and is not a zombie.
+pub fn process_alive(pid: u32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(s) => s
+            .rsplit(')')
+            .next()
+            .is_some_and(|r| !r.trim_start().starts_with(['Z', 'X'])),
+        Err(_) => false,
+    }
+}
+
 /// Removes the resources of earlier runs on this machine that no process uses any more
-/// (killed runs whose supervisor could not clean up), if their folder is older than
-/// `min_age` (a run being started has no live node for a moment). Returns their run ids.
+/// (killed runs whose supervisor could not clean up). Returns their run ids.
+///
+/// A run is stale when none of its iceoryx2 nodes is alive and, for a run id made by
+/// [`Link::new_run_id`], the process that made it (the supervisor, `fsi run`) is dead too:
+/// such leftovers go at once, whatever their age (the supervisor lives from before the
+/// first node of its run to after its cleanup, so a starting run is never taken for a dead
+/// one). Other run ids (given by tests or by hand) have no owner to ask, and are removed
+/// only when their folder is older than `min_age` (a run being started has no live node for
+/// a moment).
 pub fn remove_stale_runs(min_age: Duration) -> Vec<String> {
     let mut removed = Vec::new();
     let base = std::env::temp_dir().join("fsi-iox2");
@@ -275,12 +359,16 @@ pub fn remove_stale_runs(min_age: Duration) -> Vec<String> {
         let Ok(link) = Link::new(&e.file_name().to_string_lossy()) else {
             continue;
         };
+        let owner_dead = run_id_pid(link.run_id()).map(|pid| !process_alive(pid));
+        if owner_dead == Some(false) {
+            continue;
+        }
         let stale = link.is_stale();
         tracing::debug!(
-            "run {}: old enough {old_enough}, stale {stale:?}",
+            "run {}: old enough {old_enough}, owner dead {owner_dead:?}, stale {stale:?}",
             link.run_id()
         );
-        if old_enough && stale.unwrap_or(false) {
+        if (old_enough || owner_dead == Some(true)) && stale.unwrap_or(false) {
             link.remove_resources();
             removed.push(link.run_id().to_string());
         }
@@ -693,6 +781,58 @@ impl BytesReceiver {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Class "FSI_* variables": a set but invalid value is an error naming the variable, the
+    /// value and what is allowed (tested on the parser; the environment of a test process
+    /// is shared by its threads).
+    #[test]
+    fn invalid_fsi_variables_are_refused() {
+        assert_eq!(parse_timeout("2.5"), Some(Duration::from_millis(2500)));
+        for bad in ["abc", "0", "-1", "inf", "nan", ""] {
+            assert_eq!(parse_timeout(bad), None, "{bad}");
+        }
+        assert_eq!(parse_spin("0"), Some(Duration::ZERO));
+        assert_eq!(parse_spin("-5"), None);
+        let e = env_value("FSI_TEST_UNSET_VARIABLE_X", parse_timeout, ALLOWED_TIMEOUT).unwrap();
+        assert!(e.is_none());
+        let e = TransportError::Env {
+            var: ENV_TIMEOUT,
+            value: "10s".into(),
+            allowed: ALLOWED_TIMEOUT,
+        };
+        assert_eq!(
+            e.to_string(),
+            "invalid environment variable FSI_TIMEOUT=\"10s\": must be a finite number of \
+             seconds > 0 (e.g. 30 or 0.5)"
+        );
+    }
+
+    /// Class "leftovers of a killed run": a run whose supervisor (the pid in its run id)
+    /// is dead and has no live node is removed at once, not after a minute.
+    #[test]
+    fn leftovers_of_a_dead_supervisor_go_at_once() {
+        let mut child = std::process::Command::new("true").spawn().unwrap();
+        let dead = child.id();
+        child.wait().unwrap();
+        assert!(!process_alive(dead));
+        assert!(process_alive(std::process::id()));
+        let id = format!("20000101-000000-{dead}-7");
+        assert_eq!(run_id_pid(&id), Some(dead));
+        assert_eq!(run_id_pid("abc-12_x"), None);
+        let link = Link::new(&id).unwrap();
+        std::fs::create_dir_all(link.root_path()).unwrap();
+        let shm = format!("/dev/shm/{}leftover", link.prefix());
+        std::fs::write(&shm, b"x").unwrap();
+        // a run of a live owner stays
+        let mine = Link::new(&format!("20000101-000000-{}-8", std::process::id())).unwrap();
+        std::fs::create_dir_all(mine.root_path()).unwrap();
+        let removed = remove_stale_runs(Duration::from_secs(3600));
+        assert!(removed.contains(&id), "{removed:?}");
+        assert!(!link.root_path().exists());
+        assert!(!std::path::Path::new(&shm).exists());
+        assert!(mine.root_path().exists());
+        mine.remove_resources();
+    }
 
     #[test]
     fn run_ids_are_checked_and_fresh_ones_valid() {
