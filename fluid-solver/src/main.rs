@@ -156,7 +156,7 @@ fn main() -> ExitCode {
     match r {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("fluid-solver: {e}");
+            eprintln!("fluid-solver: error: {e}");
             ExitCode::FAILURE
         }
     }

@@ -280,6 +280,11 @@ fn default_interface() -> Vec<String> {
     PATCHES.iter().map(|s| s.to_string()).collect()
 }
 
+/// Estimated memory of one cell of the solid, bytes: the element's share of the assembled
+/// Jacobian and of its sparse factorization (fill-in of a 2D mesh of quadratic elements),
+/// the state vectors and the element data.
+pub const SOLID_BYTES_PER_CELL: f64 = 20_000.0;
+
 fn positive(field: &str, v: f64) -> Result<(), CaseError> {
     require(
         v.is_finite() && v > 0.0,
@@ -397,6 +402,13 @@ impl SolidConfig {
                 "must be at least 1 (and at most 100000)",
             )?;
         }
+        ipc_schema::case::require_memory(
+            "solid.cells",
+            format!("[{}, {}]", self.cells[0], self.cells[1]),
+            "the solid's mesh",
+            self.cells[0] as f64 * self.cells[1] as f64,
+            SOLID_BYTES_PER_CELL,
+        )?;
         let total = self.cells[0].saturating_mul(self.cells[1]);
         require(
             total <= 250_000,
@@ -514,11 +526,9 @@ impl SolidConfig {
                 format!("\"{}\"", p.name),
                 "must be non-empty letters, digits or '_'",
             )?;
-            require(
-                self.probe[..i].iter().all(|q| q.name != p.name),
-                &format!("{field}.name"),
-                format!("\"{}\"", p.name),
-                "is used by an earlier probe",
+            ipc_schema::case::require_unique(
+                self.probe[..=i].iter().map(|q| q.name.as_str()),
+                |k| format!("solid.probe[{k}].name"),
             )?;
             self.inside(&format!("{field}.position"), p.position)?;
         }

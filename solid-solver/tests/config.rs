@@ -66,14 +66,16 @@ fn value_errors_name_field_value_and_range() {
             "cases/x/case.toml: invalid value solid.cells[1] = 0: must be at least 1 (and at most 100000)",
         ),
     ];
-    let too_many = (
-        ("cells = [10, 2]", "cells = [100000, 100000]"),
-        "cases/x/case.toml: invalid value solid.cells = [100000, 100000]: at most 250000 cells in \
-         all (a direct solver on a 2D sheet)",
-    );
-    for ((a, b), want) in cases.into_iter().chain([too_many]) {
+    for ((a, b), want) in cases {
         assert_eq!(error_of("", Some((a, b))), want);
     }
+    // beyond the fixed cap (if the machine's memory holds it: else the memory estimate,
+    // see a_mesh_beyond_the_memory_is_refused)
+    let msg = error_of("", Some(("cells = [10, 2]", "cells = [1000, 300]")));
+    assert!(
+        msg.contains("at most 250000 cells in all") || msg.contains("of memory available"),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -154,5 +156,51 @@ fn missing_case_file_is_an_error_not_a_panic() {
         e.to_string()
             .contains("cannot read case file /nonexistent/case/case.toml"),
         "{e}"
+    );
+}
+
+/// Class "duplicate names": two probes of one name (two column groups of one name in
+/// points.csv) are refused with the field and the name.
+#[test]
+fn duplicate_probe_names_are_refused() {
+    let probe = "[[solid.probe]]\nname = \"A\"\nposition = [0.1, 0.005]\n";
+    let msg = error_of(&format!("{probe}{probe}"), None);
+    assert_eq!(
+        msg,
+        "cases/x/case.toml: invalid value solid.probe[1].name = \"A\": must be unique: \
+         solid.probe[0].name has the same name (names are CSV column names)"
+    );
+}
+
+/// Class "huge meshes": a mesh beyond the machine's memory is refused with the estimate.
+#[test]
+fn a_mesh_beyond_the_memory_is_refused() {
+    let msg = error_of("", Some(("cells = [10, 2]", "cells = [100000, 100000]")));
+    assert!(
+        msg.starts_with(
+            "cases/x/case.toml: invalid value solid.cells = [100000, 100000]: the solid's mesh \
+             would have about 1.000e10 cells"
+        ),
+        "{msg}"
+    );
+}
+
+/// Class "unknown sections": the solid's reader refuses a misspelt top-level section too.
+#[test]
+fn unknown_sections_are_refused_by_the_solid_reader() {
+    let msg = error_of("[sollid]\nx = 1\n", None);
+    assert!(
+        msg.contains("unknown section [sollid] (did you mean [solid]?)"),
+        "{msg}"
+    );
+}
+
+/// Class "non-finite numbers": inf is told to be finite.
+#[test]
+fn inf_is_told_to_be_finite() {
+    let msg = error_of("", Some(("density = 905.0", "density = inf")));
+    assert!(
+        msg.contains("solid.density = inf: must be a finite number > 0"),
+        "{msg}"
     );
 }

@@ -240,6 +240,7 @@ impl TankConfig {
             self.grading,
             "must be >= 1",
         )?;
+        self.check_memory()?;
         pos(self.dt, "fluid.tank.dt")?;
         if let Some(co) = self.max_courant {
             pos(co, "fluid.tank.max_courant")?;
@@ -262,6 +263,48 @@ impl TankConfig {
             ice.validate(self)?;
         }
         Ok(())
+    }
+}
+
+/// Estimated memory of one cell of a tank run, bytes: the fields and their old values, the
+/// face fluxes, the CSR matrices and Krylov vectors of the pressure, momentum and α solves
+/// and the mesh (an upper-end figure; measured peak RSS of coarse case 1 is below it).
+pub const TANK_BYTES_PER_CELL: f64 = 2000.0;
+
+impl TankConfig {
+    /// Cells of the block mesh along x and along y (estimated as the mesher counts them,
+    /// without the few extra rows of an ice sheet's barriers), in f64 so that nothing
+    /// overflows.
+    pub fn estimated_cells(&self) -> [f64; 2] {
+        [
+            self.length / self.dx,
+            self.cells_below as f64
+                + self.cells_above as f64
+                + 2.0 * self.band_half_height / self.dy_surface,
+        ]
+    }
+
+    /// Refuses a mesh beyond the machine's memory before it is built, naming the setting
+    /// that makes it that large (`fluid.tank.dx` for 1e-6, say).
+    fn check_memory(&self) -> Result<(), CaseError> {
+        let [nx, ny] = self.estimated_cells();
+        let band = 2.0 * self.band_half_height / self.dy_surface;
+        let (field, value) = if nx >= ny {
+            ("fluid.tank.dx", self.dx.to_string())
+        } else if band >= self.cells_below as f64 && band >= self.cells_above as f64 {
+            ("fluid.tank.dy_surface", self.dy_surface.to_string())
+        } else if self.cells_below >= self.cells_above {
+            ("fluid.tank.cells_below", self.cells_below.to_string())
+        } else {
+            ("fluid.tank.cells_above", self.cells_above.to_string())
+        };
+        ipc_schema::case::require_memory(
+            field,
+            value,
+            &format!("the tank mesh ({nx:.3e} x {ny:.3e} cells)"),
+            nx * ny,
+            TANK_BYTES_PER_CELL,
+        )
     }
 }
 
@@ -629,5 +672,26 @@ mod tests {
         );
         let e = parse("[fluid]\n").unwrap_err().to_string();
         assert!(e.contains("exactly one"), "{e}");
+    }
+
+    /// Class "huge meshes": refused up front with the estimate, before any allocation.
+    #[test]
+    fn a_tank_beyond_the_memory_is_refused_before_meshing() {
+        let tank = "[fluid.tank]\nlength = 12.0\nheight = 1.5\ndepth = 0.9\ndx = 1e-6\n\
+                    dy_surface = 0.002\n";
+        let e = parse(tank).unwrap_err().to_string();
+        assert!(
+            e.starts_with(
+                "case.toml: invalid value fluid.tank.dx = 0.000001: the tank mesh (1.200e7 x \
+                 1.000e2 cells) would have about 1.200e9 cells"
+            ),
+            "{e}"
+        );
+        assert!(e.contains("of memory available"), "{e}");
+        let e = parse(&tank.replace("dx = 1e-6", "dx = 0.01\ncells_below = 100000000000"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("fluid.tank.cells_below = 100000000000"), "{e}");
+        parse(&tank.replace("dx = 1e-6", "dx = 0.01")).unwrap();
     }
 }

@@ -45,7 +45,27 @@ pub struct ProbesConfig {
 impl ProbesConfig {
     /// Every gauge and point inside a tank of `length` × `height` (m).
     pub fn validate(&self, length: f64, height: f64) -> Result<(), ipc_schema::case::CaseError> {
-        use ipc_schema::case::require;
+        use ipc_schema::case::{require, require_unique};
+        require_unique(self.gauges.iter().map(|g| g.name.as_str()), |k| {
+            format!("probes.gauges[{k}].name")
+        })?;
+        require_unique(self.points.iter().map(|p| p.name.as_str()), |k| {
+            format!("probes.points[{k}].name")
+        })?;
+        let names = (self.gauges.iter().enumerate())
+            .map(|(k, g)| (format!("probes.gauges[{k}].name"), &g.name))
+            .chain(
+                (self.points.iter().enumerate())
+                    .map(|(k, p)| (format!("probes.points[{k}].name"), &p.name)),
+            );
+        for (field, name) in names {
+            require(
+                !name.is_empty() && !name.contains([',', '"', '\n', '\r']),
+                &field,
+                format!("\"{name}\""),
+                "must be a non-empty CSV column name without commas, quotes or line breaks",
+            )?;
+        }
         let inside = format!("must lie inside the tank (0, {length})");
         for (k, g) in self.gauges.iter().enumerate() {
             let f = format!("probes.gauges[{k}].x");
@@ -69,5 +89,60 @@ impl ProbesConfig {
             require(p.y.is_finite() && p.y > 0.0 && p.y < height, &f, p.y, &h)?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Class "duplicate names": two gauges (or points) of one name would give a CSV with two
+    /// columns of that name.
+    #[test]
+    fn duplicate_probe_names_are_refused() {
+        let text = "[probes]\ngauges = [{ name = \"g1\", x = 3.0 }, { name = \"g1\", x = 4.0 }]\n";
+        let p: ProbesConfig =
+            ipc_schema::case::required_section(text, "probes", std::path::Path::new("c.toml"))
+                .unwrap();
+        let e = p.validate(12.0, 1.5).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "invalid value probes.gauges[1].name = \"g1\": must be unique: probes.gauges[0].name \
+             has the same name (names are CSV column names)"
+        );
+        let p = ProbesConfig {
+            gauges: vec![],
+            points: vec![
+                Point {
+                    name: "p".into(),
+                    x: 1.0,
+                    y: 0.5,
+                },
+                Point {
+                    name: "q".into(),
+                    x: 1.0,
+                    y: 0.5,
+                },
+                Point {
+                    name: "p".into(),
+                    x: 2.0,
+                    y: 0.5,
+                },
+            ],
+        };
+        let e = p.validate(12.0, 1.5).unwrap_err().to_string();
+        assert!(
+            e.contains("probes.points[2].name = \"p\": must be unique"),
+            "{e}"
+        );
+        let p = ProbesConfig {
+            gauges: vec![Gauge {
+                name: "a,b".into(),
+                x: 1.0,
+            }],
+            points: vec![],
+        };
+        let e = p.validate(12.0, 1.5).unwrap_err().to_string();
+        assert!(e.contains("probes.gauges[0].name = \"a,b\""), "{e}");
     }
 }

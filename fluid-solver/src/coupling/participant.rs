@@ -106,8 +106,12 @@ pub fn read_case(path: &Path) -> Result<CoupledCase, CaseError> {
     };
     let waves: Option<WavesConfig> = ipc_schema::case::section(&text, "waves", &path)?;
     if let Some(w) = &waves {
-        w.validate(f.tank.length, Some((ice.x0, ice.x0 + ice.length)))
-            .map_err(in_file)?;
+        w.validate(
+            f.tank.length,
+            f.tank.depth,
+            Some((ice.x0, ice.x0 + ice.length)),
+        )
+        .map_err(in_file)?;
     }
     let probes: ProbesConfig =
         ipc_schema::case::section(&text, "probes", &path)?.unwrap_or_default();

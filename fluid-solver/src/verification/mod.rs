@@ -380,7 +380,7 @@ pub fn read_wave_case(path: &Path) -> Result<(config::TankConfig, waves::WavesCo
     let w: waves::WavesConfig =
         ipc_schema::case::required_section(&text, "waves", path).map_err(|e| e.to_string())?;
     let ice = tank.ice.as_ref().map(|i| (i.x0, i.x0 + i.length));
-    w.validate(tank.length, ice)
+    w.validate(tank.length, tank.depth, ice)
         .map_err(|e| e.in_file(path).to_string())?;
     Ok((tank, w))
 }

@@ -113,6 +113,9 @@ pub struct WavesConfig {
     pub absorption_relaxation_time: Option<f64>,
 }
 
+/// Miche's breaking steepness in deep water, H / λ = 0.142 (× tanh(k h) at depth h).
+pub const MICHE: f64 = 0.142;
+
 fn d_theory() -> String {
     "stokes1".into()
 }
@@ -124,8 +127,20 @@ fn d_absorption_fields() -> String {
 }
 
 impl WavesConfig {
-    /// Checks the values against the tank (length, depth) and the ice extent, if any.
-    pub fn validate(&self, length: f64, ice: Option<(f64, f64)>) -> Result<(), CaseError> {
+    /// Checks the values against the tank (length, still-water depth) and the ice extent,
+    /// if any.
+    ///
+    /// A wave that cannot exist is refused here, before any mesh is built: its height must be
+    /// below the depth, and below the breaking limit of Miche (1944), H / λ < 0.142 tanh(k h)
+    /// with λ and k from the linear dispersion relation at `depth` (the limit of a regular
+    /// wave of permanent form; beyond it the wave breaks, and the run failed much later with
+    /// "volume fraction out of bounds").
+    pub fn validate(
+        &self,
+        length: f64,
+        depth: f64,
+        ice: Option<(f64, f64)>,
+    ) -> Result<(), CaseError> {
         require(
             self.theory == "stokes1" || self.theory == "stokes2",
             "waves.theory",
@@ -147,6 +162,29 @@ impl WavesConfig {
         let pos = |v: f64, f: &str| require(v.is_finite() && v > 0.0, f, v, "must be > 0");
         pos(self.height, "waves.height")?;
         pos(self.period, "waves.period")?;
+        require(
+            self.height < depth,
+            "waves.height",
+            self.height,
+            &format!("must be below the still-water depth fluid.tank.depth = {depth} m"),
+        )?;
+        let omega = 2.0 * std::f64::consts::PI / self.period;
+        let k = wave_analysis::dispersion::open_water_wavenumber(omega, depth, 9.81);
+        let lambda = 2.0 * std::f64::consts::PI / k;
+        let limit = MICHE * (k * depth).tanh() * lambda;
+        require(
+            k.is_finite() && k > 0.0 && self.height < limit,
+            "waves.height",
+            self.height,
+            &format!(
+                "must be below the breaking limit of Miche, H < 0.142 tanh(k h) λ = {limit:.4} m \
+                 for waves.period = {} s in fluid.tank.depth = {depth} m (λ = {lambda:.4} m, \
+                 H/λ = {:.4} > {:.4})",
+                self.period,
+                self.height / lambda,
+                MICHE * (k * depth).tanh()
+            ),
+        )?;
         if let Some(tau) = self.relaxation_time {
             pos(tau, "waves.relaxation_time")?;
         }
@@ -440,37 +478,40 @@ mod tests {
             absorption_fields: "velocity+alpha".into(),
             absorption_relaxation_time: None,
         };
-        c.validate(12.0, Some((5.0, 6.0))).unwrap();
-        let e = c.validate(12.0, Some((1.5, 2.5))).unwrap_err().to_string();
+        c.validate(12.0, 0.9, Some((5.0, 6.0))).unwrap();
+        let e = c
+            .validate(12.0, 0.9, Some((1.5, 2.5)))
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("waves.generation_zone = [0, 2]: overlaps the ice"),
             "{e}"
         );
         c.absorption_zone = [9.0, 11.0];
-        let e = c.validate(12.0, None).unwrap_err().to_string();
+        let e = c.validate(12.0, 0.9, None).unwrap_err().to_string();
         assert!(e.contains("waves.absorption_zone = [9, 11]"), "{e}");
         c.absorption_zone = [9.0, 12.0];
         c.relaxation_time = Some(0.0);
-        let e = c.validate(12.0, None).unwrap_err().to_string();
+        let e = c.validate(12.0, 0.9, None).unwrap_err().to_string();
         assert!(e.contains("waves.relaxation_time = 0: must be > 0"), "{e}");
         c.relaxation_time = None;
         c.theory = "airy".into();
-        let e = c.validate(12.0, None).unwrap_err().to_string();
+        let e = c.validate(12.0, 0.9, None).unwrap_err().to_string();
         assert!(e.contains("waves.theory = airy"), "{e}");
         c.theory = "stokes1".into();
         c.generation_fields = "alpha".into();
-        let e = c.validate(12.0, None).unwrap_err().to_string();
+        let e = c.validate(12.0, 0.9, None).unwrap_err().to_string();
         assert!(
             e.contains("waves.generation_fields = alpha: must be \"velocity\" or"),
             "{e}"
         );
         c.generation_fields = "velocity".into();
         c.absorption_fields = "none".into();
-        let e = c.validate(12.0, None).unwrap_err().to_string();
+        let e = c.validate(12.0, 0.9, None).unwrap_err().to_string();
         assert!(e.contains("waves.absorption_fields = none: must be"), "{e}");
         c.absorption_fields = "velocity".into();
         c.absorption_relaxation_time = Some(-1.0);
-        let e = c.validate(12.0, None).unwrap_err().to_string();
+        let e = c.validate(12.0, 0.9, None).unwrap_err().to_string();
         assert!(
             e.contains("waves.absorption_relaxation_time = -1: must be > 0"),
             "{e}"

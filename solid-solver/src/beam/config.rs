@@ -379,11 +379,9 @@ impl BeamConfig {
                 format!("\"{}\"", p.name),
                 "must be non-empty letters, digits or '_'",
             )?;
-            require(
-                self.probe[..i].iter().all(|q| q.name != p.name),
-                &format!("{field}.name"),
-                format!("\"{}\"", p.name),
-                "is used by an earlier probe",
+            ipc_schema::case::require_unique(
+                self.probe[..=i].iter().map(|q| q.name.as_str()),
+                |k| format!("beam.probe[{k}].name"),
             )?;
             self.inside(&format!("{field}.position"), p.position)?;
         }
