@@ -4,6 +4,7 @@
 //! transport and are unit-tested in memory; the time loop and the supervisor use them.
 
 pub mod acceleration;
+pub mod agreement;
 pub mod bench;
 pub mod config;
 pub mod convergence;

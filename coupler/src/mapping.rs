@@ -111,6 +111,21 @@ pub enum MappingError {
     Empty(&'static str),
     #[error("the radial-basis-function system is singular (duplicate source points?)")]
     Singular,
+    #[error(
+        "the fluid's and the solid's interfaces do not meet: fluid interface point {point} at \
+         ({:.6}, {:.6}) m (patch {patch}) lies {distance:.3e} m from the solid's interface, \
+         more than the {tolerance:.3e} m allowed ({GAP_FRACTION} x the length of its longest \
+         fluid face); the solid is not where the fluid's hole is: check solid.origin, \
+         solid.length and solid.thickness (or beam.*) against fluid.tank.ice",
+        at[0], at[1]
+    )]
+    Apart {
+        point: usize,
+        at: [f64; 2],
+        patch: String,
+        distance: f64,
+        tolerance: f64,
+    },
     #[error("{what}: expected {expected} values ({COMPONENTS} per point), got {got}")]
     Length {
         what: &'static str,
@@ -394,6 +409,80 @@ fn check_len(what: &'static str, expected: usize, got: &[f64]) -> Result<(), Map
     }
 }
 
+/// Largest gap allowed between a fluid interface point and the solid's interface, as a
+/// fraction of the length of the longest fluid face at that point. Two discretisations of one
+/// straight boundary meet exactly (to round-off); of one curved boundary, they are apart by
+/// the sagitta of their chords, h² / (8 r) for a chord h on a radius r, well below h / 4 for
+/// any boundary resolved by more than a face per radius. A gap beyond it means two different
+/// bodies: a solid placed 4 cm away from the fluid's 1-2 cm faces is refused at once.
+pub const GAP_FRACTION: f64 = 0.25;
+
+/// Checks that every fluid interface point (except on the fluid's barrier patches, which
+/// stand on the ice and have no solid underneath) lies on the solid's interface within
+/// [`GAP_FRACTION`] of its longest face; the error names the farthest point, where it is,
+/// its patch, its distance and the tolerance. The distance is the one the nearest-projection
+/// mapping interpolates at (the projection onto the nearest piece of the solid's boundary).
+///
+/// # Errors
+/// [`MappingError::Apart`], or as [`Polyline::new`].
+pub fn check_interfaces_meet(
+    solid: &ipc_schema::InterfaceGeometry,
+    fluid: &ipc_schema::InterfaceGeometry,
+) -> Result<(), MappingError> {
+    let line = Polyline::new(&solid.points, &solid.segments)?;
+    check_points(&fluid.points)?;
+    // longest face and a (non-barrier) patch of each fluid point
+    let mut face = vec![0.0f64; fluid.points.len()];
+    let mut patch: Vec<Option<usize>> = vec![None; fluid.points.len()];
+    for (s, seg) in fluid.segments.iter().enumerate() {
+        let pname = fluid
+            .segment_patch
+            .get(s)
+            .and_then(|&p| fluid.patches.get(p as usize));
+        let barrier = pname.is_some_and(|n| n.starts_with("barrier"));
+        let (Some(&a), Some(&b)) = (seg.first(), seg.get(1)) else {
+            continue;
+        };
+        let (Some(pa), Some(pb)) = (fluid.points.get(a as usize), fluid.points.get(b as usize))
+        else {
+            continue;
+        };
+        let len = ((pb[0] - pa[0]).powi(2) + (pb[1] - pa[1]).powi(2)).sqrt();
+        for &i in seg {
+            let i = i as usize;
+            if i < face.len() {
+                face[i] = face[i].max(len);
+                if !barrier && patch[i].is_none() {
+                    patch[i] = Some(fluid.segment_patch.get(s).copied().unwrap_or(0) as usize);
+                }
+            }
+        }
+    }
+    let mut worst: Option<(f64, usize, f64)> = None;
+    for (i, t) in fluid.points.iter().enumerate() {
+        if patch[i].is_none() {
+            continue;
+        }
+        let d = nearest_projection::distance(&line, *t);
+        let tol = GAP_FRACTION * face[i];
+        if d > tol && worst.is_none_or(|(w, _, _)| d > w) {
+            worst = Some((d, i, tol));
+        }
+    }
+    match worst {
+        None => Ok(()),
+        Some((distance, point, tolerance)) => Err(MappingError::Apart {
+            point,
+            at: fluid.points[point],
+            patch: patch[point]
+                .and_then(|p| fluid.patches.get(p).cloned())
+                .unwrap_or_else(|| "?".into()),
+            distance,
+            tolerance,
+        }),
+    }
+}
+
 /// The two mappings of one fluid–solid interface (interfaces.md, steps 1 and 3), both with
 /// the solid nodes as source:
 /// * `motion`: solid nodes → fluid interface points (displacement and velocity);
@@ -478,6 +567,60 @@ mod tests {
         straight_boundary,
     };
     use std::path::Path;
+
+    /// The boundary of the rectangle [x0, x0 + l] × [y0, y0 + t] with `n` faces per side,
+    /// as an interface geometry (patches bottom, right, top, left).
+    fn rectangle(x0: f64, y0: f64, l: f64, t: f64, n: usize) -> ipc_schema::InterfaceGeometry {
+        let corners = [[x0, y0], [x0 + l, y0], [x0 + l, y0 + t], [x0, y0 + t]];
+        let mut g = ipc_schema::InterfaceGeometry {
+            patches: ["bottom", "right", "top", "left"]
+                .map(String::from)
+                .to_vec(),
+            ..Default::default()
+        };
+        for side in 0..4 {
+            let (a, b) = (corners[side], corners[(side + 1) % 4]);
+            for k in 0..n {
+                let f = k as f64 / n as f64;
+                g.points
+                    .push([a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])]);
+            }
+        }
+        let m = g.points.len() as u32;
+        for i in 0..m {
+            g.segments.push(vec![i, (i + 1) % m]);
+            g.normals.push([0.0, 1.0]);
+            g.segment_patch.push(i / n as u32);
+        }
+        g
+    }
+
+    /// Class "quantities both participants must agree on": a solid 4 cm away from the
+    /// fluid's hole is refused with the largest distance and where it is.
+    #[test]
+    fn interfaces_that_do_not_meet_are_refused() {
+        let fluid = rectangle(2.0, 0.89095, 1.0, 0.01, 50);
+        check_interfaces_meet(&rectangle(2.0, 0.89095, 1.0, 0.01, 20), &fluid).unwrap();
+        let e = check_interfaces_meet(&rectangle(2.04, 0.89095, 1.0, 0.01, 20), &fluid)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with(
+                "the fluid's and the solid's interfaces do not meet: fluid interface point"
+            ) && e.contains("lies 4.000e-2 m from the solid's interface")
+                && e.contains("at (2.000000, "),
+            "{e}"
+        );
+        // barriers on the fluid's side stand on the ice: not compared
+        let mut with_barrier = fluid.clone();
+        let base = with_barrier.points.len() as u32;
+        with_barrier.points.extend([[2.0, 0.92], [2.005, 0.92]]);
+        with_barrier.patches.push("barrier_left".into());
+        with_barrier.segments.push(vec![base, base + 1]);
+        with_barrier.normals.push([0.0, 1.0]);
+        with_barrier.segment_patch.push(4);
+        check_interfaces_meet(&rectangle(2.0, 0.89095, 1.0, 0.01, 20), &with_barrier).unwrap();
+    }
 
     const METHODS: [MappingConfig; 2] = [
         MappingConfig::NearestProjection,

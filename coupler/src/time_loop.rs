@@ -537,6 +537,7 @@ fn run_inner(
         parts.fluid.geometry().clone(),
         parts.solid.geometry().clone(),
     );
+    crate::mapping::check_interfaces_meet(&sg, &fg)?;
     let t = Instant::now();
     let maps = InterfaceMaps::build(
         &config.mapping,

@@ -49,6 +49,26 @@ pub(super) fn rows(
         .collect())
 }
 
+/// Distance from `t` to its nearest projection onto the pieces of `source` (as in
+/// [`rows`]; infinite for a source without pieces).
+pub(super) fn distance(source: &Polyline, t: [f64; 2]) -> f64 {
+    let points = source.points();
+    let mut best = f64::INFINITY;
+    for &[a, b] in source.pieces() {
+        let (pa, pb) = (points[a], points[b]);
+        let e = [pb[0] - pa[0], pb[1] - pa[1]];
+        let len2 = e[0] * e[0] + e[1] * e[1];
+        let s = if len2 > 0.0 {
+            (((t[0] - pa[0]) * e[0] + (t[1] - pa[1]) * e[1]) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let q = [pa[0] + s * e[0], pa[1] + s * e[1]];
+        best = best.min((t[0] - q[0]).powi(2) + (t[1] - q[1]).powi(2));
+    }
+    best.sqrt()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
