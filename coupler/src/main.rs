@@ -75,6 +75,8 @@ enum Cmd {
 
 type BoxError = Box<dyn std::error::Error>;
 
+use coupler::supervisor::CONNECTED_PREFIX;
+
 fn case_file(case: &Path) -> PathBuf {
     if case.is_dir() {
         case.join("case.toml")
@@ -122,8 +124,13 @@ fn run(
         config.dt
     );
     let fluid = ParticipantLink::accept(&node, &link, Role::Fluid, startup)?;
+    // for the supervisor (`fsi run`): who has connected, whatever the log level
+    println!("{CONNECTED_PREFIX}{}", Role::Fluid.as_str());
     let solid = match ParticipantLink::accept(&node, &link, Role::Solid, startup) {
-        Ok(s) => s,
+        Ok(s) => {
+            println!("{CONNECTED_PREFIX}{}", Role::Solid.as_str());
+            s
+        }
         Err(e) => {
             let mut fluid = fluid;
             let w = ipc_schema::Window {

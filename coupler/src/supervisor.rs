@@ -11,6 +11,19 @@
 //!   reaches only the supervisor, which then tears down in order), gets `SIGKILL` when the
 //!   supervisor dies (`PR_SET_PDEATHSIG`), and is killed and reaped on drop;
 //! * removes the run's shared memory at the end.
+//!
+//! Bad input is refused before anything starts where the supervisor can judge it: the
+//! `FSI_*` environment variables ([`ipc_schema::transport::check_env`]), unknown top-level
+//! sections and `[coupling]` (through `ipc_schema::case`), and what fluid and solid must
+//! agree on ([`crate::agreement`]). The participants' own sections belong to their crates,
+//! which this one does not depend on, and a participant is any executable the case names
+//! (`coupling.fluid`, `coupling.solid`, with their own arguments), so there is no
+//! `check` command the supervisor could rely on: each participant validates its sections at
+//! start, and its messages name the file the user edited rather than the run's copy,
+//! because the supervisor passes both folders in `FSI_CASE_SOURCE` and `FSI_CASE_COPY`
+//! (`ipc_schema::case::shown_path`). A participant that fails, or exits, before it has
+//! connected stops the run at once (no grace period: there is no window to finish), and the
+//! last line names it with its own error text.
 
 use crate::config::{CouplingConfig, expand_args, resolve_executable};
 use ipc_schema::Link;
@@ -72,6 +85,10 @@ fn install_signal_handlers() {
     }
 }
 
+/// What the coupler prints on stdout when a participant has connected (`connected fluid`),
+/// whatever the log level; the supervisor reads it to know who is still starting.
+pub const CONNECTED_PREFIX: &str = "connected ";
+
 /// One supervised child.
 struct Supervised {
     name: &'static str,
@@ -79,6 +96,10 @@ struct Supervised {
     status: Option<ExitStatus>,
     /// Its last line containing "error", for the final message.
     last_error: Arc<Mutex<Option<String>>>,
+    /// Its last line of any kind (but progress lines), for a failure without an error line.
+    last_line: Arc<Mutex<Option<String>>>,
+    /// The names the coupler has reported connected (shared by all children).
+    connected: Arc<Mutex<Vec<String>>>,
     /// We sent it a signal (so its death by signal is not its fault).
     stopped_by_us: bool,
     readers: Vec<std::thread::JoinHandle<()>>,
@@ -99,20 +120,53 @@ impl Supervised {
             unsafe {
                 libc::kill(self.child.id() as libc::pid_t, sig);
             }
+            self.signal_group(sig);
         }
     }
 
     fn pid(&self) -> u32 {
         self.child.id()
     }
+
+    /// `sig` to the child's process group: the processes it started (a participant that is
+    /// a shell script, say), which would otherwise keep its output pipes open.
+    fn signal_group(&self, sig: libc::c_int) {
+        // SAFETY: kill(2) on the process group the child leads (setpgid in spawn); the id
+        // is not reused while the group exists.
+        unsafe {
+            libc::kill(-(self.child.id() as libc::pid_t), sig);
+        }
+    }
+
+    /// SIGKILL to the child and its process group, then reaps it.
+    fn kill_all(&mut self) {
+        self.signal_group(libc::SIGKILL);
+        if self.poll().is_none() {
+            let _ = self.child.kill();
+            self.status = self.child.wait().ok();
+        }
+    }
+
+    /// Whether the coupler has reported this participant connected.
+    fn is_connected(&self) -> bool {
+        self.connected
+            .lock()
+            .is_ok_and(|c| c.iter().any(|n| n == self.name))
+    }
+
+    /// Waits (at most `limit`) for its output to be read to the end, so that its last lines
+    /// (and the coupler's) have been seen.
+    fn drain(&self, limit: Duration) {
+        let t = Instant::now();
+        while t.elapsed() < limit && self.readers.iter().any(|r| !r.is_finished()) {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
 }
 
 impl Drop for Supervised {
     fn drop(&mut self) {
-        if self.poll().is_none() {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-        }
+        self.kill_all();
         for r in self.readers.drain(..) {
             let _ = r.join();
         }
@@ -313,7 +367,11 @@ pub struct RunOptions {
 pub fn run(options: &RunOptions) -> Result<PathBuf, RunError> {
     let case_dir = &options.case_dir;
     let case_file = case_dir.join("case.toml");
+    ipc_schema::transport::check_env().map_err(|e| RunError::Setup(e.to_string()))?;
     let config = CouplingConfig::read(&case_file)?;
+    let text = ipc_schema::case::read(&case_file)?;
+    ipc_schema::case::check_top_level(&text, &case_file)?;
+    crate::agreement::check(&text, &case_file)?;
     for id in ipc_schema::transport::remove_stale_runs(Duration::from_secs(60)) {
         eprintln!("[fsi] removed the shared memory left by killed run {id}");
     }
@@ -411,8 +469,16 @@ pub fn run(options: &RunOptions) -> Result<PathBuf, RunError> {
         ("coupler", coupler_exe, coupler_args),
     ];
     let mut procs: Vec<Supervised> = Vec::new();
+    let connected = Arc::new(Mutex::new(Vec::new()));
+    let env = [
+        (ipc_schema::case::ENV_CASE_SOURCE, case_dir.clone()),
+        (ipc_schema::case::ENV_CASE_COPY, case_copy.clone()),
+    ];
     for (name, exe, args) in plan {
-        match spawn(name, &exe, &args, &run_id, &run_dir, &console, append) {
+        let spawned = spawn(
+            name, &exe, &args, &run_id, &run_dir, &console, append, &env, &connected,
+        );
+        match spawned {
             Ok(p) => procs.push(p),
             Err(e) => {
                 drop(procs);
@@ -430,12 +496,18 @@ pub fn run(options: &RunOptions) -> Result<PathBuf, RunError> {
     let outcome = watch(&mut procs);
     console.finish();
     // Reap everything and let the log readers drain before the summary.
-    let statuses: Vec<(&str, Option<ExitStatus>, bool, Option<String>)> = procs
+    for p in procs.iter() {
+        p.drain(Duration::from_millis(500));
+    }
+    let statuses: Vec<Ended> = procs
         .iter_mut()
-        .map(|p| {
-            let s = p.poll();
-            let e = p.last_error.lock().ok().and_then(|e| e.clone());
-            (p.name, s, p.stopped_by_us, e)
+        .map(|p| Ended {
+            name: p.name,
+            status: p.poll(),
+            ours: p.stopped_by_us,
+            error: p.last_error.lock().ok().and_then(|e| e.clone()),
+            last_line: p.last_line.lock().ok().and_then(|e| e.clone()),
+            connected: p.name == "coupler" || p.is_connected(),
         })
         .collect();
     drop(procs);
@@ -460,37 +532,114 @@ enum Outcome {
     Interrupted(i32),
 }
 
-/// Who is to blame: a process killed by a signal we did not send; else a participant that
-/// failed by itself (not merely stopped because of another); else the coupler.
-fn blame(statuses: &[(&str, Option<ExitStatus>, bool, Option<String>)]) -> RunError {
-    let failed = |s: &Option<ExitStatus>| s.is_some_and(|s| !s.success());
-    let by_signal = statuses
+/// How one child ended, for [`blame`].
+#[derive(Debug, Clone)]
+struct Ended {
+    name: &'static str,
+    status: Option<ExitStatus>,
+    /// We sent it a signal.
+    ours: bool,
+    /// Its last error line.
+    error: Option<String>,
+    /// Its last line of any kind.
+    last_line: Option<String>,
+    /// It had connected to the coupler (always true for the coupler).
+    connected: bool,
+}
+
+impl Ended {
+    fn failed(&self) -> bool {
+        self.status.is_some_and(|s| !s.success())
+    }
+    /// Its own words: the last error line, else its last line.
+    fn text(&self) -> Option<&str> {
+        self.error.as_deref().or(self.last_line.as_deref())
+    }
+    /// It stopped because another one did (the coupler died or stopped it).
+    fn follows_another(&self) -> bool {
+        self.error
+            .as_deref()
+            .is_some_and(|e| e.contains("coupler died") || e.contains("stopped by the coupler"))
+    }
+    /// It gave up waiting (a timeout).
+    fn timed_out(&self) -> bool {
+        self.text().is_some_and(|e| e.contains("timed out"))
+    }
+    /// Its status with its own words: `exit status 1: <its error>`.
+    fn reason(&self) -> String {
+        let status = match self.status {
+            Some(s) => describe(s),
+            None => "did not exit".into(),
+        };
+        match self.text() {
+            Some(t) => format!("{status}: {t}"),
+            None => format!("{status}, without a message (see {}.log)", self.name),
+        }
+    }
+}
+
+/// Who is to blame, with its own words: a process killed by a signal we did not send; else a
+/// participant that failed by itself (not merely stopped because of another, nor timed out
+/// waiting for one that never connected); else a participant that exited, even with status
+/// 0, before it connected; else one that never connected while another gave up waiting;
+/// else the coupler.
+fn blame(statuses: &[Ended]) -> RunError {
+    let participant = |e: &&Ended| e.name != "coupler";
+    let not_connected = statuses.iter().find(|e| participant(e) && !e.connected);
+    let failed = |who: &Ended, reason: String| RunError::Failed {
+        who: who.name.to_string(),
+        reason,
+    };
+    if let Some(e) = statuses
         .iter()
-        .find(|(_, s, ours, _)| !ours && s.is_some_and(|s| s.signal().is_some()));
-    let own_failure = statuses.iter().find(|(name, s, ours, e)| {
-        *name != "coupler"
-            && !ours
-            && failed(s)
-            && !e
-                .as_deref()
-                .is_some_and(|e| e.contains("coupler died") || e.contains("stopped by the coupler"))
-    });
-    let coupler = statuses
+        .find(|e| !e.ours && e.status.is_some_and(|s| s.signal().is_some()))
+    {
+        return failed(e, e.reason());
+    }
+    // gave up waiting for another participant that never connected
+    let waited_in_vain =
+        |e: &Ended| e.timed_out() && not_connected.is_some_and(|n| n.name != e.name);
+    if let Some(e) = statuses
         .iter()
-        .find(|(name, s, _, _)| *name == "coupler" && failed(s));
-    let pick = by_signal
-        .or(own_failure)
-        .or(coupler)
-        .or(statuses.iter().find(|(_, s, _, _)| failed(s)));
-    match pick {
-        Some((name, s, _, e)) => RunError::Failed {
-            who: name.to_string(),
-            reason: match (s, e) {
-                (Some(s), Some(e)) if s.signal().is_none() => format!("{}: {e}", describe(*s)),
-                (Some(s), _) => describe(*s),
-                (None, _) => "did not exit".into(),
-            },
-        },
+        .filter(participant)
+        .find(|e| !e.ours && e.failed() && !e.follows_another() && !waited_in_vain(e))
+    {
+        return failed(e, e.reason());
+    }
+    if let Some(e) = statuses
+        .iter()
+        .filter(participant)
+        .find(|e| !e.ours && !e.connected && e.status.is_some_and(|s| s.success()))
+    {
+        return failed(
+            e,
+            format!(
+                "exited with status 0 before it connected to the coupler{}",
+                e.text()
+                    .map(|t| format!("; its last line: {t}"))
+                    .unwrap_or_default()
+            ),
+        );
+    }
+    if let Some(n) = not_connected
+        && let Some(other) = statuses
+            .iter()
+            .find(|e| e.name != n.name && e.failed() && !e.ours && e.timed_out())
+    {
+        return failed(
+            n,
+            format!(
+                "did not connect to the coupler: {} gave up waiting ({})",
+                other.name,
+                other.reason()
+            ),
+        );
+    }
+    if let Some(e) = statuses.iter().find(|e| e.name == "coupler" && e.failed()) {
+        return failed(e, e.reason());
+    }
+    match statuses.iter().find(|e| e.failed()) {
+        Some(e) => failed(e, e.reason()),
         None => RunError::Failed {
             who: "a participant".into(),
             reason: "exited early".into(),
@@ -530,13 +679,38 @@ fn watch(procs: &mut [Supervised]) -> Outcome {
             continue;
         }
         let mut all_done = true;
-        for p in procs.iter_mut() {
-            match p.poll() {
+        // Before every participant has connected no window has begun: nothing to wait for.
+        let started = procs
+            .iter()
+            .all(|p| p.name == "coupler" || p.is_connected());
+        let coupler_running = procs
+            .iter_mut()
+            .any(|p| p.name == "coupler" && p.poll().is_none());
+        for i in 0..procs.len() {
+            match procs[i].poll() {
                 Some(s) if !s.success() => {
                     // The others notice within a fraction of a second (dead-peer checks);
-                    // give them that before signals.
-                    teardown(procs, Duration::from_secs(3));
+                    // give them that before signals, once the run is under way.
+                    let grace = if started {
+                        Duration::from_secs(3)
+                    } else {
+                        Duration::ZERO
+                    };
+                    teardown(procs, grace);
                     return Outcome::Failed;
+                }
+                Some(_) if procs[i].name != "coupler" && coupler_running => {
+                    // A participant that ends (even with status 0) before it connected
+                    // would leave the coupler waiting out its start-up timeout.
+                    procs[i].drain(Duration::from_millis(300));
+                    let coupler = procs.iter().position(|p| p.name == "coupler");
+                    if let Some(c) = coupler {
+                        procs[c].drain(Duration::ZERO);
+                    }
+                    if !procs[i].is_connected() {
+                        teardown(procs, Duration::ZERO);
+                        return Outcome::Failed;
+                    }
                 }
                 Some(_) => {}
                 None => all_done = false,
@@ -572,7 +746,8 @@ fn watch(procs: &mut [Supervised]) -> Outcome {
     }
 }
 
-/// Waits up to `grace` for the others to exit by themselves, then SIGTERM, 1 s, SIGKILL.
+/// Waits up to `grace` for the others to exit by themselves, then SIGTERM, 1 s (none with
+/// no grace: nothing has begun that a process could finish), SIGKILL.
 fn teardown(procs: &mut [Supervised], grace: Duration) {
     let wait = |procs: &mut [Supervised], d: Duration| {
         let t = Instant::now();
@@ -584,16 +759,23 @@ fn teardown(procs: &mut [Supervised], grace: Duration) {
     for p in procs.iter_mut() {
         p.signal(libc::SIGTERM);
     }
-    wait(procs, Duration::from_secs(1));
+    wait(
+        procs,
+        if grace.is_zero() {
+            Duration::from_millis(200)
+        } else {
+            Duration::from_secs(1)
+        },
+    );
     for p in procs.iter_mut() {
         if p.poll().is_none() {
             p.stopped_by_us = true;
-            let _ = p.child.kill();
-            p.status = p.child.wait().ok();
         }
+        p.kill_all();
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 fn spawn(
     name: &'static str,
     exe: &Path,
@@ -602,6 +784,8 @@ fn spawn(
     run_dir: &Path,
     console: &Arc<Console>,
     append: bool,
+    env: &[(&str, PathBuf)],
+    connected: &Arc<Mutex<Vec<String>>>,
 ) -> Result<Supervised, String> {
     if !exe.is_file() {
         return Err(format!(
@@ -626,6 +810,9 @@ fn spawn(
         .stderr(Stdio::piped())
         // No colour codes in the log files.
         .env("NO_COLOR", "1");
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
     // SAFETY: only async-signal-safe calls between fork and exec.
     unsafe {
         cmd.pre_exec(|| {
@@ -640,6 +827,7 @@ fn spawn(
         .spawn()
         .map_err(|e| format!("cannot start {name} ({}): {e}", exe.display()))?;
     let last_error = Arc::new(Mutex::new(None));
+    let last_line = Arc::new(Mutex::new(None));
     let mut readers = Vec::new();
     let pipes: Vec<Box<dyn std::io::Read + Send>> = [
         child
@@ -656,6 +844,7 @@ fn spawn(
     .collect();
     for pipe in pipes {
         let (log, console, last_error) = (log.clone(), console.clone(), last_error.clone());
+        let (last_line, connected) = (last_line.clone(), connected.clone());
         readers.push(std::thread::spawn(move || {
             for line in std::io::BufReader::new(pipe).lines() {
                 let Ok(line) = line else { break };
@@ -666,6 +855,19 @@ fn spawn(
                 if let Some(status) = format_progress(&line) {
                     console.progress(status);
                     continue;
+                }
+                if name == "coupler"
+                    && let Some(who) = line.strip_prefix(CONNECTED_PREFIX)
+                {
+                    if let Ok(mut c) = connected.lock() {
+                        c.push(who.trim().to_string());
+                    }
+                    continue;
+                }
+                if !line.trim().is_empty()
+                    && let Ok(mut l) = last_line.lock()
+                {
+                    *l = Some(strip_log_prefix(&line).to_string());
                 }
                 if (line.contains("ERROR")
                     || line.starts_with("error")
@@ -685,6 +887,8 @@ fn spawn(
         child,
         status: None,
         last_error,
+        last_line,
+        connected: connected.clone(),
         stopped_by_us: false,
         readers,
     })
@@ -696,7 +900,8 @@ fn spawn(
 /// solid's Newton history of every solve, for one), which stay in `<name>.log`.
 /// `FSI_ECHO=all` echoes every line.
 fn echoed(name: &str, line: &str) -> bool {
-    if name == "coupler" || std::env::var("FSI_ECHO").is_ok_and(|v| v == "all") {
+    if name == "coupler" || std::env::var(ipc_schema::transport::ENV_ECHO).is_ok_and(|v| v == "all")
+    {
         return true;
     }
     let level = line.split_whitespace().nth(1).unwrap_or("");
@@ -708,6 +913,15 @@ fn strip_log_prefix(line: &str) -> &str {
         if let Some(i) = line.find(marker) {
             return line[i + marker.len()..].trim();
         }
+    }
+    // `<time stamp>  WARN text`: the text
+    let mut words = line.split_whitespace();
+    if let (Some(stamp), Some(level)) = (words.next(), words.next())
+        && stamp.starts_with(|c: char| c.is_ascii_digit())
+        && matches!(level, "WARN" | "INFO" | "DEBUG" | "TRACE")
+        && let Some(i) = line.find(level)
+    {
+        return line[i + level.len()..].trim();
     }
     line.trim()
 }

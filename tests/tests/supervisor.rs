@@ -183,3 +183,42 @@ fn killed_supervisor_leaves_no_orphans() {
     assert!(link.is_stale().unwrap());
     link.remove_resources();
 }
+
+/// Class "leftovers of a killed supervisor": the next run removes them at once (their
+/// supervisor, named by the run id, is dead and so are their nodes), not a minute later.
+#[test]
+fn the_next_run_removes_a_killed_runs_shared_memory_at_once() {
+    let run = TestRun::new("svl");
+    let case = slow_case(&run);
+    let mut fsi = fsi_run(&run, &case);
+    let pids = pids(&run);
+    std::thread::sleep(random_ms(300, 800));
+    fsi.kill();
+    assert!(all_gone(&pids, Duration::from_secs(5)), "orphans: {pids:?}");
+    let folder = run_folder(&run).expect("run folder");
+    let id = folder.file_name().unwrap().to_string_lossy().to_string();
+    let link = ipc_schema::Link::new(&id).unwrap();
+    assert!(
+        link.root_path().exists(),
+        "the killed run left nothing to clean"
+    );
+    let next = TestRun::new("svm");
+    let mut fsi = fsi_run(&next, &repo_root().join("cases/test/dummy"));
+    let (st, _) = wait_all(&mut [&mut fsi], Duration::from_secs(30));
+    let text = fsi.log_text();
+    assert!(st[0].is_some_and(|s| s.success()), "{text}");
+    assert!(
+        text.contains(&format!(
+            "removed the shared memory left by killed run {id}"
+        )),
+        "{text}"
+    );
+    assert!(!link.root_path().exists());
+    let prefix = link.prefix();
+    let left: Vec<_> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}

@@ -517,4 +517,47 @@ mod tests {
             "{e}"
         );
     }
+
+    /// Class "physically impossible waves": higher than the water is deep, or steeper than
+    /// Miche's breaking limit; refused with the field, the value and the limit.
+    #[test]
+    fn impossible_waves_are_refused() {
+        let mut c = WavesConfig {
+            theory: "stokes1".into(),
+            height: 0.025,
+            period: 0.8,
+            ramp_time: None,
+            generation_zone: [0.0, 2.0],
+            absorption_zone: [9.0, 12.0],
+            generation_fields: "velocity".into(),
+            relaxation_time: None,
+            absorption_fields: "velocity+alpha".into(),
+            absorption_relaxation_time: None,
+        };
+        c.validate(12.0, 0.9, None).unwrap();
+        c.height = 1.2;
+        let e = c.validate(12.0, 0.9, None).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "invalid value waves.height = 1.2: must be below the still-water depth \
+             fluid.tank.depth = 0.9 m"
+        );
+        // T = 0.8 s in 0.9 m: deep water, λ ≈ 1.0 m, limit ≈ 0.142 m
+        c.height = 0.15;
+        let e = c.validate(12.0, 0.9, None).unwrap_err().to_string();
+        assert!(
+            e.starts_with(
+                "invalid value waves.height = 0.15: must be below the breaking limit of Miche, \
+                 H < 0.142 tanh(k h) λ = 0.14"
+            ),
+            "{e}"
+        );
+        c.height = 0.13;
+        c.validate(12.0, 0.9, None).unwrap();
+        // shallow water: the limit falls with the depth (T = 3 s in 0.1 m: about 0.087 m)
+        c.height = 0.095;
+        c.period = 3.0;
+        let e = c.validate(12.0, 0.1, None).unwrap_err().to_string();
+        assert!(e.contains("breaking limit of Miche"), "{e}");
+    }
 }
