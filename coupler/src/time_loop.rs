@@ -16,6 +16,12 @@
 //! next window's checkpoint folded in (`flags::CHECKPOINT`). Every window and every iteration is written to
 //! the convergence history (`coupling_steps.csv`, `coupling_iterations.csv`) with the wall
 //! time split into fluid, solid, numerics (mapping + acceleration) and transport.
+//!
+//! Restart checkpoints ([`crate::restart`]) are taken at a window's start, now and then,
+//! at the end and before a stop asked for by a signal; a resumed loop starts from one
+//! (`initialize` with `flags::RESUME`), its histories cut back to it. A participant's
+//! non-finite output or residuals growing for [`DIVERGING_ITERATIONS`] iterations stop the
+//! run, naming the window, iteration, participant and quantity.
 
 use crate::acceleration::Acceleration;
 use crate::config::CouplingConfig;
