@@ -266,6 +266,38 @@ pub fn decode_state(
     Ok(body[used..].to_vec())
 }
 
+/// A participant's own state as bytes for [`crate::Participant::save_state`] (bincode 2).
+pub fn encode<T: Serialize>(state: &T) -> Result<Vec<u8>, crate::BoxError> {
+    Ok(bincode::serde::encode_to_vec(
+        state,
+        bincode::config::standard(),
+    )?)
+}
+
+/// The state of [`encode`] back, for [`crate::Participant::load_state`] at the start of
+/// `window`, whose time `time` (s) must be the window's: a participant's own time is a sum
+/// of window sizes and may differ from the coupler's in the last bits only. A corrupted
+/// length cannot ask for more than 4 GiB.
+pub fn decode<T: serde::de::DeserializeOwned>(
+    bytes: &[u8],
+    time: impl Fn(&T) -> f64,
+    window: &crate::Window,
+) -> Result<T, crate::BoxError> {
+    let (state, _): (T, usize) = bincode::serde::decode_from_slice(
+        bytes,
+        bincode::config::standard().with_limit::<{ 1 << 32 }>(),
+    )?;
+    let t = time(&state);
+    if (t - window.time).abs() > 1e-9 * window.dt {
+        return Err(format!(
+            "the checkpoint is at t = {t} s, the coupler's window at {} s",
+            window.time
+        )
+        .into());
+    }
+    Ok(state)
+}
+
 /// `latest.json`: the last complete checkpoint of a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {

@@ -250,26 +250,11 @@ impl Participant for SolidParticipant {
             next_vtk: self.next_vtk,
             output: self.files()?.save_state()?,
         };
-        Ok(bincode::serde::encode_to_vec(
-            &saved,
-            bincode::config::standard(),
-        )?)
+        ipc_schema::checkpoint::encode(&saved)
     }
     fn load_state(&mut self, window: &Window, state: &[u8]) -> Result<(), BoxError> {
-        let (saved, _): (SavedState, usize) = bincode::serde::decode_from_slice(
-            state,
-            // a corrupted length cannot ask for more than 4 GiB
-            bincode::config::standard().with_limit::<{ 1 << 32 }>(),
-        )?;
-        // (its own time, a sum of the window sizes, may differ from the coupler's n dt in
-        // the last bits)
-        if (saved.state.time - window.time).abs() > 1e-9 * window.dt {
-            return Err(format!(
-                "the checkpoint is at t = {} s, the coupler's window at {} s",
-                saved.state.time, window.time
-            )
-            .into());
-        }
+        let saved: SavedState =
+            ipc_schema::checkpoint::decode(state, |s: &SavedState| s.state.time, window)?;
         self.solid.restore_state(&saved.state)?;
         self.checkpoint = saved.state;
         self.next_vtk = saved.next_vtk;

@@ -449,28 +449,12 @@ impl Participant for FluidParticipant {
             next_vtk: self.next_vtk,
             files: checkpoint::lengths(&mut self.files)?,
         };
-        Ok(bincode::serde::encode_to_vec(
-            &saved,
-            bincode::config::standard(),
-        )?)
+        checkpoint::encode(&saved)
     }
     fn load_state(&mut self, window: &Window, state: &[u8]) -> Result<(), BoxError> {
-        let (saved, _): (SavedState, usize) = bincode::serde::decode_from_slice(
-            state,
-            // a corrupted length cannot ask for more than 4 GiB
-            bincode::config::standard().with_limit::<{ 1 << 32 }>(),
-        )?;
+        let saved: SavedState = checkpoint::decode(state, |s: &SavedState| s.state.time, window)?;
         if !crate::io::restart::fits(&saved.state, &self.fp.solver) {
             return Err("the checkpoint's fields have other sizes than this mesh".into());
-        }
-        // (its own time, a sum of the window sizes, may differ from the coupler's n dt in
-        // the last bits)
-        if (saved.state.time - window.time).abs() > 1e-9 * window.dt {
-            return Err(format!(
-                "the checkpoint is at t = {} s, the coupler's window at {} s",
-                saved.state.time, window.time
-            )
-            .into());
         }
         self.fp.restore_state(&saved.state);
         self.checkpoint = saved.state;
