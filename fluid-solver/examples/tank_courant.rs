@@ -45,7 +45,7 @@ fn main() {
             "time_s dt_s steps courant co_water co_interface co_air where_x where_y where_alpha wall_s"
         );
         while s.state.time < end {
-            dt = s.adaptive_dt(dt, max_co, 0.02).min(end - s.state.time);
+            dt = s.adaptive_dt(dt, max_co, None, 0.02).min(end - s.state.time);
             let r = s.step(dt).expect("step");
             let t = s.state.time;
             if let Some(z) = &mut relax {

@@ -32,6 +32,7 @@ pub fn tank_config(dx: f64) -> TankConfig {
         grading: 10.0,
         dt: 0.0005,
         max_courant: None,
+        max_interface_courant: None,
         end_time: 1.0,
         time_scheme: crate::solver::TimeScheme::Euler,
         alpha_subcycles: 1,

@@ -36,6 +36,10 @@
 //!                         # absent: the fixed step dt. In a coupled run: the fluid reports
 //!                         # the window size that keeps this Courant number to the coupler,
 //!                         # whose adaptive windows (coupling.time_window) follow it
+//! max_interface_courant = 0.25 # optional, with max_courant: the step keeps also this Courant
+//!                         # number in the free-surface cells (0.01 < alpha < 0.99), as
+//!                         # interFoam's maxAlphaCo, so that max_courant may be looser for
+//!                         # the air (and the water) away from the surface (-), > 0
 //! end_time = 10.0         # simulated time (s), > 0; default 10
 //! time_scheme = "euler"  # momentum time derivative: "euler" (default, the verified one) or
 //!                         # "backward" (BDF2, with the α flux extrapolated to mid-step; checked
@@ -118,6 +122,8 @@ pub struct TankConfig {
     pub dt: f64,
     /// Adaptive step for this Courant number (-); `None`: fixed step.
     pub max_courant: Option<f64>,
+    /// With `max_courant`: also this Courant number in the free-surface cells (-).
+    pub max_interface_courant: Option<f64>,
     /// Simulated time (s), default 10.
     #[serde(default = "d_end")]
     pub end_time: f64,
@@ -244,6 +250,15 @@ impl TankConfig {
         pos(self.dt, "fluid.tank.dt")?;
         if let Some(co) = self.max_courant {
             pos(co, "fluid.tank.max_courant")?;
+        }
+        if let Some(co) = self.max_interface_courant {
+            pos(co, "fluid.tank.max_interface_courant")?;
+            require(
+                self.max_courant.is_some(),
+                "fluid.tank.max_interface_courant",
+                co,
+                "is allowed only with fluid.tank.max_courant (the adaptive step)",
+            )?;
         }
         pos(self.end_time, "fluid.tank.end_time")?;
         require(

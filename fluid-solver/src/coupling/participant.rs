@@ -195,6 +195,8 @@ pub struct FluidParticipant {
     solved: bool,
     /// `fluid.tank.max_courant`: the Courant number of the next window's stable size.
     max_courant: Option<f64>,
+    /// `fluid.tank.max_interface_courant`: the same in the free-surface cells.
+    max_interface_courant: Option<f64>,
 }
 
 /// A solve whose Courant number exceeds this many times max(1, `fluid.tank.max_courant`)
@@ -293,6 +295,7 @@ impl FluidParticipant {
             next_vtk: 0.0,
             solved: false,
             max_courant: case.tank.max_courant,
+            max_interface_courant: case.tank.max_interface_courant,
         })
     }
 
@@ -538,8 +541,21 @@ impl Participant for FluidParticipant {
         // the Courant number of the solved flux per second of step (a pass over the faces,
         // only with a limit to report)
         let co = self.max_courant?;
-        let per_second = self.fp.solver.courant(1.0);
-        (per_second > 0.0).then(|| co / per_second)
+        let dt = self.fp.solver.stable_dt(co, self.max_interface_courant);
+        if tracing::enabled!(tracing::Level::DEBUG) {
+            let s = &self.fp.solver;
+            let (c, co) = s.courant_peak();
+            let [x, y] = s.mesh.cell_centres[c];
+            tracing::debug!(
+                courant_per_s = co,
+                x,
+                y,
+                alpha = s.state.alpha[c],
+                volume = s.mesh.volumes[c],
+                "Courant peak"
+            );
+        }
+        dt.is_finite().then_some(dt)
     }
     fn advance(&mut self, _window: &Window) -> Result<(), BoxError> {
         if !self.solved {

@@ -220,6 +220,7 @@ mod tests {
             grading: 4.0,
             dt: 0.01,
             max_courant: None,
+            max_interface_courant: None,
             end_time: 0.1,
             time_scheme: crate::solver::TimeScheme::Euler,
             alpha_subcycles: 1,

@@ -258,7 +258,14 @@ pub fn tank(g: &TankGeometry) -> Mesh {
     {
         yb1 = yb1.max(g.depth - ice.draft + ice.thickness + bh + g.dy_surface);
     }
-    let mut breaks = vec![g.depth];
+    // the still-water line is a mesh line of the open tank; with the ice it lies inside the
+    // ice's draft, and a line there would make a thin row (here 0.00095 m of 0.00167 m) that
+    // sets the Courant number of the whole tank
+    let mut breaks = if g.ice.is_some() {
+        Vec::new()
+    } else {
+        vec![g.depth]
+    };
     if let Some(ice) = &g.ice {
         let bot = g.depth - ice.draft;
         let top = bot + ice.thickness;
@@ -418,10 +425,20 @@ mod tests {
         assert!((len("top") - 0.9).abs() < 1e-10);
         assert!((len("left") - 0.01).abs() < 1e-10);
         assert!((len("barrier_left") - (0.03 * 2.0 + 0.05)).abs() < 1e-10);
-        // a y line at the still-water level and at the ice bottom
+        // y lines at the ice bottom and top, none at the still-water level inside the draft,
+        // and no row thinner than the band's rows
         let ys: Vec<f64> = m.points.iter().map(|p| p[1]).collect();
-        assert!(ys.iter().any(|y| (y - 0.9).abs() < 1e-12));
         assert!(ys.iter().any(|y| (y - (0.9 - 0.00905)).abs() < 1e-12));
+        assert!(ys.iter().any(|y| (y - (0.9 - 0.00905 + 0.01)).abs() < 1e-12));
+        assert!(!ys.iter().any(|y| (y - 0.9).abs() < 1e-12));
+        let band = m
+            .volumes
+            .iter()
+            .zip(&m.cell_centres)
+            .filter(|(_, c)| (c[1] - 0.9).abs() < g.band_half_height)
+            .map(|(v, _)| v / g.dx)
+            .fold(f64::INFINITY, f64::min);
+        assert!(band > 0.5 * g.dy_surface, "{band}");
         // normals of the ice bottom point down (out of the fluid, into the ice)
         let p = m.patch("bottom").unwrap();
         assert!(p.faces().all(|f| m.face_areas[f][1] > 0.0));

@@ -16,6 +16,57 @@ pub struct PatchForce {
 impl Solver {
     /// Largest face Courant number |φ| dt δ / |S|² per cell (sum of outflows over V).
     pub fn courant(&self, dt: f64) -> f64 {
+        let out = self.courant_per_second();
+        let m = &self.mesh;
+        parallel::max_par(
+            m.n_cells,
+            #[inline(always)]
+            |c| out[c] * dt / m.volumes[c],
+        )
+    }
+
+    /// Largest Courant number in the cells of the free surface (0.01 < α < 0.99), interFoam's
+    /// "alpha Courant number"; 0 without such cells.
+    pub fn interface_courant(&self, dt: f64) -> f64 {
+        let out = self.courant_per_second();
+        let m = &self.mesh;
+        let alpha = &self.state.alpha;
+        parallel::max_par(
+            m.n_cells,
+            #[inline(always)]
+            |c| {
+                if alpha[c] > 0.01 && alpha[c] < 0.99 {
+                    out[c] * dt / m.volumes[c]
+                } else {
+                    0.0
+                }
+            },
+        )
+    }
+
+    /// The largest step that keeps the Courant number at or below `max_co` everywhere and,
+    /// with `max_interface_co`, at or below that in the free-surface cells (s; infinite in a
+    /// fluid at rest).
+    pub fn stable_dt(&self, max_co: f64, max_interface_co: Option<f64>) -> f64 {
+        let limit = |co: f64, co1: f64| if co1 > 0.0 { co / co1 } else { f64::INFINITY };
+        let all = limit(max_co, self.courant(1.0));
+        match max_interface_co {
+            Some(co) => all.min(limit(co, self.interface_courant(1.0))),
+            None => all,
+        }
+    }
+
+    /// The cell of the largest Courant number, for a diagnostic: (cell, Courant number per
+    /// second of step).
+    pub fn courant_peak(&self) -> (usize, f64) {
+        let out = self.courant_per_second();
+        (0..self.mesh.n_cells)
+            .map(|c| (c, out[c] / self.mesh.volumes[c]))
+            .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a })
+    }
+
+    /// Half the sum of |φ - φ_mesh| over each cell's faces (m³/s).
+    fn courant_per_second(&self) -> Vec<f64> {
         let m = &self.mesh;
         let mut out = parallel::filled(m.n_cells, 0.0);
         let q = |f: usize| (self.state.phi[f] - self.mesh_phi[f]).abs();
@@ -26,11 +77,10 @@ impl Solver {
             |f| (q(f), q(f)),
             Some(&q),
         );
-        parallel::max_par(
-            m.n_cells,
-            #[inline(always)]
-            |c| 0.5 * out[c] * dt / m.volumes[c],
-        )
+        for o in out.iter_mut() {
+            *o *= 0.5;
+        }
+        out
     }
 
     /// Water volume Σ α V.
@@ -76,11 +126,18 @@ impl Solver {
 }
 
 impl Solver {
-    /// Time step for a largest Courant number `max_co`, growing by at most 20% per step and
+    /// Time step for a largest Courant number `max_co` (and `max_interface_co` in the
+    /// free-surface cells, see [`Solver::stable_dt`]), growing by at most 20% per step and
     /// never above `dt_max`.
-    pub fn adaptive_dt(&self, dt_prev: f64, max_co: f64, dt_max: f64) -> f64 {
-        let co1 = self.courant(1.0);
-        let target = if co1 > 0.0 { max_co / co1 } else { dt_max };
-        target.min(1.2 * dt_prev).min(dt_max)
+    pub fn adaptive_dt(
+        &self,
+        dt_prev: f64,
+        max_co: f64,
+        max_interface_co: Option<f64>,
+        dt_max: f64,
+    ) -> f64 {
+        self.stable_dt(max_co, max_interface_co)
+            .min(1.2 * dt_prev)
+            .min(dt_max)
     }
 }

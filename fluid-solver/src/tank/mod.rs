@@ -135,6 +135,7 @@ mod tests {
             grading: 4.0,
             dt: 0.005,
             max_courant: None,
+            max_interface_courant: None,
             end_time: 1.0,
             time_scheme: scheme.parse().expect("a time scheme"),
             alpha_subcycles: 1,

@@ -223,7 +223,7 @@ fn run_solver(
         if let Some(co) = cfg.max_courant {
             // the wave's own velocity bounds the first steps
             let vmax = std::f64::consts::PI * waves.height / waves.period;
-            dt = s.adaptive_dt(dt, co, co * dx_min / vmax);
+            dt = s.adaptive_dt(dt, co, cfg.max_interface_courant, co * dx_min / vmax);
         }
         dt = dt.min(cfg.end_time - s.state.time);
         let r = s.step(dt);
@@ -331,6 +331,7 @@ mod tests {
             grading: 4.0,
             dt: 0.01,
             max_courant: None,
+            max_interface_courant: None,
             end_time: 0.4,
             time_scheme: crate::solver::TimeScheme::Backward,
             alpha_subcycles: 1,

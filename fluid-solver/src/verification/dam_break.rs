@@ -119,7 +119,7 @@ pub fn run(cfg: &DamBreakConfig) -> Result<DamBreakResult, SolveError> {
     let (mut amin, mut amax) = (0.0f64, 1.0f64);
     let mut steps = 0;
     while s.state.time < t_end - 1e-12 {
-        dt = s.adaptive_dt(dt, cfg.max_courant, dt_max);
+        dt = s.adaptive_dt(dt, cfg.max_courant, None, dt_max);
         dt = dt.min(t_end - s.state.time);
         let r = s.step(dt)?;
         amin = amin.min(r.alpha_min);

@@ -136,6 +136,7 @@ mod tests {
             grading: 4.0,
             dt: 0.05,
             max_courant: None,
+            max_interface_courant: None,
             end_time: 1.0,
             time_scheme: crate::solver::TimeScheme::Backward,
             alpha_subcycles: 1,

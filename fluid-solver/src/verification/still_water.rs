@@ -101,6 +101,7 @@ mod tests {
             grading: 4.0,
             dt: 0.01,
             max_courant: None,
+            max_interface_courant: None,
             end_time: 0.5,
             time_scheme: crate::solver::TimeScheme::Backward,
             alpha_subcycles: 1,
