@@ -19,7 +19,7 @@
 
 use crate::messages::{StepHeader, monotonic_ns};
 use iceoryx2::node::NodeView;
-use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -690,11 +690,17 @@ impl DataReceiver {
             if let Some(sample) = self.try_receive()? {
                 return Ok(sample);
             }
-            // Sleeps until the sender's notify, or the next liveness check.
+            // Sleeps until the sender's notify, or the next liveness check. A signal (SIGTERM
+            // or SIGINT: the coupler's stop) ends the sleep early; it is a wake-up like any
+            // other, and the stop is the caller's to notice once the wait is over.
             let slice = LIVENESS_POLL.min(timeout.saturating_sub(now.duration_since(start)));
-            self.listener
+            match self
+                .listener
                 .timed_wait(|_| {}, slice.max(Duration::from_millis(1)))
-                .map_err(ipc("listener wait"))?;
+            {
+                Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
+                Err(e) => return Err(ipc("listener wait")(e)),
+            }
         }
     }
 }

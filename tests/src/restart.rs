@@ -60,8 +60,19 @@ pub fn write_case(dir: &Path, end_time: f64, interval: f64) -> PathBuf {
 
 /// `fsi --results <results> run <args...>`, started (stdout and stderr to `<log>`).
 pub fn start_fsi(results: &Path, args: &[&str], log: &Path) -> std::process::Child {
+    start_fsi_with(results, args, log, &[])
+}
+
+/// [`start_fsi`] with extra environment variables.
+pub fn start_fsi_with(
+    results: &Path,
+    args: &[&str],
+    log: &Path,
+    env: &[(&str, &str)],
+) -> std::process::Child {
     let out = std::fs::File::create(log).expect("log file");
     Command::new(bin_dir().join("fsi"))
+        .envs(env.iter().copied())
         .arg("--results")
         .arg(results)
         .arg("run")

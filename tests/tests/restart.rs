@@ -49,7 +49,10 @@ fn a_run_killed_at_a_random_window_and_resumed_ends_as_the_straight_run() {
 
 /// SIGTERM to `fsi run`: the run stops at the next window after a checkpoint and exits
 /// 143; `--resume` finishes it as the straight run. A resume with other physics (another
-/// Young's modulus) or of a folder without a checkpoint is refused, saying why.
+/// Young's modulus) or of a folder without a checkpoint is refused, saying why. The
+/// processes never spin (`FSI_SPIN_US=0`), so the signal reaches the coupler asleep in its
+/// wait for a reply, which must not end the run with an error (it did: "listener wait:
+/// InterruptSignal", no checkpoint).
 #[test]
 fn a_run_stopped_by_sigterm_resumes_and_other_cases_are_refused() {
     let root = scratch("term");
@@ -58,7 +61,12 @@ fn a_run_stopped_by_sigterm_resumes_and_other_cases_are_refused() {
     let results = root.join("stopped");
     std::fs::create_dir_all(&results).unwrap();
     let log = root.join("stopped.log");
-    let mut child = start_fsi(&results, &[case.to_str().unwrap()], &log);
+    let mut child = fsi_tests::restart::start_fsi_with(
+        &results,
+        &[case.to_str().unwrap()],
+        &log,
+        &[("FSI_SPIN_US", "0")],
+    );
     let t = std::time::Instant::now();
     let run_dir = loop {
         if let Some(d) = fsi_tests::restart::run_folder(&results, "term-case")
