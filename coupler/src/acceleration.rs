@@ -12,6 +12,8 @@
 //! * [`ConstantRelaxation`]: xᵏ⁺¹ = xᵏ + ω rᵏ.
 //! * [`Aitken`]: the same with a dynamic factor (paper eq. 18–19).
 //! * [`IqnIls`]: interface quasi-Newton with an inverse Jacobian from a least-squares model.
+//! * [`IqnImvj`]: the same with the inverse Jacobian carried from window to window
+//!   (multi-vector update) instead of reused columns.
 //!
 //! # Protocol
 //! ```text
@@ -33,10 +35,12 @@
 mod aitken;
 mod constant;
 mod iqn_ils;
+mod iqn_imvj;
 
 pub use aitken::Aitken;
 pub use constant::ConstantRelaxation;
 pub use iqn_ils::IqnIls;
+pub use iqn_imvj::IqnImvj;
 
 use ipc_schema::case::{CaseError, require};
 use serde::{Deserialize, Serialize};
@@ -153,6 +157,16 @@ pub enum AccelerationConfig {
         #[serde(default = "default_filter")]
         filter: f64,
     },
+    /// `{ type = "iqn-imvj", initial_relaxation = 0.05, filter = 1e-2 }`: IQN with the
+    /// inverse Jacobian carried across time windows (see [`IqnImvj`]).
+    IqnImvj {
+        /// Relaxation factor of the very first coupling iteration (no Jacobian, no column
+        /// yet), in (0, 1].
+        initial_relaxation: f64,
+        /// QR filter of the window's columns, as IQN-ILS's (default 1e-8), in [0, 1).
+        #[serde(default = "default_filter")]
+        filter: f64,
+    },
 }
 
 impl AccelerationConfig {
@@ -219,6 +233,23 @@ impl AccelerationConfig {
                     "must be in [0, 1)",
                 )
             }
+            AccelerationConfig::IqnImvj {
+                initial_relaxation,
+                filter,
+            } => {
+                require(
+                    unit(initial_relaxation),
+                    &format!("{P}.initial_relaxation"),
+                    initial_relaxation,
+                    "must be in (0, 1]",
+                )?;
+                require(
+                    filter.is_finite() && (0.0..1.0).contains(&filter),
+                    &format!("{P}.filter"),
+                    filter,
+                    "must be in [0, 1)",
+                )
+            }
         }
     }
 
@@ -243,6 +274,10 @@ impl AccelerationConfig {
                 reuse,
                 filter,
             } => Box::new(IqnIls::new(initial_relaxation, reuse, filter)),
+            AccelerationConfig::IqnImvj {
+                initial_relaxation,
+                filter,
+            } => Box::new(IqnImvj::new(initial_relaxation, filter)),
         }
     }
 }
@@ -395,6 +430,10 @@ pub(crate) mod tests {
                 reuse: 2,
                 filter: 1e-8,
             },
+            AccelerationConfig::IqnImvj {
+                initial_relaxation: 0.1,
+                filter: 1e-8,
+            },
         ] {
             let mut a = config.build();
             let mut x = vec![0.0; p.dim()];
@@ -476,14 +515,22 @@ pub(crate) mod tests {
             reuse: 8,
             filter: 1e-8,
         });
+        let imvj = run(&AccelerationConfig::IqnImvj {
+            initial_relaxation: 0.05,
+            filter: 1e-8,
+        });
         eprintln!(
-            "mean evaluations per window: aitken {aitken}, iqn reuse 0 {iqn0}, reuse 8 {iqn8}"
+            "mean evaluations per window: aitken {aitken}, iqn reuse 0 {iqn0}, reuse 8 {iqn8}, \
+             imvj {imvj}"
         );
-        // 46.3, 14.9 and 8.8 when written
+        // 46.3 (44.9 since), 14.9 and 8.8 when written
         assert!(aitken <= 50.0, "aitken {aitken}");
         assert!(iqn0 <= 16.0, "iqn-ils without reuse {iqn0}");
         assert!(iqn8 <= 10.0, "iqn-ils with reuse {iqn8}");
         assert!(iqn8 <= 0.5 * aitken, "aitken {aitken}, iqn-ils {iqn8}");
+        // IQN-IMVJ: 9.5 when written (this problem's right-hand side changes from window to
+        // window, its map hardly)
+        assert!(imvj <= 10.0, "iqn-imvj {imvj}");
     }
 
     /// Stacked (d, v) with the solid's velocity an affine function of its displacement,
