@@ -429,7 +429,10 @@ mod tests {
         // and no row thinner than the band's rows
         let ys: Vec<f64> = m.points.iter().map(|p| p[1]).collect();
         assert!(ys.iter().any(|y| (y - (0.9 - 0.00905)).abs() < 1e-12));
-        assert!(ys.iter().any(|y| (y - (0.9 - 0.00905 + 0.01)).abs() < 1e-12));
+        assert!(
+            ys.iter()
+                .any(|y| (y - (0.9 - 0.00905 + 0.01)).abs() < 1e-12)
+        );
         assert!(!ys.iter().any(|y| (y - 0.9).abs() < 1e-12));
         let band = m
             .volumes
