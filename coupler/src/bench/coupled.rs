@@ -36,6 +36,9 @@ pub struct Options {
     pub max_dt: f64,
     /// Run the reference span as well (the accuracy comparison needs it).
     pub reference: bool,
+    /// Take the reference span of an earlier benchmark when it is there, finished, from the
+    /// same spin-up and with the same case (its timing is that run's).
+    pub reuse_reference: bool,
     /// `results/bench/coupled.runs`.
     pub root: PathBuf,
     pub exe_dir: PathBuf,
@@ -146,24 +149,47 @@ struct Timed {
     json: Value,
 }
 
+/// Whether `dir` holds a finished span: its summary written and its last window ending at
+/// `end`.
+fn finished(dir: &Path, end: f64) -> bool {
+    let Ok(text) = std::fs::read_to_string(dir.join("coupling_steps.csv")) else {
+        return false;
+    };
+    let last_end = text.lines().last().and_then(|l| {
+        let f: Vec<f64> = l.split(',').filter_map(|v| v.parse().ok()).collect();
+        Some(f.get(1)? + f.get(2)?)
+    });
+    dir.join("coupling_summary.json").is_file()
+        && last_end.is_some_and(|t| (t - end).abs() < 1e-9 * end.max(1.0))
+}
+
 fn timed(
     o: &Options,
     name: &str,
     spin: &(PathBuf, Manifest),
     edit: &dyn Fn(&mut toml::Table),
+    reuse: bool,
 ) -> Result<Timed, BoxError> {
     let case = o.root.join("cases").join(name);
+    let before = std::fs::read_to_string(case.join("case.toml")).ok();
     variant(&o.case, &case, edit)?;
+    let same_case = before == std::fs::read_to_string(case.join("case.toml")).ok();
     let id = spin.0.file_name().ok_or("run folder")?;
     let dir = o.root.join("runs").join(name).join(id);
-    let _ = std::fs::remove_dir_all(&dir);
-    copy_run(&spin.0, &dir)?;
-    let started = std::time::Instant::now();
-    supervise(o, &case, Some(dir.clone()))?;
-    let wall_outer = started.elapsed().as_secs_f64();
+    let t1 = o.spinup_end + o.span;
+    let wall_outer = if reuse && same_case && finished(&dir, t1) {
+        tracing::info!("taking the finished {name} span in {}", dir.display());
+        f64::NAN
+    } else {
+        let _ = std::fs::remove_dir_all(&dir);
+        copy_run(&spin.0, &dir)?;
+        let started = std::time::Instant::now();
+        supervise(o, &case, Some(dir.clone()))?;
+        started.elapsed().as_secs_f64()
+    };
     let summary: Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("coupling_summary.json"))?)?;
-    let (t0, t1) = (spin.1.time, o.spinup_end + o.span);
+    let t0 = spin.1.time;
     let (mut windows, mut its, mut max_it, mut not_conv, mut max_res) =
         (0u64, 0.0, 0.0f64, 0u64, 0.0f64);
     let text = std::fs::read_to_string(dir.join("coupling_steps.csv"))?;
@@ -310,21 +336,31 @@ pub fn run(o: &Options) -> Result<Value, BoxError> {
                 .and_then(|r| r.split_whitespace().next()?.parse::<u64>().ok())
         });
     let (end, max_dt) = (o.spinup_end + o.span, o.max_dt);
-    let fast = timed(o, "fast", &spin, &|c| adaptive(c, end, max_dt))?;
+    let fast = timed(o, "fast", &spin, &|c| adaptive(c, end, max_dt), false)?;
     let mut out = json!({
         "case": o.case.display().to_string(),
         "cells": cells,
         "spinup_end_s": spin.1.time,
-        "settings": format!("adaptive windows, max_dt = {max_dt} s, fluid.tank.max_courant of the case"),
+        "settings": format!(
+            "adaptive windows, max_dt = {max_dt} s, the Courant limits (fluid.tank) and the \
+             acceleration and predictor (coupling) of the case"
+        ),
+        "max_dt_s": max_dt,
     });
     if let (Value::Object(m), Value::Object(f)) = (&mut out, &fast.json) {
         m.extend(f.clone());
     }
     if o.reference {
-        let reference = timed(o, "reference", &spin, &|c| {
-            c.insert("end_time".into(), end.into());
-            c.insert("checkpoint_interval".into(), 0.5.into());
-        })?;
+        let reference = timed(
+            o,
+            "reference",
+            &spin,
+            &|c| {
+                c.insert("end_time".into(), end.into());
+                c.insert("checkpoint_interval".into(), 0.5.into());
+            },
+            o.reuse_reference,
+        )?;
         let (t0, t1) = (spin.1.time, end);
         let a = amplitudes(&fast.dir, &case, t0, t1)?;
         let b = amplitudes(&reference.dir, &case, t0, t1)?;

@@ -324,6 +324,10 @@ struct CoupledBench {
     /// Skip the reference span (and the accuracy comparison).
     #[arg(long)]
     no_reference: bool,
+    /// Take the reference span of an earlier run of this benchmark when it is finished and
+    /// from the same spin-up and case (to compare other benchmarked settings with it).
+    #[arg(long)]
+    reuse_reference: bool,
 }
 
 /// `fsi bench coupled`: see `coupler::bench::coupled`.
@@ -352,6 +356,7 @@ fn bench_coupled(args: &[String], results: &std::path::Path) -> Result<ExitCode,
         span: a.span,
         max_dt: a.max_dt,
         reference: !a.no_reference,
+        reuse_reference: a.reuse_reference,
         root: results.join("bench").join("coupled.runs"),
         exe_dir,
     })
