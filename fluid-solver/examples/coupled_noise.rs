@@ -54,7 +54,7 @@ fn main() {
         }
         (d, v)
     };
-    let mut solve = |fp: &mut FluidInterface, relax: &mut Relaxation, t: f64, scale: f64| {
+    let solve = |fp: &mut FluidInterface, relax: &mut Relaxation, t: f64, scale: f64| {
         let (d, v) = motion(t + dt, scale);
         fp.set_interface_motion(&d, &v).expect("motion");
         fp.solve_step(dt).expect("solve");

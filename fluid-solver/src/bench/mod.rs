@@ -33,6 +33,7 @@ pub fn tank_config(dx: f64) -> TankConfig {
         dt: 0.0005,
         max_courant: None,
         max_interface_courant: None,
+        still_water_line: true,
         end_time: 1.0,
         time_scheme: crate::solver::TimeScheme::Euler,
         alpha_subcycles: 1,

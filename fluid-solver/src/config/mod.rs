@@ -31,6 +31,13 @@
 //! cells_below = 40        # cells below the band, graded towards it (-), >= 1; default 40
 //! cells_above = 30        # cells above the band, graded away from it (-), >= 1; default 30
 //! grading = 10.0          # largest / smallest cell in the graded parts (-), >= 1; default 10
+//! still_water_line = true # a mesh line at y = depth (default true; the rest state is then
+//!                         # exact). With the ice the line lies inside its draft and makes a
+//!                         # row as thin as the freeboard (0.00095 m for the paper's sheet),
+//!                         # which sets the Courant number of the whole tank; false leaves
+//!                         # it out (the ice's band rows are then dy_surface; at rest the
+//!                         # cut surface cells' hydrostatic balance puts the buoyancy 1.0e-3
+//!                         # above the weight on a 2.5 mm band, cases/test/beam-smoke)
 //! dt = 0.0005             # fixed time step (s), > 0; default 0.0005
 //! max_courant = 0.5       # optional: adaptive step for this largest Courant number (-), > 0;
 //!                         # absent: the fixed step dt. In a coupled run: the fluid reports
@@ -124,6 +131,9 @@ pub struct TankConfig {
     pub max_courant: Option<f64>,
     /// With `max_courant`: also this Courant number in the free-surface cells (-).
     pub max_interface_courant: Option<f64>,
+    /// A mesh line at the still-water level (default true).
+    #[serde(default = "d_true")]
+    pub still_water_line: bool,
     /// Simulated time (s), default 10.
     #[serde(default = "d_end")]
     pub end_time: f64,
@@ -168,6 +178,9 @@ pub struct IceConfig {
     pub barrier_height: f64,
 }
 
+fn d_true() -> bool {
+    true
+}
 fn d_band() -> f64 {
     0.03
 }

@@ -221,6 +221,7 @@ mod tests {
             dt: 0.01,
             max_courant: None,
             max_interface_courant: None,
+            still_water_line: true,
             end_time: 0.1,
             time_scheme: crate::solver::TimeScheme::Euler,
             alpha_subcycles: 1,

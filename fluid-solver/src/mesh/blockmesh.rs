@@ -227,6 +227,8 @@ pub struct TankGeometry {
     pub cells_above: usize,
     /// Largest over smallest cell size in the graded parts.
     pub grading: f64,
+    /// A mesh line at the still-water level y = depth (always without the ice).
+    pub still_water_line: bool,
     pub ice: Option<IceGeometry>,
 }
 
@@ -258,13 +260,13 @@ pub fn tank(g: &TankGeometry) -> Mesh {
     {
         yb1 = yb1.max(g.depth - ice.draft + ice.thickness + bh + g.dy_surface);
     }
-    // the still-water line is a mesh line of the open tank; with the ice it lies inside the
-    // ice's draft, and a line there would make a thin row (here 0.00095 m of 0.00167 m) that
-    // sets the Courant number of the whole tank
-    let mut breaks = if g.ice.is_some() {
-        Vec::new()
-    } else {
+    // the still-water level is a mesh line unless asked otherwise: with the ice it lies
+    // inside the ice's draft, and the line makes a row as thin as the freeboard (0.00095 m
+    // of 0.00167 m for the paper's sheet) that sets the Courant number of the whole tank
+    let mut breaks = if g.still_water_line || g.ice.is_none() {
         vec![g.depth]
+    } else {
+        Vec::new()
     };
     if let Some(ice) = &g.ice {
         let bot = g.depth - ice.draft;
@@ -400,6 +402,7 @@ mod tests {
             cells_below: 10,
             cells_above: 6,
             grading: 5.0,
+            still_water_line: true,
             ice: Some(IceGeometry {
                 x0: 1.5,
                 length: 1.0,
@@ -425,23 +428,31 @@ mod tests {
         assert!((len("top") - 0.9).abs() < 1e-10);
         assert!((len("left") - 0.01).abs() < 1e-10);
         assert!((len("barrier_left") - (0.03 * 2.0 + 0.05)).abs() < 1e-10);
-        // y lines at the ice bottom and top, none at the still-water level inside the draft,
-        // and no row thinner than the band's rows
+        // y lines at the still-water level and at the ice bottom and top
         let ys: Vec<f64> = m.points.iter().map(|p| p[1]).collect();
+        assert!(ys.iter().any(|y| (y - 0.9).abs() < 1e-12));
         assert!(ys.iter().any(|y| (y - (0.9 - 0.00905)).abs() < 1e-12));
         assert!(
             ys.iter()
                 .any(|y| (y - (0.9 - 0.00905 + 0.01)).abs() < 1e-12)
         );
+        // without the still-water line: no row thinner than the band's rows
+        let thinnest = |m: &Mesh| {
+            m.volumes
+                .iter()
+                .zip(&m.cell_centres)
+                .filter(|(_, c)| (c[1] - 0.9).abs() < g.band_half_height)
+                .map(|(v, _)| v / g.dx)
+                .fold(f64::INFINITY, f64::min)
+        };
+        assert!(thinnest(&m) < 0.2 * g.dy_surface);
+        let open = tank(&TankGeometry {
+            still_water_line: false,
+            ..g.clone()
+        });
+        let ys: Vec<f64> = open.points.iter().map(|p| p[1]).collect();
         assert!(!ys.iter().any(|y| (y - 0.9).abs() < 1e-12));
-        let band = m
-            .volumes
-            .iter()
-            .zip(&m.cell_centres)
-            .filter(|(_, c)| (c[1] - 0.9).abs() < g.band_half_height)
-            .map(|(v, _)| v / g.dx)
-            .fold(f64::INFINITY, f64::min);
-        assert!(band > 0.5 * g.dy_surface, "{band}");
+        assert!(thinnest(&open) > 0.5 * g.dy_surface, "{}", thinnest(&open));
         // normals of the ice bottom point down (out of the fluid, into the ice)
         let p = m.patch("bottom").unwrap();
         assert!(p.faces().all(|f| m.face_areas[f][1] > 0.0));

@@ -31,6 +31,7 @@ pub fn geometry(cfg: &TankConfig) -> TankGeometry {
         cells_below: cfg.cells_below,
         cells_above: cfg.cells_above,
         grading: cfg.grading,
+        still_water_line: cfg.still_water_line,
         ice: cfg.ice.as_ref().map(|i| IceGeometry {
             x0: i.x0,
             length: i.length,
@@ -136,6 +137,7 @@ mod tests {
             dt: 0.005,
             max_courant: None,
             max_interface_courant: None,
+            still_water_line: true,
             end_time: 1.0,
             time_scheme: scheme.parse().expect("a time scheme"),
             alpha_subcycles: 1,

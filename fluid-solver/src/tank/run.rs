@@ -332,6 +332,7 @@ mod tests {
             dt: 0.01,
             max_courant: None,
             max_interface_courant: None,
+            still_water_line: true,
             end_time: 0.4,
             time_scheme: crate::solver::TimeScheme::Backward,
             alpha_subcycles: 1,

@@ -137,6 +137,7 @@ mod tests {
             dt: 0.05,
             max_courant: None,
             max_interface_courant: None,
+            still_water_line: true,
             end_time: 1.0,
             time_scheme: crate::solver::TimeScheme::Backward,
             alpha_subcycles: 1,
