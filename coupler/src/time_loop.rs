@@ -15,7 +15,8 @@
 //! further iteration's solve (`flags::RESTORE`) and `advance` at a window's end, with the
 //! next window's checkpoint folded in (`flags::CHECKPOINT`). Every window and every iteration is written to
 //! the convergence history (`coupling_steps.csv`, `coupling_iterations.csv`) with the wall
-//! time split into fluid, solid, numerics (mapping + acceleration) and transport.
+//! time split into fluid, solid, numerics (mapping + acceleration), transport and other
+//! (the coupler's own time between requests).
 //!
 //! Restart checkpoints ([`crate::restart`]) are taken at a window's start, now and then,
 //! at the end and before a stop asked for by a signal; a resumed loop starts from one

@@ -48,7 +48,10 @@
 //!                         # interFoam's maxAlphaCo, so that max_courant may be looser for
 //!                         # the air (and the water) away from the surface (-), > 0
 //! end_time = 10.0         # simulated time (s), > 0; default 10
-//! time_scheme = "euler"  # momentum time derivative: "euler" (default, the verified one) or
+//! time_scheme = "euler"  # momentum time derivative: "euler" (default; the fluid's unit
+//!                         # verification and the coupled cases run it, the verified wave
+//!                         # tanks cases/verify/tank_case01 and tank_case19 run
+//!                         # "trapezoidal") or
 //!                         # "backward" (BDF2, with the α flux extrapolated to mid-step; checked
 //!                         # on a coarse tank only) or "euler-cn" (Euler in convective form with
 //!                         # Crank–Nicolson convection: far less spurious wave-driven surface

@@ -1,6 +1,7 @@
 //! Sparse linear algebra: compressed-row matrices built from the mesh's face addressing,
-//! Gauss–Seidel, and a preconditioned conjugate gradient with an aggregation algebraic
-//! multigrid V-cycle (double pairwise aggregation in the spirit of Notay's AGMG,
+//! Gauss–Seidel, and a flexible conjugate gradient preconditioned by an aggregation algebraic
+//! multigrid cycle (coarse corrections by K-cycles, by a V-cycle on the level above the
+//! coarsest; double pairwise aggregation in the spirit of Notay's AGMG,
 //! piecewise-constant prolongation, Galerkin coarse operators `A_c = Pᵀ A P`,
 //! symmetric Gauss–Seidel smoothing, a sparse Cholesky factorization on the coarsest level).
 //!

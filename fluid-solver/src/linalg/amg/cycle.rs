@@ -53,7 +53,8 @@ impl Amg {
         if lev == 0 { a } else { &self.ops[lev - 1] }
     }
 
-    /// One cycle on level `lev`; `vw` holds the V-cycle work of levels lev.., `kw` the
+    /// One cycle on level `lev` (smoothing, then the coarser level by a K-cycle or, next to
+    /// the coarsest, this same cycle); `vw` holds the V-cycle work of levels lev.., `kw` the
     /// K-cycle work of levels lev + 1...
     pub(super) fn vcycle(
         &self,
