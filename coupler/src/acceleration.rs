@@ -82,9 +82,9 @@ pub trait Acceleration: Send {
     /// the first of a new window.
     fn end_time_window(&mut self);
 
-    /// The next time window has another size than the last (adaptive windows): what was
-    /// learnt at the old size may not hold. Default: nothing to forget.
-    fn window_size_changed(&mut self) {}
+    /// The next time window has another size than the last (adaptive windows), `ratio` =
+    /// new / old: what was learnt at the old size may not hold. Default: nothing to forget.
+    fn window_size_changed(&mut self, _ratio: f64) {}
 
     /// Diagnostics of the last update.
     fn info(&self) -> AccelerationInfo;
@@ -107,6 +107,17 @@ pub const DEFAULT_MAX_RELAXATION: f64 = 1.0;
 pub const DEFAULT_REUSE: usize = 8;
 /// Default QR filter threshold of IQN-ILS (relative to the column norm).
 pub const DEFAULT_FILTER: f64 = 1e-8;
+/// The quasi-Newton methods keep what they learnt across a change of window size by at most
+/// this factor either way (the adaptive windows' steps: growth by 1.2, cuts to 0.9 of a
+/// limit just exceeded), and forget it across larger ones (a halving made the coarse smoke
+/// case diverge with the reused columns).
+pub const KEEP_ACROSS_RATIO: f64 = 1.25;
+
+/// Whether a change of window size by `ratio` is small enough to keep quasi-Newton
+/// information ([`KEEP_ACROSS_RATIO`]).
+pub fn keeps_across(ratio: f64) -> bool {
+    ratio.is_finite() && ratio > 0.0 && ratio.max(1.0 / ratio) <= KEEP_ACROSS_RATIO
+}
 
 fn default_min_relaxation() -> f64 {
     DEFAULT_MIN_RELAXATION

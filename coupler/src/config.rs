@@ -67,7 +67,8 @@ fn default_args() -> Vec<String> {
 /// `max_dt` is the limit. The window stays as it is while it is within the limit and the
 /// limit leaves no room for `max_growth` times it; it grows by `max_growth` (up to `max_dt`)
 /// when there is room, and is cut to [`SHRINK_MARGIN`] × the limit when it exceeds it. It
-/// changes seldom because each change costs coupling iterations: IQN-ILS forgets the
+/// changes seldom because a change by more than
+/// [`crate::acceleration::KEEP_ACROSS_RATIO`] costs coupling iterations: IQN-ILS forgets the
 /// windows it reuses. The last window ends at `end_time`. Sizes are recorded in
 /// `coupling_steps.csv` (`dt`).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -312,7 +313,7 @@ impl CouplingConfig {
                 limit = limit.min(l);
             }
         }
-        // the size changes seldom, each change costs coupling iterations (the acceleration
+        // the size changes seldom, a large change costs coupling iterations (the acceleration
         // forgets the windows before it): down to 0.9 x the limit when it is exceeded, up by
         // max_growth when the limit leaves room for it (or to max_dt), else unchanged
         let mut next = if dt > limit {

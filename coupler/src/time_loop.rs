@@ -672,7 +672,7 @@ fn run_inner(
                 );
                 next_dt = config.dt;
                 if next_dt != s.dt {
-                    acc.window_size_changed();
+                    acc.window_size_changed(next_dt / s.dt);
                 }
                 (base_step, base_time) = (s.step, s.time);
                 fixed_windows = fixed_windows.map(|_| {
@@ -1007,7 +1007,7 @@ fn run_inner(
                     )
                     .map_err(|message| CouplerError::Window { step, message })?;
                 if next_dt != dt {
-                    acc.window_size_changed();
+                    acc.window_size_changed(next_dt / dt);
                 }
                 config.end_time - next_time > 1e-9 * dt
             }

@@ -335,14 +335,18 @@ impl Acceleration for IqnIls {
             .retain(|(a, b), _| live.contains(a) && live.contains(b));
     }
 
-    /// The reused columns were taken at another window size and are dropped: the velocity
-    /// part of the interface vector scales with 1/Δt and the fluid's response to a
-    /// displacement with the window too. Reusing them across a halving of the window made
-    /// the coarse smoke case (`cases/test/ice-smoke`) diverge (relative residual 0.93 after
-    /// 50 iterations); the window after a change starts from the initial relaxation.
-    fn window_size_changed(&mut self) {
-        self.past.clear();
-        self.gram.clear();
+    /// The reused columns were taken at another window size: the velocity part of the
+    /// interface vector scales with 1/Δt and the fluid's response to a displacement with the
+    /// window too. Reusing them across a halving of the window made the coarse smoke case
+    /// (`cases/test/ice-smoke`) diverge (relative residual 0.93 after 50 iterations), so
+    /// across a change larger than [`super::KEEP_ACROSS_RATIO`] they are dropped and the
+    /// window after it starts from the initial relaxation; smaller changes (the adaptive
+    /// windows' usual steps) keep them.
+    fn window_size_changed(&mut self, ratio: f64) {
+        if !super::keeps_across(ratio) {
+            self.past.clear();
+            self.gram.clear();
+        }
     }
 
     fn info(&self) -> AccelerationInfo {
@@ -363,6 +367,25 @@ impl Acceleration for IqnIls {
 mod tests {
     use super::*;
     use crate::verify::{LinearProblem, solve_fixed_point};
+
+    /// Reused columns survive the adaptive windows' usual steps (x 1.2, x 0.9) and are
+    /// dropped across larger changes (a halving).
+    #[test]
+    fn small_changes_of_window_size_keep_the_reused_columns() {
+        let p = LinearProblem::added_mass_like(6, 3);
+        let mut iqn = IqnIls::new(0.1, 4, 1e-8);
+        let run = solve_fixed_point(&p, &mut iqn, &vec![0.0; p.dim()], 1e-10, 100);
+        assert!(run.converged);
+        iqn.end_time_window();
+        let stored = iqn.stored_columns();
+        assert!(stored > 0);
+        for ratio in [1.2, 0.9, 1.0 / 1.25] {
+            iqn.window_size_changed(ratio);
+            assert_eq!(iqn.stored_columns(), stored, "ratio {ratio}");
+        }
+        iqn.window_size_changed(0.5);
+        assert_eq!(iqn.stored_columns(), 0);
+    }
 
     /// For an n-dimensional linear map the (n + 1)-th update is the fixed point; the run
     /// confirms it with one more evaluation. Pinned exactly: n + 1 updates, n columns used.

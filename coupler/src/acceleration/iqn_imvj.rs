@@ -245,9 +245,12 @@ impl Acceleration for IqnImvj {
     }
 
     /// The inverse Jacobian was learnt at another window size (the velocity part of the
-    /// interface vector scales with 1/Δt): it is forgotten.
-    fn window_size_changed(&mut self) {
-        self.jacobian = None;
+    /// interface vector scales with 1/Δt): it is forgotten across a change larger than
+    /// [`super::KEEP_ACROSS_RATIO`].
+    fn window_size_changed(&mut self, ratio: f64) {
+        if !super::keeps_across(ratio) {
+            self.jacobian = None;
+        }
     }
 
     fn info(&self) -> AccelerationInfo {
@@ -291,14 +294,16 @@ mod tests {
     }
 
     #[test]
-    fn a_change_of_window_size_forgets_the_jacobian() {
+    fn a_large_change_of_window_size_forgets_the_jacobian() {
         let p = LinearProblem::added_mass_like(6, 3);
         let mut a = IqnImvj::new(0.1, 1e-8);
         let run = solve_fixed_point(&p, &mut a, &vec![0.0; p.dim()], 1e-10, 200);
         assert!(run.converged);
         a.end_time_window();
         assert!(a.has_jacobian());
-        a.window_size_changed();
+        a.window_size_changed(1.2);
+        assert!(a.has_jacobian());
+        a.window_size_changed(0.5);
         assert!(!a.has_jacobian());
     }
 }
