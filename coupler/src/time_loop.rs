@@ -1,6 +1,6 @@
 //! The coupled time loop: serial implicit Dirichlet–Neumann iterations (paper section 2.5).
 //!
-//! One coupling iteration k of time window n (interfaces.md):
+//! One coupling iteration k of time window n:
 //!
 //! ```text
 //! x = [d | v] at the solid interface nodes            (predictor for k = 0)

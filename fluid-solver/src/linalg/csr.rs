@@ -112,11 +112,12 @@ impl Csr {
         (self.row_ptr[i] as usize, self.row_ptr[i + 1] as usize)
     }
 
-    /// The rows' columns and values, and the structure.
+    /// Start of each row's entries in [`Csr::col`] and the values (n + 1 offsets).
     pub fn row_ptr(&self) -> &[u32] {
         &self.row_ptr
     }
 
+    /// Column index of each entry, row by row.
     pub fn col(&self) -> &[u32] {
         &self.col
     }
