@@ -34,6 +34,7 @@
 
 mod aitken;
 mod constant;
+mod dense;
 mod iqn_ils;
 mod iqn_imvj;
 
@@ -185,6 +186,22 @@ impl AccelerationConfig {
     pub fn validate(&self) -> Result<(), CaseError> {
         const P: &str = "coupling.acceleration";
         let unit = |v: f64| v.is_finite() && v > 0.0 && v <= 1.0;
+        let initial = |v: f64| {
+            require(
+                unit(v),
+                &format!("{P}.initial_relaxation"),
+                v,
+                "must be in (0, 1]",
+            )
+        };
+        let qr_filter = |v: f64| {
+            require(
+                v.is_finite() && (0.0..1.0).contains(&v),
+                &format!("{P}.filter"),
+                v,
+                "must be in [0, 1)",
+            )
+        };
         match *self {
             AccelerationConfig::Constant { relaxation } => require(
                 unit(relaxation),
@@ -197,12 +214,7 @@ impl AccelerationConfig {
                 min_relaxation,
                 max_relaxation,
             } => {
-                require(
-                    unit(initial_relaxation),
-                    &format!("{P}.initial_relaxation"),
-                    initial_relaxation,
-                    "must be in (0, 1]",
-                )?;
+                initial(initial_relaxation)?;
                 require(
                     max_relaxation.is_finite()
                         && max_relaxation >= initial_relaxation
@@ -225,41 +237,21 @@ impl AccelerationConfig {
                 reuse,
                 filter,
             } => {
-                require(
-                    unit(initial_relaxation),
-                    &format!("{P}.initial_relaxation"),
-                    initial_relaxation,
-                    "must be in (0, 1]",
-                )?;
+                initial(initial_relaxation)?;
                 require(
                     reuse <= 100,
                     &format!("{P}.reuse"),
                     reuse,
                     "must be in [0, 100] time windows",
                 )?;
-                require(
-                    filter.is_finite() && (0.0..1.0).contains(&filter),
-                    &format!("{P}.filter"),
-                    filter,
-                    "must be in [0, 1)",
-                )
+                qr_filter(filter)
             }
             AccelerationConfig::IqnImvj {
                 initial_relaxation,
                 filter,
             } => {
-                require(
-                    unit(initial_relaxation),
-                    &format!("{P}.initial_relaxation"),
-                    initial_relaxation,
-                    "must be in (0, 1]",
-                )?;
-                require(
-                    filter.is_finite() && (0.0..1.0).contains(&filter),
-                    &format!("{P}.filter"),
-                    filter,
-                    "must be in [0, 1)",
-                )
+                initial(initial_relaxation)?;
+                qr_filter(filter)
             }
         }
     }

@@ -1,6 +1,7 @@
 //! Interface quasi-Newton with an inverse Jacobian from a least-squares model (IQN-ILS,
 //! Degroote, Bathe & Vierendeels 2009).
 
+use super::dense::{axpy, back_substitute, dot, gram_schmidt};
 use super::{Acceleration, AccelerationInfo, StateError, check_lengths, relax, residual};
 use serde::{Deserialize, Serialize};
 use std::collections::{HashMap, VecDeque};
@@ -132,13 +133,7 @@ impl IqnIls {
         }
         // α = −R⁻¹ Qᵀ r by back substitution.
         let mut alpha = minus_qt_r;
-        for j in (0..k).rev() {
-            alpha[j] /= r_cols[j][j];
-            let aj = alpha[j];
-            for (i, a) in alpha.iter_mut().enumerate().take(j) {
-                *a -= r_cols[j][i] * aj;
-            }
-        }
+        back_substitute(&r_cols, &mut alpha);
         if alpha.iter().any(|a| !a.is_finite()) {
             return None;
         }
@@ -154,51 +149,10 @@ impl IqnIls {
 /// candidates), R by columns (column p holds R₀ₚ … Rₚₚ) and −Qᵀr.
 type Factor = (Vec<usize>, Vec<Vec<f64>>, Vec<f64>);
 
-/// Thin QR of V by Gram–Schmidt, newest column first, with a re-orthogonalisation wherever
-/// the first pass cancelled more than half the norm (CGS2, as accurate as Householder for
-/// this least-squares problem). A column is filtered when what is left of it after the
-/// projection, |Rⱼⱼ|, is below `filter` × ‖vⱼ‖; the columns before it do not depend on it,
-/// so one pass gives the same selection as "drop the first dependent column, refactor,
-/// repeat" at the cost of a single factorisation.
+/// Thin QR of V by Gram–Schmidt ([`gram_schmidt`]), and −Qᵀr.
 fn factor_gram_schmidt(columns: &[&Column], filter: f64, r: &[f64]) -> Factor {
-    let mut q: Vec<Vec<f64>> = Vec::new();
-    let mut r_cols: Vec<Vec<f64>> = Vec::new();
-    let mut kept = Vec::new();
-    let mut coef = Vec::new();
-    for (j, c) in columns.iter().enumerate() {
-        let norm = dot(&c.v, &c.v).sqrt();
-        if norm == 0.0 {
-            continue;
-        }
-        let mut u = c.v.clone();
-        let mut rj = vec![0.0; q.len() + 1];
-        let floor = filter * norm;
-        for pass in 0..2 {
-            // "twice is enough" (Kahan–Parlett): a second pass only after cancellation,
-            // and not for a column already below the filter (a projection only shortens)
-            let left = dot(&u, &u);
-            if pass == 1 && (left > 0.5 * norm * norm || left < floor * floor) {
-                break;
-            }
-            coef.clear();
-            coef.extend(q.iter().map(|qi| dot(qi, &u)));
-            for (qi, &c) in q.iter().zip(&coef) {
-                axpy(-c, qi, &mut u);
-            }
-            for (acc, c) in rj.iter_mut().zip(&coef) {
-                *acc += c;
-            }
-        }
-        let rjj = dot(&u, &u).sqrt();
-        if rjj.is_nan() || rjj < floor {
-            continue;
-        }
-        u.iter_mut().for_each(|e| *e /= rjj);
-        rj[q.len()] = rjj;
-        q.push(u);
-        r_cols.push(rj);
-        kept.push(j);
-    }
+    let vs: Vec<&[f64]> = columns.iter().map(|c| c.v.as_slice()).collect();
+    let (kept, q, r_cols) = gram_schmidt(&vs, filter);
     let minus_qt_r = q.iter().map(|qi| -dot(qi, r)).collect();
     (kept, r_cols, minus_qt_r)
 }
@@ -253,32 +207,6 @@ fn factor_gram(
     }
     y.iter_mut().for_each(|e| *e = -*e);
     (kept, r_cols, y)
-}
-
-/// a · b, with eight independent partial sums so that the compiler can vectorise it (a
-/// single running sum is a chain of dependent additions).
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0; 8];
-    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
-    let tail: f64 = ca
-        .remainder()
-        .iter()
-        .zip(cb.remainder())
-        .map(|(x, y)| x * y)
-        .sum();
-    for (x, y) in ca.zip(cb) {
-        for i in 0..8 {
-            acc[i] += x[i] * y[i];
-        }
-    }
-    acc.iter().sum::<f64>() + tail
-}
-
-/// y += a x
-fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
-    for (yi, xi) in y.iter_mut().zip(x) {
-        *yi += a * xi;
-    }
 }
 
 impl Acceleration for IqnIls {

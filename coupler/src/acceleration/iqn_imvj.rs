@@ -1,6 +1,7 @@
 //! Interface quasi-Newton with a multi-vector update of the inverse Jacobian across time
 //! windows (IQN-IMVJ, Lindner, Mehl, Scheufele & Uekermann 2015).
 
+use super::dense::{axpy, back_substitute, dot, gram_schmidt};
 use super::{Acceleration, AccelerationInfo, StateError, check_lengths, relax, residual};
 use serde::{Deserialize, Serialize};
 
@@ -51,81 +52,9 @@ pub struct IqnImvj {
     len: Option<usize>,
 }
 
-/// Thin QR of the filtered V (newest first): the kept column indices, Q by columns and R by
-/// columns (column p holds R₀ₚ … Rₚₚ). Classical Gram–Schmidt with one re-orthogonalisation
-/// after cancellation, as in IQN-ILS.
-fn qr(columns: &[(Vec<f64>, Vec<f64>)], filter: f64) -> (Vec<usize>, Vec<Vec<f64>>, Vec<Vec<f64>>) {
-    let mut q: Vec<Vec<f64>> = Vec::new();
-    let mut r_cols: Vec<Vec<f64>> = Vec::new();
-    let mut kept = Vec::new();
-    for (j, (v, _)) in columns.iter().enumerate() {
-        let norm = dot(v, v).sqrt();
-        if norm == 0.0 || !norm.is_finite() {
-            continue;
-        }
-        let mut u = v.clone();
-        let mut rj = vec![0.0; q.len() + 1];
-        let floor = filter * norm;
-        for pass in 0..2 {
-            let left = dot(&u, &u);
-            if pass == 1 && (left > 0.5 * norm * norm || left < floor * floor) {
-                break;
-            }
-            let coef: Vec<f64> = q.iter().map(|qi| dot(qi, &u)).collect();
-            for (qi, &c) in q.iter().zip(&coef) {
-                axpy(-c, qi, &mut u);
-            }
-            for (acc, c) in rj.iter_mut().zip(&coef) {
-                *acc += c;
-            }
-        }
-        let rjj = dot(&u, &u).sqrt();
-        if rjj.is_nan() || rjj < floor || rjj == 0.0 {
-            continue;
-        }
-        u.iter_mut().for_each(|e| *e /= rjj);
-        rj[q.len()] = rjj;
-        q.push(u);
-        r_cols.push(rj);
-        kept.push(j);
-    }
-    (kept, q, r_cols)
-}
-
-/// Solves R a = b in place (R upper triangular by columns).
-fn back_substitute(r_cols: &[Vec<f64>], b: &mut [f64]) {
-    for j in (0..b.len()).rev() {
-        b[j] /= r_cols[j][j];
-        let bj = b[j];
-        for (i, e) in b.iter_mut().enumerate().take(j) {
-            *e -= r_cols[j][i] * bj;
-        }
-    }
-}
-
-/// a · b with eight partial sums (vectorisable).
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0; 8];
-    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
-    let tail: f64 = ca
-        .remainder()
-        .iter()
-        .zip(cb.remainder())
-        .map(|(x, y)| x * y)
-        .sum();
-    for (x, y) in ca.zip(cb) {
-        for i in 0..8 {
-            acc[i] += x[i] * y[i];
-        }
-    }
-    acc.iter().sum::<f64>() + tail
-}
-
-/// y += a x
-fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
-    for (yi, xi) in y.iter_mut().zip(x) {
-        *yi += a * xi;
-    }
+/// The window's residual differences V, newest first.
+fn vs(columns: &[(Vec<f64>, Vec<f64>)]) -> Vec<&[f64]> {
+    columns.iter().map(|(v, _)| v.as_slice()).collect()
 }
 
 /// J x for a row-major n × n J.
@@ -168,7 +97,7 @@ impl Acceleration for IqnImvj {
                 self.current.insert(0, (v, residual(&xt_prev, x_tilde)));
             }
         }
-        let (kept, q, r_cols) = qr(&self.current, self.filter);
+        let (kept, q, r_cols) = gram_schmidt(&vs(&self.current), self.filter);
         let k = kept.len();
         self.info = AccelerationInfo {
             relaxation: None,
@@ -206,7 +135,7 @@ impl Acceleration for IqnImvj {
     fn end_time_window(&mut self) {
         self.previous = None;
         let columns = std::mem::take(&mut self.current);
-        let (kept, q, r_cols) = qr(&columns, self.filter);
+        let (kept, q, r_cols) = gram_schmidt(&vs(&columns), self.filter);
         let Some(n) = self.len else { return };
         if kept.is_empty() {
             return;

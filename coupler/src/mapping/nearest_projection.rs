@@ -25,16 +25,7 @@ pub(super) fn rows(
         .map(|t| {
             let mut best = (f64::INFINITY, 0, 0, 0.0);
             for &[a, b] in source.pieces() {
-                let (pa, pb) = (points[a], points[b]);
-                let e = [pb[0] - pa[0], pb[1] - pa[1]];
-                let len2 = e[0] * e[0] + e[1] * e[1];
-                let s = if len2 > 0.0 {
-                    (((t[0] - pa[0]) * e[0] + (t[1] - pa[1]) * e[1]) / len2).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                let q = [pa[0] + s * e[0], pa[1] + s * e[1]];
-                let d2 = (t[0] - q[0]).powi(2) + (t[1] - q[1]).powi(2);
+                let (s, d2) = project(points[a], points[b], *t);
                 if d2 < best.0 {
                     best = (d2, a, b, s);
                 }
@@ -55,18 +46,23 @@ pub(super) fn distance(source: &Polyline, t: [f64; 2]) -> f64 {
     let points = source.points();
     let mut best = f64::INFINITY;
     for &[a, b] in source.pieces() {
-        let (pa, pb) = (points[a], points[b]);
-        let e = [pb[0] - pa[0], pb[1] - pa[1]];
-        let len2 = e[0] * e[0] + e[1] * e[1];
-        let s = if len2 > 0.0 {
-            (((t[0] - pa[0]) * e[0] + (t[1] - pa[1]) * e[1]) / len2).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        let q = [pa[0] + s * e[0], pa[1] + s * e[1]];
-        best = best.min((t[0] - q[0]).powi(2) + (t[1] - q[1]).powi(2));
+        best = best.min(project(points[a], points[b], t).1);
     }
     best.sqrt()
+}
+
+/// The nearest point of the segment pa–pb to `t`: its parameter s in [0, 1] (0 for a
+/// segment of zero length) and the squared distance.
+fn project(pa: [f64; 2], pb: [f64; 2], t: [f64; 2]) -> (f64, f64) {
+    let e = [pb[0] - pa[0], pb[1] - pa[1]];
+    let len2 = e[0] * e[0] + e[1] * e[1];
+    let s = if len2 > 0.0 {
+        (((t[0] - pa[0]) * e[0] + (t[1] - pa[1]) * e[1]) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let q = [pa[0] + s * e[0], pa[1] + s * e[1]];
+    (s, (t[0] - q[0]).powi(2) + (t[1] - q[1]).powi(2))
 }
 
 #[cfg(test)]

@@ -16,7 +16,11 @@ pub struct PatchForce {
 impl Solver {
     /// Largest face Courant number |φ| dt δ / |S|² per cell (sum of outflows over V).
     pub fn courant(&self, dt: f64) -> f64 {
-        let out = self.courant_per_second();
+        self.courant_of(&self.courant_per_second(), dt)
+    }
+
+    /// Largest Courant number of `out` (from [`Solver::courant_per_second`]) at step `dt`.
+    fn courant_of(&self, out: &[f64], dt: f64) -> f64 {
         let m = &self.mesh;
         parallel::max_par(
             m.n_cells,
@@ -25,10 +29,9 @@ impl Solver {
         )
     }
 
-    /// Largest Courant number in the cells of the free surface (0.01 < α < 0.99), interFoam's
-    /// "alpha Courant number"; 0 without such cells.
-    pub fn interface_courant(&self, dt: f64) -> f64 {
-        let out = self.courant_per_second();
+    /// The same in the cells of the free surface (0.01 < α < 0.99), interFoam's "alpha
+    /// Courant number"; 0 without such cells.
+    fn interface_courant_of(&self, out: &[f64], dt: f64) -> f64 {
         let m = &self.mesh;
         let alpha = &self.state.alpha;
         parallel::max_par(
@@ -46,12 +49,13 @@ impl Solver {
 
     /// The largest step that keeps the Courant number at or below `max_co` everywhere and,
     /// with `max_interface_co`, at or below that in the free-surface cells (s; infinite in a
-    /// fluid at rest).
+    /// fluid at rest). One pass over the faces for both.
     pub fn stable_dt(&self, max_co: f64, max_interface_co: Option<f64>) -> f64 {
+        let out = self.courant_per_second();
         let limit = |co: f64, co1: f64| if co1 > 0.0 { co / co1 } else { f64::INFINITY };
-        let all = limit(max_co, self.courant(1.0));
+        let all = limit(max_co, self.courant_of(&out, 1.0));
         match max_interface_co {
-            Some(co) => all.min(limit(co, self.interface_courant(1.0))),
+            Some(co) => all.min(limit(co, self.interface_courant_of(&out, 1.0))),
             None => all,
         }
     }

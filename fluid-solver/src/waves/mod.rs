@@ -467,16 +467,8 @@ mod tests {
     #[test]
     fn zones_are_validated() {
         let mut c = WavesConfig {
-            theory: "stokes1".into(),
-            height: 0.025,
-            period: 0.8,
             ramp_time: None,
-            generation_zone: [0.0, 2.0],
-            absorption_zone: [9.0, 12.0],
-            generation_fields: "velocity".into(),
-            relaxation_time: None,
-            absorption_fields: "velocity+alpha".into(),
-            absorption_relaxation_time: None,
+            ..crate::bench::waves_config()
         };
         c.validate(12.0, 0.9, Some((5.0, 6.0))).unwrap();
         let e = c
@@ -523,16 +515,8 @@ mod tests {
     #[test]
     fn impossible_waves_are_refused() {
         let mut c = WavesConfig {
-            theory: "stokes1".into(),
-            height: 0.025,
-            period: 0.8,
             ramp_time: None,
-            generation_zone: [0.0, 2.0],
-            absorption_zone: [9.0, 12.0],
-            generation_fields: "velocity".into(),
-            relaxation_time: None,
-            absorption_fields: "velocity+alpha".into(),
-            absorption_relaxation_time: None,
+            ..crate::bench::waves_config()
         };
         c.validate(12.0, 0.9, None).unwrap();
         c.height = 1.2;
