@@ -150,15 +150,16 @@ struct Timed {
 }
 
 /// Whether `dir` holds a finished span: its summary written and its last window ending at
-/// `end`.
+/// `end` (the `time` column of `coupling_steps.csv` is a window's end).
 fn finished(dir: &Path, end: f64) -> bool {
     let Ok(text) = std::fs::read_to_string(dir.join("coupling_steps.csv")) else {
         return false;
     };
-    let last_end = text.lines().last().and_then(|l| {
-        let f: Vec<f64> = l.split(',').filter_map(|v| v.parse().ok()).collect();
-        Some(f.get(1)? + f.get(2)?)
-    });
+    let mut lines = text.lines();
+    let time = lines
+        .next()
+        .and_then(|h| h.split(',').position(|c| c == "time"));
+    let last_end = time.and_then(|i| lines.last()?.split(',').nth(i)?.parse::<f64>().ok());
     dir.join("coupling_summary.json").is_file()
         && last_end.is_some_and(|t| (t - end).abs() < 1e-9 * end.max(1.0))
 }
@@ -382,4 +383,27 @@ pub fn run(o: &Options) -> Result<Value, BoxError> {
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A span is finished when its summary is written and its last window ends at the end
+    /// time (the `time` column holds the window's end, not its start).
+    #[test]
+    fn a_span_is_finished_when_its_last_window_ends_at_the_end() {
+        let dir = std::env::temp_dir().join(format!("fsi-bench-finished-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(
+            dir.join("coupling_steps.csv"),
+            "step,time,dt,iterations\n0,10.5,0.5,3\n1,11,0.5,3\n2,12,1,4\n",
+        )
+        .unwrap();
+        assert!(!finished(&dir, 12.0), "no summary yet");
+        std::fs::write(dir.join("coupling_summary.json"), "{}").unwrap();
+        assert!(finished(&dir, 12.0));
+        assert!(!finished(&dir, 13.0));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
