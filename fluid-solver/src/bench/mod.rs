@@ -38,6 +38,7 @@ pub fn tank_config(dx: f64) -> TankConfig {
         time_scheme: crate::solver::TimeScheme::Euler,
         alpha_subcycles: 1,
         pressure_tolerance: crate::config::DEFAULT_TANK_PRESSURE_TOLERANCE,
+        flux_correction_tolerance: None,
         max_failed_steps: crate::solver::DEFAULT_MAX_FAILED_STEPS,
         ice: Some(IceConfig {
             x0: 5.0,

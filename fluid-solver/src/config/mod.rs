@@ -65,6 +65,12 @@
 //!                         # (1e-13 until 2026-12-19: coarse case-1 tank, 8 s, gauges equal
 //!                         # to 1e-10 m = 4e-9 H; still water max_speed 2.1e-7 m/s against
 //!                         # 3.5e-11; the bench tank's pressure iterations 16.7 -> 8.2 a step)
+//! flux_correction_tolerance = 1e-8 # optional: the flux correction after a mesh motion
+//!                         # (OpenFOAM's correctPhi, solved in every coupling iteration)
+//!                         # stops at this RMS continuity error of a cell (m/s), > 0;
+//!                         # default pressure_tolerance. OpenFOAM's cases solve pcorr 100x
+//!                         # looser than p_rgh (1e-5 against 1e-7): the pressure solves of
+//!                         # the step make the fluxes divergence-free again
 //! max_failed_steps = 10   # successive steps in which a linear solve (pressure, flux
 //!                         # correction, momentum) may stop at its iteration limit short of
 //!                         # its tolerance: each is warned about and counted (the
@@ -150,6 +156,9 @@ pub struct TankConfig {
     /// [`DEFAULT_TANK_PRESSURE_TOLERANCE`].
     #[serde(default = "d_p_tol")]
     pub pressure_tolerance: f64,
+    /// Absolute tolerance of the flux correction after a mesh motion as a velocity (m/s);
+    /// `None`: `pressure_tolerance`.
+    pub flux_correction_tolerance: Option<f64>,
     /// Successive steps with failed linear solves before the run stops (-), default
     /// [`crate::solver::DEFAULT_MAX_FAILED_STEPS`] ([`crate::solver::Settings::max_failed_steps`]).
     #[serde(default = "d_max_failed")]
@@ -284,6 +293,9 @@ impl TankConfig {
             "must be 1..=20",
         )?;
         pos(self.pressure_tolerance, "fluid.tank.pressure_tolerance")?;
+        if let Some(t) = self.flux_correction_tolerance {
+            pos(t, "fluid.tank.flux_correction_tolerance")?;
+        }
         require(
             self.max_failed_steps <= 1_000_000,
             "fluid.tank.max_failed_steps",

@@ -114,6 +114,9 @@ impl FluidInterface {
         let motion = MeshMotion::new(m.points.clone(), iface.clone(), &fixed, radius);
         let n = iface.len();
         let start = solver.save_state();
+        // the coupling iterations of a window start their pressure solves from the last's
+        let mut solver = solver;
+        solver.keep_pressure_solutions(true);
         FluidInterface {
             solver,
             motion,
@@ -186,16 +189,21 @@ impl FluidInterface {
 
     /// Solves one step from the start-of-step state with the current interface motion
     /// (not committed). A solve after another of the same step (a coupling iteration)
-    /// starts its flux correction from the other's ψ.
+    /// starts its flux correction from the other's ψ and each pressure solve from the
+    /// other's solution ([`Solver::pressure_guesses`]).
     pub fn solve_step(&mut self, dt: f64) -> Result<StepReport, ApiError> {
         let psi = self
             .iterated
             .then(|| std::mem::take(&mut self.solver.state.psi));
+        let pressures = self.iterated.then(|| self.solver.take_pressure_solutions());
         self.solver.restore_state(&self.start);
         let pts = self.motion.points(&self.disp);
         self.solver.move_points(pts, dt);
         if let Some(psi) = psi {
             self.solver.flux_correction_guess(psi);
+        }
+        if let Some(p) = pressures {
+            self.solver.pressure_guesses(p);
         }
         self.iterated = true;
         // the interface faces move as walls with the mean velocity of their two points
@@ -282,5 +290,62 @@ impl FluidInterface {
 
     pub fn last_report(&self) -> Option<StepReport> {
         self.last
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bench::{tank_config, waves_config};
+    use crate::tank::{self, ICE_PATCHES};
+    use crate::waves::Relaxation;
+
+    /// A coupling iteration's re-solve starts its pressure solves from the last solve's
+    /// answers where they are closer ([`crate::solver::Solver::pressure_guesses`]): the
+    /// same answer to the solvers' tolerance, in fewer pressure iterations.
+    #[test]
+    fn a_re_solve_from_the_last_pressures_gives_the_same_answer_in_fewer_iterations() {
+        let cfg = tank_config(0.05);
+        let s = tank::solver(&cfg);
+        let mut relax = Relaxation::new(&s, &waves_config(), cfg.depth);
+        let mut fp = FluidInterface::new(s, &ICE_PATCHES, 0.25);
+        let (n, dt, w) = (fp.n_points(), 0.0025, 2.0 * std::f64::consts::PI / 0.8);
+        // a heave of the sheet from rest, 2 mm
+        let motion = |t: f64| {
+            let (h, v) = (0.002 * (1.0 - (w * t).cos()), 0.002 * w * (w * t).sin());
+            ([0.0, h].repeat(n), [0.0, v].repeat(n))
+        };
+        let mut solve = |fp: &mut FluidInterface, t: f64| {
+            let (d, v) = motion(t + dt);
+            fp.set_interface_motion(&d, &v).unwrap();
+            let r = fp.solve_step(dt).unwrap();
+            relax.apply(&mut fp.solver, t + dt, dt);
+            (r, fp.interface_forces())
+        };
+        for k in 0..20 {
+            solve(&mut fp, k as f64 * dt);
+            fp.advance();
+        }
+        let t = 20.0 * dt;
+        let (first, f1) = solve(&mut fp, t);
+        let (again, f2) = solve(&mut fp, t);
+        let size = f1.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let diff = f1
+            .iter()
+            .zip(&f2)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum::<f64>()
+            .sqrt();
+        assert!(
+            diff < 1e-7 * size,
+            "forces differ by {:.3e} of {size:.3e}",
+            diff
+        );
+        assert!(
+            again.pressure_iterations < first.pressure_iterations,
+            "{} pressure iterations again, {} the first time",
+            again.pressure_iterations,
+            first.pressure_iterations
+        );
     }
 }

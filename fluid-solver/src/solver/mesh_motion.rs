@@ -65,11 +65,15 @@ impl Solver {
             _ if self.state.psi.len() == nc => std::mem::take(&mut self.state.psi),
             _ => vec![0.0; nc],
         };
-        // to the absolute tolerance of the pressure solves only (the continuity error the
-        // step's last pressure solve leaves too): a tolerance relative to the initial
-        // residual would make a good guess no cheaper
+        // to an absolute tolerance only (by default the pressure solves', the continuity
+        // error the step's last pressure solve leaves too): a tolerance relative to the
+        // initial residual would make a good guess no cheaper
         let lap = self.face_laplacian(&ones, |_, _| 0.0);
-        let stats = self.solve_face_laplacian(&lap, &phi, &mut psi, 0.0);
+        let tol = self
+            .settings
+            .flux_correction_tol
+            .unwrap_or(self.settings.p_tol);
+        let stats = self.solve_face_laplacian(&lap, &phi, &mut psi, 0.0, tol, None);
         let open: Vec<bool> = (ni..self.mesh.n_faces())
             .map(|f| !self.is_wall(f))
             .collect();

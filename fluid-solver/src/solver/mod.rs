@@ -84,6 +84,15 @@ pub struct Solver {
     /// Initial guess of the next step's flux correction, once
     /// ([`Solver::flux_correction_guess`]).
     psi_guess: Option<Vec<f64>>,
+    /// Initial guesses of the pressure solves of the next step, one per solve in their
+    /// order, once ([`Solver::pressure_guesses`]).
+    p_iterate_guesses: Vec<Vec<f64>>,
+    /// The guess of the current pressure solve from [`Solver::p_iterate_guesses`].
+    p_better: Option<Vec<f64>>,
+    /// p_rgh after each pressure solve of the last step, in their order, when
+    /// `keep_p_solutions` ([`Solver::take_pressure_solutions`]).
+    p_solutions: Vec<Vec<f64>>,
+    keep_p_solutions: bool,
     /// Successive steps with failed linear solves ([`Settings::max_failed_steps`]).
     failed_steps: FailedSteps,
 }
@@ -150,6 +159,10 @@ impl Solver {
             p_rel: 0.0,
             p_guess: None,
             psi_guess: None,
+            p_iterate_guesses: Vec::new(),
+            p_better: None,
+            p_solutions: Vec::new(),
+            keep_p_solutions: false,
             failed_steps: FailedSteps::default(),
         };
         s.v_old = s.mesh.volumes.clone();
@@ -354,6 +367,8 @@ impl Solver {
         let mut u_its = 0;
         // consumed by the first pressure solve (the momentum predictor before it uses pⁿ)
         self.p_guess = self.extrapolated_p_rgh(dt);
+        let mut p_guesses = std::mem::take(&mut self.p_iterate_guesses).into_iter();
+        self.p_solutions.clear();
         for outer in 0..n_outer {
             if outer > 0 && cn_alpha {
                 // α again from αⁿ with the mean flux ½ (φⁿ + φⁿ⁺¹) of the last iterate
@@ -425,7 +440,11 @@ impl Solver {
                 } else {
                     self.settings.p_rel_tol
                 };
+                self.p_better = p_guesses.next();
                 let st = self.piso_corrector(&eq, &cf);
+                if self.keep_p_solutions {
+                    self.p_solutions.push(parallel::par_copy(&self.state.p_rgh));
+                }
                 tracing::trace!(
                     step,
                     outer,

@@ -187,14 +187,18 @@ impl Solver {
     }
 
     /// Solves `lap` ([`Solver::face_laplacian`]) with the fluxes `phi` for `x` (initial
-    /// guess on entry) by the AMG-preconditioned CG. The matrix goes into the shared pattern
-    /// and AMG hierarchy unless they hold it already.
+    /// guess on entry) by the AMG-preconditioned CG, to `rel_tol` of the initial residual
+    /// or `abs_tol` (a velocity, [`Settings::p_tol`]). With `better`, the solve starts from
+    /// it instead but keeps the tolerance of the start `x` (rel_tol of x's residual). The
+    /// matrix goes into the shared pattern and AMG hierarchy unless they hold it already.
     pub(super) fn solve_face_laplacian(
         &mut self,
         lap: &FaceLaplacian,
         phi: &[f64],
         x: &mut [f64],
         rel_tol: f64,
+        abs_tol: f64,
+        better: Option<Vec<f64>>,
     ) -> SolveStats {
         let m = &self.mesh;
         let nc = m.n_cells;
@@ -230,15 +234,27 @@ impl Solver {
             }
             self.amg_of = lap.id;
         }
+        // the tolerance is a velocity: the RMS continuity error per cell over a mean face area
+        let mut abs = abs_tol * (nc as f64).sqrt() * self.mean_face;
+        let mut rel = rel_tol;
+        // (a closed box's rhs holds its level from x[0])
+        if let Some(b) = better.filter(|b| b.len() == nc && !self.closed) {
+            let mut r = vec![0.0; nc];
+            let usual = self.pattern.csr.residual(x, &rhs, &mut r);
+            if self.pattern.csr.residual(&b, &rhs, &mut r) < usual {
+                abs = abs.max(rel * usual);
+                rel = 0.0;
+                x.copy_from_slice(&b);
+            }
+        }
         let amg = self.amg.as_mut().expect("built above");
         linalg::pcg_amg(
             &self.pattern.csr,
             amg,
             x,
             &rhs,
-            rel_tol,
-            // p_tol is a velocity: the RMS continuity error per cell over a mean face area
-            self.settings.p_tol * (nc as f64).sqrt() * self.mean_face,
+            rel,
+            abs,
             self.settings.p_max_iterations,
         )
     }
@@ -303,7 +319,9 @@ impl Solver {
             .p_guess
             .take()
             .unwrap_or_else(|| parallel::par_copy(&self.state.p_rgh));
-        let stats = self.solve_face_laplacian(lap, phi_star, &mut p, self.p_rel);
+        let better = self.p_better.take();
+        let (rel, abs) = (self.p_rel, self.settings.p_tol);
+        let stats = self.solve_face_laplacian(lap, phi_star, &mut p, rel, abs, better);
         let m = &self.mesh;
         self.state.p_rgh = p;
         // φ = φ* − (V/A)_f Δp δ and the face force flux −δ Δp − (g·x_f) δ (ρ_N − ρ_P)

@@ -64,6 +64,9 @@ pub struct Settings {
     pub p_rel_tol: f64,
     /// Relative tolerance of the last pressure solve of a step (p_tol applies too).
     pub p_final_rel_tol: f64,
+    /// Absolute tolerance of the flux correction after a mesh motion as a velocity (m/s),
+    /// like `p_tol`; `None`: `p_tol`.
+    pub flux_correction_tol: Option<f64>,
     pub u_tol: f64,
     /// The time scheme ([`TimeScheme`]).
     pub time_scheme: TimeScheme,
@@ -107,6 +110,7 @@ impl Default for Settings {
             // step instead of 9.70 (20 + 200 steps)
             p_rel_tol: 0.05,
             p_final_rel_tol: 1e-6,
+            flux_correction_tol: None,
             u_tol: 1e-9,
             time_scheme: TimeScheme::Euler,
             p_max_iterations: 500,

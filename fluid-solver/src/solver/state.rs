@@ -179,9 +179,34 @@ impl Solver {
     /// window re-solve one step from the same start with nearly the same interface motion.
     /// It changes where the solve starts, not what it converges to; a wrong length is
     /// ignored. (The same for the pressure was tried: its solves stop at a tolerance
-    /// relative to their initial residual, and the coupled solves took more iterations.)
+    /// relative to their initial residual, and the coupled solves took more iterations:
+    /// [`Solver::pressure_guesses`] keeps the tolerance of the usual start.)
     pub fn flux_correction_guess(&mut self, psi: Vec<f64>) {
         self.psi_guess = Some(psi);
+    }
+
+    /// Initial guesses of the next step's pressure solves, one per solve in their order,
+    /// from an earlier solve of the same step ([`Solver::take_pressure_solutions`]): as
+    /// [`Solver::flux_correction_guess`]. Each solve starts from its guess but stops where
+    /// it would have without it: at its tolerance relative to the initial residual of its
+    /// usual start (the extrapolated p_rgh, or the solve before), or at the absolute one.
+    /// The converged answer is the same to the solver's tolerance; only the work differs.
+    /// Guesses of a wrong length are ignored.
+    pub fn pressure_guesses(&mut self, p: Vec<Vec<f64>>) {
+        self.p_iterate_guesses = p;
+    }
+
+    /// Keep p_rgh after each pressure solve of a step for [`Solver::take_pressure_solutions`]
+    /// (off by default: a copy per solve).
+    pub fn keep_pressure_solutions(&mut self, on: bool) {
+        self.keep_p_solutions = on;
+        self.p_solutions.clear();
+    }
+
+    /// p_rgh after each pressure solve of the last step, in their order, when kept
+    /// ([`Solver::keep_pressure_solutions`]; taken: empty afterwards).
+    pub fn take_pressure_solutions(&mut self) -> Vec<Vec<f64>> {
+        std::mem::take(&mut self.p_solutions)
     }
 
     /// Saves the complete state.

@@ -94,6 +94,7 @@ pub fn solver(cfg: &TankConfig) -> Solver {
         // hydrostatic part measured from the still-water level
         x_ref: [0.0, cfg.depth],
         p_tol: cfg.pressure_tolerance,
+        flux_correction_tol: cfg.flux_correction_tolerance,
         time_scheme: cfg.time_scheme,
         max_failed_steps: cfg.max_failed_steps,
         ..Settings::default()
@@ -142,6 +143,7 @@ mod tests {
             time_scheme: scheme.parse().expect("a time scheme"),
             alpha_subcycles: 1,
             pressure_tolerance: 1e-13,
+            flux_correction_tolerance: None,
             max_failed_steps: crate::solver::DEFAULT_MAX_FAILED_STEPS,
             ice: None,
         };

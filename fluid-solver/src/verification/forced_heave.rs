@@ -142,6 +142,7 @@ mod tests {
             time_scheme: crate::solver::TimeScheme::Backward,
             alpha_subcycles: 1,
             pressure_tolerance: 1e-13,
+            flux_correction_tolerance: None,
             max_failed_steps: crate::solver::DEFAULT_MAX_FAILED_STEPS,
             ice: Some(crate::config::IceConfig {
                 x0: 1.5,

@@ -107,6 +107,7 @@ mod tests {
             time_scheme: crate::solver::TimeScheme::Backward,
             alpha_subcycles: 1,
             pressure_tolerance: 1e-13,
+            flux_correction_tolerance: None,
             max_failed_steps: crate::solver::DEFAULT_MAX_FAILED_STEPS,
             ice: Some(IceConfig {
                 x0: 0.6,
