@@ -56,7 +56,16 @@ pub fn try_open_water_wavenumber(omega: f64, depth: f64, g: f64) -> Result<f64, 
         return Ok(omega * omega / g);
     }
     let h = positive("depth", depth)?;
+    // ω² h / g under- or overflows for absurd ω (a period of 1e308 s gives 0): refused
+    // here rather than bracketing a root in [0, NaN]
     let x = omega * omega * h / g;
+    if !(x.is_finite() && x >= f64::MIN_POSITIVE) {
+        return Err(DispersionError::BadParameter {
+            name: "omega^2 depth / g",
+            value: x,
+            allowed: "a normal finite number > 0 (omega, depth or g out of range)",
+        });
+    }
     let y = solve_y_tanh_y(x)?;
     Ok(y / h)
 }
@@ -601,6 +610,17 @@ mod tests {
                 assert!(k > 0.0 && k.is_finite(), "h={h} T={period}");
                 assert!(residual_open(omega, k, h).abs() < 1e-13, "h={h} T={period}");
             }
+        }
+    }
+
+    /// Absurd but finite input (a period of 1e308 s, found by the fluid's case fuzzing)
+    /// gives an error, not a panic.
+    #[test]
+    fn extreme_frequencies_are_refused_without_a_panic() {
+        for omega in [2.0 * PI / 1e308, 1e-200, 1e200] {
+            let r = try_open_water_wavenumber(omega, 0.3, G);
+            assert!(r.is_err(), "omega {omega}: {r:?}");
+            assert!(open_water_wavenumber(omega, 0.3, G).is_nan());
         }
     }
 
