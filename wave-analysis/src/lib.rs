@@ -4,6 +4,7 @@
 pub mod cases;
 pub mod cli;
 pub mod dispersion;
+pub mod from_case;
 pub mod plot;
 pub mod run;
 pub mod separation;

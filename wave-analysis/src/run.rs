@@ -150,14 +150,38 @@ pub enum RunError {
 }
 
 impl AnalysisSection {
-    /// Reads the `[analysis]` section of a TOML file.
+    /// Reads the `[analysis]` section of a TOML file, with what the case gives
+    /// ([`crate::from_case`]) when a `case.toml` lies beside it or in `case/` beside it.
     pub fn read(path: &Path) -> Result<AnalysisSection, RunError> {
         let cfg = |message: String| RunError::Config {
             path: path.to_path_buf(),
             message,
         };
         let text = std::fs::read_to_string(path).map_err(|e| cfg(format!("cannot read: {e}")))?;
-        let file: AnalysisFile = toml::from_str(&text).map_err(|e| cfg(e.to_string()))?;
+        let mut doc: toml::Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| cfg(e.to_string()))?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let beside = [dir.join("case.toml"), dir.join("case").join("case.toml")];
+        if let Some(case_path) = beside.iter().find(|p| p.is_file()) {
+            let case = |message: String| RunError::Config {
+                path: case_path.clone(),
+                message,
+            };
+            let case_text = std::fs::read_to_string(case_path)
+                .map_err(|e| case(format!("cannot read: {e}")))?;
+            let case_doc: toml::Table = case_text
+                .parse()
+                .map_err(|e: toml::de::Error| case(e.to_string()))?;
+            if let Some(toml::Value::Table(a)) = doc.get_mut("analysis") {
+                for d in crate::from_case::derived(&case_doc) {
+                    crate::from_case::merge(a, &d).map_err(cfg)?;
+                }
+            }
+        }
+        let file: AnalysisFile = toml::Value::Table(doc)
+            .try_into()
+            .map_err(|e: toml::de::Error| cfg(e.to_string()))?;
         file.analysis.validate().map_err(cfg)?;
         Ok(file.analysis)
     }
