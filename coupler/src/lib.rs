@@ -10,6 +10,7 @@ pub mod config;
 pub mod convergence;
 pub mod mapping;
 pub mod predictor;
+pub mod reproduce;
 pub mod restart;
 pub mod supervisor;
 pub mod time_loop;

@@ -64,6 +64,16 @@ enum Cmd {
         /// Case folder or case.toml.
         case: PathBuf,
     },
+    /// Run a wave tank with the gauges of its `[probes]` (the companion run without ice of a
+    /// coupled case): gauges.csv, fluid_points.csv, fluid_steps.csv and a restart file in
+    /// --out; a run stopped goes on from its last second when started again.
+    Tank {
+        /// Case folder (or its case.toml) with [fluid.tank], [waves] and [probes].
+        case: PathBuf,
+        /// Folder for the outputs.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Take part in a coupled run as the fluid (started by `fsi run`, which sets the run id
     /// in FSI_RUN_ID): reads `[fluid]`, `[waves]`, `[probes]` of the case, writes its
     /// histories into the run folder.
@@ -143,6 +153,14 @@ fn main() -> ExitCode {
             resume,
         } => verification::run_all(&out, quick, &cases, only.as_deref(), resume),
         Cmd::Run { case } => verification::run_case(&case),
+        Cmd::Tank { case, out } => {
+            let path = if case.is_dir() {
+                case.join("case.toml")
+            } else {
+                case
+            };
+            verification::tank_with_probes(&path, &out)
+        }
         Cmd::Bench {
             out,
             steps,

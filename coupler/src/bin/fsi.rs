@@ -74,6 +74,20 @@ enum Cmd {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
+    /// The study of Huang et al. (2019) from cases/huang2019/table1.toml. So far only
+    /// `--generate-only`: write the case folders of its runs and their companion runs
+    /// without ice (running and reporting them is still to come).
+    Reproduce {
+        /// Only these cases of Table 1 (comma-separated numbers, e.g. 1,19).
+        #[arg(long, value_delimiter = ',')]
+        cases: Option<Vec<u32>>,
+        /// Write the case folders under <results>/reproduce/cases/ and stop.
+        #[arg(long)]
+        generate_only: bool,
+        /// The folder of table1.toml and template.toml.
+        #[arg(long, default_value = "cases/huang2019")]
+        study: PathBuf,
+    },
     /// Linear thin-plate theory for a case: R, T, plate displacement, wavelengths.
     Theory {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
@@ -419,6 +433,34 @@ fn run(
     }
 }
 
+/// `fsi reproduce`: see `coupler::reproduce`.
+fn reproduce(
+    cases: Option<&[u32]>,
+    generate_only: bool,
+    study: &std::path::Path,
+    results: &std::path::Path,
+) -> Result<ExitCode, String> {
+    use coupler::reproduce::{generate, table};
+    let t = table::Table1::read(&study.join("table1.toml"))?;
+    let tpl = generate::Template::read(&study.join("template.toml"))?;
+    let runs = t.runs(cases)?;
+    let out = results.join("reproduce").join("cases");
+    let written = generate::write_study(&out, &t, &tpl, &runs)?;
+    eprintln!(
+        "[fsi] reproduce: wrote {} runs and {} companion runs without ice under {}",
+        runs.len(),
+        written.len() - runs.len(),
+        out.display()
+    );
+    if generate_only {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        Err("reproduce: running the study is not built yet (issue 18); \
+             --generate-only writes its case folders"
+            .into())
+    }
+}
+
 fn main() -> ExitCode {
     ipc_schema::logging::init();
     let cli = Cli::parse();
@@ -437,6 +479,11 @@ fn main() -> ExitCode {
         Cmd::Analyse { args } => pass_through("wave-analysis", "analyse", args),
         Cmd::Theory { args } => pass_through("wave-analysis", "theory", args),
         Cmd::Soak { args } => run_sibling("restart-soak", args),
+        Cmd::Reproduce {
+            cases,
+            generate_only,
+            study,
+        } => reproduce(cases.as_deref(), *generate_only, study, &cli.results),
     };
     match result {
         Ok(code) => code,

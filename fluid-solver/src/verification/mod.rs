@@ -385,6 +385,56 @@ pub fn read_wave_case(path: &Path) -> Result<(config::TankConfig, waves::WavesCo
     Ok((tank, w))
 }
 
+/// Runs a wave tank case with the gauges and point probes of its `[probes]` (a companion run
+/// without ice of a coupled case, `fluid-solver tank`): `gauges.csv` (`time,<gauge>...`, as
+/// `wave-analysis` reads it), `fluid_points.csv` (with points) and `fluid_steps.csv` in
+/// `out_dir`; a checkpoint `fluid_restart.bin` every simulated second, from which a run of
+/// the same case file goes on when it is there.
+pub fn tank_with_probes(path: &Path, out_dir: &Path) -> Result<(), RunError> {
+    let (tank, w) = read_wave_case(path)?;
+    let text = ipc_schema::case::read(path).map_err(|e| e.to_string())?;
+    let probes: ProbesConfig = ipc_schema::case::section(&text, "probes", path)
+        .map_err(|e| e.to_string())?
+        .unwrap_or_default();
+    let in_file = |e: ipc_schema::case::CaseError| e.in_file(path).to_string();
+    ipc_schema::case::require(
+        !probes.gauges.is_empty(),
+        "probes.gauges",
+        "none".to_string(),
+        "a tank run of its own needs at least one gauge",
+    )
+    .map_err(in_file)?;
+    probes.validate(tank.length, tank.height).map_err(in_file)?;
+    std::fs::create_dir_all(out_dir).map_err(|e| format!("{}: {e}", out_dir.display()))?;
+    let restart = out_dir.join("fluid_restart.bin");
+    let checkpoints = tank::run::Checkpoints {
+        path: &restart,
+        fingerprint: crate::io::restart::fingerprint(text.as_bytes()),
+        every: 1.0,
+        resume: restart.exists(),
+    };
+    let (g, pts, st) = (
+        out_dir.join("gauges.csv"),
+        out_dir.join("fluid_points.csv"),
+        out_dir.join("fluid_steps.csv"),
+    );
+    let outputs = tank::run::Outputs {
+        gauges: Some(&g),
+        points: Some(&pts),
+        steps: Some(&st),
+    };
+    tank::run::run(
+        &tank,
+        &w,
+        &probes.gauges,
+        &probes.points,
+        outputs,
+        Some(&checkpoints),
+    )
+    .map_err(|e| e.to_string())?;
+    Ok(())
+}
+
 /// The wave-tank entries of one case: gauge heights, wavelength, reflection.
 /// Its gauges, point probes and step history go to `fluid_<name>_{gauges,points,steps}.csv`
 /// in `out_dir` ([`tank::run::STEPS_HEADER`]). Its restart file `fluid_<name>_restart.bin`
@@ -726,4 +776,35 @@ pub fn run_case(case: &Path) -> Result<(), RunError> {
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TANK: &str = "[fluid.tank]\nlength = 4.0\nheight = 0.5\ndepth = 0.3\ndx = 0.05\n\
+        dy_surface = 0.004\nend_time = 0.01\n\n[waves]\ntheory = \"stokes1\"\nheight = 0.017\n\
+        period = 0.7\ngeneration_zone = [0.0, 1.0]\nabsorption_zone = [3.0, 4.0]\n";
+
+    /// A companion tank run writes its gauges as wave-analysis reads them, and refuses a
+    /// case without gauges by naming the field.
+    #[test]
+    fn a_tank_with_probes_writes_its_gauges_and_needs_some() {
+        let dir = std::env::temp_dir().join(format!("tank-probes-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let case = dir.join("case.toml");
+        std::fs::write(&case, TANK).unwrap();
+        let e = tank_with_probes(&case, &dir.join("out")).unwrap_err();
+        assert!(
+            e.contains("probes.gauges") && e.contains("at least one gauge"),
+            "{e}"
+        );
+        let with = format!("{TANK}\n[probes]\ngauges = [{{ name = \"mid\", x = 2.0 }}]\n");
+        std::fs::write(&case, with).unwrap();
+        tank_with_probes(&case, &dir.join("out")).unwrap();
+        let g = std::fs::read_to_string(dir.join("out").join("gauges.csv")).unwrap();
+        assert!(g.starts_with("time,mid\n"), "{}", &g[..g.len().min(80)]);
+        assert!(dir.join("out").join("fluid_restart.bin").exists());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

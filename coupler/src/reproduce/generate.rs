@@ -1,0 +1,406 @@
+//! The case folders of the study, generated from Table 1 (`table1.toml`, [`super::table`])
+//! and the numerics of `template.toml` (which documents what is added and from where):
+//! one folder per run (`case.toml`, `analysis.toml`) and one per wave condition for its
+//! companion run without ice (`case.toml`, run as `fluid-solver tank CASE --out DIR`).
+
+use super::table::{Barriers, Run, Table1, Waves};
+use serde::Deserialize;
+use std::path::Path;
+use toml::{Table, Value};
+
+/// `[generate]` of the template: the resolution and the layout rules.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Generate {
+    pub cells_per_wavelength: f64,
+    pub cells_per_height: f64,
+    pub solid_cells: [u32; 2],
+    pub band_heights: f64,
+    pub ramp_periods: f64,
+    pub absorption_length: f64,
+    pub relaxation_per_period: f64,
+}
+
+/// The template: `[generate]`, `[analysis]` and the case sections.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Template {
+    pub generate: Generate,
+    pub analysis: Table,
+    /// Every other section: the numerics of the case.
+    pub case: Table,
+}
+
+fn err(path: &Path, e: impl std::fmt::Display) -> String {
+    format!("{}: {e}", path.display())
+}
+
+impl Template {
+    pub fn read(path: &Path) -> Result<Template, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| err(path, e))?;
+        Template::parse(&text).map_err(|e| err(path, e))
+    }
+
+    pub fn parse(text: &str) -> Result<Template, String> {
+        let mut case: Table = text.parse().map_err(|e: toml::de::Error| e.to_string())?;
+        let generate: Generate = case
+            .remove("generate")
+            .ok_or("no [generate] section")?
+            .try_into()
+            .map_err(|e: toml::de::Error| format!("[generate]: {e}"))?;
+        let analysis = match case.remove("analysis") {
+            Some(Value::Table(a)) => a,
+            _ => return Err("no [analysis] section".into()),
+        };
+        let g = &generate;
+        for (k, v) in [
+            ("cells_per_wavelength", g.cells_per_wavelength),
+            ("cells_per_height", g.cells_per_height),
+            ("band_heights", g.band_heights),
+            ("ramp_periods", g.ramp_periods),
+            ("absorption_length", g.absorption_length),
+            ("relaxation_per_period", g.relaxation_per_period),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("generate.{k} = {v}: must be a finite number > 0"));
+            }
+        }
+        if g.solid_cells.contains(&0) {
+            return Err(format!(
+                "generate.solid_cells = {:?}: must be at least 1 each",
+                g.solid_cells
+            ));
+        }
+        Ok(Template {
+            generate,
+            analysis,
+            case,
+        })
+    }
+}
+
+/// The table `path` of `t` (created as needed).
+fn section<'a>(t: &'a mut Table, path: &[&str]) -> &'a mut Table {
+    path.iter().fold(t, |t, k| {
+        t.entry(k.to_string())
+            .or_insert_with(|| Value::Table(Table::new()))
+            .as_table_mut()
+            .expect("the template's sections are tables")
+    })
+}
+
+fn f(x: f64) -> Value {
+    // rounded to 1e-9: the figures stay readable and equal across runs
+    Value::Float((x * 1e9).round() / 1e9)
+}
+
+fn gauge(name: &str, x: f64) -> Value {
+    let mut g = Table::new();
+    g.insert("name".into(), Value::String(name.into()));
+    g.insert("x".into(), f(x));
+    Value::Table(g)
+}
+
+/// The fluid's sections of a wave condition: `[fluid.tank]` without the ice, `[waves]`,
+/// `[probes]`.
+fn fluid(t: &Table1, tpl: &Template, w: &Waves, case: &mut Table) {
+    let g = &tpl.generate;
+    let lambda = w.wavelength();
+    let tank = section(case, &["fluid", "tank"]);
+    tank.insert("length".into(), f(t.tank_length));
+    tank.insert("height".into(), f(t.tank_height));
+    tank.insert("depth".into(), f(w.depth));
+    tank.insert("dx".into(), f(lambda / g.cells_per_wavelength));
+    tank.insert("dy_surface".into(), f(w.height / g.cells_per_height));
+    let band = tank
+        .get("band_half_height")
+        .and_then(Value::as_float)
+        .unwrap_or(0.0)
+        .max(g.band_heights * w.height);
+    tank.insert("band_half_height".into(), f(band));
+    let waves = section(case, &["waves"]);
+    waves.insert("period".into(), f(w.period));
+    waves.insert("height".into(), f(w.height));
+    waves.insert("ramp_time".into(), f(g.ramp_periods * w.period));
+    waves.insert(
+        "generation_zone".into(),
+        Value::Array(vec![f(0.0), f(lambda)]),
+    );
+    waves.insert(
+        "absorption_zone".into(),
+        Value::Array(vec![
+            f(t.tank_length - g.absorption_length),
+            f(t.tank_length),
+        ]),
+    );
+    waves.insert(
+        "relaxation_time".into(),
+        f(w.period / g.relaxation_per_period),
+    );
+    let (x0, end) = (t.ice_x0, t.ice_x0 + t.ice_length);
+    let mut gauges: Vec<Value> = [("front", 1.15), ("g2", 0.8), ("g3", 0.45), ("g4", 0.0)]
+        .iter()
+        .map(|(n, k)| gauge(n, x0 - 0.35 - k * lambda))
+        .collect();
+    gauges.push(gauge("rear", end + 1.0));
+    gauges.push(gauge("rear2", end + 1.0 + 0.35 * lambda));
+    section(case, &["probes"]).insert("gauges".into(), Value::Array(gauges));
+}
+
+/// `case.toml` and `analysis.toml` of a run.
+pub fn run_case(t: &Table1, tpl: &Template, run: &Run) -> Result<(String, String), String> {
+    let mut case = tpl.case.clone();
+    fluid(t, tpl, &run.waves(), &mut case);
+    let gr = &run.group;
+    let ice = section(&mut case, &["fluid", "tank", "ice"]);
+    ice.insert("x0".into(), f(t.ice_x0));
+    ice.insert("length".into(), f(t.ice_length));
+    ice.insert("thickness".into(), f(gr.thickness));
+    ice.insert("density".into(), f(gr.density));
+    ice.insert(
+        "barriers".into(),
+        Value::Boolean(run.barriers == Barriers::With),
+    );
+    // the sheet floats at its equilibrium draft (fluid-solver's RHO_WATER)
+    let bottom = gr.depth - gr.density * gr.thickness / 1000.0;
+    let solid = section(&mut case, &["solid"]);
+    solid.insert("length".into(), f(t.ice_length));
+    solid.insert("thickness".into(), f(gr.thickness));
+    solid.insert("origin".into(), Value::Array(vec![f(t.ice_x0), f(bottom)]));
+    let [nx, ny] = tpl.generate.solid_cells;
+    solid.insert(
+        "cells".into(),
+        Value::Array(vec![Value::Integer(nx.into()), Value::Integer(ny.into())]),
+    );
+    solid.insert("density".into(), f(gr.density));
+    solid.insert("youngs_modulus".into(), f(gr.youngs_modulus));
+    solid.insert("poisson_ratio".into(), f(gr.poisson_ratio));
+    let mut fixed = Table::new();
+    fixed.insert(
+        "point".into(),
+        Value::Array(vec![f(t.ice_x0 + 0.5 * t.ice_length), f(bottom)]),
+    );
+    fixed.insert("components".into(), Value::String("x".into()));
+    solid.insert("fixed".into(), Value::Array(vec![Value::Table(fixed)]));
+    let probes = ["A", "B", "C", "D", "E"]
+        .iter()
+        .zip([0.1, 0.3, 0.5, 0.7, 0.9])
+        .map(|(name, s)| {
+            let mut p = Table::new();
+            p.insert("name".into(), Value::String(name.to_string()));
+            p.insert(
+                "position".into(),
+                Value::Array(vec![
+                    f(t.ice_x0 + s * t.ice_length),
+                    f(bottom + 0.5 * gr.thickness),
+                ]),
+            );
+            Value::Table(p)
+        })
+        .collect();
+    solid.insert("probe".into(), Value::Array(probes));
+    let header = format!(
+        "# {}: Huang et al. (2019) Table 1, case {} ({} edge barriers), T = {} s, H = {} m, h = {} m,\n\
+         # lambda = {:.4} m. Generated by `fsi reproduce` from cases/huang2019/table1.toml and\n\
+         # template.toml: change those, not this file.\n",
+        run.name(),
+        run.row.case,
+        match run.barriers {
+            Barriers::With => "with",
+            Barriers::Without => "without",
+        },
+        run.row.period,
+        run.row.height,
+        gr.depth,
+        run.wavelength
+    );
+    let case_text = header + &toml::to_string(&case).map_err(|e| e.to_string())?;
+    let mut analysis = Table::new();
+    analysis.insert("analysis".into(), Value::Table(tpl.analysis.clone()));
+    let analysis_text = format!(
+        "# The analysis of {} (wave-analysis/README.md); the waves, gauges and ice come from\n\
+         # case.toml. Generated by `fsi reproduce` from cases/huang2019/template.toml.\n{}",
+        run.name(),
+        toml::to_string(&analysis).map_err(|e| e.to_string())?
+    );
+    Ok((case_text, analysis_text))
+}
+
+/// `case.toml` of the companion run without ice of a wave condition: the fluid's tank on
+/// its own adaptive step, as long as the coupled runs.
+pub fn companion_case(t: &Table1, tpl: &Template, w: &Waves) -> Result<String, String> {
+    let mut case = Table::new();
+    for k in ["fluid", "waves"] {
+        if let Some(v) = tpl.case.get(k) {
+            case.insert(k.into(), v.clone());
+        }
+    }
+    if let Some(Value::Table(fl)) = case.get_mut("fluid") {
+        fl.remove("participant");
+    }
+    let tank = section(&mut case, &["fluid", "tank"]);
+    tank.remove("ice");
+    let coupling = tpl.case.get("coupling").and_then(Value::as_table);
+    for (k, to) in [("dt", "dt"), ("end_time", "end_time")] {
+        if let Some(v) = coupling.and_then(|c| c.get(k)) {
+            tank.insert(to.into(), v.clone());
+        }
+    }
+    fluid(t, tpl, w, &mut case);
+    let header = format!(
+        "# {}: the tank of Huang et al. (2019) without ice, T = {} s, H = {} m, h = {} m: the\n\
+         # incident wave at every gauge of the runs with these waves. Generated by `fsi\n\
+         # reproduce` from cases/huang2019/table1.toml and template.toml.\n",
+        w.name(),
+        w.period,
+        w.height,
+        w.depth
+    );
+    Ok(header + &toml::to_string(&case).map_err(|e| e.to_string())?)
+}
+
+/// Writes the folders of `runs` and their companions under `out`: `out/<run>/` and
+/// `out/companions/<waves>/`. Returns the folders written.
+pub fn write_study(
+    out: &Path,
+    t: &Table1,
+    tpl: &Template,
+    runs: &[Run],
+) -> Result<Vec<std::path::PathBuf>, String> {
+    let mut written = Vec::new();
+    let write = |dir: &Path, name: &str, text: &str| -> Result<(), String> {
+        std::fs::create_dir_all(dir).map_err(|e| err(dir, e))?;
+        let p = dir.join(name);
+        std::fs::write(&p, text).map_err(|e| err(&p, e))
+    };
+    for r in runs {
+        let dir = out.join(r.name());
+        let (case, analysis) = run_case(t, tpl, r)?;
+        write(&dir, "case.toml", &case)?;
+        write(&dir, "analysis.toml", &analysis)?;
+        written.push(dir);
+    }
+    for w in Table1::companions(runs) {
+        let dir = out.join("companions").join(w.name());
+        write(&dir, "case.toml", &companion_case(t, tpl, &w)?)?;
+        written.push(dir);
+    }
+    Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn repo(p: &str) -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(p)
+    }
+
+    fn at<'a>(t: &'a Table, path: &str) -> &'a Value {
+        let mut v = None;
+        let mut cur = t;
+        for k in path.split('.') {
+            let x = cur.get(k).unwrap_or_else(|| panic!("{path}: no {k}"));
+            v = Some(x);
+            if let Value::Table(t) = x {
+                cur = t;
+            }
+        }
+        v.unwrap()
+    }
+
+    fn num(v: &Value) -> f64 {
+        v.as_float().or(v.as_integer().map(|i| i as f64)).unwrap()
+    }
+
+    /// Case 1 with barriers comes out as the hand-written paper case (cases/case01-paper)
+    /// in every physical quantity and size: the generator and that case agree.
+    #[test]
+    fn case_1_is_the_hand_written_paper_case() {
+        let t = Table1::read(&repo("cases/huang2019/table1.toml")).unwrap();
+        let tpl = Template::read(&repo("cases/huang2019/template.toml")).unwrap();
+        let run = &t.runs(Some(&[1])).unwrap()[0];
+        let (case, analysis) = run_case(&t, &tpl, run).unwrap();
+        let made: Table = case.parse().unwrap();
+        let hand: Table = std::fs::read_to_string(repo("cases/case01-paper/case.toml"))
+            .unwrap()
+            .parse()
+            .unwrap();
+        for k in [
+            "fluid.tank.length",
+            "fluid.tank.height",
+            "fluid.tank.depth",
+            "fluid.tank.band_half_height",
+            "fluid.tank.cells_below",
+            "fluid.tank.cells_above",
+            "fluid.tank.ice.x0",
+            "fluid.tank.ice.thickness",
+            "fluid.tank.ice.density",
+            "fluid.tank.ice.barrier_height",
+            "waves.period",
+            "waves.height",
+            "waves.ramp_time",
+            "waves.relaxation_time",
+            "solid.length",
+            "solid.thickness",
+            "solid.density",
+            "solid.youngs_modulus",
+            "solid.poisson_ratio",
+        ] {
+            assert_eq!(num(at(&made, k)), num(at(&hand, k)), "{k}");
+        }
+        // dx: the dispersion relation's lambda (0.9992 m) over 100 against 0.01 m
+        let dx = num(at(&made, "fluid.tank.dx"));
+        assert!((dx - 0.01).abs() < 1e-5, "dx {dx}");
+        let dy = num(at(&made, "fluid.tank.dy_surface"));
+        assert!((dy - 0.0016667).abs() < 1e-7, "dy {dy}");
+        assert_eq!(at(&made, "fluid.tank.ice.barriers"), &Value::Boolean(true));
+        for k in ["solid.origin", "solid.cells", "waves.absorption_zone"] {
+            let (a, b) = (
+                at(&made, k).as_array().unwrap(),
+                at(&hand, k).as_array().unwrap(),
+            );
+            for (x, y) in a.iter().zip(b) {
+                assert!((num(x) - num(y)).abs() < 1e-9, "{k}: {a:?} against {b:?}");
+            }
+        }
+        let gauges = |t: &Table| -> Vec<(String, f64)> {
+            at(t, "probes.gauges")
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|g| (g["name"].as_str().unwrap().to_string(), num(&g["x"])))
+                .collect()
+        };
+        for ((n1, x1), (n2, x2)) in gauges(&made).iter().zip(gauges(&hand)) {
+            assert_eq!(n1, &n2);
+            assert!((x1 - x2).abs() < 2e-3, "gauge {n1}: {x1} against {x2}");
+        }
+        let a: Table = analysis.parse().unwrap();
+        assert_eq!(at(&a, "analysis.transient_periods").as_integer(), Some(2));
+        // the companion: the same tank and waves without ice, on the tank's own step
+        let c: Table = companion_case(&t, &tpl, &run.waves())
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert!(at(&c, "fluid.tank").get("ice").is_none());
+        assert!(c.get("solid").is_none() && c.get("coupling").is_none());
+        assert_eq!(num(at(&c, "fluid.tank.end_time")), 20.0);
+        assert_eq!(gauges(&c), gauges(&made));
+    }
+
+    #[test]
+    fn the_whole_study_is_written() {
+        let t = Table1::read(&repo("cases/huang2019/table1.toml")).unwrap();
+        let tpl = Template::read(&repo("cases/huang2019/template.toml")).unwrap();
+        let dir = std::env::temp_dir().join(format!("reproduce-made-{}", std::process::id()));
+        let runs = t.runs(None).unwrap();
+        let written = write_study(&dir, &t, &tpl, &runs).unwrap();
+        assert_eq!(written.len(), 28 + 19);
+        assert!(dir.join("case10-without-barriers/case.toml").is_file());
+        assert!(
+            dir.join("companions/waves-T0.7-H0.017-h0.3/case.toml")
+                .is_file()
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
