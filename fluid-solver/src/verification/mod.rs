@@ -385,6 +385,15 @@ pub fn read_wave_case(path: &Path) -> Result<(config::TankConfig, waves::WavesCo
     Ok((tank, w))
 }
 
+/// The text of a case file and its `[probes]` (default: none).
+fn read_probes(path: &Path) -> Result<(String, ProbesConfig), RunError> {
+    let text = ipc_schema::case::read(path).map_err(|e| e.to_string())?;
+    let probes: ProbesConfig = ipc_schema::case::section(&text, "probes", path)
+        .map_err(|e| e.to_string())?
+        .unwrap_or_default();
+    Ok((text, probes))
+}
+
 /// Runs a wave tank case with the gauges and point probes of its `[probes]` (a companion run
 /// without ice of a coupled case, `fluid-solver tank`): `gauges.csv` (`time,<gauge>...`, as
 /// `wave-analysis` reads it), `fluid_points.csv` (with points) and `fluid_steps.csv` in
@@ -392,10 +401,7 @@ pub fn read_wave_case(path: &Path) -> Result<(config::TankConfig, waves::WavesCo
 /// the same case file goes on when it is there.
 pub fn tank_with_probes(path: &Path, out_dir: &Path) -> Result<(), RunError> {
     let (tank, w) = read_wave_case(path)?;
-    let text = ipc_schema::case::read(path).map_err(|e| e.to_string())?;
-    let probes: ProbesConfig = ipc_schema::case::section(&text, "probes", path)
-        .map_err(|e| e.to_string())?
-        .unwrap_or_default();
+    let (text, probes) = read_probes(path)?;
     let in_file = |e: ipc_schema::case::CaseError| e.in_file(path).to_string();
     ipc_schema::case::require(
         !probes.gauges.is_empty(),
@@ -451,10 +457,7 @@ pub fn tank_entries(
     let gauges = tank_waves::verification_gauges(&w, wave.wavelength());
     // point probes of the case's [probes] (e.g. the mean current under the troughs); the
     // verification places its own gauges
-    let text = ipc_schema::case::read(path).map_err(|e| e.to_string())?;
-    let probes: ProbesConfig = ipc_schema::case::section(&text, "probes", path)
-        .map_err(|e| e.to_string())?
-        .unwrap_or_default();
+    let (text, probes) = read_probes(path)?;
     let in_file = |e: ipc_schema::case::CaseError| e.in_file(path).to_string();
     ipc_schema::case::require(
         probes.gauges.is_empty(),
