@@ -61,6 +61,8 @@ pub struct FluidInterface {
     /// Interface point of each face end.
     segments: Vec<[u32; 2]>,
     start: State,
+    /// Cell volumes on `start.points` (what restoring the start would recompute).
+    start_volumes: Vec<f64>,
     disp: Vec<[f64; 2]>,
     vel: Vec<[f64; 2]>,
     last: Option<StepReport>,
@@ -114,6 +116,7 @@ impl FluidInterface {
         let motion = MeshMotion::new(m.points.clone(), iface.clone(), &fixed, radius);
         let n = iface.len();
         let start = solver.save_state();
+        let start_volumes = solver.mesh.volumes.clone();
         // the coupling iterations of a window start their pressure solves from the last's
         let mut solver = solver;
         solver.keep_pressure_solutions(true);
@@ -123,6 +126,7 @@ impl FluidInterface {
             patches: names,
             faces,
             segments,
+            start_volumes,
             start,
             disp: vec![[0.0; 2]; n],
             vel: vec![[0.0; 2]; n],
@@ -196,9 +200,9 @@ impl FluidInterface {
             .iterated
             .then(|| std::mem::take(&mut self.solver.state.psi));
         let pressures = self.iterated.then(|| self.solver.take_pressure_solutions());
-        self.solver.restore_state(&self.start);
         let pts = self.motion.points(&self.disp);
-        self.solver.move_points(pts, dt);
+        self.solver
+            .restore_and_move(&self.start, &self.start_volumes, pts, dt);
         if let Some(psi) = psi {
             self.solver.flux_correction_guess(psi);
         }
@@ -267,6 +271,7 @@ impl FluidInterface {
     /// Commits the solved step.
     pub fn advance(&mut self) {
         self.start = self.solver.save_state();
+        self.start_volumes.clone_from(&self.solver.mesh.volumes);
         self.iterated = false;
     }
 
@@ -285,6 +290,7 @@ impl FluidInterface {
     pub fn restore_state(&mut self, s: &State) {
         self.start = s.clone();
         self.solver.restore_state(s);
+        self.start_volumes.clone_from(&self.solver.mesh.volumes);
         self.iterated = false;
     }
 

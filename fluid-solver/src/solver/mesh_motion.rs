@@ -12,7 +12,7 @@
 //! `φ ← φ − δ_f Δψ`, `Σ_f δ_f (ψ_N − ψ_P) = Σ_f φ_f` per cell, ψ = 0 on open boundaries,
 //! ∂ψ/∂n = 0 on walls (whose flux stays the wall's own).
 
-use super::Solver;
+use super::{Solver, State};
 use crate::fvm;
 use crate::linalg::SolveStats;
 
@@ -22,19 +22,50 @@ impl Solver {
     /// (a₀, a₁, b₁, b₀), so that `V_new − V_old = Σ_f swept_f` holds to round-off (space
     /// conservation law).
     pub fn move_points(&mut self, new_points: Vec<[f64; 2]>, dt: f64) {
-        let m = &self.mesh;
-        let mut mphi = vec![0.0; m.n_faces()];
-        for f in 0..m.n_faces() {
-            let [a, b] = m.faces[f];
-            let q = [m.points[a], new_points[a], new_points[b], m.points[b]];
-            let mut area = 0.0;
-            for k in 0..4 {
-                let (p, r) = (q[k], q[(k + 1) % 4]);
-                area += p[0] * r[1] - r[0] * p[1];
-            }
-            mphi[f] = 0.5 * area / dt;
-        }
+        let mphi = self.swept_fluxes(&self.mesh.points, &new_points, dt);
         self.v_old = self.mesh.volumes.clone();
+        self.set_moved(new_points, mphi);
+    }
+
+    /// [`Solver::restore_state`] of `s` then [`Solver::move_points`] to `new_points`, with
+    /// the mesh geometry computed once, for the new points: `volumes` are the cell volumes
+    /// on `s.points`, which the caller keeps (a coupling iteration re-solves the window
+    /// from the same start). The same state, bit for bit, as the two calls.
+    pub fn restore_and_move(
+        &mut self,
+        s: &State,
+        volumes: &[f64],
+        new_points: Vec<[f64; 2]>,
+        dt: f64,
+    ) {
+        let mphi = self.swept_fluxes(&s.points, &new_points, dt);
+        self.state = s.clone();
+        self.p_guess = None;
+        self.update_properties();
+        self.v_old = volumes.to_vec();
+        self.set_moved(new_points, mphi);
+    }
+
+    /// The mesh flux of each face moving from `old` to `new` points in `dt`: its swept
+    /// area, the signed area of the quadrilateral (a₀, a₁, b₁, b₀), over dt.
+    fn swept_fluxes(&self, old: &[[f64; 2]], new: &[[f64; 2]], dt: f64) -> Vec<f64> {
+        let m = &self.mesh;
+        (0..m.n_faces())
+            .map(|f| {
+                let [a, b] = m.faces[f];
+                let q = [old[a], new[a], new[b], old[b]];
+                let mut area = 0.0;
+                for k in 0..4 {
+                    let (p, r) = (q[k], q[(k + 1) % 4]);
+                    area += p[0] * r[1] - r[0] * p[1];
+                }
+                0.5 * area / dt
+            })
+            .collect()
+    }
+
+    /// Puts the mesh on `new_points` with the mesh fluxes `mphi` of the move.
+    fn set_moved(&mut self, new_points: Vec<[f64; 2]>, mphi: Vec<f64>) {
         self.mesh.set_points(new_points);
         self.recon_inv = fvm::reconstruct_inverse(&self.mesh);
         self.mesh_phi = mphi;
