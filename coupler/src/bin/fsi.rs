@@ -87,6 +87,17 @@ enum Cmd {
         /// The folder of table1.toml and template.toml.
         #[arg(long, default_value = "cases/huang2019")]
         study: PathBuf,
+        /// Instead of the template's (the paper's 100): fluid cells per wavelength along x,
+        /// for a mesh study.
+        #[arg(long)]
+        cells_per_wavelength: Option<f64>,
+        /// Instead of the template's (the paper's 15): cells per wave height in the
+        /// free-surface band.
+        #[arg(long)]
+        cells_per_height: Option<f64>,
+        /// Where the case folders go (default <results>/reproduce/cases).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Linear thin-plate theory for a case: R, T, plate displacement, wavelengths.
     Theory {
@@ -438,13 +449,32 @@ fn reproduce(
     cases: Option<&[u32]>,
     generate_only: bool,
     study: &std::path::Path,
-    results: &std::path::Path,
+    (per_wavelength, per_height): (Option<f64>, Option<f64>),
+    out: PathBuf,
 ) -> Result<ExitCode, String> {
     use coupler::reproduce::{generate, table};
     let t = table::Table1::read(&study.join("table1.toml"))?;
-    let tpl = generate::Template::read(&study.join("template.toml"))?;
+    let mut tpl = generate::Template::read(&study.join("template.toml"))?;
+    for (name, v, field) in [
+        (
+            "--cells-per-wavelength",
+            per_wavelength,
+            &mut tpl.generate.cells_per_wavelength,
+        ),
+        (
+            "--cells-per-height",
+            per_height,
+            &mut tpl.generate.cells_per_height,
+        ),
+    ] {
+        if let Some(v) = v {
+            if !(v.is_finite() && v >= 2.0) {
+                return Err(format!("{name} {v}: must be a number >= 2 (cells)"));
+            }
+            *field = v;
+        }
+    }
     let runs = t.runs(cases)?;
-    let out = results.join("reproduce").join("cases");
     let written = generate::write_study(&out, &t, &tpl, &runs)?;
     eprintln!(
         "[fsi] reproduce: wrote {} runs and {} companion runs without ice under {}",
@@ -483,7 +513,17 @@ fn main() -> ExitCode {
             cases,
             generate_only,
             study,
-        } => reproduce(cases.as_deref(), *generate_only, study, &cli.results),
+            cells_per_wavelength,
+            cells_per_height,
+            out,
+        } => reproduce(
+            cases.as_deref(),
+            *generate_only,
+            study,
+            (*cells_per_wavelength, *cells_per_height),
+            out.clone()
+                .unwrap_or_else(|| cli.results.join("reproduce").join("cases")),
+        ),
     };
     match result {
         Ok(code) => code,
