@@ -81,7 +81,7 @@ enum Cmd {
         /// Only these cases of Table 1 (comma-separated numbers, e.g. 1,19).
         #[arg(long, value_delimiter = ',')]
         cases: Option<Vec<u32>>,
-        /// Write the case folders under <results>/reproduce/cases/ and stop.
+        /// Write the case folders under RESULTS/reproduce/cases/ (RESULTS: --results) and stop.
         #[arg(long)]
         generate_only: bool,
         /// The folder of table1.toml and template.toml.
@@ -95,7 +95,7 @@ enum Cmd {
         /// free-surface band.
         #[arg(long)]
         cells_per_height: Option<f64>,
-        /// Where the case folders go (default <results>/reproduce/cases).
+        /// Where the case folders go (default RESULTS/reproduce/cases).
         #[arg(long)]
         out: Option<PathBuf>,
     },

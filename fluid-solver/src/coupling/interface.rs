@@ -194,7 +194,7 @@ impl FluidInterface {
     /// Solves one step from the start-of-step state with the current interface motion
     /// (not committed). A solve after another of the same step (a coupling iteration)
     /// starts its flux correction from the other's ψ and each pressure solve from the
-    /// other's solution ([`Solver::pressure_guesses`]).
+    /// other's solution ([`crate::solver::Solver::pressure_guesses`]).
     pub fn solve_step(&mut self, dt: f64) -> Result<StepReport, ApiError> {
         let psi = self
             .iterated

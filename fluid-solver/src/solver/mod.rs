@@ -87,7 +87,7 @@ pub struct Solver {
     /// Initial guesses of the pressure solves of the next step, one per solve in their
     /// order, once ([`Solver::pressure_guesses`]).
     p_iterate_guesses: Vec<Vec<f64>>,
-    /// The guess of the current pressure solve from [`Solver::p_iterate_guesses`].
+    /// The guess of the current pressure solve, from `p_iterate_guesses`.
     p_better: Option<Vec<f64>>,
     /// p_rgh after each pressure solve of the last step, in their order, when
     /// `keep_p_solutions` ([`Solver::take_pressure_solutions`]).
