@@ -344,7 +344,9 @@ struct CoupledBench {
     #[arg(long, default_value_t = 2.0)]
     span: f64,
     /// Largest adaptive window of the benchmarked settings, s.
-    #[arg(long, default_value_t = 0.0025)]
+    /// Default 1 ms: within 1 % of the paper's fixed 0.5 ms on paper case 1 (2.5 ms: 2 % off
+    /// at point D).
+    #[arg(long, default_value_t = 0.001)]
     max_dt: f64,
     /// Skip the reference span (and the accuracy comparison).
     #[arg(long)]
