@@ -158,27 +158,32 @@ impl AnalysisSection {
             message,
         };
         let text = std::fs::read_to_string(path).map_err(|e| cfg(format!("cannot read: {e}")))?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let beside = [dir.join("case.toml"), dir.join("case").join("case.toml")];
+        let Some(case_path) = beside.iter().find(|p| p.is_file()) else {
+            // on its own: read as written, so that errors name the line too
+            let file: AnalysisFile = toml::from_str(&text).map_err(|e| cfg(e.to_string()))?;
+            file.analysis.validate().map_err(cfg)?;
+            return Ok(file.analysis);
+        };
         let mut doc: toml::Table = text
             .parse()
             .map_err(|e: toml::de::Error| cfg(e.to_string()))?;
-        let dir = path.parent().unwrap_or(Path::new("."));
-        let beside = [dir.join("case.toml"), dir.join("case").join("case.toml")];
-        if let Some(case_path) = beside.iter().find(|p| p.is_file()) {
-            let case = |message: String| RunError::Config {
-                path: case_path.clone(),
-                message,
-            };
-            let case_text = std::fs::read_to_string(case_path)
-                .map_err(|e| case(format!("cannot read: {e}")))?;
-            let case_doc: toml::Table = case_text
-                .parse()
-                .map_err(|e: toml::de::Error| case(e.to_string()))?;
-            if let Some(toml::Value::Table(a)) = doc.get_mut("analysis") {
-                for d in crate::from_case::derived(&case_doc) {
-                    crate::from_case::merge(a, &d).map_err(cfg)?;
-                }
+        let case = |message: String| RunError::Config {
+            path: case_path.clone(),
+            message,
+        };
+        let case_text =
+            std::fs::read_to_string(case_path).map_err(|e| case(format!("cannot read: {e}")))?;
+        let case_doc: toml::Table = case_text
+            .parse()
+            .map_err(|e: toml::de::Error| case(e.to_string()))?;
+        if let Some(toml::Value::Table(a)) = doc.get_mut("analysis") {
+            for d in crate::from_case::derived(&case_doc) {
+                crate::from_case::merge(a, &d).map_err(cfg)?;
             }
         }
+        // (errors of the merged table name the field, not its line)
         let file: AnalysisFile = toml::Value::Table(doc)
             .try_into()
             .map_err(|e: toml::de::Error| cfg(e.to_string()))?;
