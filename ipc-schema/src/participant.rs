@@ -88,6 +88,14 @@ pub struct Window {
 }
 
 impl Window {
+    /// Whether a participant whose own clock reads `t` stands at this window's start: a
+    /// window missed or repeated differs by a whole dt, the sums of many windows' sizes by
+    /// round-off only (2e-12 s after 800 windows of 0.5 ms from t = 10 s, where a check at
+    /// 1e-9 dt warned in every iteration), so the check allows 1e-6 dt.
+    pub fn starts_at(&self, t: f64) -> bool {
+        (t - self.time).abs() <= 1e-6 * self.dt.max(1e-300)
+    }
+
     fn of(h: &StepHeader) -> Window {
         Window {
             step: h.step,

@@ -204,10 +204,7 @@ pub fn run_case(t: &Table1, tpl: &Template, run: &Run) -> Result<(String, String
          # template.toml: change those, not this file.\n",
         run.name(),
         run.row.case,
-        match run.barriers {
-            Barriers::With => "with",
-            Barriers::Without => "without",
-        },
+        run.barriers.label(),
         run.row.period,
         run.row.height,
         gr.depth,

@@ -23,6 +23,16 @@ pub enum Barriers {
     Without,
 }
 
+impl Barriers {
+    /// "with" or "without".
+    pub fn label(self) -> &'static str {
+        match self {
+            Barriers::With => "with",
+            Barriers::Without => "without",
+        }
+    }
+}
+
 /// A group of rows sharing depth, ice and barriers.
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -83,11 +93,11 @@ pub struct Run {
 impl Run {
     /// `case01-with-barriers`, `case10-without-barriers`, ...
     pub fn name(&self) -> String {
-        let b = match self.barriers {
-            Barriers::With => "with",
-            Barriers::Without => "without",
-        };
-        format!("case{:02}-{b}-barriers", self.row.case)
+        format!(
+            "case{:02}-{}-barriers",
+            self.row.case,
+            self.barriers.label()
+        )
     }
 
     /// The wave condition (period, height, depth), shared by the runs that one companion
@@ -270,17 +280,14 @@ impl Table1 {
             b.sort();
             b.dedup();
             for barriers in b {
-                let w = Waves {
-                    period: r.period,
-                    height: r.height,
-                    depth: g.depth,
-                };
-                out.push(Run {
+                let mut run = Run {
                     row: r.clone(),
                     group: g.clone(),
                     barriers,
-                    wavelength: w.wavelength(),
-                });
+                    wavelength: f64::NAN,
+                };
+                run.wavelength = run.waves().wavelength();
+                out.push(run);
             }
         }
         Ok(out)

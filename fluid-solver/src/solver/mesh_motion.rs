@@ -39,9 +39,7 @@ impl Solver {
         dt: f64,
     ) {
         let mphi = self.swept_fluxes(&s.points, &new_points, dt);
-        self.state = s.clone();
-        self.p_guess = None;
-        self.update_properties();
+        self.restore_fields(s);
         self.v_old = volumes.to_vec();
         self.set_moved(new_points, mphi);
     }

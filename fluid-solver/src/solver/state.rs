@@ -233,14 +233,19 @@ impl Solver {
     }
 
     pub fn restore_state(&mut self, s: &State) {
-        self.state = s.clone();
-        self.p_guess = None;
+        self.restore_fields(s);
         self.moved = false;
         self.at_rest = false;
         if self.mesh.points != s.points {
             self.mesh.set_points(s.points.clone());
             self.recon_inv = fvm::reconstruct_inverse(&self.mesh);
         }
+    }
+
+    /// The fields of `s` and what follows from them (ρ, μ); the mesh stays as it is.
+    pub(super) fn restore_fields(&mut self, s: &State) {
+        self.state = s.clone();
+        self.p_guess = None;
         self.update_properties();
     }
 }

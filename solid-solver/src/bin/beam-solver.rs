@@ -196,10 +196,7 @@ impl Participant for BeamParticipant {
         output: &mut [f64],
     ) -> Result<(), BoxError> {
         let t = self.beam.state().time;
-        // a window missed or repeated differs by a whole dt; the sums of many windows'
-        // sizes differ by round-off (2e-12 s after 800 windows of 0.5 ms from t = 10 s,
-        // where 1e-9 dt warned in every iteration)
-        if (t - window.time).abs() > 1e-6 * window.dt.max(1e-300) {
+        if !window.starts_at(t) {
             tracing::warn!(
                 "beam time {t} differs from the window start {}",
                 window.time
