@@ -75,7 +75,9 @@ extern "C" fn on_signal(sig: libc::c_int) {
     SIGNAL.store(sig, Ordering::SeqCst);
 }
 
-fn install_signal_handlers() {
+/// Catches Ctrl-C, SIGTERM and SIGHUP into a flag that [`take_signal`] reads (the run loop
+/// here, and `fsi reproduce` between and around its runs).
+pub fn install_signal_handlers() {
     let handler = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
     // SAFETY: the handler only stores into an atomic, which is async-signal-safe.
     unsafe {
@@ -83,6 +85,11 @@ fn install_signal_handlers() {
         libc::signal(libc::SIGTERM, handler);
         libc::signal(libc::SIGHUP, handler);
     }
+}
+
+/// The signal received since the last call (0 = none), cleared.
+pub fn take_signal() -> i32 {
+    SIGNAL.swap(0, Ordering::SeqCst)
 }
 
 /// What the coupler prints on stdout when a participant has connected (`connected fluid`),
@@ -658,7 +665,7 @@ const STOP_GRACE: Duration = Duration::from_secs(300);
 fn watch(procs: &mut [Supervised]) -> Outcome {
     let mut stopping: Option<(i32, Instant)> = None;
     loop {
-        let sig = SIGNAL.swap(0, Ordering::SeqCst);
+        let sig = take_signal();
         if let Some((first, since)) = stopping {
             let all_done = procs.iter_mut().all(|p| p.poll().is_some());
             if sig != 0 || all_done || since.elapsed() > STOP_GRACE {

@@ -119,6 +119,11 @@ pub struct AnalysisSection {
     /// Upstream gauges for incident/reflected separation (two or more), default none.
     #[serde(default)]
     pub separation_gauges: Vec<String>,
+    /// Downstream gauges (two or more) separating the transmitted wave from what the far
+    /// end sends back, for T = |transmitted|² / |incident|² with the incident wave of
+    /// `separation_gauges`; default none.
+    #[serde(default)]
+    pub transmission_gauges: Vec<String>,
     /// E_incident from a companion run ("run", default) or the target wave ("target").
     pub incident: Option<IncidentSource>,
     /// Companion run folder, relative to the run folder; default `../no-ice`.
@@ -236,6 +241,7 @@ impl AnalysisSection {
         for g in [&self.front_gauge, &self.rear_gauge]
             .into_iter()
             .chain(&self.separation_gauges)
+            .chain(&self.transmission_gauges)
         {
             if !self.gauges.contains_key(g) {
                 return Err(format!(
@@ -249,6 +255,25 @@ impl AnalysisSection {
                 "invalid value analysis.separation_gauges: needs two or more gauges (or none)"
                     .into(),
             );
+        }
+        if !self.transmission_gauges.is_empty()
+            && (self.transmission_gauges.len() < 2 || self.separation_gauges.is_empty())
+        {
+            return Err(format!(
+                "invalid value analysis.transmission_gauges = {:?}: needs two or more gauges, and separation_gauges for the incident wave",
+                self.transmission_gauges
+            ));
+        }
+        if let Some(ice) = &self.ice {
+            for g in &self.transmission_gauges {
+                let x = self.gauges[g];
+                if x <= ice.x + ice.length {
+                    return Err(format!(
+                        "invalid value analysis.transmission_gauges: gauge `{g}` at x = {x} m is not behind the ice (which ends at {} m)",
+                        ice.x + ice.length
+                    ));
+                }
+            }
         }
         if let Some(ice) = &self.ice {
             pos("ice.length", ice.length)?;
@@ -301,6 +326,7 @@ impl AnalysisSection {
         let used: Vec<f64> = [&self.front_gauge, &self.rear_gauge]
             .into_iter()
             .chain(&self.separation_gauges)
+            .chain(&self.transmission_gauges)
             .filter_map(|g| self.gauges.get(g).copied())
             .collect();
         let src = self.source_x;
@@ -341,7 +367,7 @@ impl AnalysisSection {
 }
 
 /// Results of one gauge.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct GaugeResult {
     pub name: String,
     pub x: f64,
@@ -354,7 +380,7 @@ pub struct GaugeResult {
 }
 
 /// Results of one ice point.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PointResult {
     pub name: String,
     /// Distance from the weather edge (m).
@@ -368,7 +394,7 @@ pub struct PointResult {
 }
 
 /// Everything `analyse` finds for one run.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RunResult {
     pub run: PathBuf,
     pub period: f64,
@@ -393,6 +419,10 @@ pub struct RunResult {
     pub t: Option<f64>,
     /// R = |Z|²/|I|² from incident/reflected separation.
     pub r_separated: Option<f64>,
+    /// T = |I_behind|²/|I|²: the wave travelling on behind the ice (separated at
+    /// `transmission_gauges`) over the incident wave (separated at `separation_gauges`).
+    #[serde(default)]
+    pub t_separated: Option<f64>,
     /// Incident amplitude |I| from the separation (m).
     pub incident_amplitude_separated: Option<f64>,
     /// Mean overwash depth at the middle of the ice over the window (m).
@@ -414,6 +444,7 @@ fn analyse_gauges(
     let mut out = BTreeMap::new();
     let mut names: Vec<&String> = vec![&cfg.front_gauge, &cfg.rear_gauge];
     names.extend(&cfg.separation_gauges);
+    names.extend(&cfg.transmission_gauges);
     for name in names {
         if out.contains_key(name) {
             continue;
@@ -526,6 +557,18 @@ pub fn analyse_run(
     incident: Option<IncidentSource>,
 ) -> Result<RunResult, RunError> {
     let cfg = AnalysisSection::read(&config_path(run, config))?;
+    analyse_with(run, cfg, out, incident)
+}
+
+/// [`analyse_run`] with a configuration already read (and perhaps changed, e.g. the
+/// companion run's folder set by a driver).
+pub fn analyse_with(
+    run: &Path,
+    cfg: AnalysisSection,
+    out: &Path,
+    incident: Option<IncidentSource>,
+) -> Result<RunResult, RunError> {
+    cfg.validate().map_err(RunError::Other)?;
     let table = Table::read(&run.join("gauges.csv"))?;
     let record_end = table.time.last().copied().unwrap_or(0.0);
     let window = cfg.window(record_end)?;
@@ -560,20 +603,17 @@ pub fn analyse_run(
         .map(|(e, ei)| (e - ei).abs() / ei);
     let t = rear.zip(e_rear).filter(|_| has_ice).map(|(e, ei)| e / ei);
 
-    let (mut r_sep, mut inc_amp) = (None, None);
+    // validate() and analyse_gauges() guarantee both lookups; `get` keeps it panic-free.
+    // Phases relative to the common window start, so the gauges are comparable.
+    let at = |names: &[String]| -> (Vec<f64>, Vec<num_complex::Complex64>) {
+        names
+            .iter()
+            .filter_map(|g| Some((*cfg.gauges.get(g)?, gauges.get(g)?.1.first_harmonic)))
+            .unzip()
+    };
+    let (mut r_sep, mut inc_amp, mut t_sep) = (None, None, None);
     if cfg.separation_gauges.len() >= 2 {
-        // validate() and analyse_gauges() guarantee both lookups; `get` keeps it panic-free.
-        let pos: Vec<f64> = cfg
-            .separation_gauges
-            .iter()
-            .filter_map(|g| cfg.gauges.get(g).copied())
-            .collect();
-        // Phases relative to the common window start, so the gauges are comparable.
-        let coef: Vec<_> = cfg
-            .separation_gauges
-            .iter()
-            .filter_map(|g| gauges.get(g).map(|a| a.1.first_harmonic))
-            .collect();
+        let (pos, coef) = at(&cfg.separation_gauges);
         match separate(&pos, &coef, k) {
             Ok(s) => {
                 for w in &s.warnings {
@@ -582,6 +622,22 @@ pub fn analyse_run(
                 warnings.extend(s.warnings.clone());
                 r_sep = Some(s.r);
                 inc_amp = Some(s.incident.norm());
+            }
+            Err(e) => {
+                tracing::warn!("{e}");
+                warnings.push(e);
+            }
+        }
+    }
+    if let (Some(a_i), true) = (inc_amp, cfg.transmission_gauges.len() >= 2 && has_ice) {
+        let (pos, coef) = at(&cfg.transmission_gauges);
+        match separate(&pos, &coef, k) {
+            Ok(s) => {
+                for w in &s.warnings {
+                    tracing::warn!("{w}");
+                }
+                warnings.extend(s.warnings.clone());
+                t_sep = Some((s.incident.norm() / a_i).powi(2));
             }
             Err(e) => {
                 tracing::warn!("{e}");
@@ -655,6 +711,7 @@ pub fn analyse_run(
         r,
         t,
         r_separated: r_sep,
+        t_separated: t_sep,
         incident_amplitude_separated: inc_amp,
         overwash_mean_depth: ow_mean,
         overwash_max_depth: ow_max,
@@ -891,8 +948,9 @@ ramp_time = 1.0
 front_gauge = "front"
 rear_gauge = "rear"
 separation_gauges = ["front", "g2", "g3"]
+transmission_gauges = ["rear", "rear2"]
 incident = "run"
-gauges = { front = 3.0, g2 = 3.23, g3 = 3.55, rear = 9.0 }
+gauges = { front = 3.0, g2 = 3.23, g3 = 3.55, rear = 9.0, rear2 = 9.3 }
 ice = { x = 5.0, length = 1.0, thickness = 0.01, youngs_modulus = 1.6e9, poisson = 0.4, density = 905.0 }
 ice_points = { A = 0.1, C = 0.5, E = 0.9 }
 "#;
@@ -906,8 +964,14 @@ ice_points = { A = 0.1, C = 0.5, E = 0.9 }
         let k = crate::dispersion::open_water_wavenumber(omega, depth, 9.81);
         let cg = open_water_group_velocity(omega, depth, 9.81);
         let on = |t: f64, dist: f64| if t > 1.0 + dist / cg { 1.0 } else { 0.0 };
-        let gauges = [("front", 3.0), ("g2", 3.23), ("g3", 3.55), ("rear", 9.0)];
-        let mut s = String::from("time,front,g2,g3,rear\n");
+        let gauges = [
+            ("front", 3.0),
+            ("g2", 3.23),
+            ("g3", 3.55),
+            ("rear", 9.0),
+            ("rear2", 9.3),
+        ];
+        let mut s = String::from("time,front,g2,g3,rear,rear2\n");
         let mut p = String::from("time,A,C,E\n");
         let mut o = String::from("time,depth_mid\n");
         for n in 0..4000 {
@@ -951,8 +1015,9 @@ ice_points = { A = 0.1, C = 0.5, E = 0.9 }
         let r = analyse_run(&run, None, &out, None).unwrap();
         // Transmitted energy ratio (0.01/0.0125)² = 0.64 exactly.
         assert!((r.t.unwrap() - 0.64).abs() < 1e-4, "{r:?}");
-        // Separation: (0.0075/0.0125)² = 0.36.
+        // Separation: (0.0075/0.0125)² = 0.36, and behind the ice 0.64 again.
         assert!((r.r_separated.unwrap() - 0.36).abs() < 0.36 * 0.02, "{r:?}");
+        assert!((r.t_separated.unwrap() - 0.64).abs() < 0.64 * 0.02, "{r:?}");
         assert!((r.incident_amplitude_separated.unwrap() - 0.0125).abs() < 1.25e-4);
         // Eq. 23 at a single gauge depends on where it stands in the partial standing wave:
         // E_front = (a_i² + a_r² + 2 a_i a_r cos θ)/2, θ the local phase; check that formula.

@@ -74,14 +74,28 @@ enum Cmd {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
-    /// The study of Huang et al. (2019) from cases/huang2019/table1.toml. So far only
-    /// `--generate-only`: write the case folders of its runs and their companion runs
-    /// without ice (running and reporting them is still to come).
+    /// The study of Huang et al. (2019) from cases/huang2019/table1.toml and template.toml:
+    /// runs what has not finished (a stopped run goes on from its last checkpoint), with the
+    /// study's progress and the time left, then analyses every finished run and writes
+    /// RESULTS/reproduce/{report.md, summary.json, figures/} (RESULTS: --results). Exits
+    /// non-zero when a run or an acceptance entry fails.
     Reproduce {
         /// Only these cases of Table 1 (comma-separated numbers, e.g. 1,19).
         #[arg(long, value_delimiter = ',')]
         cases: Option<Vec<u32>>,
-        /// Write the case folders under RESULTS/reproduce/cases/ (RESULTS: --results) and stop.
+        /// Keep finished runs whose case has changed since (the table or the template); by
+        /// default they run again.
+        #[arg(long)]
+        only_missing: bool,
+        /// Copy this build's executables into RESULTS/reproduce/bin/ again (the study runs
+        /// its own copy, made at the first start, so that stopped runs go on with the build
+        /// that wrote their checkpoints); stopped runs then start again.
+        #[arg(long)]
+        fresh_executables: bool,
+        /// Run nothing: analyse the finished runs and write the report.
+        #[arg(long, conflicts_with = "generate_only")]
+        report_only: bool,
+        /// Write the case folders (under RESULTS/reproduce/, or --out) and stop.
         #[arg(long)]
         generate_only: bool,
         /// The folder of table1.toml and template.toml.
@@ -95,8 +109,13 @@ enum Cmd {
         /// free-surface band.
         #[arg(long)]
         cells_per_height: Option<f64>,
-        /// Where the case folders go (default RESULTS/reproduce/cases).
+        /// Instead of the template's (1 ms): the adaptive window's bound (s), for a mesh
+        /// study whose time step follows the mesh.
         #[arg(long)]
+        max_dt: Option<f64>,
+        /// With --generate-only: the study's case folders go here instead (without the mesh
+        /// study's).
+        #[arg(long, requires = "generate_only")]
         out: Option<PathBuf>,
     },
     /// Linear thin-plate theory for a case: R, T, plate displacement, wavelengths.
@@ -446,15 +465,26 @@ fn run(
     }
 }
 
+/// What `fsi reproduce` does with the study (see [`Cmd::Reproduce`]).
+struct ReproduceMode {
+    generate_only: bool,
+    report_only: bool,
+    only_missing: bool,
+    fresh_executables: bool,
+    /// With `generate_only`: the study's folders go here alone.
+    out: Option<PathBuf>,
+}
+
 /// `fsi reproduce`: see `coupler::reproduce`.
 fn reproduce(
     cases: Option<&[u32]>,
-    generate_only: bool,
+    mode: ReproduceMode,
     study: &std::path::Path,
     (per_wavelength, per_height): (Option<f64>, Option<f64>),
-    out: PathBuf,
+    max_dt: Option<f64>,
+    results: &std::path::Path,
 ) -> Result<ExitCode, String> {
-    use coupler::reproduce::{generate, table};
+    use coupler::reproduce::{generate, report, run, study as plan, table};
     let t = table::Table1::read(&study.join("table1.toml"))?;
     let mut tpl = generate::Template::read(&study.join("template.toml"))?;
     for (name, v, field) in [
@@ -476,21 +506,95 @@ fn reproduce(
             *field = v;
         }
     }
-    let runs = t.runs(cases)?;
-    let written = generate::write_study(&out, &t, &tpl, &runs)?;
-    eprintln!(
-        "[fsi] reproduce: wrote {} runs and {} companion runs without ice under {}",
-        runs.len(),
-        written.len() - runs.len(),
-        out.display()
-    );
-    if generate_only {
-        Ok(ExitCode::SUCCESS)
-    } else {
-        Err("reproduce: running the study is not built yet (issue 18); \
-             --generate-only writes its case folders"
-            .into())
+    if let Some(dt) = max_dt {
+        tpl.set_max_dt(dt)?;
     }
+    if let Some(out) = &mode.out {
+        let runs = t.runs(cases)?;
+        let written = generate::write_study(out, &t, &tpl, &runs)?;
+        eprintln!(
+            "[fsi] reproduce: wrote {} runs and {} companion runs without ice under {}",
+            runs.len(),
+            written.len() - runs.len(),
+            out.display()
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    let root = results.join("reproduce");
+    let p = plan::Plan::new(&root, t, &tpl, cases)?;
+    p.generate()?;
+    let jobs = p.jobs()?;
+    let coupled = jobs
+        .iter()
+        .filter(|j| matches!(j.kind, plan::Kind::Coupled(_)))
+        .count();
+    eprintln!(
+        "[fsi] reproduce: {} runs ({coupled} coupled, {} companions without ice) at {} levels under {}",
+        jobs.len(),
+        jobs.len() - coupled,
+        p.levels.len(),
+        root.display()
+    );
+    if mode.generate_only {
+        return Ok(ExitCode::SUCCESS);
+    }
+    let outcome = if mode.report_only {
+        run::Outcome::default()
+    } else {
+        let exe_dir = sibling("fsi")?
+            .parent()
+            .map(PathBuf::from)
+            .ok_or("cannot locate the folder of the fsi executable")?;
+        let exe_dir = run::frozen_executables(&root, &exe_dir, mode.fresh_executables)?;
+        run::run_all(
+            &p,
+            &jobs,
+            &run::Options {
+                only_missing: mode.only_missing,
+                exe_dir,
+            },
+        )
+    };
+    let (analysed, errors) = report::analyse(&p, &jobs);
+    let published = PathBuf::from("docs/reproduction/summary.json");
+    let entries = report::write(
+        &p,
+        &jobs,
+        &analysed,
+        &errors,
+        published.is_file().then_some(published.as_path()),
+    )?;
+    eprintln!(
+        "[fsi] reproduce: analysed {} runs; wrote {} and {}",
+        analysed.len(),
+        root.join("report.md").display(),
+        root.join("summary.json").display()
+    );
+    if published.is_file() {
+        eprintln!("{}", report::compare(&entries, &published));
+    }
+    for e in &errors {
+        eprintln!("[fsi] reproduce: {e}");
+    }
+    for (job, e) in &outcome.failed {
+        eprintln!("[fsi] reproduce: {job} failed: {e}");
+    }
+    let failed: Vec<&ipc_schema::report::Entry> = entries.iter().filter(|e| e.failed()).collect();
+    eprintln!("{}", ipc_schema::report::listing(&entries));
+    if let Some(sig) = outcome.interrupted {
+        eprintln!("[fsi] reproduce: stopped; run it again to go on");
+        return Ok(ExitCode::from((128 + sig).clamp(0, 255) as u8));
+    }
+    if !outcome.failed.is_empty() || !errors.is_empty() || !failed.is_empty() {
+        return Err(format!(
+            "reproduce: {} runs failed, {} analyses failed, {} of {} entries failed",
+            outcome.failed.len(),
+            errors.len(),
+            failed.len(),
+            entries.len()
+        ));
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn main() -> ExitCode {
@@ -513,18 +617,28 @@ fn main() -> ExitCode {
         Cmd::Soak { args } => run_sibling("restart-soak", args),
         Cmd::Reproduce {
             cases,
+            only_missing,
+            report_only,
+            fresh_executables,
             generate_only,
             study,
             cells_per_wavelength,
             cells_per_height,
+            max_dt,
             out,
         } => reproduce(
             cases.as_deref(),
-            *generate_only,
+            ReproduceMode {
+                generate_only: *generate_only,
+                report_only: *report_only,
+                only_missing: *only_missing,
+                fresh_executables: *fresh_executables,
+                out: out.clone(),
+            },
             study,
             (*cells_per_wavelength, *cells_per_height),
-            out.clone()
-                .unwrap_or_else(|| cli.results.join("reproduce").join("cases")),
+            *max_dt,
+            &cli.results,
         ),
     };
     match result {

@@ -21,11 +21,21 @@ pub struct Generate {
     pub relaxation_per_period: f64,
 }
 
-/// The template: `[generate]`, `[analysis]` and the case sections.
+/// `[mesh_study]` of the template: the fluid-mesh convergence study of the coupled case,
+/// its cases at each resolution (the one equal to the template's is the study itself).
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MeshStudy {
+    pub cases: Vec<u32>,
+    pub levels: Vec<super::study::Resolution>,
+}
+
+/// The template: `[generate]`, `[analysis]`, `[mesh_study]` and the case sections.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Template {
     pub generate: Generate,
     pub analysis: Table,
+    pub mesh_study: Option<MeshStudy>,
     /// Every other section: the numerics of the case.
     pub case: Table,
 }
@@ -51,6 +61,26 @@ impl Template {
             Some(Value::Table(a)) => a,
             _ => return Err("no [analysis] section".into()),
         };
+        let mesh_study: Option<MeshStudy> = case
+            .remove("mesh_study")
+            .map(|v| {
+                v.try_into()
+                    .map_err(|e: toml::de::Error| format!("[mesh_study]: {e}"))
+            })
+            .transpose()?;
+        for (i, l) in mesh_study.iter().flat_map(|m| m.levels.iter().enumerate()) {
+            for (k, v) in [
+                ("cells_per_wavelength", l.cells_per_wavelength),
+                ("cells_per_height", l.cells_per_height),
+                ("max_dt", l.max_dt),
+            ] {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(format!(
+                        "mesh_study.levels[{i}].{k} = {v}: must be a finite number > 0"
+                    ));
+                }
+            }
+        }
         let g = &generate;
         for (k, v) in [
             ("cells_per_wavelength", g.cells_per_wavelength),
@@ -73,8 +103,28 @@ impl Template {
         Ok(Template {
             generate,
             analysis,
+            mesh_study,
             case,
         })
+    }
+
+    /// Sets the adaptive window's bound `coupling.time_window.max_dt` (s), for a mesh study
+    /// whose time step follows the mesh; an error if the template's window is not adaptive.
+    pub fn set_max_dt(&mut self, max_dt: f64) -> Result<(), String> {
+        if !(max_dt.is_finite() && max_dt > 0.0) {
+            return Err(format!(
+                "--max-dt {max_dt}: must be a finite number > 0 (s)"
+            ));
+        }
+        let window = self
+            .case
+            .get_mut("coupling")
+            .and_then(|c| c.get_mut("time_window"))
+            .and_then(Value::as_table_mut)
+            .filter(|w| w.get("type").and_then(Value::as_str) == Some("adaptive"))
+            .ok_or("--max-dt: the template's coupling.time_window is not adaptive")?;
+        window.insert("max_dt".into(), Value::Float(max_dt));
+        Ok(())
     }
 }
 
@@ -137,7 +187,7 @@ fn fluid(t: &Table1, tpl: &Template, w: &Waves, case: &mut Table) {
         f(w.period / g.relaxation_per_period),
     );
     let (x0, end) = (t.ice_x0, t.ice_x0 + t.ice_length);
-    let mut gauges: Vec<Value> = [("front", 1.15), ("g2", 0.8), ("g3", 0.45), ("g4", 0.0)]
+    let mut gauges: Vec<Value> = [("front", 1.15), ("g2", 0.8), ("g3", 0.4), ("g4", 0.0)]
         .iter()
         .map(|(n, k)| gauge(n, x0 - 0.35 - k * lambda))
         .collect();

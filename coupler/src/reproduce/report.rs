@@ -1,0 +1,994 @@
+//! The study's analysis and report: every finished coupled run analysed with its companion
+//! run's incident wave (`wave_analysis::run`), the acceptance entries of issue 18 in
+//! `ROOT/summary.json`, and `ROOT/report.md` with its figures (PNG, each with its data as
+//! CSV beside it) in `ROOT/figures/`.
+//!
+//! Case names of the entries: `case01` ... `case09` (with edge barriers), `case10` ...
+//! `case18` (without, the overwash cases), `case19` (with), `case01-no-barriers` ...
+//! `case09-no-barriers`; a mesh-study level adds its name (`case01@cpw25`).
+
+use super::study::{Job, Kind, Level, Plan, Record, State};
+use super::table::{Barriers, Run};
+use ipc_schema::report::{Entry, Tolerance};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use wave_analysis::plot::{Figure, Series, Style};
+use wave_analysis::run::{AnalysisSection, IncidentSource, RunResult};
+
+/// One analysed coupled run.
+#[derive(Debug, Clone)]
+pub struct Analysed {
+    pub level: String,
+    pub run: Run,
+    pub dir: PathBuf,
+    pub result: RunResult,
+    /// E_incident came from the companion run (else from the target wave: its companion
+    /// has not run).
+    pub companion: bool,
+    pub wall_s: f64,
+    pub cells: Option<u64>,
+    pub windows: u64,
+    pub mean_dt: f64,
+    pub mean_iterations: f64,
+}
+
+/// The name of a run in the entries: `case01`, `case01-no-barriers` (Table 1's naming).
+pub fn case_name(run: &Run) -> String {
+    match (run.barriers, run.group.barriers.contains(&Barriers::With)) {
+        (Barriers::Without, true) => format!("case{:02}-no-barriers", run.row.case),
+        _ => format!("case{:02}", run.row.case),
+    }
+}
+
+/// The entry name of a run at a level: [`case_name`], with `@cpw25` at a mesh-study level.
+pub fn entry_case(plan: &Plan, level: &str, run: &Run) -> String {
+    if plan.is_study(level) {
+        case_name(run)
+    } else {
+        format!("{}@{level}", case_name(run))
+    }
+}
+
+fn fluid_cells(run_dir: &Path) -> Option<u64> {
+    let log = std::fs::read_to_string(run_dir.join("fluid.log")).ok()?;
+    let at = log.find("cells=")? + "cells=".len();
+    log[at..]
+        .split(|c: char| !c.is_ascii_digit())
+        .next()?
+        .parse()
+        .ok()
+}
+
+/// Analyses every finished coupled run of `jobs`; the errors name the run.
+pub fn analyse(plan: &Plan, jobs: &[Job]) -> (Vec<Analysed>, Vec<String>) {
+    let (mut out, mut errors) = (Vec::new(), Vec::new());
+    for j in jobs {
+        let (Kind::Coupled(run), State::Done(dir)) = (&j.kind, j.state()) else {
+            continue;
+        };
+        let companion = j
+            .companion_dir(plan)
+            .filter(|d| Record::read(d).finished && d.join("gauges.csv").is_file());
+        let result = (|| -> Result<RunResult, String> {
+            let mut cfg = AnalysisSection::read(&j.case_dir.join("analysis.toml"))
+                .map_err(|e| e.to_string())?;
+            cfg.incident = Some(IncidentSource::Target);
+            if let Some(c) = &companion {
+                cfg.incident = Some(IncidentSource::Run);
+                cfg.incident_run = Some(std::path::absolute(c).unwrap_or(c.clone()));
+            }
+            let out = plan.root.join("analysis").join(&j.level).join(&j.name);
+            wave_analysis::run::analyse_with(&dir, cfg, &out, None).map_err(|e| e.to_string())
+        })();
+        let summary: serde_json::Value = std::fs::read_to_string(dir.join("coupling_summary.json"))
+            .ok()
+            .and_then(|s| serde_json::from_str(&s).ok())
+            .unwrap_or_default();
+        let num = |k: &str| summary.get(k).and_then(serde_json::Value::as_f64);
+        let rec = Record::read(&j.dir);
+        let wall_s = if rec.wall_s > 0.0 {
+            rec.wall_s
+        } else {
+            // a run that `fsi reproduce` did not start: the coupling loop's own wall time
+            summary
+                .get("wall")
+                .and_then(|w| w.as_object())
+                .map(|w| w.values().filter_map(|v| v.as_f64()).sum())
+                .unwrap_or(f64::NAN)
+        };
+        match result {
+            Ok(result) => out.push(Analysed {
+                level: j.level.clone(),
+                run: (**run).clone(),
+                dir: dir.clone(),
+                result,
+                companion: companion.is_some(),
+                wall_s,
+                cells: fluid_cells(&dir),
+                windows: num("windows").unwrap_or(0.0) as u64,
+                mean_dt: num("mean_window_dt").unwrap_or(f64::NAN),
+                mean_iterations: num("mean_iterations").unwrap_or(f64::NAN),
+            }),
+            Err(e) => errors.push(format!("{}: analysis failed: {e}", j.label())),
+        }
+    }
+    (out, errors)
+}
+
+const POINTS: [&str; 5] = ["A", "B", "C", "D", "E"];
+
+fn amplitude(a: &Analysed, name: &str) -> Option<(f64, Option<f64>)> {
+    a.result
+        .points
+        .iter()
+        .find(|p| p.name == name)
+        .map(|p| (p.amplitude, p.theory))
+}
+
+/// Whether the run's waves wash over the ice: the cases without barriers.
+fn overwashed(r: &Run) -> bool {
+    r.barriers == Barriers::Without
+}
+
+/// The acceptance entries of issue 18 (see the module doc for the names).
+pub fn entries(plan: &Plan, analysed: &[Analysed]) -> Vec<Entry> {
+    let mut e = Vec::new();
+    for a in analysed {
+        let case = entry_case(plan, &a.level, &a.run);
+        let r = &a.result;
+        let (th_r, th_t) = (r.theory_r, r.theory_t);
+        // the acceptance's rows: ka = 0.08 (cases 1, 4, 7) and case 19, without overwash
+        let checked = !overwashed(&a.run) && [1, 4, 7, 19].contains(&a.run.row.case);
+        let rt = |q: &str, v: Option<f64>, th: Option<f64>| match (v, th) {
+            (Some(v), Some(th)) if checked && plan.is_study(&a.level) => {
+                Entry::checked(&case, q, v, th, "1", Tolerance::Absolute(0.05))
+            }
+            (Some(v), th) => Entry::new(&case, q, v, th.filter(|_| !overwashed(&a.run)), "1"),
+            (None, _) => Entry::new(&case, q, f64::NAN, None, "1"),
+        };
+        e.push(rt("R_separation", r.r_separated, th_r));
+        e.push(rt("T_separation", r.t_separated, th_t));
+        e.push(Entry::new(
+            &case,
+            "R_eq23",
+            r.r.unwrap_or(f64::NAN),
+            None,
+            "1",
+        ));
+        e.push(Entry::new(
+            &case,
+            "T_eq24",
+            r.t.unwrap_or(f64::NAN),
+            None,
+            "1",
+        ));
+        if let (Some(rs), Some(ts)) = (r.r_separated, r.t_separated) {
+            let sum = Entry::new(&case, "R_plus_T_separation", rs + ts, Some(1.0), "1");
+            e.push(if !overwashed(&a.run) && plan.is_study(&a.level) {
+                sum.within(Tolerance::Absolute(0.05))
+            } else {
+                sum
+            });
+        }
+        if overwashed(&a.run) {
+            e.push(Entry::reported(
+                &case,
+                "overwash_depth",
+                r.overwash_mean_depth.unwrap_or(f64::NAN),
+                "m",
+            ));
+        }
+        if !a.run.group.cases.contains(&10) {
+            for p in POINTS {
+                if let Some((v, th)) = amplitude(a, p) {
+                    let q = format!("amplitude_{p}");
+                    let en = Entry::new(&case, &q, v, th, "m");
+                    e.push(match th {
+                        Some(_) if a.run.row.case == 19 && plan.is_study(&a.level) => {
+                            en.within(Tolerance::Relative(0.10))
+                        }
+                        _ => en,
+                    });
+                }
+            }
+        }
+    }
+    e.extend(mesh_entries(plan, analysed));
+    e.extend(trend_entries(plan, analysed));
+    e
+}
+
+/// The mesh study's entries: at the study's resolution, the change that one refinement
+/// makes (or, when the study runs at the finest level, the change from the next coarser
+/// one): R and T by separation within 0.02, the amplitudes at A-E within 3 %.
+fn mesh_entries(plan: &Plan, analysed: &[Analysed]) -> Vec<Entry> {
+    let mut e = Vec::new();
+    let mut levels: Vec<&Level> = plan.levels.iter().collect();
+    levels.sort_by(|a, b| {
+        a.resolution
+            .cells_per_wavelength
+            .total_cmp(&b.resolution.cells_per_wavelength)
+    });
+    let Some(at) = levels.iter().position(|l| plan.is_study(&l.name)) else {
+        return e;
+    };
+    let other = if at + 1 < levels.len() {
+        at + 1
+    } else if at > 0 {
+        at - 1
+    } else {
+        return e;
+    };
+    let cases = plan
+        .levels
+        .iter()
+        .find(|l| l.name == levels[other].name)
+        .map(|l| l.runs.clone())
+        .unwrap_or_default();
+    let find = |level: &str, r: &Run| {
+        analysed
+            .iter()
+            .find(|a| a.level == level && a.run.name() == r.name())
+    };
+    for r in &cases {
+        let (Some(a), Some(b)) = (find(&plan.study().name, r), find(&levels[other].name, r)) else {
+            continue;
+        };
+        let case = case_name(r);
+        let vs = levels[other].resolution.cells_per_wavelength;
+        for (q, x, y) in [
+            ("R_separation", a.result.r_separated, b.result.r_separated),
+            ("T_separation", a.result.t_separated, b.result.t_separated),
+        ] {
+            if let (Some(x), Some(y)) = (x, y) {
+                e.push(Entry::checked(
+                    &case,
+                    format!("mesh_change_{q}_vs_cpw{vs}"),
+                    (x - y).abs(),
+                    0.0,
+                    "1",
+                    Tolerance::Absolute(0.02),
+                ));
+            }
+        }
+        for p in POINTS {
+            if let (Some((x, _)), Some((y, _))) = (amplitude(a, p), amplitude(b, p)) {
+                e.push(Entry::checked(
+                    &case,
+                    format!("mesh_change_amplitude_{p}_vs_cpw{vs}"),
+                    (x - y).abs() / x.abs().max(y.abs()),
+                    0.0,
+                    "1",
+                    Tolerance::Absolute(0.03),
+                ));
+            }
+        }
+    }
+    e
+}
+
+/// The paper's trends with overwash, as entries that hold (1) or not (0): R + T < 1 and
+/// falling with H at each wavelength (cases 1-9 without barriers); the overwash depth
+/// rising with H (each wavelength) and with the wavelength (each steepness) in 10-18.
+fn trend_entries(plan: &Plan, analysed: &[Analysed]) -> Vec<Entry> {
+    let mut e = Vec::new();
+    let study: Vec<&Analysed> = analysed
+        .iter()
+        .filter(|a| plan.is_study(&a.level))
+        .collect();
+    let by_period = |filter: &dyn Fn(&Analysed) -> bool| {
+        let mut m: BTreeMap<String, Vec<&Analysed>> = BTreeMap::new();
+        for a in study.iter().filter(|a| filter(a)) {
+            m.entry(format!("{}", a.run.row.period))
+                .or_default()
+                .push(a);
+        }
+        for v in m.values_mut() {
+            v.sort_by(|a, b| a.run.row.height.total_cmp(&b.run.row.height));
+        }
+        m
+    };
+    let flag = |b: bool| if b { 1.0 } else { 0.0 };
+    let no_barriers = by_period(&|a| overwashed(&a.run) && a.run.group.cases.contains(&1));
+    for (period, runs) in &no_barriers {
+        let sums: Vec<f64> = runs
+            .iter()
+            .filter_map(|a| Some(a.result.r_separated? + a.result.t_separated?))
+            .collect();
+        if sums.len() == runs.len() && sums.len() >= 2 {
+            let case = format!("cases1-9-no-barriers-T{period}");
+            e.push(Entry::checked(
+                &case,
+                "R_plus_T_below_1",
+                flag(sums.iter().all(|s| *s < 1.0)),
+                1.0,
+                "1",
+                Tolerance::Absolute(0.0),
+            ));
+            e.push(Entry::checked(
+                &case,
+                "R_plus_T_falls_with_H",
+                flag(sums.windows(2).all(|w| w[1] < w[0])),
+                1.0,
+                "1",
+                Tolerance::Absolute(0.0),
+            ));
+        }
+    }
+    let overwash = by_period(&|a| a.run.group.cases.contains(&10));
+    for (period, runs) in &overwash {
+        let d: Vec<f64> = runs
+            .iter()
+            .filter_map(|a| a.result.overwash_mean_depth)
+            .collect();
+        if d.len() == runs.len() && d.len() >= 2 {
+            e.push(Entry::checked(
+                format!("cases10-18-T{period}"),
+                "overwash_depth_rises_with_H",
+                flag(d.windows(2).all(|w| w[1] > w[0])),
+                1.0,
+                "1",
+                Tolerance::Absolute(0.0),
+            ));
+        }
+    }
+    // with the wavelength: the i-th height of each period (rows in the order of steepness)
+    let periods: Vec<&Vec<&Analysed>> = overwash.values().collect();
+    if periods.len() >= 2 && periods.iter().all(|p| p.len() == periods[0].len()) {
+        for i in 0..periods[0].len() {
+            let d: Vec<f64> = periods
+                .iter()
+                .filter_map(|p| p[i].result.overwash_mean_depth)
+                .collect();
+            if d.len() == periods.len() {
+                e.push(Entry::checked(
+                    format!("cases10-18-steepness{}", i + 1),
+                    "overwash_depth_rises_with_wavelength",
+                    flag(d.windows(2).all(|w| w[1] > w[0])),
+                    1.0,
+                    "1",
+                    Tolerance::Absolute(0.0),
+                ));
+            }
+        }
+    }
+    e
+}
+
+fn opt(v: Option<f64>, digits: usize) -> String {
+    v.map_or("–".into(), |v| format!("{v:.digits$}"))
+}
+
+fn hours(s: f64) -> String {
+    if !s.is_finite() {
+        "–".into()
+    } else if s >= 3600.0 {
+        format!("{:.2} h", s / 3600.0)
+    } else {
+        format!("{:.1} min", s / 60.0)
+    }
+}
+
+/// Why eq. 23 and the separation differ for one run, in one sentence.
+fn why_they_differ(a: &Analysed) -> Option<String> {
+    let r = &a.result;
+    let (r23, rs, ai) = (r.r?, r.r_separated?, r.incident_amplitude_separated?);
+    let front = r.gauges.iter().find(|g| g.name == "front")?;
+    let ratio = front.amplitude / ai;
+    let place = if ratio < 1.0 {
+        "nearer a node than an antinode"
+    } else {
+        "nearer an antinode than a node"
+    };
+    Some(format!(
+        "the front gauge's first harmonic is {ratio:.2} times the separated incident wave: it stands {place} of the partly standing wave, so eq. 23 reads {r23:.3} where the reflected wave carries {rs:.3} of the incident energy"
+    ))
+}
+
+/// Figures of the study level: Fig. 7 (R, T vs λ/L, with barriers), Fig. 8 (overwash depth
+/// vs H), Fig. 9 (R, T with and without barriers vs H, one per λ/L), Fig. 5 (amplitudes
+/// along the ice, case 19, each mesh level) and the mesh study of R and T.
+fn figures(plan: &Plan, analysed: &[Analysed], dir: &Path) -> Vec<(String, String)> {
+    let mut out = Vec::new();
+    let mut save = |name: &str, caption: &str, f: Figure| {
+        let png = dir.join(format!("{name}.png"));
+        match f.save(&png) {
+            Ok(()) => out.push((format!("figures/{name}.png"), caption.to_string())),
+            Err(e) => eprintln!("[reproduce] {e}"),
+        }
+    };
+    let study: Vec<&Analysed> = analysed
+        .iter()
+        .filter(|a| plan.is_study(&a.level))
+        .collect();
+    let ll = |a: &Analysed| a.result.lambda_over_l.unwrap_or(f64::NAN);
+    let theory = |case: u32| {
+        plan.study()
+            .runs
+            .iter()
+            .find(|r| r.row.case == case)
+            .map(|r| wave_analysis::theory::PlateProblem {
+                plate: wave_analysis::dispersion::Plate {
+                    youngs_modulus: r.group.youngs_modulus,
+                    poisson: r.group.poisson_ratio,
+                    density: r.group.density,
+                    thickness: r.group.thickness,
+                },
+                length: plan.table.ice_length,
+                depth: r.group.depth,
+                period: r.row.period,
+                rho_w: 1000.0,
+                g: 9.81,
+            })
+    };
+    // Fig. 7
+    let with: Vec<&&Analysed> = study
+        .iter()
+        .filter(|a| !overwashed(&a.run) && a.run.group.cases.contains(&1))
+        .collect();
+    if !with.is_empty() {
+        let pts = |f: &dyn Fn(&RunResult) -> Option<f64>| {
+            with.iter()
+                .filter_map(|a| Some((ll(a), f(&a.result)?)))
+                .collect::<Vec<_>>()
+        };
+        let mut f = Figure::new(
+            "Fig. 7: reflection and transmission, cases 1-9 with edge barriers",
+            "λ / L (–)",
+            "R, T (energy ratios, –)",
+        )
+        .with(Series::new(
+            "R, separation",
+            pts(&|r| r.r_separated),
+            Style::Points,
+        ))
+        .with(Series::new(
+            "T, separation",
+            pts(&|r| r.t_separated),
+            Style::Points,
+        ))
+        .with(Series::new("R, eq. 23", pts(&|r| r.r), Style::Points))
+        .with(Series::new("T, eq. 24", pts(&|r| r.t), Style::Points));
+        if let Some(p) = theory(1) {
+            let (r, t) = wave_analysis::run::theory_curves(&p, 0.8, 1.8, 40);
+            f = f
+                .with(Series::new("R, linear theory", r, Style::Dashed))
+                .with(Series::new("T, linear theory", t, Style::Dashed));
+        }
+        f.y_range = Some((0.0, 1.1));
+        save(
+            "fig7_rt_vs_lambda",
+            "Fig. 7 analogue: R and T against λ/L for cases 1-9 with edge barriers; dashed: linear thin-plate theory",
+            f,
+        );
+    }
+    // Fig. 8
+    let ow: Vec<&&Analysed> = study
+        .iter()
+        .filter(|a| a.run.group.cases.contains(&10))
+        .collect();
+    if !ow.is_empty() {
+        let mut by: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+        for a in &ow {
+            if let Some(d) = a.result.overwash_mean_depth {
+                by.entry(format!("λ/L = {:.2}", ll(a)))
+                    .or_default()
+                    .push((a.run.row.height, d));
+            }
+        }
+        let mut f = Figure::new(
+            "Fig. 8: mean overwash depth at mid-ice, cases 10-18",
+            "wave height H (m)",
+            "mean overwash depth (m)",
+        );
+        for (k, mut v) in by {
+            v.sort_by(|a, b| a.0.total_cmp(&b.0));
+            f = f.with(Series::new(k, v, Style::LinePoints));
+        }
+        save(
+            "fig8_overwash_depth",
+            "Fig. 8 analogue: mean overwash depth at the middle of the ice against H, one series per wavelength",
+            f,
+        );
+    }
+    // Fig. 9: one panel per period
+    let mut periods: Vec<f64> = study
+        .iter()
+        .filter(|a| a.run.group.cases.contains(&1))
+        .map(|a| a.run.row.period)
+        .collect();
+    periods.sort_by(f64::total_cmp);
+    periods.dedup();
+    for p in periods {
+        let runs: Vec<&&Analysed> = study
+            .iter()
+            .filter(|a| a.run.group.cases.contains(&1) && a.run.row.period == p)
+            .collect();
+        let series = |b: Barriers, f: &dyn Fn(&RunResult) -> Option<f64>| {
+            let mut v: Vec<(f64, f64)> = runs
+                .iter()
+                .filter(|a| a.run.barriers == b)
+                .filter_map(|a| Some((a.run.row.height, f(&a.result)?)))
+                .collect();
+            v.sort_by(|a, b| a.0.total_cmp(&b.0));
+            v
+        };
+        let l = runs.first().map(|a| ll(a)).unwrap_or(f64::NAN);
+        let mut f = Figure::new(
+            format!("Fig. 9: R and T with and without overwash, λ/L = {l:.2}"),
+            "wave height H (m)",
+            "R, T (separation, –)",
+        )
+        .with(Series::new(
+            "R, with barriers",
+            series(Barriers::With, &|r| r.r_separated),
+            Style::LinePoints,
+        ))
+        .with(Series::new(
+            "T, with barriers",
+            series(Barriers::With, &|r| r.t_separated),
+            Style::LinePoints,
+        ))
+        .with(Series::new(
+            "R, without (overwash)",
+            series(Barriers::Without, &|r| r.r_separated),
+            Style::LinePoints,
+        ))
+        .with(Series::new(
+            "T, without (overwash)",
+            series(Barriers::Without, &|r| r.t_separated),
+            Style::LinePoints,
+        ));
+        if let Some(a) = runs.first() {
+            let hs: Vec<f64> = runs.iter().map(|a| a.run.row.height).collect();
+            let (lo, hi) = (
+                hs.iter().copied().fold(f64::INFINITY, f64::min),
+                hs.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            );
+            if let (Some(r), Some(t)) = (a.result.theory_r, a.result.theory_t) {
+                f = f
+                    .with(Series::new(
+                        "R, linear theory",
+                        vec![(lo, r), (hi, r)],
+                        Style::Dashed,
+                    ))
+                    .with(Series::new(
+                        "T, linear theory",
+                        vec![(lo, t), (hi, t)],
+                        Style::Dashed,
+                    ));
+            }
+        }
+        f.y_range = Some((0.0, 1.1));
+        save(
+            &format!("fig9_rt_vs_height_T{p}"),
+            &format!(
+                "Fig. 9 analogue, λ/L = {l:.2} (T = {p} s): R and T by separation with and without edge barriers against H; dashed: linear theory"
+            ),
+            f,
+        );
+    }
+    // Fig. 5: amplitudes along the ice, case 19, each level
+    let c19: Vec<&Analysed> = analysed.iter().filter(|a| a.run.row.case == 19).collect();
+    if !c19.is_empty() {
+        let mut f = Figure::new(
+            "Fig. 5: vibration amplitude along the ice, case 19",
+            "distance from the weather edge (m)",
+            "vibration amplitude (m)",
+        );
+        let mut th = None;
+        for a in &c19 {
+            let pts: Vec<(f64, f64)> = a.result.points.iter().map(|p| (p.s, p.amplitude)).collect();
+            let res = plan
+                .level(&a.level)
+                .map(|l| l.resolution.cells_per_wavelength)
+                .unwrap_or(f64::NAN);
+            f = f.with(Series::new(
+                format!("{res} cells per λ"),
+                pts,
+                Style::LinePoints,
+            ));
+            th = Some(
+                a.result
+                    .points
+                    .iter()
+                    .filter_map(|p| Some((p.s, p.theory?)))
+                    .collect::<Vec<_>>(),
+            );
+        }
+        if let Some(t) = th {
+            f = f.with(Series::new("linear thin-plate theory", t, Style::Dashed));
+        }
+        save(
+            "fig5_amplitudes_case19",
+            "Fig. 5 analogue: vibration amplitude at A-E for case 19, one series per fluid mesh; dashed: linear theory",
+            f,
+        );
+    }
+    out
+}
+
+/// The host's processor and cores, for the report.
+fn machine() -> String {
+    let model = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|s| s.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown processor".into());
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    format!("{model}, {cores} cores")
+}
+
+/// `git describe --always --dirty` of the working directory.
+pub fn commit() -> String {
+    std::process::Command::new("git")
+        .args(["describe", "--always", "--dirty"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_else(|| "unknown".into())
+}
+
+/// Writes `summary.json` and `report.md` (with `figures/`) under the plan's root; compares
+/// with the published study `published` (its `summary.json`) where given. Returns the
+/// entries.
+pub fn write(
+    plan: &Plan,
+    jobs: &[Job],
+    analysed: &[Analysed],
+    errors: &[String],
+    published: Option<&Path>,
+) -> Result<Vec<Entry>, String> {
+    let root = &plan.root;
+    let entries = entries(plan, analysed);
+    let summary = root.join("summary.json");
+    ipc_schema::report::write_json(&summary, &entries)
+        .map_err(|e| format!("{}: {e}", summary.display()))?;
+    let figs = figures(plan, analysed, &root.join("figures"));
+    let mut md = String::new();
+    let states: Vec<State> = jobs.iter().map(Job::state).collect();
+    let done = states
+        .iter()
+        .filter(|s| matches!(s, State::Done(_)))
+        .count();
+    let total_wall: f64 = jobs
+        .iter()
+        .map(|j| Record::read(&j.dir).wall_s)
+        .sum::<f64>();
+    let _ = writeln!(
+        md,
+        "# Huang et al. (2019), reproduced\n\n\
+         Generated by `fsi reproduce` at commit `{}` on {}. {done} of {} runs finished \
+         ({} analysed); wall time spent by `fsi reproduce` so far: {}. The study's resolution: \
+         {} cells per wavelength, {} cells per wave height, windows up to {} s (adaptive). \
+         Tank: the paper's, {} m x {} m, the ice sheet {} m long at x = {} m; generation zone \
+         one wavelength, absorption zone 3 m.\n",
+        commit(),
+        machine(),
+        jobs.len(),
+        analysed.len(),
+        hours(total_wall),
+        plan.levels[0].resolution.cells_per_wavelength,
+        plan.levels[0].resolution.cells_per_height,
+        plan.levels[0].resolution.max_dt,
+        plan.table.tank_length,
+        plan.table.tank_height,
+        plan.table.ice_length,
+        plan.table.ice_x0,
+    );
+    let failed: Vec<&Entry> = entries.iter().filter(|e| e.failed()).collect();
+    let checked = entries.iter().filter(|e| e.pass.is_some()).count();
+    let _ = writeln!(
+        md,
+        "**Acceptance:** {} of {checked} checked entries pass{}.\n",
+        checked - failed.len(),
+        if failed.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "; failing: {}",
+                failed
+                    .iter()
+                    .map(|e| format!("{} {}", e.case, e.quantity))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        }
+    );
+    for e in errors {
+        let _ = writeln!(md, "- analysis error: {e}");
+    }
+    // the runs
+    let _ = writeln!(
+        md,
+        "## The runs\n\n| level | run | state | fluid cells | windows | mean window (ms) | mean coupling iterations | wall |\n|---|---|---|---|---|---|---|---|"
+    );
+    for (j, st) in jobs.iter().zip(&states) {
+        let a = analysed
+            .iter()
+            .find(|a| a.level == j.level && a.run.name() == j.name);
+        let state = match st {
+            State::Done(_) => "finished",
+            State::Partial(_) => "stopped (goes on)",
+            State::Stale(_) => "finished, case changed since",
+            State::New => "not started",
+        };
+        let wall = match a {
+            Some(a) => a.wall_s,
+            None => Record::read(&j.dir).wall_s,
+        };
+        let _ = writeln!(
+            md,
+            "| {} | {} | {state} | {} | {} | {} | {} | {} |",
+            j.level,
+            j.name,
+            a.and_then(|a| a.cells)
+                .map_or("–".into(), |c| c.to_string()),
+            a.map_or("–".into(), |a| a.windows.to_string()),
+            a.map_or("–".into(), |a| format!("{:.2}", 1e3 * a.mean_dt)),
+            a.map_or("–".into(), |a| format!("{:.2}", a.mean_iterations)),
+            hours(wall)
+        );
+    }
+    // R and T
+    let _ = writeln!(
+        md,
+        "\n## Reflection and transmission (energy ratios)\n\n\
+         R and T by separation: the incident and reflected waves fitted to the first harmonics \
+         at four gauges in front of the ice, the transmitted wave at two behind it; eq. 23-24: \
+         the energies at the front and rear gauges over E_incident of the companion run without \
+         ice at the same gauge (marked * where the companion has not run and the target wave \
+         stands in).\n\n\
+         | case | level | λ/L | H (m) | R sep. | T sep. | R + T | R eq. 23 | T eq. 24 | R theory | T theory |\n|---|---|---|---|---|---|---|---|---|---|---|"
+    );
+    for a in analysed {
+        let r = &a.result;
+        let star = if a.companion { "" } else { "*" };
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} | {}{star} | {}{star} | {} | {} |",
+            case_name(&a.run),
+            a.level,
+            opt(r.lambda_over_l, 3),
+            a.run.row.height,
+            opt(r.r_separated, 3),
+            opt(r.t_separated, 3),
+            opt(r.r_separated.zip(r.t_separated).map(|(x, y)| x + y), 3),
+            opt(r.r, 3),
+            opt(r.t, 3),
+            opt(r.theory_r, 3),
+            opt(r.theory_t, 3),
+        );
+    }
+    let _ = writeln!(md, "\nWhy eq. 23 and the separation differ:\n");
+    for a in analysed {
+        if let Some(s) = why_they_differ(a) {
+            let _ = writeln!(md, "- {} ({}): {s}.", case_name(&a.run), a.level);
+        }
+    }
+    // amplitudes
+    let _ = writeln!(
+        md,
+        "\n## Vibration amplitudes at A-E (first harmonic, mm; theory in brackets)\n\n| case | level | A | B | C | D | E |\n|---|---|---|---|---|---|---|"
+    );
+    for a in analysed.iter().filter(|a| !a.result.points.is_empty()) {
+        let cells: Vec<String> = POINTS
+            .iter()
+            .map(|p| match amplitude(a, p) {
+                Some((v, Some(t))) => format!("{:.3} ({:.3})", 1e3 * v, 1e3 * t),
+                Some((v, None)) => format!("{:.3}", 1e3 * v),
+                None => "–".into(),
+            })
+            .collect();
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} |",
+            case_name(&a.run),
+            a.level,
+            cells.join(" | ")
+        );
+    }
+    // overwash
+    let ow: Vec<&Analysed> = analysed.iter().filter(|a| overwashed(&a.run)).collect();
+    if !ow.is_empty() {
+        let _ = writeln!(
+            md,
+            "\n## Overwash depth at mid-ice\n\n| case | level | H (m) | λ/L | mean depth (mm) | max depth (mm) |\n|---|---|---|---|---|---|"
+        );
+        for a in ow {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | {} | {} |",
+                case_name(&a.run),
+                a.level,
+                a.run.row.height,
+                opt(a.result.lambda_over_l, 3),
+                opt(a.result.overwash_mean_depth.map(|d| 1e3 * d), 3),
+                opt(a.result.overwash_max_depth.map(|d| 1e3 * d), 3),
+            );
+        }
+    }
+    // figures
+    let _ = writeln!(md, "\n## Figures\n");
+    for (path, caption) in &figs {
+        let _ = writeln!(
+            md,
+            "![{caption}]({path})\n\n*{caption}* (data: `{}`)\n",
+            path.replace(".png", ".csv")
+        );
+    }
+    // entries
+    let _ = writeln!(
+        md,
+        "## The entries of summary.json\n\n```\n{}```",
+        ipc_schema::report::listing(&entries)
+    );
+    if let Some(p) = published {
+        let _ = writeln!(md, "\n{}", compare(&entries, p));
+    }
+    let path = root.join("report.md");
+    std::fs::write(&path, md).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(entries)
+}
+
+/// How far `entries` lie from the published study's (`docs/reproduction/summary.json`).
+pub fn compare(entries: &[Entry], published: &Path) -> String {
+    let Ok(old) = ipc_schema::report::read_entries(published) else {
+        return format!(
+            "No published study at {} to compare with.",
+            published.display()
+        );
+    };
+    let mut s = format!(
+        "## Against the published study ({})\n\n| case | quantity | now | published | difference |\n|---|---|---|---|---|\n",
+        published.display()
+    );
+    let mut n = 0;
+    for e in entries {
+        if let Some(o) = old
+            .iter()
+            .find(|o| o.case == e.case && o.quantity == e.quantity)
+            && let (Some(v), Some(w)) = (e.value, o.value)
+        {
+            n += 1;
+            let _ = writeln!(
+                s,
+                "| {} | {} | {v:.4} | {w:.4} | {:+.4} |",
+                e.case,
+                e.quantity,
+                v - w
+            );
+        }
+    }
+    if n == 0 {
+        s.push_str("(no entry in common)\n");
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::reproduce::generate::Template;
+    use crate::reproduce::table::Table1;
+
+    fn repo(p: &str) -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(p)
+    }
+
+    /// A made-up analysis of `run`: R and T by separation, amplitudes at A-E scaled by
+    /// `scale` from the theory's.
+    fn analysed(level: &str, run: &Run, r: f64, t: f64, scale: f64, overwash: f64) -> Analysed {
+        let points: Vec<serde_json::Value> = POINTS
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let th = 0.002 * (i + 1) as f64;
+                serde_json::json!({"name": p, "s": 0.1 + 0.2 * i as f64, "amplitude": scale * th,
+                    "half_peak_to_peak": scale * th, "theory": th})
+            })
+            .collect();
+        let result = serde_json::json!({
+            "run": "x", "period": run.row.period, "height": run.row.height,
+            "depth": run.group.depth, "wavelength": run.wavelength,
+            "lambda_over_l": run.wavelength, "window_t0": 10.0, "window_t1": 18.0,
+            "window_periods": 8, "window_reason": "", "incident_source": "companion",
+            "gauges": [{"name": "front", "x": 3.5, "energy": 1e-5, "amplitude": 0.008,
+                "half_peak_to_peak": 0.008}],
+            "e_incident_front": 1e-5, "e_incident_rear": 1e-5, "r": 0.6, "t": t,
+            "r_separated": r, "t_separated": t, "incident_amplitude_separated": 0.0125,
+            "overwash_mean_depth": overwash, "overwash_max_depth": 2.0 * overwash,
+            "points": points, "theory_r": 0.434, "theory_t": 0.566, "warnings": []
+        });
+        Analysed {
+            level: level.into(),
+            run: run.clone(),
+            dir: PathBuf::from("x"),
+            result: serde_json::from_value(result).unwrap(),
+            companion: true,
+            wall_s: 100.0,
+            cells: Some(1000),
+            windows: 10,
+            mean_dt: 0.001,
+            mean_iterations: 3.0,
+        }
+    }
+
+    #[test]
+    fn entries_check_the_acceptance_and_the_mesh_change() {
+        let t = Table1::read(&repo("cases/huang2019/table1.toml")).unwrap();
+        let tpl = Template::read(&repo("cases/huang2019/template.toml")).unwrap();
+        let root = std::env::temp_dir().join(format!("study-report-{}", std::process::id()));
+        let plan = Plan::new(&root, t.clone(), &tpl, Some(&[1, 19])).unwrap();
+        let runs = t.runs(Some(&[1, 19])).unwrap();
+        let study = plan.study().name.clone();
+        let coarser = plan
+            .levels
+            .iter()
+            .filter(|l| {
+                l.resolution.cells_per_wavelength < plan.study().resolution.cells_per_wavelength
+            })
+            .max_by(|a, b| {
+                a.resolution
+                    .cells_per_wavelength
+                    .total_cmp(&b.resolution.cells_per_wavelength)
+            })
+            .unwrap()
+            .name
+            .clone();
+        let mut a = vec![
+            // case 1 with barriers: within 0.05 of the theory, R + T = 0.97
+            analysed(&study, &runs[0], 0.45, 0.52, 1.0, 0.0),
+            // without: overwash
+            analysed(&study, &runs[1], 0.40, 0.40, 1.0, 0.003),
+            // case 19: amplitudes 12 % low: fails the 10 %
+            analysed(&study, &runs[2], 0.43, 0.55, 0.88, 0.0),
+            // the coarser mesh: R 0.03 lower (fails the 0.02), amplitudes 1 % off
+            analysed(&coarser, &runs[0], 0.42, 0.53, 0.99, 0.0),
+        ];
+        let e = entries(&plan, &a);
+        let find = |c: &str, q: &str| {
+            e.iter()
+                .find(|x| x.case == c && x.quantity == q)
+                .unwrap_or_else(|| panic!("no {c} {q}"))
+        };
+        assert_eq!(find("case01", "R_separation").pass, Some(true));
+        assert_eq!(find("case01", "R_plus_T_separation").pass, Some(true));
+        assert_eq!(
+            find("case01-no-barriers", "overwash_depth").value,
+            Some(0.003)
+        );
+        assert_eq!(find("case01-no-barriers", "R_separation").pass, None);
+        assert_eq!(find("case19", "amplitude_A").pass, Some(false));
+        assert_eq!(
+            find(&format!("case01@{coarser}"), "R_separation").pass,
+            None
+        );
+        let vs = coarser.trim_start_matches("cpw");
+        let m = find("case01", &format!("mesh_change_R_separation_vs_cpw{vs}"));
+        assert!((m.value.unwrap() - 0.03).abs() < 1e-12 && m.pass == Some(false));
+        let m = find("case01", &format!("mesh_change_amplitude_C_vs_cpw{vs}"));
+        assert!((m.value.unwrap() - 0.01).abs() < 1e-12 && m.pass == Some(true));
+        // a report with its tables and figures (and their data)
+        a.truncate(3);
+        let jobs = plan.jobs().unwrap();
+        write(&plan, &jobs, &a, &[], None).unwrap();
+        let md = std::fs::read_to_string(root.join("report.md")).unwrap();
+        assert!(md.contains("| case01-no-barriers |"), "{md}");
+        assert!(md.contains("figures/fig7_rt_vs_lambda.png"), "{md}");
+        assert!(
+            root.join("figures")
+                .join("fig5_amplitudes_case19.csv")
+                .is_file()
+        );
+        let back = ipc_schema::report::read_entries(&root.join("summary.json")).unwrap();
+        assert_eq!(back.len(), entries(&plan, &a).len());
+        std::fs::remove_dir_all(&root).unwrap();
+    }
+}

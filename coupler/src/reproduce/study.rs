@@ -1,0 +1,500 @@
+//! The study's plan and its state on disk: which runs it makes at which resolution, where
+//! each one lives, and whether it has finished, can go on from a checkpoint, or has yet to
+//! start.
+//!
+//! # Folders (under `results/reproduce/`, `ROOT` below)
+//!
+//! One folder `ROOT/cpw<N>/` per resolution (a *level*, N cells per wavelength): the
+//! study's own (the template's resolution) and each other of the mesh study (`[mesh_study]`
+//! of the template, for its cases). A level's runs stay where they are when the study
+//! moves to another resolution. In each:
+//!
+//! * `cases/<run>/` and `cases/companions/<waves>/`: the generated case folders (written
+//!   again at every start; a run keeps its own copy of the case it ran).
+//! * `runs/<run>/<run id>/`: the coupled runs (`fsi run`'s run folders);
+//!   `runs/companions/<waves>/`: the companion runs without ice (`fluid-solver tank`).
+//! * `study.json` in each job's folder (`runs/<run>/`, `runs/companions/<waves>/`): the wall
+//!   time that `fsi reproduce` spent on it, over all its starts, and whether it finished.
+//!
+//! A coupled run has finished when its latest run folder holds `coupling_summary.json` and
+//! ran the case that the table and template give now (compared as TOML, without the output
+//! intervals); a run folder with checkpoints goes on from its last one.
+
+use super::generate::{self, Template};
+use super::table::{Run, Table1, Waves};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use toml::{Table, Value};
+
+/// A resolution of the fluid mesh and time window.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Resolution {
+    pub cells_per_wavelength: f64,
+    pub cells_per_height: f64,
+    /// The adaptive window's bound (s).
+    pub max_dt: f64,
+}
+
+impl Resolution {
+    /// `cpw50`: the folder name of a mesh-study level.
+    pub fn label(&self) -> String {
+        format!("cpw{}", self.cells_per_wavelength)
+    }
+
+    /// The resolution a template gives (its `[generate]` and the adaptive window's bound).
+    pub fn of(tpl: &Template) -> Result<Resolution, String> {
+        let max_dt = tpl
+            .case
+            .get("coupling")
+            .and_then(|c| c.get("time_window"))
+            .and_then(|w| w.get("max_dt"))
+            .and_then(Value::as_float)
+            .ok_or("template: coupling.time_window.max_dt is missing (an adaptive window)")?;
+        Ok(Resolution {
+            cells_per_wavelength: tpl.generate.cells_per_wavelength,
+            cells_per_height: tpl.generate.cells_per_height,
+            max_dt,
+        })
+    }
+
+    /// The template at this resolution.
+    pub fn apply(&self, tpl: &Template) -> Result<Template, String> {
+        let mut t = tpl.clone();
+        t.generate.cells_per_wavelength = self.cells_per_wavelength;
+        t.generate.cells_per_height = self.cells_per_height;
+        t.set_max_dt(self.max_dt)?;
+        Ok(t)
+    }
+}
+
+/// One set of runs at one resolution, in its own folders.
+#[derive(Debug, Clone)]
+pub struct Level {
+    /// `cpw<N>` ([`Resolution::label`]), also its folder's name.
+    pub name: String,
+    pub resolution: Resolution,
+    pub template: Template,
+    pub dir: PathBuf,
+    pub runs: Vec<Run>,
+}
+
+impl Level {
+    pub fn cases_dir(&self) -> PathBuf {
+        self.dir.join("cases")
+    }
+    pub fn runs_dir(&self) -> PathBuf {
+        self.dir.join("runs")
+    }
+}
+
+/// What a job runs.
+#[derive(Debug, Clone)]
+pub enum Kind {
+    /// A coupled run of Table 1 (three processes).
+    Coupled(Box<Run>),
+    /// The tank without ice for one wave condition (`fluid-solver tank`).
+    Companion(Waves),
+}
+
+/// One run of the study: a coupled run or a companion run, at one level.
+#[derive(Debug, Clone)]
+pub struct Job {
+    /// The level's name (`cpw100`).
+    pub level: String,
+    pub name: String,
+    pub kind: Kind,
+    /// The generated case folder.
+    pub case_dir: PathBuf,
+    /// `runs/<run>/` (holding run folders) or `runs/companions/<waves>/` (the run itself).
+    pub dir: PathBuf,
+    /// The generated case, as compared with what a run ran.
+    pub case: Table,
+    /// Fluid cells (estimated from the case: columns x rows) x windows at the bound, for
+    /// the time estimate.
+    pub work: f64,
+}
+
+/// Where a job stands.
+#[derive(Debug, Clone, PartialEq)]
+pub enum State {
+    /// Finished; its run folder (the job folder for a companion).
+    Done(PathBuf),
+    /// Started: goes on in this run folder (from its last checkpoint).
+    Partial(PathBuf),
+    /// Finished, but with another case than the one generated now (the table or the
+    /// template changed since): run again, unless `--only-missing`.
+    Stale(PathBuf),
+    New,
+}
+
+/// `study.json` of a job folder.
+#[derive(Debug, Clone, Default, Deserialize, Serialize)]
+pub struct Record {
+    /// Wall time of all of `fsi reproduce`'s starts of this job (s).
+    pub wall_s: f64,
+    pub finished: bool,
+    /// The case it finished with (companions; a coupled run keeps its case in its folder).
+    #[serde(default)]
+    pub case: Option<Table>,
+}
+
+impl Record {
+    pub fn read(dir: &Path) -> Record {
+        std::fs::read_to_string(dir.join("study.json"))
+            .ok()
+            .and_then(|s| serde_json::from_str(&s).ok())
+            .unwrap_or_default()
+    }
+
+    pub fn write(&self, dir: &Path) -> Result<(), String> {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let p = dir.join("study.json");
+        ipc_schema::report::write_json(&p, self).map_err(|e| format!("{}: {e}", p.display()))
+    }
+}
+
+/// The keys that only say how often a run writes output; a run that differs in them alone
+/// ran the same case.
+const OUTPUT_KEYS: &[&[&str]] = &[
+    &["coupling", "checkpoint_interval"],
+    &["fluid", "participant", "vtk_interval"],
+    &["solid", "vtk_interval"],
+];
+
+/// The case without its output intervals.
+fn physics(case: &Table) -> Table {
+    let mut c = case.clone();
+    for path in OUTPUT_KEYS {
+        let (last, parents) = path.split_last().expect("non-empty");
+        let mut t = Some(&mut c);
+        for k in parents {
+            t = t.and_then(|t| t.get_mut(*k)).and_then(Value::as_table_mut);
+        }
+        if let Some(t) = t {
+            t.remove(*last);
+        }
+    }
+    c
+}
+
+/// Whether two cases are the same run (equal but for the output intervals).
+pub fn same_case(a: &Table, b: &Table) -> bool {
+    physics(a) == physics(b)
+}
+
+fn read_case(path: &Path) -> Option<Table> {
+    std::fs::read_to_string(path).ok()?.parse().ok()
+}
+
+/// The fluid cells of a generated case, estimated as the mesher lays them out: columns of
+/// `dx` over the tank, rows of the band (2 half-heights at `dy_surface`) and the graded
+/// rows below and above it. For the time estimate only.
+fn cells(case: &Table) -> f64 {
+    let tank = case
+        .get("fluid")
+        .and_then(|f| f.get("tank"))
+        .and_then(Value::as_table);
+    let num = |k: &str| {
+        tank.and_then(|t| t.get(k))
+            .and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)))
+    };
+    let (Some(len), Some(dx), Some(band), Some(dy)) = (
+        num("length"),
+        num("dx"),
+        num("band_half_height"),
+        num("dy_surface"),
+    ) else {
+        return 1e5;
+    };
+    let rows =
+        2.0 * band / dy + num("cells_below").unwrap_or(0.0) + num("cells_above").unwrap_or(0.0);
+    (len / dx).ceil() * rows.ceil()
+}
+
+fn windows(case: &Table, res: &Resolution) -> f64 {
+    let end = case
+        .get("coupling")
+        .and_then(|c| c.get("end_time"))
+        .and_then(Value::as_float)
+        .unwrap_or(20.0);
+    end / res.max_dt
+}
+
+/// The whole study: its levels (the study's own first) and their jobs.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    pub root: PathBuf,
+    pub table: Table1,
+    pub levels: Vec<Level>,
+}
+
+impl Plan {
+    /// The levels for `cases` (all when None): the study at the template's resolution and
+    /// each other resolution of `[mesh_study]` for its cases.
+    pub fn new(
+        root: &Path,
+        table: Table1,
+        tpl: &Template,
+        cases: Option<&[u32]>,
+    ) -> Result<Plan, String> {
+        let own = Resolution::of(tpl)?;
+        let mut levels = vec![Level {
+            name: own.label(),
+            resolution: own,
+            template: tpl.clone(),
+            dir: root.join(own.label()),
+            runs: table.runs(cases)?,
+        }];
+        if let Some(ms) = &tpl.mesh_study {
+            let wanted: Vec<u32> = ms
+                .cases
+                .iter()
+                .copied()
+                .filter(|c| cases.is_none_or(|l| l.contains(c)))
+                .collect();
+            for res in &ms.levels {
+                if *res == own || wanted.is_empty() {
+                    continue;
+                }
+                let template = res.apply(tpl)?;
+                // the mesh study's runs: the named cases with barriers where they have them
+                let runs = table
+                    .runs(Some(&wanted))?
+                    .into_iter()
+                    .filter(|r| {
+                        r.barriers == super::table::Barriers::With
+                            || !r.group.barriers.contains(&super::table::Barriers::With)
+                    })
+                    .collect();
+                if levels.iter().any(|l| l.name == res.label()) {
+                    return Err(format!(
+                        "mesh_study.levels: two levels of {} cells per wavelength (their folder {}): give each resolution its own",
+                        res.cells_per_wavelength,
+                        res.label()
+                    ));
+                }
+                levels.push(Level {
+                    name: res.label(),
+                    resolution: *res,
+                    template,
+                    dir: root.join(res.label()),
+                    runs,
+                });
+            }
+        }
+        Ok(Plan {
+            root: root.to_path_buf(),
+            table,
+            levels,
+        })
+    }
+
+    /// Writes every level's case folders (again).
+    pub fn generate(&self) -> Result<(), String> {
+        for l in &self.levels {
+            generate::write_study(&l.cases_dir(), &self.table, &l.template, &l.runs)?;
+        }
+        Ok(())
+    }
+
+    /// The jobs in the order they run: level by level from the cheapest, each level's
+    /// companions before its coupled runs (their analysis needs the companion).
+    pub fn jobs(&self) -> Result<Vec<Job>, String> {
+        let mut order: Vec<&Level> = self.levels.iter().collect();
+        order.sort_by(|a, b| {
+            a.resolution
+                .cells_per_wavelength
+                .total_cmp(&b.resolution.cells_per_wavelength)
+        });
+        let mut jobs = Vec::new();
+        for l in order {
+            let comp = |w: &Waves| l.cases_dir().join("companions").join(w.name());
+            for w in Table1::companions(&l.runs) {
+                let case_dir = comp(&w);
+                let case = generate::companion_case(&self.table, &l.template, &w)?
+                    .parse::<Table>()
+                    .map_err(|e: toml::de::Error| e.to_string())?;
+                jobs.push(Job {
+                    level: l.name.clone(),
+                    name: w.name(),
+                    kind: Kind::Companion(w),
+                    case_dir,
+                    dir: l.runs_dir().join("companions").join(w.name()),
+                    work: cells(&case) * windows(&case, &l.resolution),
+                    case,
+                });
+            }
+            for r in &l.runs {
+                let (text, _) = generate::run_case(&self.table, &l.template, r)?;
+                let case: Table = text.parse().map_err(|e: toml::de::Error| e.to_string())?;
+                jobs.push(Job {
+                    level: l.name.clone(),
+                    name: r.name(),
+                    kind: Kind::Coupled(Box::new(r.clone())),
+                    case_dir: l.cases_dir().join(r.name()),
+                    dir: l.runs_dir().join(r.name()),
+                    work: cells(&case) * windows(&case, &l.resolution),
+                    case,
+                });
+            }
+        }
+        Ok(jobs)
+    }
+
+    /// The level named `name`.
+    pub fn level(&self, name: &str) -> Option<&Level> {
+        self.levels.iter().find(|l| l.name == name)
+    }
+
+    /// The study's own level (the template's resolution).
+    pub fn study(&self) -> &Level {
+        &self.levels[0]
+    }
+
+    /// Whether `level` is the study's own.
+    pub fn is_study(&self, level: &str) -> bool {
+        self.study().name == level
+    }
+}
+
+impl Job {
+    /// Where the job stands on disk.
+    pub fn state(&self) -> State {
+        match &self.kind {
+            Kind::Companion(_) => {
+                let rec = Record::read(&self.dir);
+                let ran = read_case(&self.dir.join("case.toml"));
+                match (rec.finished, ran) {
+                    (true, Some(c)) if same_case(&c, &self.case) => State::Done(self.dir.clone()),
+                    (true, Some(_)) => State::Stale(self.dir.clone()),
+                    (false, Some(c))
+                        if same_case(&c, &self.case)
+                            && self.dir.join("fluid_restart.bin").exists() =>
+                    {
+                        State::Partial(self.dir.clone())
+                    }
+                    _ => State::New,
+                }
+            }
+            Kind::Coupled(_) => {
+                let Some(last) = self.latest_run() else {
+                    return State::New;
+                };
+                let same = read_case(&last.join("case").join("case.toml"))
+                    .is_some_and(|c| same_case(&c, &self.case));
+                let finished = last.join("coupling_summary.json").is_file();
+                let checkpoints = std::fs::read_dir(last.join("checkpoints"))
+                    .map(|mut d| d.next().is_some())
+                    .unwrap_or(false);
+                match (same, finished) {
+                    (true, true) => State::Done(last),
+                    (false, true) => State::Stale(last),
+                    (true, false) if checkpoints => State::Partial(last),
+                    _ => State::New,
+                }
+            }
+        }
+    }
+
+    /// The newest run folder of a coupled job (run ids sort by their start time).
+    pub fn latest_run(&self) -> Option<PathBuf> {
+        let mut dirs: Vec<PathBuf> = std::fs::read_dir(&self.dir)
+            .ok()?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.join("case").is_dir())
+            .collect();
+        dirs.sort();
+        dirs.pop()
+    }
+
+    /// The companion run of a coupled job at its level.
+    pub fn companion_dir(&self, plan: &Plan) -> Option<PathBuf> {
+        let Kind::Coupled(r) = &self.kind else {
+            return None;
+        };
+        let l = plan.level(&self.level)?;
+        Some(l.runs_dir().join("companions").join(r.waves().name()))
+    }
+
+    /// `cpw100/case01-with-barriers`, for messages.
+    pub fn label(&self) -> String {
+        format!("{}/{}", self.level, self.name)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn repo(p: &str) -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(p)
+    }
+
+    fn plan(root: &Path, cases: Option<&[u32]>) -> Plan {
+        let t = Table1::read(&repo("cases/huang2019/table1.toml")).unwrap();
+        let tpl = Template::read(&repo("cases/huang2019/template.toml")).unwrap();
+        Plan::new(root, t, &tpl, cases).unwrap()
+    }
+
+    #[test]
+    fn the_study_has_its_runs_companions_and_mesh_levels() {
+        let p = plan(Path::new("/tmp/none"), None);
+        let jobs = p.jobs().unwrap();
+        let study: Vec<&Job> = jobs.iter().filter(|j| p.is_study(&j.level)).collect();
+        let coupled = study
+            .iter()
+            .filter(|j| matches!(j.kind, Kind::Coupled(_)))
+            .count();
+        // cases 1-9 twice, 10-18 once, 19 once; 19 wave conditions
+        assert_eq!(coupled, 28);
+        assert_eq!(study.len() - coupled, 19);
+        // the mesh study: cases 1 (with barriers) and 19 at each other resolution, with
+        // their two companions, the coarsest first
+        let mesh: Vec<&Job> = jobs.iter().filter(|j| !p.is_study(&j.level)).collect();
+        let levels = p.levels.len() - 1;
+        assert_eq!(mesh.len(), 4 * levels);
+        assert!(mesh.iter().all(|j| !j.name.contains("without-barriers")));
+        assert!(!p.is_study(&jobs[0].level) && jobs[0].name.starts_with("waves-"));
+        let works: Vec<f64> = jobs.iter().map(|j| j.work).collect();
+        assert!(works.iter().all(|w| w.is_finite() && *w > 0.0));
+    }
+
+    #[test]
+    fn a_run_is_done_only_with_the_case_generated_now() {
+        let root = std::env::temp_dir().join(format!("study-state-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let p = plan(&root, Some(&[19]));
+        let jobs = p.jobs().unwrap();
+        let j = jobs
+            .iter()
+            .find(|j| p.is_study(&j.level) && matches!(j.kind, Kind::Coupled(_)))
+            .unwrap();
+        assert_eq!(j.state(), State::New);
+        let run = j.dir.join("20261221-000000-1-0");
+        std::fs::create_dir_all(run.join("case")).unwrap();
+        std::fs::create_dir_all(run.join("checkpoints").join("0000000001")).unwrap();
+        let text = toml::to_string(&j.case).unwrap();
+        std::fs::write(run.join("case").join("case.toml"), &text).unwrap();
+        assert_eq!(j.state(), State::Partial(run.clone()));
+        std::fs::write(run.join("coupling_summary.json"), "{}").unwrap();
+        assert_eq!(j.state(), State::Done(run.clone()));
+        // another VTK interval is the same run; another time step is not
+        let mut c = j.case.clone();
+        c["solid"]["vtk_interval"] = Value::Float(2.0);
+        std::fs::write(
+            run.join("case").join("case.toml"),
+            toml::to_string(&c).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(j.state(), State::Done(run.clone()));
+        c["coupling"]["time_window"]["max_dt"] = Value::Float(0.01);
+        std::fs::write(
+            run.join("case").join("case.toml"),
+            toml::to_string(&c).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(j.state(), State::Stale(run));
+        std::fs::remove_dir_all(&root).unwrap();
+    }
+}
