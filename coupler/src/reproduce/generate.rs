@@ -30,12 +30,33 @@ pub struct MeshStudy {
     pub levels: Vec<super::study::Resolution>,
 }
 
-/// The template: `[generate]`, `[analysis]`, `[mesh_study]` and the case sections.
+/// `[wave_study]` of the template (the paper's Fig. 4): the waves of one case without ice at
+/// several cells per wave height, at the study's cells per wavelength.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct WaveStudy {
+    pub case: u32,
+    pub cells_per_height: Vec<f64>,
+}
+
+/// `[solid_study]` of the template (the paper's Fig. 5 and Table 2(a)): one case on several
+/// ice meshes, at the study's fluid resolution.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SolidStudy {
+    pub case: u32,
+    pub cells: Vec<[u32; 2]>,
+}
+
+/// The template: `[generate]`, `[analysis]`, the studies of the resolution and the case
+/// sections.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Template {
     pub generate: Generate,
     pub analysis: Table,
     pub mesh_study: Option<MeshStudy>,
+    pub wave_study: Option<WaveStudy>,
+    pub solid_study: Option<SolidStudy>,
     /// Every other section: the numerics of the case.
     pub case: Table,
 }
@@ -61,13 +82,37 @@ impl Template {
             Some(Value::Table(a)) => a,
             _ => return Err("no [analysis] section".into()),
         };
-        let mesh_study: Option<MeshStudy> = case
-            .remove("mesh_study")
-            .map(|v| {
-                v.try_into()
-                    .map_err(|e: toml::de::Error| format!("[mesh_study]: {e}"))
-            })
-            .transpose()?;
+        fn sub<T: serde::de::DeserializeOwned>(
+            case: &mut Table,
+            name: &str,
+        ) -> Result<Option<T>, String> {
+            case.remove(name)
+                .map(|v| {
+                    v.try_into()
+                        .map_err(|e: toml::de::Error| format!("[{name}]: {e}"))
+                })
+                .transpose()
+        }
+        let mesh_study: Option<MeshStudy> = sub(&mut case, "mesh_study")?;
+        let wave_study: Option<WaveStudy> = sub(&mut case, "wave_study")?;
+        let solid_study: Option<SolidStudy> = sub(&mut case, "solid_study")?;
+        for (i, m) in wave_study
+            .iter()
+            .flat_map(|w| w.cells_per_height.iter().enumerate())
+        {
+            if !(m.is_finite() && *m >= 2.0) {
+                return Err(format!(
+                    "wave_study.cells_per_height[{i}] = {m}: must be a number >= 2 (cells)"
+                ));
+            }
+        }
+        for (i, c) in solid_study.iter().flat_map(|s| s.cells.iter().enumerate()) {
+            if c.contains(&0) {
+                return Err(format!(
+                    "solid_study.cells[{i}] = {c:?}: must be at least 1 each"
+                ));
+            }
+        }
         for (i, l) in mesh_study.iter().flat_map(|m| m.levels.iter().enumerate()) {
             for (k, v) in [
                 ("cells_per_wavelength", l.cells_per_wavelength),
@@ -104,6 +149,8 @@ impl Template {
             generate,
             analysis,
             mesh_study,
+            wave_study,
+            solid_study,
             case,
         })
     }

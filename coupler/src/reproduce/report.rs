@@ -7,7 +7,7 @@
 //! `case18` (without, the overwash cases), `case19` (with), `case01-no-barriers` ...
 //! `case09-no-barriers`; a mesh-study level adds its name (`case01@cpw25`).
 
-use super::study::{Job, Kind, Level, Plan, Record, State};
+use super::study::{Job, Kind, Level, Plan, Purpose, Record, State};
 use super::table::{Barriers, Run};
 use ipc_schema::report::{Entry, Tolerance};
 use std::collections::BTreeMap;
@@ -204,7 +204,11 @@ pub fn entries(plan: &Plan, analysed: &[Analysed]) -> Vec<Entry> {
 /// one): R and T by separation within 0.02, the amplitudes at A-E within 3 %.
 fn mesh_entries(plan: &Plan, analysed: &[Analysed]) -> Vec<Entry> {
     let mut e = Vec::new();
-    let mut levels: Vec<&Level> = plan.levels.iter().collect();
+    let mut levels: Vec<&Level> = plan
+        .levels
+        .iter()
+        .filter(|l| matches!(l.purpose, Purpose::Study | Purpose::Mesh))
+        .collect();
     levels.sort_by(|a, b| {
         a.resolution
             .cells_per_wavelength
@@ -569,44 +573,263 @@ fn figures(plan: &Plan, analysed: &[Analysed], dir: &Path) -> Vec<(String, Strin
             f,
         );
     }
-    // Fig. 5: amplitudes along the ice, case 19, each level
-    let c19: Vec<&Analysed> = analysed.iter().filter(|a| a.run.row.case == 19).collect();
-    if !c19.is_empty() {
+    // Fig. 5: amplitudes along the ice on each ice mesh; and the same on each fluid mesh
+    for (name, caption, by_ice) in [
+        (
+            "fig5_amplitudes_by_ice_mesh",
+            "Fig. 5 analogue: vibration amplitude at A-E on each ice mesh (at the study's fluid mesh); dashed: linear theory",
+            true,
+        ),
+        (
+            "mesh_study_amplitudes",
+            "The fluid-mesh study: vibration amplitude at A-E on each fluid mesh; dashed: linear theory",
+            false,
+        ),
+    ] {
+        let runs = amplitude_runs(plan, analysed, by_ice);
+        if runs.len() < 2 {
+            continue;
+        }
+        let title = caption.split(':').next().unwrap_or(name);
         let mut f = Figure::new(
-            "Fig. 5: vibration amplitude along the ice, case 19",
+            title,
             "distance from the weather edge (m)",
             "vibration amplitude (m)",
         );
-        let mut th = None;
-        for a in &c19 {
-            let pts: Vec<(f64, f64)> = a.result.points.iter().map(|p| (p.s, p.amplitude)).collect();
-            let res = plan
-                .level(&a.level)
-                .map(|l| l.resolution.cells_per_wavelength)
-                .unwrap_or(f64::NAN);
-            f = f.with(Series::new(
-                format!("{res} cells per λ"),
-                pts,
-                Style::LinePoints,
-            ));
-            th = Some(
-                a.result
-                    .points
-                    .iter()
-                    .filter_map(|p| Some((p.s, p.theory?)))
-                    .collect::<Vec<_>>(),
-            );
+        for (label, a) in &runs {
+            let pts = a.result.points.iter().map(|p| (p.s, p.amplitude)).collect();
+            f = f.with(Series::new(label.clone(), pts, Style::LinePoints));
         }
-        if let Some(t) = th {
-            f = f.with(Series::new("linear thin-plate theory", t, Style::Dashed));
+        let th = runs[0]
+            .1
+            .result
+            .points
+            .iter()
+            .filter_map(|p| Some((p.s, p.theory?)))
+            .collect();
+        f = f.with(Series::new("linear thin-plate theory", th, Style::Dashed));
+        save(name, caption, f);
+    }
+    // the fluid-mesh study of R and T
+    for (case, rows) in mesh_rows(plan, analysed) {
+        let pts = |f: &dyn Fn(&RunResult) -> Option<f64>| {
+            rows.iter()
+                .filter_map(|(l, a)| Some((l.resolution.cells_per_wavelength, f(&a.result)?)))
+                .collect::<Vec<_>>()
+        };
+        let mut f = Figure::new(
+            format!("Fluid-mesh study, {case}"),
+            "cells per wavelength (cells per wave height and window bound refined with it)",
+            "R, T (separation, –)",
+        )
+        .with(Series::new("R", pts(&|r| r.r_separated), Style::LinePoints))
+        .with(Series::new("T", pts(&|r| r.t_separated), Style::LinePoints))
+        .with(Series::new(
+            "R + T",
+            pts(&|r| Some(r.r_separated? + r.t_separated?)),
+            Style::LinePoints,
+        ));
+        let xs: Vec<f64> = rows
+            .iter()
+            .map(|(l, _)| l.resolution.cells_per_wavelength)
+            .collect();
+        let (lo, hi) = (xs[0], xs[xs.len() - 1]);
+        if let (Some(r), Some(t)) = (rows[0].1.result.theory_r, rows[0].1.result.theory_t) {
+            f = f
+                .with(Series::new(
+                    "R, linear theory",
+                    vec![(lo, r), (hi, r)],
+                    Style::Dashed,
+                ))
+                .with(Series::new(
+                    "T, linear theory",
+                    vec![(lo, t), (hi, t)],
+                    Style::Dashed,
+                ));
+        }
+        f.y_range = Some((0.0, 1.1));
+        save(
+            &format!("mesh_study_{case}"),
+            &format!(
+                "The fluid-mesh study of {case}: R, T and R + T by separation against the resolution; dashed: linear theory"
+            ),
+            f,
+        );
+    }
+    // Fig. 4: the waves without ice at M cells per wave height
+    if let Some((rows, _)) = wave_rows(plan) {
+        let mut f = Figure::new(
+            "Fig. 4: the wave without ice at the front gauge, last 3 periods",
+            "time t (s)",
+            "free-surface elevation η (m)",
+        );
+        for (m, w) in &rows {
+            f = f.with(Series::new(
+                format!("M = {m}"),
+                w.trace.clone(),
+                Style::Line,
+            ));
+        }
+        if let Some((_, w)) = rows.first() {
+            f = f.with(Series::new("target H/2", w.target.clone(), Style::Dashed));
         }
         save(
-            "fig5_amplitudes_case19",
-            "Fig. 5 analogue: vibration amplitude at A-E for case 19, one series per fluid mesh; dashed: linear theory",
+            "fig4_waves_by_cells_per_height",
+            "Fig. 4 analogue: the wave without ice at the front gauge for M cells per wave height, with the target wave (dashed)",
             f,
         );
     }
     out
+}
+
+/// Case 19's runs (or the solid study's case) for the amplitude figures: on each ice mesh
+/// at the study's fluid mesh (`by_ice`), or on each fluid mesh of the mesh study; labelled.
+fn amplitude_runs<'a>(
+    plan: &Plan,
+    analysed: &'a [Analysed],
+    by_ice: bool,
+) -> Vec<(String, &'a Analysed)> {
+    let case = if by_ice {
+        plan.study().template.solid_study.as_ref().map(|s| s.case)
+    } else {
+        Some(19)
+    };
+    let mut out: Vec<(f64, String, &Analysed)> = Vec::new();
+    for a in analysed.iter().filter(|a| Some(a.run.row.case) == case) {
+        let Some(l) = plan.level(&a.level) else {
+            continue;
+        };
+        match (by_ice, l.purpose) {
+            (true, Purpose::Study | Purpose::Solid { .. }) => {
+                let [nx, ny] = l.template.generate.solid_cells;
+                out.push((
+                    (nx * ny) as f64,
+                    format!("{} ice cells ({nx} x {ny})", nx * ny),
+                    a,
+                ));
+            }
+            (false, Purpose::Study | Purpose::Mesh) => {
+                let c = l.resolution.cells_per_wavelength;
+                out.push((c, format!("{c} cells per λ"), a));
+            }
+            _ => {}
+        }
+    }
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    out.into_iter().map(|(_, l, a)| (l, a)).collect()
+}
+
+/// The mesh study's runs by case, each at its fluid levels from the coarsest.
+type MeshRows<'p, 'a> = Vec<(String, Vec<(&'p Level, &'a Analysed)>)>;
+fn mesh_rows<'a, 'p>(plan: &'p Plan, analysed: &'a [Analysed]) -> MeshRows<'p, 'a> {
+    let in_mesh_study = |a: &Analysed| {
+        plan.levels
+            .iter()
+            .any(|m| m.purpose == Purpose::Mesh && m.runs.iter().any(|r| r.name() == a.run.name()))
+    };
+    let mut by: BTreeMap<String, Vec<(&Level, &Analysed)>> = BTreeMap::new();
+    for a in analysed {
+        let Some(l) = plan.level(&a.level) else {
+            continue;
+        };
+        if matches!(l.purpose, Purpose::Study | Purpose::Mesh) && in_mesh_study(a) {
+            by.entry(case_name(&a.run)).or_default().push((l, a));
+        }
+    }
+    by.into_iter()
+        .filter(|(_, v)| v.len() >= 2)
+        .map(|(k, mut v)| {
+            v.sort_by(|a, b| {
+                a.0.resolution
+                    .cells_per_wavelength
+                    .total_cmp(&b.0.resolution.cells_per_wavelength)
+            });
+            (k, v)
+        })
+        .collect()
+}
+
+/// One companion run's wave at the front and rear gauges (Fig. 4).
+struct WaveRow {
+    /// First-harmonic amplitude over the target's (front, rear).
+    ratio: (f64, f64),
+    /// η at the front gauge over the last 3 periods.
+    trace: Vec<(f64, f64)>,
+    /// The target wave over the same periods, in phase with the trace.
+    target: Vec<(f64, f64)>,
+}
+
+/// The wave study's companions (M cells per wave height, the study's own among them) that
+/// have run, by M; and the case's waves.
+fn wave_rows(plan: &Plan) -> Option<(Vec<(f64, WaveRow)>, super::table::Waves)> {
+    let ws = plan.study().template.wave_study.as_ref()?;
+    let run = plan.table.runs(Some(&[ws.case])).ok()?.into_iter().next()?;
+    let waves = run.waves();
+    let mut rows = Vec::new();
+    for &m in &ws.cells_per_height {
+        let level = plan
+            .levels
+            .iter()
+            .find(|l| {
+                l.purpose
+                    == Purpose::Waves {
+                        cells_per_height: m,
+                    }
+            })
+            .map(|l| l.name.clone())
+            .unwrap_or_else(|| plan.study().name.clone());
+        let dir = plan.companion_dir(&level, &waves)?;
+        if !Record::read(&dir).finished {
+            continue;
+        }
+        if let Some(row) = wave_row(&dir, &waves) {
+            rows.push((m, row));
+        }
+    }
+    (!rows.is_empty()).then_some((rows, waves))
+}
+
+fn wave_row(dir: &Path, w: &super::table::Waves) -> Option<WaveRow> {
+    use wave_analysis::signal::{Table, Window, analyse};
+    let t = Table::read(&dir.join("gauges.csv")).ok()?;
+    let end = *t.time.last()?;
+    // the last 6 periods of the record: long after the front has passed every gauge
+    let win =
+        Window::whole_periods(end - 6.0 * w.period, end, w.period, "last 6 periods".into()).ok()?;
+    let amp = |g: &str| {
+        Some(
+            analyse(&t.time, t.column(g).ok()?, &win)
+                .ok()?
+                .first_harmonic
+                .norm(),
+        )
+    };
+    let front = t.column("front").ok()?;
+    let a = analyse(&t.time, front, &win).ok()?;
+    let omega = 2.0 * std::f64::consts::PI / w.period;
+    let t0 = end - 3.0 * w.period;
+    let trace: Vec<(f64, f64)> = t
+        .time
+        .iter()
+        .zip(front)
+        .filter(|(t, _)| **t >= t0)
+        .map(|(t, v)| (*t, *v))
+        .collect();
+    let target = trace
+        .iter()
+        .map(|(t, _)| {
+            let phase = omega * (t - win.t0) + a.first_harmonic.arg();
+            (*t, w.height / 2.0 * phase.cos())
+        })
+        .collect();
+    Some(WaveRow {
+        ratio: (
+            amp("front")? / (w.height / 2.0),
+            amp("rear")? / (w.height / 2.0),
+        ),
+        trace,
+        target,
+    })
 }
 
 /// The host's processor and cores, for the report.
@@ -744,15 +967,16 @@ pub fn write(
          at four gauges in front of the ice, the transmitted wave at two behind it; eq. 23-24: \
          the energies at the front and rear gauges over E_incident of the companion run without \
          ice at the same gauge (marked * where the companion has not run and the target wave \
-         stands in).\n\n\
-         | case | level | λ/L | H (m) | R sep. | T sep. | R + T | R eq. 23 | T eq. 24 | R theory | T theory |\n|---|---|---|---|---|---|---|---|---|---|---|"
+         stands in); the last column: the companion's wave height at the front gauge over the \
+         target's.\n\n\
+         | case | level | λ/L | H (m) | R sep. | T sep. | R + T | R eq. 23 | T eq. 24 | R theory | T theory | incident / target |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for a in analysed {
         let r = &a.result;
         let star = if a.companion { "" } else { "*" };
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} | {} | {}{star} | {}{star} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {}{star} | {}{star} | {} | {} | {} |",
             case_name(&a.run),
             a.level,
             opt(r.lambda_over_l, 3),
@@ -764,6 +988,12 @@ pub fn write(
             opt(r.t, 3),
             opt(r.theory_r, 3),
             opt(r.theory_t, 3),
+            opt(
+                r.e_incident_front
+                    .filter(|_| a.companion)
+                    .map(|e| (2.0 * e).sqrt() / (a.run.row.height / 2.0)),
+                3
+            ),
         );
     }
     let _ = writeln!(md, "\nWhy eq. 23 and the separation differ:\n");
@@ -812,6 +1042,69 @@ pub fn write(
                 opt(a.result.overwash_mean_depth.map(|d| 1e3 * d), 3),
                 opt(a.result.overwash_max_depth.map(|d| 1e3 * d), 3),
             );
+        }
+    }
+    // the mesh study
+    let mesh = mesh_rows(plan, analysed);
+    if !mesh.is_empty() {
+        let _ = writeln!(
+            md,
+            "\n## The fluid-mesh study\n\nEach case at each resolution (cells per wavelength along x; cells per wave height in the free-surface band and the window bound refined with it). The acceptance: at the study's resolution, one refinement changes R and T by less than 0.02 and the amplitudes at A-E by less than 3 % (the `mesh_change_*` entries).\n\n| case | cells per λ | cells per H | max window (ms) | fluid cells | R sep. | T sep. | R + T | A | C | E (mm) | wall |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
+        );
+        for (case, rows) in &mesh {
+            for (l, a) in rows {
+                let r = &a.result;
+                let amp = |p: &str| opt(amplitude(a, p).map(|x| 1e3 * x.0), 3);
+                let _ = writeln!(
+                    md,
+                    "| {case} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                    l.resolution.cells_per_wavelength,
+                    l.resolution.cells_per_height,
+                    1e3 * l.resolution.max_dt,
+                    a.cells.map_or("–".into(), |c| c.to_string()),
+                    opt(r.r_separated, 3),
+                    opt(r.t_separated, 3),
+                    opt(r.r_separated.zip(r.t_separated).map(|(x, y)| x + y), 3),
+                    amp("A"),
+                    amp("C"),
+                    amp("E"),
+                    hours(a.wall_s)
+                );
+            }
+        }
+    }
+    // Table 2(a): the ice meshes
+    let ice = amplitude_runs(plan, analysed, true);
+    if ice.len() >= 2 {
+        let finest = ice[ice.len() - 1].1;
+        let _ = writeln!(
+            md,
+            "\n## Table 2(a): the ice mesh\n\nThe amplitude at A-E on each ice mesh: its deviation from the finest mesh's, and (in brackets) from the linear theory.\n\n| ice mesh | A | B | C | D | E |\n|---|---|---|---|---|---|"
+        );
+        for (label, a) in &ice {
+            let cells: Vec<String> = POINTS
+                .iter()
+                .map(|p| match (amplitude(a, p), amplitude(finest, p)) {
+                    (Some((v, th)), Some((f, _))) => format!(
+                        "{:+.1} % ({})",
+                        100.0 * (v - f) / f,
+                        th.map_or("–".into(), |t| format!("{:+.1} %", 100.0 * (v - t) / t))
+                    ),
+                    _ => "–".into(),
+                })
+                .collect();
+            let _ = writeln!(md, "| {label} | {} |", cells.join(" | "));
+        }
+    }
+    // Fig. 4's waves
+    if let Some((rows, w)) = wave_rows(plan) {
+        let _ = writeln!(
+            md,
+            "\n## The wave without ice by cells per wave height (Fig. 4)\n\nThe waves of case 19 (T = {} s, H = {} m, h = {} m) in the tank without ice: the first-harmonic amplitude over the target H/2 at the front and rear gauges, over the last 6 periods of the run.\n\n| M (cells per H) | front / target | rear / target |\n|---|---|---|",
+            w.period, w.height, w.depth
+        );
+        for (m, r) in &rows {
+            let _ = writeln!(md, "| {m} | {:.3} | {:.3} |", r.ratio.0, r.ratio.1);
         }
     }
     // figures
@@ -976,17 +1269,31 @@ mod tests {
         let m = find("case01", &format!("mesh_change_amplitude_C_vs_cpw{vs}"));
         assert!((m.value.unwrap() - 0.01).abs() < 1e-12 && m.pass == Some(true));
         // a report with its tables and figures (and their data)
-        a.truncate(3);
+        let solid = plan
+            .levels
+            .iter()
+            .find(|l| matches!(l.purpose, Purpose::Solid { .. }))
+            .unwrap()
+            .name
+            .clone();
+        a.push(analysed(&solid, &runs[2], 0.43, 0.55, 0.90, 0.0));
         let jobs = plan.jobs().unwrap();
         write(&plan, &jobs, &a, &[], None).unwrap();
         let md = std::fs::read_to_string(root.join("report.md")).unwrap();
         assert!(md.contains("| case01-no-barriers |"), "{md}");
+        assert!(md.contains("## The fluid-mesh study"), "{md}");
+        assert!(md.contains("## Table 2(a): the ice mesh"), "{md}");
         assert!(md.contains("figures/fig7_rt_vs_lambda.png"), "{md}");
-        assert!(
-            root.join("figures")
-                .join("fig5_amplitudes_case19.csv")
-                .is_file()
-        );
+        for f in [
+            "fig5_amplitudes_by_ice_mesh",
+            "mesh_study_case01",
+            "fig9_rt_vs_height_T0.8",
+        ] {
+            assert!(
+                root.join("figures").join(format!("{f}.csv")).is_file(),
+                "{f}"
+            );
+        }
         let back = ipc_schema::report::read_entries(&root.join("summary.json")).unwrap();
         assert_eq!(back.len(), entries(&plan, &a).len());
         std::fs::remove_dir_all(&root).unwrap();

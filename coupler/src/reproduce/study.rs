@@ -68,11 +68,28 @@ impl Resolution {
     }
 }
 
+/// What a level is for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Purpose {
+    /// The study at the template's resolution: every run of Table 1 (or of `--cases`).
+    Study,
+    /// The fluid-mesh convergence study: its cases at another resolution.
+    Mesh,
+    /// Fig. 4: the waves of one case without ice (companions only) at these cells per
+    /// wave height, at the study's cells per wavelength.
+    Waves { cells_per_height: f64 },
+    /// Fig. 5 and Table 2(a): one case at the study's fluid resolution on this ice mesh;
+    /// its companion is the study's.
+    Solid { cells: [u32; 2] },
+}
+
 /// One set of runs at one resolution, in its own folders.
 #[derive(Debug, Clone)]
 pub struct Level {
-    /// `cpw<N>` ([`Resolution::label`]), also its folder's name.
+    /// Its folder's name: `cpw<N>` ([`Resolution::label`]) for the study and the mesh study,
+    /// `cpw<N>-M<m>` for the waves of Fig. 4, `cpw<N>-solid<cells>` for the ice meshes.
     pub name: String,
+    pub purpose: Purpose,
     pub resolution: Resolution,
     pub template: Template,
     pub dir: PathBuf,
@@ -241,6 +258,7 @@ impl Plan {
         let own = Resolution::of(tpl)?;
         let mut levels = vec![Level {
             name: own.label(),
+            purpose: Purpose::Study,
             resolution: own,
             template: tpl.clone(),
             dir: root.join(own.label()),
@@ -276,10 +294,63 @@ impl Plan {
                 }
                 levels.push(Level {
                     name: res.label(),
+                    purpose: Purpose::Mesh,
                     resolution: *res,
                     template,
                     dir: root.join(res.label()),
                     runs,
+                });
+            }
+        }
+        let wanted = |c: u32| cases.is_none_or(|l| l.contains(&c));
+        if let Some(ws) = tpl.wave_study.as_ref().filter(|w| wanted(w.case)) {
+            let runs: Vec<Run> = table.runs(Some(&[ws.case]))?.into_iter().take(1).collect();
+            for &m in &ws.cells_per_height {
+                // the study's own companion is the level at its cells per height
+                if m == own.cells_per_height {
+                    continue;
+                }
+                let mut template = tpl.clone();
+                template.generate.cells_per_height = m;
+                let name = format!("{}-M{m}", own.label());
+                levels.push(Level {
+                    dir: root.join(&name),
+                    name,
+                    purpose: Purpose::Waves {
+                        cells_per_height: m,
+                    },
+                    resolution: Resolution {
+                        cells_per_height: m,
+                        ..own
+                    },
+                    template,
+                    runs: runs.clone(),
+                });
+            }
+        }
+        if let Some(ss) = tpl.solid_study.as_ref().filter(|s| wanted(s.case)) {
+            let runs: Vec<Run> = table
+                .runs(Some(&[ss.case]))?
+                .into_iter()
+                .filter(|r| {
+                    r.barriers == super::table::Barriers::With
+                        || !r.group.barriers.contains(&super::table::Barriers::With)
+                })
+                .collect();
+            for &cells in &ss.cells {
+                if cells == tpl.generate.solid_cells {
+                    continue;
+                }
+                let mut template = tpl.clone();
+                template.generate.solid_cells = cells;
+                let name = format!("{}-solid{}", own.label(), cells[0] * cells[1]);
+                levels.push(Level {
+                    dir: root.join(&name),
+                    name,
+                    purpose: Purpose::Solid { cells },
+                    resolution: own,
+                    template,
+                    runs: runs.clone(),
                 });
             }
         }
@@ -298,19 +369,41 @@ impl Plan {
         Ok(())
     }
 
-    /// The jobs in the order they run: level by level from the cheapest, each level's
-    /// companions before its coupled runs (their analysis needs the companion).
+    /// The folder of the companion run of `waves` for a run at `level` (a level of ice
+    /// meshes has the study's).
+    pub fn companion_dir(&self, level: &str, waves: &Waves) -> Option<PathBuf> {
+        let l = self.level(level)?;
+        let l = match l.purpose {
+            Purpose::Solid { .. } => self.study(),
+            _ => l,
+        };
+        Some(l.runs_dir().join("companions").join(waves.name()))
+    }
+
+    /// The jobs in the order they run: level by level from the coarsest (at one resolution:
+    /// the waves of Fig. 4, the study, then the ice meshes), each level's companions before
+    /// its coupled runs (their analysis needs the companion).
     pub fn jobs(&self) -> Result<Vec<Job>, String> {
         let mut order: Vec<&Level> = self.levels.iter().collect();
+        let rank = |l: &Level| match l.purpose {
+            Purpose::Waves { .. } => 0,
+            Purpose::Study | Purpose::Mesh => 1,
+            Purpose::Solid { .. } => 2,
+        };
         order.sort_by(|a, b| {
             a.resolution
                 .cells_per_wavelength
                 .total_cmp(&b.resolution.cells_per_wavelength)
+                .then(rank(a).cmp(&rank(b)))
         });
         let mut jobs = Vec::new();
         for l in order {
             let comp = |w: &Waves| l.cases_dir().join("companions").join(w.name());
-            for w in Table1::companions(&l.runs) {
+            let companions = match l.purpose {
+                Purpose::Solid { .. } => Vec::new(),
+                _ => Table1::companions(&l.runs),
+            };
+            for w in companions {
                 let case_dir = comp(&w);
                 let case = generate::companion_case(&self.table, &l.template, &w)?
                     .parse::<Table>()
@@ -325,7 +418,11 @@ impl Plan {
                     case,
                 });
             }
-            for r in &l.runs {
+            let coupled = match l.purpose {
+                Purpose::Waves { .. } => &[][..],
+                _ => &l.runs[..],
+            };
+            for r in coupled {
                 let (text, _) = generate::run_case(&self.table, &l.template, r)?;
                 let case: Table = text.parse().map_err(|e: toml::de::Error| e.to_string())?;
                 jobs.push(Job {
@@ -408,13 +505,12 @@ impl Job {
         dirs.pop()
     }
 
-    /// The companion run of a coupled job at its level.
+    /// The companion run of a coupled job.
     pub fn companion_dir(&self, plan: &Plan) -> Option<PathBuf> {
         let Kind::Coupled(r) = &self.kind else {
             return None;
         };
-        let l = plan.level(&self.level)?;
-        Some(l.runs_dir().join("companions").join(r.waves().name()))
+        plan.companion_dir(&self.level, &r.waves())
     }
 
     /// `cpw100/case01-with-barriers`, for messages.
@@ -451,10 +547,31 @@ mod tests {
         assert_eq!(study.len() - coupled, 19);
         // the mesh study: cases 1 (with barriers) and 19 at each other resolution, with
         // their two companions, the coarsest first
-        let mesh: Vec<&Job> = jobs.iter().filter(|j| !p.is_study(&j.level)).collect();
-        let levels = p.levels.len() - 1;
+        let of = |f: &dyn Fn(&Purpose) -> bool| -> Vec<&Job> {
+            jobs.iter()
+                .filter(|j| f(&p.level(&j.level).unwrap().purpose))
+                .collect()
+        };
+        let mesh = of(&|p| *p == Purpose::Mesh);
+        let levels = p
+            .levels
+            .iter()
+            .filter(|l| l.purpose == Purpose::Mesh)
+            .count();
+        assert!(levels >= 2);
         assert_eq!(mesh.len(), 4 * levels);
         assert!(mesh.iter().all(|j| !j.name.contains("without-barriers")));
+        // Fig. 4: case 19's waves without ice at 3 more cells per height (15 is the
+        // study's); Fig. 5: case 19 on 3 more ice meshes, with the study's companion
+        let waves = of(&|p| matches!(p, Purpose::Waves { .. }));
+        assert_eq!(waves.len(), 3);
+        assert!(waves.iter().all(|j| matches!(j.kind, Kind::Companion(_))));
+        let solid = of(&|p| matches!(p, Purpose::Solid { .. }));
+        assert_eq!(solid.len(), 3);
+        let c = solid[0].companion_dir(&p).unwrap();
+        assert!(c.starts_with(p.study().runs_dir()), "{}", c.display());
+        let cells: Vec<&toml::Value> = solid.iter().map(|j| &j.case["solid"]["cells"]).collect();
+        assert_eq!(cells[0].as_array().unwrap()[0].as_integer(), Some(50));
         assert!(!p.is_study(&jobs[0].level) && jobs[0].name.starts_with("waves-"));
         let works: Vec<f64> = jobs.iter().map(|j| j.work).collect();
         assert!(works.iter().all(|w| w.is_finite() && *w > 0.0));
