@@ -262,13 +262,19 @@ pub fn analyse(
         }
         let show = |v: Option<f64>| v.map(|v| format!("{v:.5}")).unwrap_or_else(|| "-".into());
         println!(
-            "  R (eq. 23) = {}, T (eq. 24) = {}, R (separation) = {}, linear theory R = {}, T = {}",
+            "  R (separation) = {}, T (separation) = {}; R (eq. 23) = {}, T (eq. 24) = {}; linear theory R = {}, T = {}",
+            show(r.r_separated),
+            show(r.t_separated),
             show(r.r),
             show(r.t),
-            show(r.r_separated),
             show(r.theory_r),
             show(r.theory_t)
         );
+        if r.r.is_some() && r.r_separated.is_some() {
+            println!(
+                "  (separation fits the incident and reflected waves to several gauges; eq. 23-24 read one gauge each, which in front of the ice depends on where it stands in the partly standing wave)"
+            );
+        }
         if let Some(d) = r.overwash_mean_depth {
             println!(
                 "  mean overwash depth at mid-ice = {d:.6e} m (max {})",
