@@ -12,6 +12,6 @@ pub mod mapping;
 pub mod predictor;
 pub mod reproduce;
 pub mod restart;
+pub mod scheme;
 pub mod supervisor;
-pub mod time_loop;
 pub mod verify;

@@ -5,7 +5,7 @@ use clap::{Parser, Subcommand};
 use coupler::bench::round_trip;
 use coupler::config::CouplingConfig;
 use coupler::restart::Checkpoints;
-use coupler::time_loop::{self, Participants};
+use coupler::scheme::{self, Participants};
 use ipc_schema::report::{Entry, VerifyReport, write_json};
 use ipc_schema::{Link, ParticipantLink, Role};
 use std::path::{Path, PathBuf};
@@ -144,7 +144,7 @@ fn run(
         }
     };
     let mut parts = Participants { fluid, solid };
-    let s = time_loop::run(&config, &mut parts, out, checkpoints.as_mut())?;
+    let s = scheme::run(&config, &mut parts, out, checkpoints.as_mut())?;
     tracing::info!(
         "finished: {} windows, {:.2} coupling iterations per window (max {}), {} not converged, coupler share {:.3} %",
         s.windows,
@@ -333,8 +333,8 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             // a stop asked for by a signal exits as the signal's default would (128 + n)
-            if let Some(coupler::time_loop::CouplerError::Interrupted { signal, .. }) =
-                e.downcast_ref::<coupler::time_loop::CouplerError>()
+            if let Some(coupler::scheme::CouplerError::Interrupted { signal, .. }) =
+                e.downcast_ref::<coupler::scheme::CouplerError>()
             {
                 tracing::warn!("{e}");
                 eprintln!("coupler: {e}");

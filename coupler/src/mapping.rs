@@ -15,7 +15,7 @@
 //! at the targets: always for [`MappingConfig::Rbf`] (linear polynomial augmentation), and
 //! for [`MappingConfig::NearestProjection`] when the targets lie on the source boundary.
 //!
-//! # Use in the coupler (the `H x` and `Hᵀ f` of the iteration in [`crate::time_loop`])
+//! # Use in the coupler (the `H x` and `Hᵀ f` of the iteration in [`crate::scheme`])
 //! ```text
 //! let solid = Polyline::new(&solid.points, &solid.segments)?;        // source: solid nodes
 //! let motion = Mapping::build(&config, &solid, &fluid.points)?;      // solid → fluid points
@@ -483,7 +483,7 @@ pub fn check_interfaces_meet(
     }
 }
 
-/// The two mappings of one fluid–solid interface (`H x` and `Hᵀ f` of [`crate::time_loop`]), both with
+/// The two mappings of one fluid–solid interface (`H x` and `Hᵀ f` of [`crate::scheme`]), both with
 /// the solid nodes as source:
 /// * `motion`: solid nodes → fluid interface points (displacement and velocity);
 /// * `forces`: solid nodes → fluid face centres, applied transposed to the face forces.

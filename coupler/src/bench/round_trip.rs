@@ -1,7 +1,7 @@
 //! The transport benchmark (`coupler bench`'s round trip): a request/reply through the
 //! participant API to an echoing participant in a thread or in another process, timed.
 
-use crate::time_loop::CouplerError;
+use crate::scheme::CouplerError;
 use ipc_schema::participant::ParticipantLink;
 use ipc_schema::{Command, Link, TransportError, Window};
 use serde::Serialize;
