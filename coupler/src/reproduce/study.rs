@@ -418,10 +418,17 @@ impl Plan {
                     case,
                 });
             }
-            let coupled = match l.purpose {
-                Purpose::Waves { .. } => &[][..],
-                _ => &l.runs[..],
+            let mut coupled: Vec<&Run> = match l.purpose {
+                Purpose::Waves { .. } => Vec::new(),
+                _ => l.runs.iter().collect(),
             };
+            // the mesh study's runs first: the choice of the study's resolution waits on them
+            let in_mesh_study = |r: &Run| {
+                self.levels.iter().any(|m| {
+                    m.purpose == Purpose::Mesh && m.runs.iter().any(|x| x.name() == r.name())
+                })
+            };
+            coupled.sort_by_key(|r| !in_mesh_study(r));
             for r in coupled {
                 let (text, _) = generate::run_case(&self.table, &l.template, r)?;
                 let case: Table = text.parse().map_err(|e: toml::de::Error| e.to_string())?;
@@ -573,6 +580,13 @@ mod tests {
         let cells: Vec<&toml::Value> = solid.iter().map(|j| &j.case["solid"]["cells"]).collect();
         assert_eq!(cells[0].as_array().unwrap()[0].as_integer(), Some(50));
         assert!(!p.is_study(&jobs[0].level) && jobs[0].name.starts_with("waves-"));
+        // the study's runs: those of the mesh study first
+        let names: Vec<&str> = study
+            .iter()
+            .filter(|j| matches!(j.kind, Kind::Coupled(_)))
+            .map(|j| j.name.as_str())
+            .collect();
+        assert_eq!(names[..2], ["case01-with-barriers", "case19-with-barriers"]);
         let works: Vec<f64> = jobs.iter().map(|j| j.work).collect();
         assert!(works.iter().all(|w| w.is_finite() && *w > 0.0));
     }
