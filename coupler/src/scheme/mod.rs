@@ -33,7 +33,7 @@ mod timing;
 
 pub use timing::{Summary, WallTimes};
 
-use exchange::Pending;
+use exchange::{Pending, send_solve, take_reply};
 use history::{History, IterationRow, WindowRow};
 use timing::{Legs, Side, us};
 
@@ -448,54 +448,31 @@ fn run_inner(
             let restore = if k > 0 { flags::RESTORE } else { 0 };
             // 1–2: x -> fluid points, written straight into the fluid's shared-memory sample,
             // queued behind the previous advance and checkpoint (first iteration).
-            let mut map_time = 0.0;
-            let mut map_result = Ok(());
-            let seq = parts.fluid.send_with_flags(
-                Command::SolveIteration,
-                window,
-                ipc_schema::Status::Ok,
-                restore,
-                |buf| {
-                    let tm = Instant::now();
-                    let (d, v) = x.split_at(ns);
-                    let (bd, bv) = buf.split_at_mut(nf);
-                    map_result = maps
-                        .motion()
-                        .map_consistent_into(d, bd)
-                        .and_then(|_| maps.motion().map_consistent_into(v, bv));
-                    map_time = tm.elapsed().as_secs_f64();
-                },
-            )?;
-            std::mem::replace(&mut map_result, Ok(()))?;
-            let sent_ns = parts.fluid.last_sent_ns();
+            let sent = send_solve(&mut parts.fluid, window, restore, |buf| {
+                let (d, v) = x.split_at(ns);
+                let (bd, bv) = buf.split_at_mut(nf);
+                maps.motion()
+                    .map_consistent_into(d, bd)
+                    .and_then(|_| maps.motion().map_consistent_into(v, bv))
+            })?;
             // While the fluid solves: the history of the iterations before.
             history.write_kept()?;
             let prev_sent_ns = pending.fluid_sent_ns;
             let (busy_before, prev) = pending.collect_fluid(parts)?;
-            let reply = parts.fluid.wait_reply_watching(
-                seq,
-                parts.fluid.timeout,
-                Some(&mut parts.solid),
+            let (h, taken) = take_reply(
+                &mut parts.fluid,
+                &mut parts.solid,
+                sent.seq,
+                &mut face_forces,
+                |_| "interface face force",
+                window,
             )?;
-            face_forces.copy_from_slice(reply.payload());
-            let (h, taken) = (*reply.header(), reply.received_ns());
-            drop(reply);
-            if let Some(index) = face_forces.iter().position(|v| !v.is_finite()) {
-                return Err(CouplerError::NotFinite {
-                    participant: parts.fluid.describe(),
-                    quantity: "interface face force",
-                    index,
-                    step,
-                    time,
-                    iteration: k,
-                });
-            }
             fluid_max_dt = h.max_dt;
-            it.book(Side::Fluid, t0, map_time, busy_before + h.busy_s);
+            it.book(Side::Fluid, t0, sent.map_time, busy_before + h.busy_s);
             legs.record(
                 Side::Fluid,
-                (start_ns, sent_ns),
-                map_time,
+                (start_ns, sent.sent_ns),
+                sent.map_time,
                 (&h, taken),
                 prev.as_ref(),
             );
@@ -510,48 +487,29 @@ fn run_inner(
             let t0 = Instant::now();
             let start_ns = monotonic_ns();
             pending.collect_solid(parts)?;
-            let mut map_time = 0.0;
-            let seq = parts.solid.send_with_flags(
-                Command::SolveIteration,
-                window,
-                ipc_schema::Status::Ok,
-                restore,
-                |buf| {
-                    let tm = Instant::now();
-                    map_result = maps.forces().map_conservative_into(&face_forces, buf);
-                    map_time = tm.elapsed().as_secs_f64();
-                },
-            )?;
-            map_result?;
-            let sent_ns = parts.solid.last_sent_ns();
-            let reply = parts.solid.wait_reply_watching(
-                seq,
-                parts.solid.timeout,
-                Some(&mut parts.fluid),
-            )?;
-            x_tilde.copy_from_slice(reply.payload());
-            let (h, taken) = (*reply.header(), reply.received_ns());
-            drop(reply);
-            if let Some(index) = x_tilde.iter().position(|v| !v.is_finite()) {
-                return Err(CouplerError::NotFinite {
-                    participant: parts.solid.describe(),
-                    quantity: if index < ns {
+            let sent = send_solve(&mut parts.solid, window, restore, |buf| {
+                maps.forces().map_conservative_into(&face_forces, buf)
+            })?;
+            let (h, taken) = take_reply(
+                &mut parts.solid,
+                &mut parts.fluid,
+                sent.seq,
+                &mut x_tilde,
+                |index| {
+                    if index < ns {
                         "interface displacement"
                     } else {
                         "interface velocity"
-                    },
-                    index,
-                    step,
-                    time,
-                    iteration: k,
-                });
-            }
+                    }
+                },
+                window,
+            )?;
             solid_max_dt = h.max_dt;
-            it.book(Side::Solid, t0, map_time, h.busy_s);
+            it.book(Side::Solid, t0, sent.map_time, h.busy_s);
             legs.record(
                 Side::Solid,
-                (start_ns, sent_ns),
-                map_time,
+                (start_ns, sent.sent_ns),
+                sent.map_time,
                 (&h, taken),
                 None,
             );
