@@ -63,19 +63,30 @@ pub enum CaseError {
     /// The file could not be read at all.
     #[error("cannot read case file {}: {source}", shown_path(path).display())]
     Read {
+        /// The case file as opened (shown as the original below [`ENV_CASE_SOURCE`]).
         path: PathBuf,
+        /// The I/O error of the read.
         source: std::io::Error,
     },
     /// TOML syntax error, unknown or missing field, or wrong type; `message` is `toml`'s
     /// own text, which names the line, the column and the field.
     #[error("{}: {message}", shown_path(path).display())]
-    Syntax { path: PathBuf, message: String },
+    Syntax {
+        /// The case file as opened (shown as the original below [`ENV_CASE_SOURCE`]).
+        path: PathBuf,
+        /// `toml`'s error text, or this crate's for a missing or unknown section.
+        message: String,
+    },
     /// A value parsed but is outside what is allowed.
     #[error("{}", invalid_text(path, field, value, allowed))]
     Invalid {
+        /// The case file, once attached by [`CaseError::in_file`]; `None` before.
         path: Option<PathBuf>,
+        /// Dotted key of the refused value (`solid.thickness`).
         field: String,
+        /// The refused value as written in messages.
         value: String,
+        /// What would be accepted (`must be > 0`).
         allowed: String,
     },
 }

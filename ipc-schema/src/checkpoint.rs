@@ -32,23 +32,44 @@ use std::path::{Path, PathBuf};
 /// Why a checkpoint could not be written, found or used.
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
+    /// A file or folder operation failed.
     #[error("cannot {action} {}: {source}", path.display())]
     Io {
+        /// The operation, as a verb for the message: `create`, `write`, `rename`, `read`.
         action: &'static str,
+        /// The file or folder operated on.
         path: PathBuf,
+        /// The I/O error of the operation.
         source: std::io::Error,
     },
+    /// A checkpoint file does not decode (wrong header, bad bincode or JSON), or a state
+    /// does not encode into one.
     #[error("{}: not a checkpoint of this code ({what})", path.display())]
-    Format { path: PathBuf, what: String },
+    Format {
+        /// The file that does not decode.
+        path: PathBuf,
+        /// What is wrong: the part that failed (`header`) or the codec's message.
+        what: String,
+    },
+    /// A checkpoint file decodes but was written by another schema version, participant,
+    /// build, window or case than this run's.
     #[error("{}: written by {what} {found}, this run has {expected}", path.display())]
     Mismatch {
+        /// The file whose identity does not match.
         path: PathBuf,
+        /// What differs (`schema version`, `participant`, `time window`, ...).
         what: &'static str,
+        /// The value recorded in the file.
         found: String,
+        /// The value of this run.
         expected: String,
     },
+    /// The checkpoints folder has no manifest `latest.json`: nothing to resume from.
     #[error("{}: no complete checkpoint (its manifest latest.json is missing)", dir.display())]
-    Missing { dir: PathBuf },
+    Missing {
+        /// The checkpoints folder searched.
+        dir: PathBuf,
+    },
 }
 
 fn io(action: &'static str, path: &Path) -> impl FnOnce(std::io::Error) -> CheckpointError {
@@ -187,7 +208,7 @@ struct StateHead {
     step: u64,
 }
 
-/// A participant's state file: [`MAGIC`], who wrote it, then `state` (opaque).
+/// A participant's state file: the magic bytes, who wrote it, then `state` (opaque).
 pub fn encode_state(name: &str, step: u64, state: &[u8]) -> Vec<u8> {
     let head = StateHead {
         schema: SCHEMA_VERSION,
@@ -305,6 +326,7 @@ pub struct Manifest {
     pub step: u64,
     /// Simulated time then, s.
     pub time: f64,
+    /// [`SCHEMA_VERSION`] of the run that wrote it; another version is refused on read.
     pub schema: u32,
     /// [`case_fingerprint`] of the case that wrote it.
     pub case: u64,
@@ -316,6 +338,7 @@ pub struct Manifest {
 }
 
 impl Manifest {
+    /// File name of the manifest in the checkpoints folder.
     pub const FILE: &'static str = "latest.json";
 
     /// Reads `root/latest.json`.
@@ -430,6 +453,7 @@ impl HistoryFile {
         self.w.get_mut().stream_position()
     }
 
+    /// The file's path, as given to [`HistoryFile::create`] or [`HistoryFile::resume`].
     pub fn path(&self) -> &Path {
         &self.path
     }

@@ -1,3 +1,5 @@
+#![warn(missing_docs)]
+
 //! Shared contract of the wave–ice co-simulation.
 //!
 //! * [`case`]: reading one participant's section of a case file (`cases/<name>/case.toml`),

@@ -91,6 +91,7 @@ pub enum Command {
 }
 
 impl Command {
+    /// The command of a [`StepHeader::command`] word; `None` for a value no command has.
     pub fn from_u32(v: u32) -> Option<Command> {
         Some(match v {
             1 => Command::Initialize,
@@ -104,6 +105,7 @@ impl Command {
         })
     }
 
+    /// Lower-case name for logs and messages ("initialize", "solve-iteration", ...).
     pub fn as_str(self) -> &'static str {
         match self {
             Command::Initialize => "initialize",
@@ -122,6 +124,7 @@ impl Command {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u32)]
 pub enum Status {
+    /// A normal request, or a reply whose command succeeded (with Stop: a normal end).
     Ok = 0,
     /// The participant could not carry out the command (its log says why); it exits.
     Failed = 1,
@@ -130,6 +133,7 @@ pub enum Status {
 }
 
 impl Status {
+    /// The status of a [`StepHeader::status`] word; `None` for a value no status has.
     pub fn from_u32(v: u32) -> Option<Status> {
         Some(match v {
             0 => Status::Ok,
@@ -222,9 +226,11 @@ pub fn monotonic_ns() -> u64 {
 }
 
 impl StepHeader {
+    /// The header's [`Command`]; `None` when the word is not a known command.
     pub fn command(&self) -> Option<Command> {
         Command::from_u32(self.command)
     }
+    /// The header's [`Status`]; `None` when the word is not a known status.
     pub fn status(&self) -> Option<Status> {
         Status::from_u32(self.status)
     }
@@ -233,17 +239,20 @@ impl StepHeader {
 /// First message of a participant: who it is and where its interface is.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Hello {
+    /// Which side of the coupling the participant solves.
     pub role: Role,
     /// Executable or solver name for messages ("solid-solver", "beam-solver", ...).
     pub name: String,
     /// Process id, for messages.
     pub pid: u32,
+    /// The participant's side of the interface: points, segments and their patches.
     pub geometry: InterfaceGeometry,
 }
 
 /// The coupler's answer to a [`Hello`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Welcome {
+    /// Whether the coupler takes the participant into the run; if not, `message` says why.
     pub accepted: bool,
     /// Why the participant was refused (empty when accepted).
     pub message: String,

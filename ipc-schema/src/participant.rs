@@ -16,7 +16,7 @@
 //! stop                                         end of run (or abort)
 //! ```
 //!
-//! The bracketed [`flags`](crate::messages::flags) fold a restore into the solve and a
+//! The bracketed [`flags`] fold a restore into the solve and a
 //! checkpoint into the advance, so that neither costs a message; the driver calls
 //! [`Participant::restore_checkpoint`] and [`Participant::write_checkpoint`] for them
 //! (separate `restore` and `write-checkpoint` commands are answered too). Each command gets
@@ -573,9 +573,13 @@ fn linger(coupler: &mut PeerWatch, config: &Config, limit: Duration) {
 pub struct Reply(Received, u64);
 
 impl Reply {
+    /// The reply's `[f64]` payload, in place: the participant's output after a
+    /// solve-iteration or initialize ([`Role::output_len`] values), else empty.
     pub fn payload(&self) -> &[f64] {
         self.0.payload()
     }
+    /// The reply's header: the request's fields echoed, with `status`, the timings and
+    /// `max_dt` set by the participant.
     pub fn header(&self) -> &StepHeader {
         self.0.user_header()
     }
@@ -751,12 +755,15 @@ impl ParticipantLink {
         Ok(link)
     }
 
+    /// The role the participant connected as.
     pub fn role(&self) -> Role {
         self.role
     }
+    /// The participant's [`Hello`] from the handshake.
     pub fn hello(&self) -> &Hello {
         &self.hello
     }
+    /// The participant's interface geometry (from its [`Hello`]).
     pub fn geometry(&self) -> &InterfaceGeometry {
         &self.hello.geometry
     }

@@ -84,10 +84,15 @@ pub fn verdict(
 /// (a reference that is not published is `None`, never an invented number).
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Entry {
+    /// Name of the verification case the quantity was measured in (`cavity_re100`).
     pub case: String,
+    /// Name of the quantity (`max_dev_u`).
     pub quantity: String,
+    /// The computed value, in `unit`; `None` when it is not a finite number.
     pub value: Option<f64>,
+    /// The reference value, in `unit`; `None` when none is published or it is not finite.
     pub reference: Option<f64>,
+    /// Unit of `value` and `reference` (`-` for a dimensionless quantity).
     pub unit: String,
     /// `None`: reported only.
     pub tolerance: Option<Tolerance>,
@@ -160,11 +165,13 @@ impl Entry {
 pub struct Verdict {
     /// Where the entries are.
     pub path: PathBuf,
+    /// Number of entries judged.
     pub entries: usize,
     /// Checked entries that passed.
     pub passed: usize,
     /// Entries reported only (`pass: null`).
     pub reported: usize,
+    /// The failing entries, in the report's order.
     pub failures: Vec<Entry>,
 }
 
@@ -186,6 +193,7 @@ impl Verdict {
         Ok(Verdict::of(path, &read_entries(path)?))
     }
 
+    /// Whether any entry failed.
     pub fn failed(&self) -> bool {
         !self.failures.is_empty()
     }
@@ -373,10 +381,12 @@ impl VerifyReport {
         self.flush()
     }
 
+    /// The entries so far, in the order pushed (kept ones of [`VerifyReport::update`] first).
     pub fn entries(&self) -> &[Entry] {
         &self.entries
     }
 
+    /// The JSON file the report is mirrored to.
     pub fn path(&self) -> &Path {
         &self.path
     }

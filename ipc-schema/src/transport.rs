@@ -57,46 +57,86 @@ pub const DEFAULT_SPIN: Duration = Duration::from_millis(100);
 /// Errors of the transport; their text is what a user reads when a run stops.
 #[derive(Debug, thiserror::Error)]
 pub enum TransportError {
+    /// A run id that is empty, longer than 40 characters or has other characters than
+    /// `[A-Za-z0-9_-]`; holds the id given.
     #[error("invalid run id '{0}': use 1 to 40 characters from A-Z a-z 0-9 - _")]
     RunId(String),
+    /// [`ENV_RUN_ID`] is not set, so the process does not know which run to join.
     #[error(
         "{ENV_RUN_ID} is not set: participants are started by `fsi run` or a test, which set it"
     )]
     NoRunId,
+    /// An iceoryx2 call failed; holds what was being done and iceoryx2's error.
     #[error("iceoryx2: {0}")]
     Ipc(String),
+    /// A peer's node was seen alive and is now dead or gone.
     #[error("{peer} died ({during})")]
-    PeerDied { peer: String, during: String },
+    PeerDied {
+        /// The peer as named in messages (its [`PeerWatch::label`]).
+        peer: String,
+        /// When it was noticed (`while waiting for ...`, `during the handshake`).
+        during: String,
+    },
+    /// A wait for a peer ran past its deadline.
     #[error("timed out after {secs:.1} s waiting for {what}")]
-    Timeout { what: String, secs: f64 },
+    Timeout {
+        /// What was waited for (`the coupler's answer to the handshake`).
+        what: String,
+        /// The deadline that ran out (s).
+        secs: f64,
+    },
+    /// The peer's start-up message carries another [`SCHEMA_VERSION`](crate::SCHEMA_VERSION)
+    /// than this process's.
     #[error(
         "schema version mismatch: {who} speaks ipc-schema version {theirs}, {me} speaks version {ours}; refused"
     )]
     VersionMismatch {
+        /// The peer, as named in the message (`the coupler`, `the fluid participant`).
         who: String,
+        /// The peer's schema version.
         theirs: u32,
+        /// This process, as named in the message.
         me: String,
+        /// This process's schema version.
         ours: u32,
     },
+    /// The coupler's welcome refused the participant; holds the coupler's reason.
     #[error("refused by the coupler: {0}")]
     Refused(String),
+    /// A message that breaks the protocol (undecodable, unknown command or flags, wrong
+    /// role, payload of the wrong length, invalid geometry ...); holds what was wrong.
     #[error("protocol error: {0}")]
     Protocol(String),
+    /// A participant replied with a status other than [`Status::Ok`](crate::Status::Ok).
     #[error("{who} failed in step {step}, iteration {iteration} ({command}); see its log")]
     PeerFailed {
+        /// The participant, as [`ParticipantLink::describe`](crate::ParticipantLink::describe)
+        /// names it.
         who: String,
+        /// Time-window index of the failed request.
         step: u64,
+        /// Coupling iteration of the failed request within its window.
         iteration: u32,
+        /// The command that failed ([`Command::as_str`](crate::Command::as_str), `?` if
+        /// unknown).
         command: String,
     },
+    /// The coupler sent Stop with [`Status::Abort`](crate::Status::Abort): the run failed in
+    /// another process.
     #[error("stopped by the coupler because the run failed elsewhere")]
     Aborted,
+    /// A failure of the participant itself (its solver, its geometry, its start); the text
+    /// is the whole message.
     #[error("{0}")]
     Participant(String),
+    /// An `FSI_*` environment variable holds a value that is not allowed.
     #[error("invalid environment variable {var}={value:?}: {allowed}")]
     Env {
+        /// The variable's name ([`ENV_TIMEOUT`], [`ENV_SPIN_US`], [`ENV_ECHO`]).
         var: &'static str,
+        /// Its value (lossily converted when not UTF-8).
         value: String,
+        /// What the variable accepts.
         allowed: &'static str,
     },
 }
@@ -225,6 +265,7 @@ impl Link {
         )
     }
 
+    /// The run id this link was made for.
     pub fn run_id(&self) -> &str {
         &self.run_id
     }
@@ -394,6 +435,7 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
 pub enum PeerState {
     /// No live node of that name has been seen yet (still starting).
     NotSeen,
+    /// The followed node is alive.
     Alive,
     /// It was alive and now is dead or gone.
     Gone,
@@ -410,6 +452,7 @@ pub struct PeerWatch {
 }
 
 impl PeerWatch {
+    /// A watch of the node called `name`, not seen yet, labelled by its name.
     pub fn new(name: &str) -> Self {
         PeerWatch {
             name: name.to_string(),
@@ -428,6 +471,7 @@ impl PeerWatch {
         &self.label
     }
 
+    /// Sets how the peer is called in messages (`fluid (fluid-solver, pid 123)`).
     pub fn set_label(&mut self, label: String) {
         self.label = label;
     }
@@ -727,6 +771,8 @@ pub struct BytesSender {
 }
 
 impl BytesSender {
+    /// The publisher of service `name` (created or opened as `mode` says) for messages of at
+    /// most `max_len` bytes.
     pub fn open(
         node: &Node<Svc>,
         name: &str,
@@ -766,6 +812,7 @@ pub struct BytesReceiver {
 }
 
 impl BytesReceiver {
+    /// The subscriber of service `name` (created or opened as `mode` says).
     pub fn open(node: &Node<Svc>, name: &str, mode: Open) -> Result<Self, TransportError> {
         let subscriber = open_bytes(node, name, mode)?
             .subscriber_builder()

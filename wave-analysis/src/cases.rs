@@ -14,6 +14,7 @@ const TABLE1: &str = include_str!("../data/table1.csv");
 /// One row of Table 1.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PaperCase {
+    /// Case number in Table 1 (1–19).
     pub number: usize,
     /// Wave period (s).
     pub period: f64,
@@ -45,6 +46,8 @@ impl PaperCase {
         format!("case{:02}", self.number)
     }
 
+    /// The linear plate problem of this case, with the paper's water density [`RHO_WATER`]
+    /// and gravity [`G`].
     pub fn problem(&self) -> PlateProblem {
         PlateProblem {
             plate: Plate {

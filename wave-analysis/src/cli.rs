@@ -21,14 +21,23 @@ pub const POINTS_CASE19: [(&str, f64); 5] = [
 /// Explicit case values of `theory` (each overrides the paper case's).
 #[derive(Debug, Default, Clone)]
 pub struct TheoryArgs {
+    /// Table 1 case (1–19) whose values fill the fields left `None`.
     pub paper_case: Option<usize>,
+    /// Young's modulus E (Pa).
     pub youngs_modulus: Option<f64>,
+    /// Poisson's ratio ν (–).
     pub nu: Option<f64>,
+    /// Ice density ρ_i (kg/m³).
     pub rho_i: Option<f64>,
+    /// Ice thickness t (m).
     pub thickness: Option<f64>,
+    /// Ice length L (m).
     pub length: Option<f64>,
+    /// Water depth h (m).
     pub depth: Option<f64>,
+    /// Wave period (s).
     pub period: Option<f64>,
+    /// Wave height H (m); the plate displacement is given for the incident amplitude H/2.
     pub height: Option<f64>,
 }
 
@@ -100,6 +109,8 @@ pub fn parse_case(case: Option<&str>, paper_case: Option<usize>) -> Result<Optio
 
 /// Default convergence: R and T change by less than 1e-7 between N and 2N, N ≤ 512.
 pub const TOL: f64 = 1e-7;
+/// Default largest number N of evanescent open-water modes tried while converging (N
+/// doubles from 8; see [`TOL`]).
 pub const MAX_N: usize = 512;
 
 fn solve(p: &PlateProblem, modes: Option<usize>, quick: bool) -> Result<Converged, String> {

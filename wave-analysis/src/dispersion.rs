@@ -15,14 +15,24 @@ use std::f64::consts::PI;
 /// Errors of the root finders (bad parameters; a root finder that did not converge).
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum DispersionError {
+    /// A parameter outside its allowed range.
     #[error("{name} = {value} is not allowed: {allowed}")]
     BadParameter {
+        /// Name of the parameter (or expression of parameters) at fault.
         name: &'static str,
+        /// The value given, in the parameter's SI unit.
         value: f64,
+        /// What is allowed, e.g. "a finite number > 0".
         allowed: &'static str,
     },
+    /// A root finder that did not converge.
     #[error("{what} did not converge: {detail}")]
-    NoConvergence { what: &'static str, detail: String },
+    NoConvergence {
+        /// Which root was sought, e.g. "open-water wavenumber".
+        what: &'static str,
+        /// The equation solved, or the parameters of the failed search.
+        detail: String,
+    },
 }
 
 fn positive(name: &'static str, value: f64) -> Result<f64, DispersionError> {
@@ -293,6 +303,8 @@ pub fn ctanh(z: Complex64) -> Complex64 {
 }
 
 impl FlexuralGravity {
+    /// Parameters for `plate` on water of density `rho_w` (kg/m³) and depth `depth` (m), with
+    /// gravity `g` (m/s²) and angular frequency `omega` (rad/s).
     pub fn new(plate: &Plate, rho_w: f64, g: f64, depth: f64, omega: f64) -> Self {
         FlexuralGravity {
             rigidity: plate.rigidity(),

@@ -29,6 +29,7 @@ pub struct Derived {
     pub path: Vec<String>,
     /// Where in the case it comes from, e.g. `fluid.tank.ice.x0`.
     pub source: String,
+    /// The value the case gives (for an ice point, `position[0]` − `x0` rounded to 1e-12 m).
     pub value: Value,
 }
 

@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! Wave analysis (energy, R, T, overwash, vibration amplitude) and linear hydroelastic theory
 //! (paper sections 3.1–3.3).
 

@@ -8,21 +8,30 @@ use std::path::Path;
 /// How a series is drawn.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Style {
+    /// Solid line.
     Line,
+    /// Dashed line.
     Dashed,
+    /// Filled circles at the points, no line.
     Points,
+    /// Solid line with filled circles at the points.
     LinePoints,
 }
 
 /// One named series of (x, y) points.
 #[derive(Debug, Clone)]
 pub struct Series {
+    /// Legend text; an empty label continues the previous series (same colour, no legend
+    /// entry).
     pub label: String,
+    /// Points in axis units; non-finite ones are written to the CSV but not drawn.
     pub points: Vec<(f64, f64)>,
+    /// How the points are drawn.
     pub style: Style,
 }
 
 impl Series {
+    /// A series from its legend text, points and style.
     pub fn new(label: impl Into<String>, points: Vec<(f64, f64)>, style: Style) -> Self {
         Series {
             label: label.into(),
@@ -35,9 +44,13 @@ impl Series {
 /// A figure: title, axis labels (with units) and series.
 #[derive(Debug, Clone)]
 pub struct Figure {
+    /// Caption above the plot.
     pub title: String,
+    /// Label of the x axis, with units (also in the CSV's `#` line).
     pub x_label: String,
+    /// Label of the y axis, with units (also in the CSV's `#` line).
     pub y_label: String,
+    /// Series in drawing order; the colour changes with each labelled series.
     pub series: Vec<Series>,
     /// Fixed y range, or None to fit the data.
     pub y_range: Option<(f64, f64)>,
@@ -70,6 +83,7 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
 }
 
 impl Figure {
+    /// A figure without series, its y range fitted to the data.
     pub fn new(
         title: impl Into<String>,
         x_label: impl Into<String>,
@@ -84,6 +98,7 @@ impl Figure {
         }
     }
 
+    /// Adds a series (builder style).
     pub fn with(mut self, s: Series) -> Self {
         self.series.push(s);
         self

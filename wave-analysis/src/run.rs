@@ -146,10 +146,18 @@ struct AnalysisFile {
 /// Errors of the run analysis.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
+    /// An analysis configuration (or the case beside it) that cannot be read or is invalid.
     #[error("{}: {message}", path.display())]
-    Config { path: PathBuf, message: String },
+    Config {
+        /// The file at fault (`analysis.toml`, `--config FILE` or the `case.toml` beside it).
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// Reading or analysing a time series failed.
     #[error(transparent)]
     Signal(#[from] SignalError),
+    /// Any other failure (no companion run, bad wavenumber, output not writable …).
     #[error("{0}")]
     Other(String),
 }
@@ -369,7 +377,9 @@ impl AnalysisSection {
 /// Results of one gauge.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct GaugeResult {
+    /// Gauge name (column of `gauges.csv`).
     pub name: String,
+    /// Gauge position x (m), from `analysis.gauges`.
     pub x: f64,
     /// Wave energy over the window, eq. 21–22 (m²).
     pub energy: f64,
@@ -382,6 +392,7 @@ pub struct GaugeResult {
 /// Results of one ice point.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PointResult {
+    /// Ice-point name (column of `ice_points.csv`, or `<name>_uy` of `points.csv`).
     pub name: String,
     /// Distance from the weather edge (m).
     pub s: f64,
@@ -396,22 +407,34 @@ pub struct PointResult {
 /// Everything `analyse` finds for one run.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RunResult {
+    /// The run folder analysed.
     pub run: PathBuf,
+    /// Wave period T (s).
     pub period: f64,
+    /// Target wave height H (m).
     pub height: f64,
+    /// Still-water depth h (m).
     pub depth: f64,
     /// Open-water wavelength λ (m).
     pub wavelength: f64,
     /// λ / L when there is ice.
     pub lambda_over_l: Option<f64>,
+    /// Start of the analysis window (s).
     pub window_t0: f64,
+    /// End of the analysis window (s).
     pub window_t1: f64,
+    /// Whole wave periods in the analysis window.
     pub window_periods: usize,
+    /// How the window was placed (group velocity, arrivals, end).
     pub window_reason: String,
+    /// Results of the gauges in use (front, rear, separation, transmission), sorted by name.
     pub gauges: Vec<GaugeResult>,
     /// Where E_incident came from.
     pub incident_source: String,
+    /// Incident wave energy E_incident at the front gauge (m²): from the companion run or
+    /// (H/2)²/2; `None` for a run without ice with `incident = "run"`.
     pub e_incident_front: Option<f64>,
+    /// Incident wave energy E_incident at the rear gauge (m²), as for the front gauge.
     pub e_incident_rear: Option<f64>,
     /// R = |E_front − E_incident| / E_incident (eq. 23).
     pub r: Option<f64>,
@@ -429,10 +452,14 @@ pub struct RunResult {
     pub overwash_mean_depth: Option<f64>,
     /// Maximum overwash depth in the window (m).
     pub overwash_max_depth: Option<f64>,
+    /// Results of the ice points.
     pub points: Vec<PointResult>,
     /// Linear theory R, T when the ice is fully given.
     pub theory_r: Option<f64>,
+    /// Linear theory T when the ice is fully given.
     pub theory_t: Option<f64>,
+    /// Warnings of the analysis (gauge spacing of the separation, ice points without a
+    /// position, a failed linear theory).
     pub warnings: Vec<String>,
 }
 

@@ -15,23 +15,35 @@ use std::path::{Path, PathBuf};
 /// Errors of reading or analysing time series.
 #[derive(Debug, thiserror::Error)]
 pub enum SignalError {
+    /// A file that cannot be read.
     #[error("cannot read {}: {source}", path.display())]
     Read {
+        /// The file.
         path: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
+    /// A CSV line that breaks the format of the module doc.
     #[error("{}:{line}: {message}", path.display())]
     Format {
+        /// The file.
         path: PathBuf,
+        /// Line number (from 1).
         line: usize,
+        /// What is wrong with the line.
         message: String,
     },
+    /// No usable analysis window (none fits, or it lies outside the record).
     #[error("{0}")]
     Window(String),
+    /// A column name that the file does not have.
     #[error("column `{name}` not found in {}; columns are: {}", path.display(), columns.join(", "))]
     NoColumn {
+        /// The file.
         path: PathBuf,
+        /// The column asked for.
         name: String,
+        /// The columns the file has.
         columns: Vec<String>,
     },
 }
@@ -39,9 +51,13 @@ pub enum SignalError {
 /// Columns of a CSV file sharing one time axis.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Table {
+    /// The file read (used in messages).
     pub path: PathBuf,
+    /// Column names after `time`, in file order.
     pub names: Vec<String>,
+    /// Sample times (s), strictly increasing.
     pub time: Vec<f64>,
+    /// Values of each column (m), in the order of `names`, one per time.
     pub columns: Vec<Vec<f64>>,
 }
 
@@ -118,6 +134,7 @@ impl Table {
         })
     }
 
+    /// Reads and parses a CSV file (see the module doc).
     pub fn read(path: &Path) -> Result<Table, SignalError> {
         let text = std::fs::read_to_string(path).map_err(|source| SignalError::Read {
             path: path.to_path_buf(),
@@ -126,6 +143,7 @@ impl Table {
         Table::parse(&text, path)
     }
 
+    /// The values of the column `name`; error listing the columns if there is none.
     pub fn column(&self, name: &str) -> Result<&[f64], SignalError> {
         self.names
             .iter()
@@ -158,14 +176,18 @@ pub fn write_csv(path: &Path, header: &[&str], rows: &[Vec<f64>]) -> std::io::Re
 /// An analysis window [t0, t0 + periods · T] of whole wave periods.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Window {
+    /// Start of the window (s).
     pub t0: f64,
+    /// Number of whole wave periods in the window.
     pub periods: usize,
+    /// Wave period T (s).
     pub period: f64,
     /// Why the window is where it is (printed and written with the results).
     pub reason: String,
 }
 
 impl Window {
+    /// End of the window t0 + periods · T (s).
     pub fn t1(&self) -> f64 {
         self.t0 + self.periods as f64 * self.period
     }
@@ -232,8 +254,9 @@ pub fn interpolate(time: &[f64], values: &[f64], t: f64) -> f64 {
 }
 
 /// Samples of the series on a uniform grid of `per_period` points per period covering the
-/// window exactly (end excluded), by linear interpolation: the wave frequency then falls on
-/// FFT bin `periods` whatever the solver's (possibly adaptive) time step.
+/// window exactly (end excluded), by cubic interpolation ([`interpolate`]): the wave
+/// frequency then falls on FFT bin `periods` whatever the solver's (possibly adaptive) time
+/// step.
 pub fn resample(
     time: &[f64],
     values: &[f64],
@@ -269,6 +292,8 @@ pub struct Spectrum {
 }
 
 impl Spectrum {
+    /// One-sided spectrum (by FFT) of uniformly spaced `samples` covering `duration` (s), end
+    /// excluded; phases relative to the first sample.
     pub fn of(samples: &[f64], duration: f64) -> Spectrum {
         let n = samples.len();
         let mut buf: Vec<Complex64> = samples.iter().map(|&v| Complex64::new(v, 0.0)).collect();
@@ -308,6 +333,7 @@ impl Spectrum {
 /// A gauge or ice-point signal analysed over a window.
 #[derive(Debug, Clone)]
 pub struct Analysed {
+    /// Spectrum of the signal resampled over the window.
     pub spectrum: Spectrum,
     /// Complex first-harmonic amplitude at the wave frequency (bin `periods`), phase
     /// relative to t0: η ≈ Re{c e^{iω(t − t0)}}.
@@ -324,6 +350,8 @@ pub struct Analysed {
 /// sampled peak-to-peak of a sinusoid is then within 1 − cos(π/256) ≈ 8e-5 of the true one).
 pub const PER_PERIOD: usize = 256;
 
+/// Analyses (time, values) over `window`: resamples at [`PER_PERIOD`] points per period,
+/// then takes the spectrum, first harmonic, energy, half peak-to-peak and mean.
 pub fn analyse(time: &[f64], values: &[f64], window: &Window) -> Result<Analysed, SignalError> {
     let samples = resample(time, values, window, PER_PERIOD)?;
     let spectrum = Spectrum::of(&samples, window.periods as f64 * window.period);

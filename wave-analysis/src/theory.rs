@@ -30,6 +30,7 @@ use num_complex::Complex64;
 /// A finite floating plate problem, SI units.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlateProblem {
+    /// The ice plate (elastic properties, density, thickness).
     pub plate: Plate,
     /// Plate length L (m).
     pub length: f64,
@@ -46,14 +47,20 @@ pub struct PlateProblem {
 /// Errors of the linear theory.
 #[derive(Debug, thiserror::Error)]
 pub enum TheoryError {
+    /// A root finder of the dispersion relations failed.
     #[error(transparent)]
     Dispersion(#[from] DispersionError),
+    /// A problem parameter outside its allowed range.
     #[error("{name} = {value} is not allowed: {allowed}")]
     BadParameter {
+        /// Name of the parameter at fault.
         name: &'static str,
+        /// The value given, in the parameter's SI unit.
         value: f64,
+        /// What is allowed, e.g. "a finite number > 0".
         allowed: &'static str,
     },
+    /// The linear matching system is singular; holds N (0 for [`shallow_water_rt`]).
     #[error("the matching system is singular (N = {0} evanescent modes)")]
     Singular(usize),
 }
@@ -114,6 +121,7 @@ impl PlateSolution {
 /// A converged solution and the convergence history.
 #[derive(Debug, Clone)]
 pub struct Converged {
+    /// The solution at the last N tried.
     pub solution: PlateSolution,
     /// (N, R, T) for each N tried.
     pub history: Vec<(usize, f64, f64)>,
@@ -130,10 +138,12 @@ fn sech(z: Complex64) -> Complex64 {
 }
 
 impl PlateProblem {
+    /// Angular frequency ω = 2π / period (rad/s).
     pub fn omega(&self) -> f64 {
         2.0 * std::f64::consts::PI / self.period
     }
 
+    /// Parameters of the flexural-gravity dispersion relation of this problem.
     pub fn fg(&self) -> FlexuralGravity {
         FlexuralGravity::new(&self.plate, self.rho_w, self.g, self.depth, self.omega())
     }
