@@ -300,9 +300,9 @@ pub fn write(
          at four gauges in front of the ice, the transmitted wave at two behind it; eq. 23-24: \
          the energies at the front and rear gauges over E_incident of the companion run without \
          ice at the same gauge (marked * where the companion has not run and the target wave \
-         stands in); the last column: the companion's wave height at the front gauge over the \
-         target's.\n\n\
-         | case | level | λ/L | H (m) | R sep. | T sep. | R + T | R eq. 23 | T eq. 24 | R theory | T theory | incident / target |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
+         stands in); the last column: the companion's wave height at the front and rear gauges \
+         over the target's, which shows how much the tank's numerics damp the wave on its way.\n\n\
+         | case | level | λ/L | H (m) | R sep. | T sep. | R + T | R eq. 23 | T eq. 24 | R theory | T theory | incident / target, front / rear |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for a in analysed {
         let r = &a.result;
@@ -321,12 +321,13 @@ pub fn write(
             opt(r.t, 3),
             opt(r.theory_r, 3),
             opt(r.theory_t, 3),
-            opt(
-                r.e_incident_front
-                    .filter(|_| a.companion)
-                    .map(|e| (2.0 * e).sqrt() / (a.run.row.height / 2.0)),
-                3
-            ),
+            match (r.e_incident_front, r.e_incident_rear) {
+                (Some(f), Some(b)) if a.companion => {
+                    let of = |e: f64| (2.0 * e).sqrt() / (a.run.row.height / 2.0);
+                    format!("{:.3} / {:.3}", of(f), of(b))
+                }
+                _ => "–".into(),
+            },
         );
     }
     let _ = writeln!(md, "\nWhy eq. 23 and the separation differ:\n");
