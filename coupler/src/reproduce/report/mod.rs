@@ -206,6 +206,8 @@ pub fn write(
     let summary = root.join("summary.json");
     ipc_schema::report::write_json(&summary, &entries)
         .map_err(|e| format!("{}: {e}", summary.display()))?;
+    // the figures of this report only (a figure whose runs are gone is not left behind)
+    let _ = std::fs::remove_dir_all(root.join("figures"));
     let figs = figures(plan, analysed, &root.join("figures"));
     let mut md = String::new();
     let states: Vec<State> = jobs.iter().map(Job::state).collect();
