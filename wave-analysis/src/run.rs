@@ -638,39 +638,35 @@ pub fn analyse_with(
             .filter_map(|g| Some((*cfg.gauges.get(g)?, gauges.get(g)?.1.first_harmonic)))
             .unzip()
     };
+    // the waves separated at `names`; its spacing warnings (or its failure) logged and kept
+    let mut separated = |names: &[String]| {
+        let (pos, coef) = at(names);
+        match separate(&pos, &coef, k) {
+            Ok(s) => {
+                for w in &s.warnings {
+                    tracing::warn!("{w}");
+                }
+                warnings.extend(s.warnings.clone());
+                Some(s)
+            }
+            Err(e) => {
+                tracing::warn!("{e}");
+                warnings.push(e);
+                None
+            }
+        }
+    };
     let (mut r_sep, mut inc_amp, mut t_sep) = (None, None, None);
-    if cfg.separation_gauges.len() >= 2 {
-        let (pos, coef) = at(&cfg.separation_gauges);
-        match separate(&pos, &coef, k) {
-            Ok(s) => {
-                for w in &s.warnings {
-                    tracing::warn!("{w}");
-                }
-                warnings.extend(s.warnings.clone());
-                r_sep = Some(s.r);
-                inc_amp = Some(s.incident.norm());
-            }
-            Err(e) => {
-                tracing::warn!("{e}");
-                warnings.push(e);
-            }
-        }
+    if cfg.separation_gauges.len() >= 2
+        && let Some(s) = separated(&cfg.separation_gauges)
+    {
+        r_sep = Some(s.r);
+        inc_amp = Some(s.incident.norm());
     }
-    if let (Some(a_i), true) = (inc_amp, cfg.transmission_gauges.len() >= 2 && has_ice) {
-        let (pos, coef) = at(&cfg.transmission_gauges);
-        match separate(&pos, &coef, k) {
-            Ok(s) => {
-                for w in &s.warnings {
-                    tracing::warn!("{w}");
-                }
-                warnings.extend(s.warnings.clone());
-                t_sep = Some((s.incident.norm() / a_i).powi(2));
-            }
-            Err(e) => {
-                tracing::warn!("{e}");
-                warnings.push(e);
-            }
-        }
+    if let (Some(a_i), true) = (inc_amp, cfg.transmission_gauges.len() >= 2 && has_ice)
+        && let Some(s) = separated(&cfg.transmission_gauges)
+    {
+        t_sep = Some((s.incident.norm() / a_i).powi(2));
     }
 
     let (mut ow_mean, mut ow_max) = (None, None);

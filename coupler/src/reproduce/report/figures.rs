@@ -169,19 +169,7 @@ pub(super) fn figures(plan: &Plan, analysed: &[Analysed], dir: &Path) -> Vec<(St
                 hs.iter().copied().fold(f64::INFINITY, f64::min),
                 hs.iter().copied().fold(f64::NEG_INFINITY, f64::max),
             );
-            if let (Some(r), Some(t)) = (a.result.theory_r, a.result.theory_t) {
-                f = f
-                    .with(Series::new(
-                        "R, linear theory",
-                        vec![(lo, r), (hi, r)],
-                        Style::Dashed,
-                    ))
-                    .with(Series::new(
-                        "T, linear theory",
-                        vec![(lo, t), (hi, t)],
-                        Style::Dashed,
-                    ));
-            }
+            f = theory_lines(f, &a.result, (lo, hi));
         }
         f.y_range = Some((0.0, 1.1));
         save(
@@ -253,19 +241,7 @@ pub(super) fn figures(plan: &Plan, analysed: &[Analysed], dir: &Path) -> Vec<(St
             .map(|(l, _)| l.resolution.cells_per_wavelength)
             .collect();
         let (lo, hi) = (xs[0], xs[xs.len() - 1]);
-        if let (Some(r), Some(t)) = (rows[0].1.result.theory_r, rows[0].1.result.theory_t) {
-            f = f
-                .with(Series::new(
-                    "R, linear theory",
-                    vec![(lo, r), (hi, r)],
-                    Style::Dashed,
-                ))
-                .with(Series::new(
-                    "T, linear theory",
-                    vec![(lo, t), (hi, t)],
-                    Style::Dashed,
-                ));
-        }
+        f = theory_lines(f, &rows[0].1.result, (lo, hi));
         f.y_range = Some((0.0, 1.1));
         save(
             &format!("mesh_study_{case}"),
@@ -299,6 +275,23 @@ pub(super) fn figures(plan: &Plan, analysed: &[Analysed], dir: &Path) -> Vec<(St
         );
     }
     out
+}
+
+/// `f` with the linear theory's R and T of `r` as dashed lines over x in `lo..hi`.
+fn theory_lines(f: Figure, r: &RunResult, (lo, hi): (f64, f64)) -> Figure {
+    let (Some(rt), Some(tt)) = (r.theory_r, r.theory_t) else {
+        return f;
+    };
+    f.with(Series::new(
+        "R, linear theory",
+        vec![(lo, rt), (hi, rt)],
+        Style::Dashed,
+    ))
+    .with(Series::new(
+        "T, linear theory",
+        vec![(lo, tt), (hi, tt)],
+        Style::Dashed,
+    ))
 }
 
 /// Case 19's runs (or the solid study's case) for the amplitude figures: on each ice mesh
