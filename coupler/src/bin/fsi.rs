@@ -551,6 +551,7 @@ fn reproduce(
             &jobs,
             &run::Options {
                 only_missing: mode.only_missing,
+                restart_stopped: mode.fresh_executables,
                 exe_dir,
             },
         )

@@ -25,6 +25,9 @@ use std::time::{Duration, Instant};
 pub struct Options {
     /// Keep finished runs whose case has changed since (the table or the template).
     pub only_missing: bool,
+    /// Start stopped runs again instead of going on from their checkpoints (the executables
+    /// were copied afresh: the checkpoints belong to another build, which a resume refuses).
+    pub restart_stopped: bool,
     /// The folder of the executables (`fsi`'s).
     pub exe_dir: PathBuf,
 }
@@ -284,7 +287,13 @@ fn run_coupled(plan: &Plan, j: &Job, st: &State, exe_dir: &Path) -> Result<PathB
 pub fn run_all(plan: &Plan, jobs: &[Job], opts: &Options) -> Outcome {
     supervisor::install_signal_handlers();
     let mut out = Outcome::default();
-    let mut states: Vec<State> = jobs.iter().map(Job::state).collect();
+    let mut states: Vec<State> = jobs
+        .iter()
+        .map(|j| match j.state() {
+            State::Partial(_) if opts.restart_stopped => State::New,
+            s => s,
+        })
+        .collect();
     for i in 0..jobs.len() {
         if !wanted(&states[i], opts.only_missing) {
             continue;
