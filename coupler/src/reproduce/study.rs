@@ -276,14 +276,11 @@ impl Plan {
                     continue;
                 }
                 let template = res.apply(tpl)?;
-                // the mesh study's runs: the named cases with barriers where they have them
+                // the mesh study's runs: the named cases, with barriers where they have them
                 let runs = table
                     .runs(Some(&wanted))?
                     .into_iter()
-                    .filter(|r| {
-                        r.barriers == super::table::Barriers::With
-                            || !r.group.barriers.contains(&super::table::Barriers::With)
-                    })
+                    .filter(Run::is_reference)
                     .collect();
                 if levels.iter().any(|l| l.name == res.label()) {
                     return Err(format!(
@@ -332,10 +329,7 @@ impl Plan {
             let runs: Vec<Run> = table
                 .runs(Some(&[ss.case]))?
                 .into_iter()
-                .filter(|r| {
-                    r.barriers == super::table::Barriers::With
-                        || !r.group.barriers.contains(&super::table::Barriers::With)
-                })
+                .filter(Run::is_reference)
                 .collect();
             for &cells in &ss.cells {
                 if cells == tpl.generate.solid_cells {
@@ -423,12 +417,7 @@ impl Plan {
                 _ => l.runs.iter().collect(),
             };
             // the mesh study's runs first: the choice of the study's resolution waits on them
-            let in_mesh_study = |r: &Run| {
-                self.levels.iter().any(|m| {
-                    m.purpose == Purpose::Mesh && m.runs.iter().any(|x| x.name() == r.name())
-                })
-            };
-            coupled.sort_by_key(|r| !in_mesh_study(r));
+            coupled.sort_by_key(|r| !self.in_mesh_study(r));
             for r in coupled {
                 let (text, _) = generate::run_case(&self.table, &l.template, r)?;
                 let case: Table = text.parse().map_err(|e: toml::de::Error| e.to_string())?;
@@ -449,6 +438,13 @@ impl Plan {
     /// The level named `name`.
     pub fn level(&self, name: &str) -> Option<&Level> {
         self.levels.iter().find(|l| l.name == name)
+    }
+
+    /// Whether the mesh study runs `run` (at a level of its own).
+    pub fn in_mesh_study(&self, run: &Run) -> bool {
+        self.levels
+            .iter()
+            .any(|m| m.purpose == Purpose::Mesh && m.runs.iter().any(|x| x.name() == run.name()))
     }
 
     /// The study's own level (the template's resolution).

@@ -91,6 +91,12 @@ pub struct Run {
 }
 
 impl Run {
+    /// The run of its case that the resolution studies take: with edge barriers where its
+    /// group has them (cases 1-9, 19), else its only one (cases 10-18).
+    pub fn is_reference(&self) -> bool {
+        self.barriers == Barriers::With || !self.group.barriers.contains(&Barriers::With)
+    }
+
     /// `case01-with-barriers`, `case10-without-barriers`, ...
     pub fn name(&self) -> String {
         format!(

@@ -334,17 +334,12 @@ pub(super) fn amplitude_runs<'a>(
 /// The mesh study's runs by case, each at its fluid levels from the coarsest.
 pub(super) type MeshRows<'p, 'a> = Vec<(String, Vec<(&'p Level, &'a Analysed)>)>;
 pub(super) fn mesh_rows<'a, 'p>(plan: &'p Plan, analysed: &'a [Analysed]) -> MeshRows<'p, 'a> {
-    let in_mesh_study = |a: &Analysed| {
-        plan.levels
-            .iter()
-            .any(|m| m.purpose == Purpose::Mesh && m.runs.iter().any(|r| r.name() == a.run.name()))
-    };
     let mut by: BTreeMap<String, Vec<(&Level, &Analysed)>> = BTreeMap::new();
     for a in analysed {
         let Some(l) = plan.level(&a.level) else {
             continue;
         };
-        if matches!(l.purpose, Purpose::Study | Purpose::Mesh) && in_mesh_study(a) {
+        if matches!(l.purpose, Purpose::Study | Purpose::Mesh) && plan.in_mesh_study(&a.run) {
             by.entry(case_name(&a.run)).or_default().push((l, a));
         }
     }
