@@ -16,21 +16,32 @@ use std::time::Instant;
 /// What `solid-solver bench` writes.
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchResult {
+    /// Description of the benchmarked case.
     pub case: String,
+    /// Mesh: cells along x and through the thickness.
     pub cells: [usize; 2],
+    /// Number of unknowns (2 per node).
     pub dofs: usize,
+    /// Time step Δt (s).
     pub time_step: f64,
+    /// Number of timed steps (after the warm-up steps).
     pub timed_steps: usize,
+    /// Median wall time per step (ms; the upper middle sample for an even count).
     pub step_ms_median: f64,
+    /// Shortest wall time of a step (ms).
     pub step_ms_min: f64,
+    /// Longest wall time of a step (ms).
     pub step_ms_max: f64,
     /// CPU time of the thread per step (ms): the step's own cost, whatever else runs on the
     /// machine (wall time includes waiting for a core).
     pub step_cpu_ms_median: f64,
+    /// Smallest thread CPU time of a step (ms).
     pub step_cpu_ms_min: f64,
+    /// Largest thread CPU time of a step (ms).
     pub step_cpu_ms_max: f64,
     /// Mean Newton iterations (linear solves) per timed step.
     pub newton_iterations: f64,
+    /// Most Newton iterations of a timed step.
     pub newton_iterations_max: usize,
     /// Largest |u_y| of the sheet at the start of the timed steps (m): the deformed state.
     pub start_max_uy: f64,

@@ -88,14 +88,19 @@ pub fn rectangle(h: [f64; 2]) -> [[f64; 2]; 9] {
 /// St. Venant–Kirchhoff constants (G, Λ) of the 2D model (plane stress already folded into Λ).
 #[derive(Debug, Clone, Copy)]
 pub struct Material {
+    /// Shear modulus G (the Lamé μ), Pa.
     pub mu: f64,
+    /// Lamé constant Λ of the 2D model (Pa): λ in plane strain, 2λμ/(λ + 2μ) in plane stress.
     pub lambda: f64,
 }
 
 /// Integration data of one element: ∇N_a and the weight w = det J · w_gauss per Gauss point.
 #[derive(Debug, Clone)]
 pub struct ElementGeometry {
+    /// Reference gradients ∇N_a (1/m) by Gauss point g = 3 q + p (p along ξ, q along η),
+    /// node a (tensor order) and component (x, y).
     pub grad: [[[f64; 2]; 9]; 9],
+    /// Weight w = det J · w_p w_q of each Gauss point (m², the area it stands for).
     pub weight: [f64; 9],
 }
 
@@ -350,6 +355,7 @@ const fn upper_index(p: usize, q: usize) -> usize {
 pub struct GeometryBatch {
     /// ∇N_a per Gauss point, node a, component, lane.
     pub grad: [[[Lanes; 2]; 9]; 9],
+    /// [`ElementGeometry::weight`] per Gauss point, lane (m²).
     pub weight: [Lanes; 9],
 }
 

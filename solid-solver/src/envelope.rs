@@ -129,6 +129,7 @@ impl Envelope {
         self.val.len()
     }
 
+    /// Whether no values are stored (a matrix of order 0).
     pub fn is_empty(&self) -> bool {
         self.val.is_empty()
     }

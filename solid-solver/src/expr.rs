@@ -9,24 +9,37 @@
 /// A parsed expression.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Expr {
+    /// A constant: a number literal, or `pi`.
     Num(f64),
-    /// 0 = x, 1 = y, 2 = t.
+    /// A variable: 0 = x, 1 = y (reference position, m), 2 = t (time, s).
     Var(u8),
+    /// Unary minus of the operand.
     Neg(Box<Expr>),
+    /// A binary operation, `'+'`, `'-'`, `'*'`, `'/'` or `'^'` (power; any other character
+    /// evaluates as a power too), on the left and right operands.
     Bin(char, Box<Expr>, Box<Expr>),
+    /// A function applied to its argument.
     Call(Func, Box<Expr>),
 }
 
 /// Functions of one argument.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Func {
+    /// `sin` (argument in radians).
     Sin,
+    /// `cos` (argument in radians).
     Cos,
+    /// `tan` (argument in radians).
     Tan,
+    /// `exp`, the exponential.
     Exp,
+    /// `ln`, the natural logarithm (NaN for a negative argument).
     Ln,
+    /// `sqrt`, the square root (NaN for a negative argument).
     Sqrt,
+    /// `abs`, the absolute value.
     Abs,
+    /// `tanh`, the hyperbolic tangent.
     Tanh,
 }
 

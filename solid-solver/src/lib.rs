@@ -22,6 +22,7 @@
 
 // Index loops over DOFs, nodes and tensor components mirror the equations they implement.
 #![allow(clippy::needless_range_loop)]
+#![warn(missing_docs)]
 
 pub mod beam;
 pub mod bench;

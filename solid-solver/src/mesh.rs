@@ -17,21 +17,26 @@ use crate::element;
 /// chord, for a curved edge).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Edge {
+    /// Global node indices: end, end, mid (the ends counter-clockwise around the body).
     pub nodes: [usize; 3],
+    /// Outward unit normal in the reference configuration (of the chord, for a curved edge).
     pub normal: [f64; 2],
 }
 
 /// The mesh: node positions, element connectivity, boundary patches.
 #[derive(Debug, Clone)]
 pub struct Mesh {
+    /// Number of cells along x (the length).
     pub nx: usize,
+    /// Number of cells along y (through the thickness).
     pub ny: usize,
     /// Column fractions s_i in [0, 1] of the node columns (2 n_x + 1 values).
     pub s: Vec<f64>,
     /// y coordinates of the node rows (2 n_y + 1 values).
     pub ys: Vec<f64>,
-    /// Left end x_L of each node row and the right end x_R.
+    /// Left end x_L(y) of each node row (m): on the disc's arc, or the rectangle's left side.
     pub x_left: Vec<f64>,
+    /// Right end x_R = origin x + length (m), the same for every row.
     pub x_right: f64,
     /// Reference positions of the nodes.
     pub nodes: Vec<[f64; 2]>,

@@ -22,7 +22,9 @@ pub struct Output {
 /// VTK files written.
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct OutputState {
+    /// Length in bytes of `points.csv` and `energy.csv`, by file name.
     pub files: HistoryLengths,
+    /// Time (s) and file name of each `solid_<k>.vtu` written (the entries of `solid.pvd`).
     pub vtk: Vec<(f64, String)>,
 }
 
@@ -108,6 +110,7 @@ impl Output {
         std::fs::write(self.dir.join("solid.pvd"), pvd)
     }
 
+    /// The run folder written into.
     pub fn dir(&self) -> &Path {
         &self.dir
     }

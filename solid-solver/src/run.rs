@@ -30,12 +30,16 @@ pub fn read_case(dir: &Path) -> Result<SolidConfig, CaseError> {
 /// Summary of a finished run.
 #[derive(Debug, Clone)]
 pub struct RunSummary {
+    /// Output folder written.
     pub out: PathBuf,
+    /// Steps done: time steps (dynamic) or load steps (static).
     pub steps: usize,
+    /// Newton iterations (linear solves), summed over the steps.
     pub newton_iterations: usize,
     /// Steps whose Newton stopped short of its tolerance and were kept
     /// (`solid.max_failed_steps` > 0).
     pub failed_steps: usize,
+    /// Time of the final state (s); for a static run, its final load factor (1).
     pub time: f64,
 }
 

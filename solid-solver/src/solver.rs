@@ -47,25 +47,39 @@ pub enum SolidError {
          iterations, residual {residual:.3e} (tolerance {target:.3e})"
     )]
     Newton {
+        /// Number of the failed step (committed steps + 1).
         step: usize,
+        /// Time at the end of the failed step (s); for a static load step, its load factor λ.
         time: f64,
+        /// Newton iterations (linear solves) done before stopping.
         iterations: usize,
+        /// 2-norm of the last residual (N per m width).
         residual: f64,
+        /// The absolute residual it had to reach: `newton_tolerance` times the step's force
+        /// scale, |M a| + |f_int| + |f_ext| (static: |f_int| + |f_ext|), N per m width.
         target: f64,
+        /// Why it stopped: a residual that is not a number, or no convergence (beyond
+        /// `solid.max_failed_steps` in a time step).
         reason: String,
     },
     /// The tangent could not be factorized (e.g. an unconstrained static problem).
     #[error("step {step}, time {time:.6e} s: {message}")]
     Linear {
+        /// Number of the failed step (committed steps + 1).
         step: usize,
+        /// Time at the end of the failed step (s); for a static load step, its load factor λ.
         time: f64,
+        /// The linear solver's error message.
         message: String,
     },
     /// Wrong number of values passed through the interface API.
     #[error("{what}: expected {expected} values, got {got}")]
     Size {
+        /// Which values were passed (e.g. `"interface nodal forces"`).
         what: &'static str,
+        /// Number of values expected.
         expected: usize,
+        /// Number of values passed.
         got: usize,
     },
 }
@@ -73,15 +87,18 @@ pub enum SolidError {
 /// The complete state at the start or end of a step: enough to restart exactly.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct State {
-    /// Time (s).
+    /// Time (s); after a static load step, the load factor λ.
     pub time: f64,
     /// Number of committed steps (time steps or static load steps).
     pub step: usize,
-    /// Nodal displacement, velocity, acceleration (2 per node: x, y).
+    /// Nodal displacement (m), 2 per node: x, y in global axes.
     pub u: Vec<f64>,
+    /// Nodal velocity (m/s), as `u`: the Newmark velocity (zero after a static step).
     pub v: Vec<f64>,
+    /// Nodal acceleration (m/s²), as `u` (zero after a static step).
     pub a: Vec<f64>,
-    /// External nodal force at `time` (needed by generalized-α and the work integral).
+    /// External nodal force at `time` (N per m width, as `u`; needed by generalized-α and
+    /// the work integral).
     pub f_ext: Vec<f64>,
     /// Work of the external forces since t = 0, trapezoidal in time (J per m width).
     pub external_work: f64,
@@ -129,9 +146,11 @@ impl StepReport {
 pub struct FailedSolve {
     /// Which solve: `"newton"`.
     pub solver: &'static str,
+    /// Iterations (linear solves) done when it stopped.
     pub iterations: usize,
-    /// The residual reached and the one asked for (N per m width).
+    /// The residual 2-norm reached (N per m width; the beam's mixes forces and moments).
     pub residual: f64,
+    /// The absolute residual asked for (same units as `residual`).
     pub tolerance: f64,
 }
 
@@ -188,8 +207,12 @@ pub(crate) fn too_many_failed_steps(in_row: usize, limit: usize, field: &str) ->
 /// Kinetic energy ½ vᵀMv, strain energy ∫W dV, external work (J per m width).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Energies {
+    /// Kinetic energy ½ vᵀ M v with the consistent mass (J per m width).
     pub kinetic: f64,
+    /// Stored strain energy (J per m width): ∫ W dV for the continuum, the section energy
+    /// for the beam.
     pub strain: f64,
+    /// Work of the external forces since t = 0, trapezoidal in time (J per m width).
     pub external_work: f64,
 }
 
@@ -272,7 +295,9 @@ struct TractionLoad {
 /// A probe: the element holding it and the shape-function values there.
 #[derive(Debug, Clone)]
 pub struct ProbePoint {
+    /// Probe name, the column prefix in `points.csv`.
     pub name: String,
+    /// Reference position as configured (m).
     pub position: [f64; 2],
     element: usize,
     shape: [f64; 9],
@@ -521,14 +546,17 @@ impl Solid {
         Ok(solid)
     }
 
+    /// The configuration the solver was built with.
     pub fn config(&self) -> &SolidConfig {
         &self.cfg
     }
 
+    /// The mesh of the reference configuration.
     pub fn mesh(&self) -> &Mesh {
         &self.mesh
     }
 
+    /// The probes, in configuration order.
     pub fn probes(&self) -> &[ProbePoint] {
         &self.probes
     }

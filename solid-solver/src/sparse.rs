@@ -29,8 +29,11 @@ use faer::{Conj, MatMut, Par, Side};
 /// Column-compressed pattern of the global matrix.
 #[derive(Debug, Clone)]
 pub struct Pattern {
+    /// Order of the matrix: number of DOFs, 2 per node (x, y).
     pub n: usize,
+    /// Start of each column's entries in `row_idx` (n + 1 values, the last one the count).
     pub col_ptr: Vec<usize>,
+    /// Row index of each stored entry, sorted within each column.
     pub row_idx: Vec<usize>,
     /// Per element, the value index of entry (r, c) of its 18x18 matrix at `r * 18 + c`.
     pub scatter: Vec<[usize; 324]>,
@@ -111,6 +114,7 @@ impl Pattern {
             .unwrap_or(0)
     }
 
+    /// Number of stored entries: the length of a value array on this pattern.
     pub fn nnz(&self) -> usize {
         self.row_idx.len()
     }
@@ -423,6 +427,8 @@ pub struct LinearSolver {
 }
 
 impl LinearSolver {
+    /// A solver with nothing factorized yet; it tries Cholesky first, and does its symbolic
+    /// analysis at the first [`LinearSolver::factorize`].
     pub fn new() -> Self {
         LinearSolver {
             llt: None,

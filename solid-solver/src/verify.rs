@@ -43,17 +43,27 @@ pub const SHEET: (f64, f64) = (1.0, 0.01);
 /// `shared/reference/turek_hron_csm.json` (which quotes the feelpp toolbox README
 /// `benchmarks/modules/csm/pages/TurekHron/README.adoc`, rows `Reference [TurekHron]`).
 pub mod turek_hron {
+    /// CSM1 (static): u_x of point A (m).
     pub const CSM1_UX: f64 = -7.187e-3;
+    /// CSM1 (static): u_y of point A (m).
     pub const CSM1_UY: f64 = -66.1e-3;
+    /// CSM3 (dynamic): mean of u_x of point A (m).
     pub const CSM3_UX_MEAN: f64 = -14.305e-3;
+    /// CSM3 (dynamic): amplitude of u_x of point A (m).
     pub const CSM3_UX_AMP: f64 = 14.305e-3;
+    /// CSM3 (dynamic): mean of u_y of point A (m).
     pub const CSM3_UY_MEAN: f64 = -63.607e-3;
+    /// CSM3 (dynamic): amplitude of u_y of point A (m).
     pub const CSM3_UY_AMP: f64 = 65.16e-3;
+    /// CSM3 (dynamic): frequency of the oscillation of point A (Hz).
     pub const CSM3_FREQ: f64 = 1.0995;
 }
 
-/// β_n L of a free–free and of a clamped–free Euler–Bernoulli beam, n = 1, 2, 3.
+/// β_n L of a free–free Euler–Bernoulli beam, n = 1, 2, 3 (the roots of cos βL cosh βL = 1
+/// after the rigid modes).
 pub const BETA_L_FREE_FREE: [f64; 3] = [4.730_04, 7.853_20, 10.995_61];
+/// β_n L of a clamped–free (cantilever) Euler–Bernoulli beam, n = 1, 2, 3 (the roots of
+/// cos βL cosh βL = −1).
 pub const BETA_L_CLAMPED_FREE: [f64; 3] = [1.875_10, 4.694_09, 7.854_76];
 
 fn sheet(cells: [usize; 2]) -> SolidConfig {
@@ -162,10 +172,15 @@ pub fn csm1(cfg: SolidConfig) -> Result<(f64, f64), BoxError> {
 /// full period (between the last two minima of u_y).
 #[derive(Debug, Clone, Copy)]
 pub struct Oscillation {
+    /// Mean of u_x over the period, (max + min)/2 (m).
     pub ux_mean: f64,
+    /// Amplitude of u_x over the period, (max − min)/2 (m).
     pub ux_amp: f64,
+    /// Mean of u_y over the period, (max + min)/2 (m).
     pub uy_mean: f64,
+    /// Amplitude of u_y over the period, (max − min)/2 (m).
     pub uy_amp: f64,
+    /// Frequency 1/(t₁ − t₀) from the last two minima of u_y (Hz).
     pub freq: f64,
 }
 
@@ -335,12 +350,20 @@ pub fn elastica_tip_rotation(load: f64) -> f64 {
 /// Sizes used by [`run_all`].
 #[derive(Debug, Clone, Copy)]
 pub struct Sizes {
+    /// Meshes (cells along x, through the thickness) of the cantilever tip deflection; the
+    /// middle one also gives `tip_deflection`.
     pub cantilever: [[usize; 2]; 3],
+    /// Mesh of the free–free and clamped–free frequencies.
     pub modes: [usize; 2],
+    /// Mesh of CSM1 and CSM3 (`None`: the case files' meshes).
     pub csm: Option<[usize; 2]>,
+    /// End time of CSM3 (s; `None`: the case file's).
     pub csm3_end_time: Option<f64>,
+    /// Mesh of the energy-drift run.
     pub energy: [usize; 2],
+    /// Time steps per period of the first bending mode in the energy-drift run.
     pub energy_steps_per_period: usize,
+    /// Mesh of the large-rotation cantilever.
     pub large_rotation: [usize; 2],
 }
 

@@ -27,6 +27,7 @@ impl Band {
         }
     }
 
+    /// Order of the matrix (number of rows and of columns).
     pub fn n(&self) -> usize {
         self.n
     }

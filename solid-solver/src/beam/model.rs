@@ -56,25 +56,39 @@ pub enum BeamError {
          iterations, residual {residual:.3e} (tolerance {target:.3e})"
     )]
     Newton {
+        /// Number of the failed step (committed steps + 1).
         step: usize,
+        /// Time at the end of the failed step (s); for a static load step, its load factor λ.
         time: f64,
+        /// Newton iterations (linear solves) done before stopping.
         iterations: usize,
+        /// 2-norm of the last residual (generalized force: N and N m per m width).
         residual: f64,
+        /// The absolute residual it had to reach: `newton_tolerance` times the step's force
+        /// scale (same units as `residual`).
         target: f64,
+        /// Why it stopped: a residual that is not a number, or no convergence (beyond
+        /// `beam.max_failed_steps` in a time step).
         reason: String,
     },
     /// The Newton matrix could not be factorized.
     #[error("step {step}, time {time:.6e} s: {message}")]
     Linear {
+        /// Number of the failed step (committed steps + 1).
         step: usize,
+        /// Time at the end of the failed step (s); for a static load step, its load factor λ.
         time: f64,
+        /// The band LU's error message.
         message: String,
     },
     /// Wrong number of values through the interface API.
     #[error("{what}: expected {expected} values, got {got}")]
     Size {
+        /// Which values were passed (e.g. `"interface nodal forces"`).
         what: &'static str,
+        /// Number of values expected.
         expected: usize,
+        /// Number of values passed.
         got: usize,
     },
 }
@@ -82,12 +96,19 @@ pub enum BeamError {
 /// The complete state at the start or end of a step (3 values per node: u_x, u_y, θ).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct State {
+    /// Time (s); after a static load step, the load factor λ.
     pub time: f64,
+    /// Number of committed steps (time steps or static load steps).
     pub step: usize,
+    /// Nodal DOFs, 3 per node: centreline displacement u_x, u_y (m, global axes) and section
+    /// rotation θ (rad, counter-clockwise).
     pub u: Vec<f64>,
+    /// Nodal velocities, as `u`: m/s and rad/s (the Newmark velocities).
     pub v: Vec<f64>,
+    /// Nodal accelerations, as `u`: m/s² and rad/s².
     pub a: Vec<f64>,
-    /// External generalized force at `time` (forces and moments).
+    /// External generalized force at `time`, as `u`: forces (N per m width) and moments
+    /// (N m per m width).
     pub f_ext: Vec<f64>,
     /// Work of the external forces since t = 0, trapezoidal in time (J per m width).
     pub external_work: f64,
@@ -101,7 +122,10 @@ pub use crate::solver::StepReport;
 /// centreline.
 #[derive(Debug, Clone)]
 pub struct Probe {
+    /// Probe name, the column prefix in `points.csv`.
     pub name: String,
+    /// Reference position as configured (m); its x, clamped to the sheet, picks the element
+    /// and ξ, its y sets η.
     pub position: [f64; 2],
     element: usize,
     xi: f64,
@@ -111,7 +135,10 @@ pub struct Probe {
 /// An interface point: centreline node and height η above it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OutlinePoint {
+    /// Index of the centreline node that carries the point.
     pub node: usize,
+    /// Height above the centreline across the section (m): −t/2 on the bottom face, +t/2 on
+    /// the top, 0 at the centre of an end face.
     pub eta: f64,
 }
 
@@ -136,10 +163,13 @@ const GAUSS3: [(f64, f64); 3] = [
 /// Section resultants and strains at one point.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Resultants {
-    /// Axial force N (N/m), shear force Q (N/m), bending moment M (N m/m).
+    /// Axial force N = E'A ε (N per m width).
     pub axial: f64,
+    /// Shear force Q = kGA γ (N per m width).
     pub shear: f64,
+    /// Bending moment M = E'I κ (N m per m width).
     pub moment: f64,
+    /// The strains [ε, γ, κ]: axial and shear strain (dimensionless), curvature (1/m).
     pub strain: [f64; 3],
 }
 
@@ -377,21 +407,27 @@ impl Beam {
         ]
     }
 
+    /// The configuration the beam was built with.
     pub fn config(&self) -> &BeamConfig {
         &self.cfg
     }
+    /// Number of centreline nodes, 2 × elements + 1.
     pub fn n_nodes(&self) -> usize {
         self.n_nodes
     }
+    /// Number of unknowns, [`NDOF`] per node (u_x, u_y, θ).
     pub fn n_dofs(&self) -> usize {
         NDOF * self.n_nodes
     }
+    /// Whether each DOF is held by a `fixed` constraint.
     pub fn held(&self) -> &[bool] {
         &self.held
     }
+    /// The probes, in configuration order.
     pub fn probes(&self) -> &[Probe] {
         &self.probes
     }
+    /// The committed state.
     pub fn state(&self) -> &State {
         &self.state
     }

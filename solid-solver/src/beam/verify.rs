@@ -268,7 +268,10 @@ pub fn continuum_cantilever(
 /// Sizes of [`run_all`].
 #[derive(Debug, Clone, Copy)]
 pub struct Sizes {
+    /// Number of beam elements of every beam case.
     pub elements: usize,
+    /// Continuum mesh (cells along x, through the thickness) of the continuum cantilever the
+    /// large-rotation case is compared with.
     pub continuum: [usize; 2],
 }
 
