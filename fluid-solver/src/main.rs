@@ -59,6 +59,19 @@ enum Cmd {
         #[arg(long, default_value_t = 1)]
         rounds: usize,
     },
+    /// Run the Turek-Hron benchmark's CFD cases (cfd1, cfd2, cfd3 under --cases) and write
+    /// their entries to a JSON file (`fsi verify turek-hron`).
+    VerifyTurekHron {
+        /// Output file (results/verify/turek-hron.json).
+        #[arg(long)]
+        out: PathBuf,
+        /// Folder of the cases.
+        #[arg(long, default_value = "cases/verify/turek-hron")]
+        cases: PathBuf,
+        /// CFD1 alone on the coarsest mesh.
+        #[arg(long)]
+        quick: bool,
+    },
     /// Run one case folder (its `case.toml`) and print the results.
     Run {
         /// Case folder or case.toml.
@@ -153,6 +166,9 @@ fn main() -> ExitCode {
             resume,
         } => verification::run_all(&out, quick, &cases, only.as_deref(), resume),
         Cmd::Run { case } => verification::run_case(&case),
+        Cmd::VerifyTurekHron { out, cases, quick } => {
+            verification::turek_hron::verify(&out, &cases, quick)
+        }
         Cmd::Tank { case, out } => {
             let path = if case.is_dir() {
                 case.join("case.toml")

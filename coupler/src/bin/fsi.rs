@@ -31,7 +31,8 @@ struct Cli {
 #[derive(Subcommand)]
 enum Cmd {
     /// Run a coupled case as three processes (fluid, solid, coupler) under supervision;
-    /// results in <results>/<case>/<run-id>/.
+    /// results in <results>/<case>/<run-id>/. A case without [coupling] is the fluid's
+    /// alone and runs as `fluid-solver run` (results in results/fluid/<case>/).
     Run {
         /// Case folder holding case.toml (default: the built-in demo, cases/case19; with
         /// --resume: the run's own copy, RUN_DIR/case).
@@ -49,7 +50,7 @@ enum Cmd {
     },
     /// Run the verification cases of one area and write results/verify/<area>.json.
     Verify {
-        /// One of: solid, beam, fluid, coupling, theory.
+        /// One of: solid, beam, fluid, coupling, theory, turek-hron.
         area: String,
         /// Further arguments for the area's executable (e.g. `--quick`).
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
@@ -224,6 +225,23 @@ fn delegate(
     if let Some(v) = verdict {
         v?;
     }
+    eprintln!("fsi: wrote {}", out.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `fsi verify turek-hron`: the Turek-Hron benchmark's CFD cases (`fluid-solver
+/// verify-turek-hron`, cases/verify/turek-hron/cfd1..3) into results/verify/turek-hron.json;
+/// `--quick`: CFD1 on the coarsest mesh. Fails when an entry fails.
+fn turek_hron(args: &[String], results: &std::path::Path) -> Result<ExitCode, String> {
+    let out = results.join("verify").join("turek-hron.json");
+    let mut all = vec!["--out".to_string(), out.display().to_string()];
+    all.extend(args.iter().cloned());
+    let run = pass_through("fluid-solver", "verify-turek-hron", &all);
+    // the verdict of the entries written (up to a failure of a run too)
+    if out.is_file() {
+        judge(&out, true)?;
+    }
+    run?;
     eprintln!("fsi: wrote {}", out.display());
     Ok(ExitCode::SUCCESS)
 }
@@ -436,6 +454,20 @@ fn run(
     if !case_dir.join("case.toml").is_file() {
         return Err(format!("{} holds no case.toml", case_dir.display()));
     }
+    // a case without [coupling] is the fluid's alone (the cavity, a tank, the Turek-Hron
+    // channel's CFD cases): `fluid-solver run` runs it and prints its entries
+    let case_file = case_dir.join("case.toml");
+    let text = ipc_schema::case::read(&case_file).map_err(|e| e.to_string())?;
+    let coupled = ipc_schema::case::section::<serde::de::IgnoredAny>(&text, "coupling", &case_file)
+        .map_err(|e| e.to_string())?
+        .is_some();
+    if !coupled && resume.is_none() {
+        eprintln!(
+            "[fsi] {} has no [coupling]: the fluid alone (fluid-solver run)",
+            case_dir.display()
+        );
+        return pass_through("fluid-solver", "run", &[case_dir.display().to_string()]);
+    }
     let exe_dir = sibling("fsi")?
         .parent()
         .map(PathBuf::from)
@@ -607,6 +639,7 @@ fn main() -> ExitCode {
             resume,
             any_build,
         } => run(case.as_deref(), resume.as_deref(), *any_build, &cli.results),
+        Cmd::Verify { area, args } if area == "turek-hron" => turek_hron(args, &cli.results),
         Cmd::Verify { area, args } if area == "beam" && !args.iter().any(|a| a == "--quick") => {
             delegate("verify", area, args, &cli.results).and_then(|_| beam_coupled(&cli.results))
         }

@@ -87,8 +87,11 @@
 //! barrier_height = 0.02   # above the ice top (m), > 0; default 0.02
 //! ```
 //!
+//! `[fluid.channel]` (the Turek–Hron benchmark's channel) is documented in [`channel`].
+//!
 //! Exactly one of the subsections is given.
 
+pub mod channel;
 pub mod probes;
 
 use crate::solver::TimeScheme;
@@ -105,6 +108,8 @@ pub struct FluidSection {
     pub dam_break: Option<DamBreakConfig>,
     /// Wave tank.
     pub tank: Option<TankConfig>,
+    /// The Turek–Hron channel, fluid alone.
+    pub channel: Option<channel::ChannelConfig>,
 }
 
 /// `[fluid.tank]`.
@@ -510,13 +515,18 @@ impl FluidSection {
     pub fn validate(&self) -> Result<(), CaseError> {
         let n = self.cavity.is_some() as usize
             + self.dam_break.is_some() as usize
-            + self.tank.is_some() as usize;
+            + self.tank.is_some() as usize
+            + self.channel.is_some() as usize;
         require(
             n == 1,
             "fluid",
             format!("{n} case subsections"),
-            "exactly one of [fluid.cavity], [fluid.dam_break], [fluid.tank] must be given",
+            "exactly one of [fluid.cavity], [fluid.dam_break], [fluid.tank], [fluid.channel] \
+             must be given",
         )?;
+        if let Some(c) = &self.channel {
+            c.validate()?;
+        }
         if let Some(c) = &self.cavity {
             c.validate()?;
         }

@@ -8,7 +8,9 @@
 //! `V = ½ Σ_f x_f·S_f`, `x_c = (1 / 3V) Σ_f x_f (x_f·S_f)` (exact for straight edges).
 
 pub mod blockmesh;
+pub mod cylinder_flag;
 pub mod motion;
+pub mod multiblock;
 
 use serde::Serialize;
 

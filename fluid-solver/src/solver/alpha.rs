@@ -94,10 +94,13 @@ impl Solver {
             #[inline(always)]
             |f| self.state.phi[f] - self.mesh_phi[f],
         );
-        // boundary α: inflow air at the atmosphere, zero gradient otherwise
+        // boundary α: inflow air at the atmosphere, water at an inlet, zero gradient
+        // otherwise
         let ab: Vec<f64> = (ni..nf)
             .map(|f| {
-                if !self.is_wall(f) && phi[f] < 0.0 {
+                if self.is_inlet(f) {
+                    1.0
+                } else if !self.is_wall(f) && phi[f] < 0.0 {
                     0.0
                 } else {
                     a[m.owner[f]]

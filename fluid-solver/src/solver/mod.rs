@@ -50,8 +50,10 @@ pub struct Solver {
     pub kinds: Vec<PatchKind>,
     /// Kind index (into `kinds`) of each boundary face.
     bkind: Vec<usize>,
-    /// Wall velocity of each boundary face.
+    /// Given velocity of each boundary face of a wall or an inlet.
     wall_u: Vec<[f64; 2]>,
+    /// Boundary faces of inlets ([`PatchKind::Inlet`]): their flux is `U·S` + the mesh flux.
+    inlet: Vec<bool>,
     pattern: MeshPattern,
     /// Storage of the momentum matrix, reused from step to step.
     mom_pattern: Option<MeshPattern>,
@@ -108,11 +110,17 @@ impl Solver {
         let nb = mesh.n_faces() - ni;
         let mut bkind = vec![0; nb];
         let mut wall_u = vec![[0.0; 2]; nb];
+        let mut inlet = vec![false; nb];
         for (k, p) in mesh.patches.iter().enumerate() {
             for f in p.faces() {
                 bkind[f - ni] = k;
-                if let Some(PatchKind::Wall { velocity }) = kinds.get(k) {
-                    wall_u[f - ni] = *velocity;
+                match kinds.get(k) {
+                    Some(PatchKind::Wall { velocity }) => wall_u[f - ni] = *velocity,
+                    Some(PatchKind::Inlet { velocity }) => {
+                        wall_u[f - ni] = *velocity;
+                        inlet[f - ni] = true;
+                    }
+                    _ => {}
                 }
             }
         }
@@ -142,6 +150,7 @@ impl Solver {
             kinds,
             bkind,
             wall_u,
+            inlet,
             pattern,
             mom_pattern: None,
             amg: None,
@@ -171,14 +180,32 @@ impl Solver {
         s
     }
 
+    /// The velocity is given on boundary face `f` (a wall or an inlet; zero-gradient
+    /// pressure there).
     fn is_wall(&self, f: usize) -> bool {
         matches!(
             self.kinds[self.bkind[f - self.mesh.n_internal()]],
-            PatchKind::Wall { .. }
+            PatchKind::Wall { .. } | PatchKind::Inlet { .. }
         )
     }
 
-    /// Sets the wall velocity of every face of patch `name`.
+    /// Boundary face `f` is on an inlet.
+    fn is_inlet(&self, f: usize) -> bool {
+        self.inlet[f - self.mesh.n_internal()]
+    }
+
+    /// The volume flux through wall or inlet face `f`: the mesh's own motion on a wall, and
+    /// on an inlet `U·S` as well.
+    fn given_flux(&self, f: usize) -> f64 {
+        let ni = self.mesh.n_internal();
+        if self.inlet[f - ni] {
+            self.mesh_phi[f] + dot(self.wall_u[f - ni], self.mesh.face_areas[f])
+        } else {
+            self.mesh_phi[f]
+        }
+    }
+
+    /// Sets the given velocity of every face of patch `name` (a wall or an inlet).
     pub fn set_wall_velocity(&mut self, name: &str, velocity: &[[f64; 2]]) {
         if let Some(p) = self.mesh.patch(name) {
             let ni = self.mesh.n_internal();
@@ -241,10 +268,11 @@ impl Solver {
         }
         self.at_rest = !self.moved;
         self.moved = false;
-        // walls carry their own motion: no flow through them relative to the mesh
+        // walls carry their own motion: no flow through them relative to the mesh; inlets
+        // carry their given velocity's flux
         for f in self.mesh.n_internal()..self.mesh.n_faces() {
             if self.is_wall(f) {
-                self.state.phi[f] = self.mesh_phi[f];
+                self.state.phi[f] = self.given_flux(f);
             }
         }
         let u_old = parallel::par_copy(&self.state.u);

@@ -56,15 +56,23 @@ impl Solver {
         let m = &self.mesh;
         let ni = m.n_internal();
         let pr = &self.state.p_rgh;
+        let k_grad = self
+            .settings
+            .non_orthogonal_correctors
+            .map(|_| self.non_orthogonal_part(pr));
         parallel::par_map(
             m.n_faces(),
             #[inline(always)]
             |f| {
                 if f < ni {
                     let (o, n) = (m.owner[f], m.neighbour[f]);
-                    -m.delta_coeff[f]
+                    let orth = -m.delta_coeff[f]
                         * ((pr[n] - pr[o])
-                            + self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]))
+                            + self.gh(m.face_centres[f]) * (self.rho[n] - self.rho[o]));
+                    match &k_grad {
+                        Some(kg) => orth - kg[f],
+                        None => orth,
+                    }
                 } else if !self.is_wall(f) {
                     let o = m.owner[f];
                     -m.delta_coeff[f] * (self.p_rgh_boundary(f) - pr[o])
@@ -126,6 +134,7 @@ impl Solver {
         let gu_old = (theta < 1.0 && u_old != u.as_slice()).then(|| self.grad_u(u_old));
         let ue = if gu_old.is_some() { u_old } else { u };
         let conv = self.settings.convection;
+        let non_orth = self.settings.non_orthogonal_correctors.is_some();
         /// θ F, μ_f and μ_f δ_f of internal face f.
         #[inline(always)]
         fn face_coeffs(m: &Mesh, mu: &[f64], rho_phi: &[f64], theta: f64, f: usize) -> [f64; 3] {
@@ -153,6 +162,20 @@ impl Solver {
                 let uw = self.wall_u[f - ni];
                 for d in 0..2 {
                     a.b[d][0] = dcoef * uw[d];
+                }
+                if self.is_inlet(f) {
+                    // the flux through it carries the given velocity, F U_in; in convective
+                    // form less U_P F, its implicit share θ
+                    let fl = rho_phi[f];
+                    for d in 0..2 {
+                        a.b[d][0] -= fl * uw[d];
+                    }
+                    if convective {
+                        a.diag -= theta * fl;
+                        for d in 0..2 {
+                            a.b[d][0] += (1.0 - theta) * fl * ue[o][d];
+                        }
+                    }
                 }
             } else if !convective {
                 let fl = rho_phi[f];
@@ -206,7 +229,16 @@ impl Solver {
                         w * gu[0][o][d] + (1.0 - w) * gu[0][n][d],
                         w * gu[1][o][d] + (1.0 - w) * gu[1][n][d],
                     ];
-                    let t = muf * (gt[0] * s[0] + gt[1] * s[1]);
+                    let mut t = muf * (gt[0] * s[0] + gt[1] * s[1]);
+                    if non_orth {
+                        // the non-orthogonal part of the face gradient of U_d, explicit
+                        let k = super::pressure::non_orthogonal_vector(m, f);
+                        let g = [
+                            w * gu[d][o][0] + (1.0 - w) * gu[d][n][0],
+                            w * gu[d][o][1] + (1.0 - w) * gu[d][n][1],
+                        ];
+                        t += muf * (k[0] * g[0] + k[1] * g[1]);
+                    }
                     ao.b[d] = [-corr, t];
                     an.b[d] = [corr, -t];
                 }

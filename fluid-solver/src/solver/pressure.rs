@@ -9,6 +9,17 @@ use crate::mesh::dot;
 use crate::parallel;
 use std::sync::atomic::{AtomicU64, Ordering};
 
+/// `k_f = S_f − δ_f d_f` of internal face `f`: the part of the face area vector that the
+/// orthogonal gradient `δ_f (x_N − x_P)` (along `d_f`, centre to centre) leaves out.
+#[inline(always)]
+pub(super) fn non_orthogonal_vector(m: &crate::mesh::Mesh, f: usize) -> [f64; 2] {
+    let (o, n) = (m.owner[f], m.neighbour[f]);
+    let d = crate::mesh::sub(m.cell_centres[n], m.cell_centres[o]);
+    let s = m.face_areas[f];
+    let dc = m.delta_coeff[f];
+    [s[0] - dc * d[0], s[1] - dc * d[1]]
+}
+
 /// See [`Solver::corrector_faces`].
 pub(super) struct CorrectorFaces {
     /// V/A of each cell and face.
@@ -321,7 +332,30 @@ impl Solver {
             .unwrap_or_else(|| parallel::par_copy(&self.state.p_rgh));
         let better = self.p_better.take();
         let (rel, abs) = (self.p_rel, self.settings.p_tol);
-        let stats = self.solve_face_laplacian(lap, phi_star, &mut p, rel, abs, better);
+        // with the non-orthogonal correction: the explicit part k_f·(∇p)_f of the face
+        // gradients, from the latest p, moved to the right-hand side; solved n + 1 times
+        let mut k_grad: Option<Vec<f64>> = None;
+        let stats = match self.settings.non_orthogonal_correctors {
+            None => self.solve_face_laplacian(lap, phi_star, &mut p, rel, abs, better),
+            Some(n) => {
+                let mut better = better;
+                let mut stats = None;
+                for _ in 0..=n {
+                    let kg = self.non_orthogonal_part(&p);
+                    let rhs = parallel::par_map(phi_star.len(), |f| {
+                        if f < ni {
+                            phi_star[f] - rauf[f] * kg[f]
+                        } else {
+                            phi_star[f]
+                        }
+                    });
+                    stats =
+                        Some(self.solve_face_laplacian(lap, &rhs, &mut p, rel, abs, better.take()));
+                    k_grad = Some(kg);
+                }
+                stats.expect("at least one solve")
+            }
+        };
         let m = &self.mesh;
         self.state.p_rgh = p;
         // φ = φ* − (V/A)_f Δp δ and the face force flux −δ Δp − (g·x_f) δ (ρ_N − ρ_P)
@@ -342,6 +376,10 @@ impl Solver {
                                 * m.delta_coeff[f]
                         }
                     };
+                    let dp = match &k_grad {
+                        Some(kg) => dp + kg[f],
+                        None => dp,
+                    };
                     [phi_star[f] - rauf[f] * dp, -dp - buoy]
                 } else if !self.is_wall(f) {
                     let dp = m.delta_coeff[f] * (self.p_rgh_boundary(f) - pr[o]);
@@ -353,6 +391,42 @@ impl Solver {
         );
         self.state.phi = phi;
         (force, stats)
+    }
+
+    /// The non-orthogonal part `k_f·(∇x)_f` of the face gradient `S_f·∇x` of a p_rgh-like
+    /// field `x` on each internal face (zero on boundary faces), `k_f = S_f − δ_f d_f`, with
+    /// the Gauss gradient of `x` (boundary values as [`Solver::p_rgh_boundary`]'s)
+    /// interpolated to the face.
+    pub(super) fn non_orthogonal_part(&self, x: &[f64]) -> Vec<f64> {
+        let m = &self.mesh;
+        let ni = m.n_internal();
+        let xb: Vec<f64> = (ni..m.n_faces())
+            .map(|f| {
+                if self.is_wall(f) {
+                    x[m.owner[f]]
+                } else {
+                    -self.rho[m.owner[f]] * self.gh(m.face_centres[f])
+                }
+            })
+            .collect();
+        let g = fvm::grad(m, x, &xb);
+        parallel::par_map(
+            m.n_faces(),
+            #[inline(always)]
+            |f| {
+                if f < ni {
+                    let (o, n) = (m.owner[f], m.neighbour[f]);
+                    let w = m.weights[f];
+                    let gf = [
+                        w * g[o][0] + (1.0 - w) * g[n][0],
+                        w * g[o][1] + (1.0 - w) * g[n][1],
+                    ];
+                    dot(non_orthogonal_vector(m, f), gf)
+                } else {
+                    0.0
+                }
+            },
+        )
     }
 
     /// The face terms of the PISO correctors that stay the same within an outer iteration:
@@ -452,8 +526,8 @@ impl Solver {
                 let s = m.face_areas[f];
                 if f >= ni {
                     return if self.is_wall(f) {
-                        // wall: the flux of the wall's own motion
-                        self.mesh_phi[f]
+                        // wall: the flux of the wall's own motion (and an inlet's)
+                        self.given_flux(f)
                     } else {
                         dot(hbya[m.owner[f]], s)
                     };

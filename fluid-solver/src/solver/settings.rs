@@ -8,7 +8,14 @@ pub enum PatchKind {
     /// No-slip wall moving with the given velocity (per face velocities can be set for moving
     /// patches with [`Solver::set_wall_velocity`]).
     Wall { velocity: [f64; 2] },
-    /// Open top: total pressure p = 0, zero-gradient velocity on outflow, air on inflow.
+    /// Velocity inlet: the velocity is given (as on a wall, and per face with
+    /// [`Solver::set_wall_velocity`], e.g. a profile ramped in time), so is the volume flux
+    /// through it, `U·S` (plus the mesh's own motion); zero-gradient pressure; water (α = 1)
+    /// comes in.
+    Inlet { velocity: [f64; 2] },
+    /// Open boundary: pressure p = 0 (p_rgh = −ρ g·(x − x_ref)), zero-gradient velocity on
+    /// outflow, air on inflow: the tank's open top, or a channel's outlet (a "do-nothing"
+    /// outflow without gravity).
     Atmosphere,
 }
 
@@ -79,6 +86,13 @@ pub struct Settings {
     /// [`crate::solver::SolveError::FailedSolves`] in the next one. Default
     /// [`DEFAULT_MAX_FAILED_STEPS`]; 0 stops at the first step with a failed solve.
     pub max_failed_steps: usize,
+    /// Non-orthogonal correction of the face gradients (OpenFOAM's `corrected` Laplacian):
+    /// `None` takes the orthogonal part `δ_f (x_N − x_P)` alone (the wave tank's meshes are
+    /// orthogonal up to their motion); `Some(n)` adds the explicit part `k_f·(∇x)_f`,
+    /// `k_f = S_f − δ_f d_f`, to the pressure equation, its fluxes and forces and to the
+    /// viscous term of the momentum equation, and repeats each pressure solve `n` times with
+    /// the correction of the last one (`nNonOrthogonalCorrectors`).
+    pub non_orthogonal_correctors: Option<usize>,
 }
 
 /// Default [`Settings::max_failed_steps`] and `fluid.tank.max_failed_steps`: a solve that
@@ -115,6 +129,7 @@ impl Default for Settings {
             time_scheme: TimeScheme::Euler,
             p_max_iterations: 500,
             max_failed_steps: DEFAULT_MAX_FAILED_STEPS,
+            non_orthogonal_correctors: None,
         }
     }
 }

@@ -38,6 +38,7 @@ pub mod gcl;
 pub mod harmonic;
 pub mod still_water;
 pub mod tank_waves;
+pub mod turek_hron;
 
 use crate::config;
 use crate::config::probes::ProbesConfig;
@@ -53,6 +54,14 @@ pub type RunError = String;
 /// How far α may leave [0, 1] (issue 3, item 3): `alpha_min` within this of 0 and
 /// `alpha_max` of 1.
 pub const ALPHA_BOUND: f64 = 1e-6;
+
+/// The name of a case: its folder's.
+fn case_name(case_file: &Path, default: &str) -> String {
+    case_file
+        .parent()
+        .and_then(|d| d.file_name())
+        .map_or(default.into(), |n| n.to_string_lossy().into_owned())
+}
 
 fn case_file(path: &Path) -> PathBuf {
     if path.is_dir() {
@@ -721,12 +730,30 @@ pub fn run_case(case: &Path) -> Result<(), RunError> {
     if let Some(d) = &sec.dam_break {
         dam_break_entries(d, &mut report)?;
     }
+    if let Some(c) = &sec.channel {
+        let name = case_name(&path, "channel");
+        let dir = Path::new("results").join("fluid").join(&name);
+        eprintln!(
+            "fluid-solver: {}: Turek-Hron channel (level {}); forces.csv in {}",
+            path.display(),
+            c.level,
+            dir.display()
+        );
+        let t0 = std::time::Instant::now();
+        let r = turek_hron::run(c, &dir)?;
+        tracing::info!(
+            steps = r.steps,
+            time = r.time,
+            wall_s = t0.elapsed().as_secs_f64(),
+            "channel done"
+        );
+        for e in turek_hron::entries(&name, c, &r)? {
+            report.push(e).map_err(|e| e.to_string())?;
+        }
+    }
     if sec.tank.is_some() {
         if has("waves")? {
-            let name = path
-                .parent()
-                .and_then(|d| d.file_name())
-                .map_or("tank".into(), |n| n.to_string_lossy().into_owned());
+            let name = case_name(&path, "tank");
             let dir = Path::new("results").join("fluid").join(&name);
             std::fs::create_dir_all(&dir)
                 .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
