@@ -455,13 +455,16 @@ fn run(
         return Err(format!("{} holds no case.toml", case_dir.display()));
     }
     // a case without [coupling] is the fluid's alone (the cavity, a tank, the Turek-Hron
-    // channel's CFD cases): `fluid-solver run` runs it and prints its entries
+    // channel's CFD cases): `fluid-solver run` runs it and prints its entries (a file that
+    // does not read goes on to the supervisor, whose messages name what is wrong)
     let case_file = case_dir.join("case.toml");
-    let text = ipc_schema::case::read(&case_file).map_err(|e| e.to_string())?;
-    let coupled = ipc_schema::case::section::<serde::de::IgnoredAny>(&text, "coupling", &case_file)
-        .map_err(|e| e.to_string())?
-        .is_some();
-    if !coupled && resume.is_none() {
+    let fluid_alone = ipc_schema::case::read(&case_file)
+        .ok()
+        .and_then(|text| {
+            ipc_schema::case::section::<serde::de::IgnoredAny>(&text, "coupling", &case_file).ok()
+        })
+        .is_some_and(|s| s.is_none());
+    if fluid_alone && resume.is_none() {
         eprintln!(
             "[fsi] {} has no [coupling]: the fluid alone (fluid-solver run)",
             case_dir.display()
