@@ -32,8 +32,10 @@ bootstrap
 cd "$root"
 if [ "${1:-}" = test ]; then
     shift
-    # Integration tests spawn the real executables: build them first.
-    cargo build --workspace --bins
+    # Integration tests spawn the real executables: build them first, together with the
+    # tests, so that the dev-dependencies' features (proptest's) are unified once: built
+    # alone, the executables resolve other features and every crate compiles twice.
+    cargo build --workspace --bins --tests
     exec cargo test --workspace "$@"
 fi
 cargo build --release --workspace --bins --quiet
