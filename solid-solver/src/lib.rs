@@ -39,4 +39,4 @@ pub mod sparse;
 pub mod verify;
 
 pub use config::SolidConfig;
-pub use solver::{Energies, FailedSolve, InterfaceGeometry, Solid, SolidError, State, StepReport};
+pub use solver::{Energies, FailedSolve, Solid, SolidError, State, StepReport};

@@ -186,14 +186,7 @@ impl SolidParticipant {
         let mut solid = Solid::new(cfg)?;
         // Newton residuals and updates of every solve in solid.log.
         solid.verbose = true;
-        let g = solid.interface();
-        let geometry = InterfaceGeometry {
-            points: g.points.clone(),
-            segments: g.segments.iter().map(|s| s.to_vec()).collect(),
-            normals: g.normals.clone(),
-            segment_patch: g.patch.clone(),
-            patches: g.patches.clone(),
-        };
+        let geometry = solid.interface().clone();
         geometry.validate()?;
         Ok(SolidParticipant {
             checkpoint: solid.save_state(),

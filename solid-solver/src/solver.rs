@@ -36,6 +36,7 @@ use crate::element::{
 use crate::expr::Expr;
 use crate::mesh::Mesh;
 use crate::sparse::{EnvelopeSystem, FactorError, LinearSolver, Pattern};
+use ipc_schema::InterfaceGeometry;
 use serde::{Deserialize, Serialize};
 
 /// A failure of the solid solve.
@@ -221,22 +222,6 @@ impl Energies {
     pub fn total(&self) -> f64 {
         self.kinetic + self.strain - self.external_work
     }
-}
-
-/// The interface as sent in the handshake: boundary nodes of the interface patches and their
-/// edges (quadratic: end, end, mid), with outward unit normals in the reference configuration.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct InterfaceGeometry {
-    /// Reference positions of the interface nodes (m).
-    pub points: Vec<[f64; 2]>,
-    /// Per boundary edge, indices into `points`: end, end, mid (counter-clockwise ends).
-    pub segments: Vec<[u32; 3]>,
-    /// Outward unit normal of each segment.
-    pub normals: Vec<[f64; 2]>,
-    /// Index into `patches` of each segment.
-    pub patch: Vec<u32>,
-    /// Patch names.
-    pub patches: Vec<String>,
 }
 
 /// Generalized-α / Newmark coefficients (see the module documentation); shared with the beam
@@ -1396,17 +1381,13 @@ fn edge_quadrature(mesh: &Mesh, patch: usize) -> Vec<EdgeQuadrature> {
     out
 }
 
-/// Interface nodes (each once, in patch order then counter-clockwise) and the geometry.
+/// Interface nodes (each once, in patch order then counter-clockwise) and the geometry of
+/// the handshake: the boundary nodes of the interface patches and their quadratic edges (end,
+/// end, mid; counter-clockwise ends), with outward unit normals in the reference configuration.
 fn interface_of(mesh: &Mesh, patches: &[String]) -> (Vec<usize>, InterfaceGeometry) {
     let mut nodes: Vec<usize> = Vec::new();
     let mut index = std::collections::HashMap::new();
-    let mut geo = InterfaceGeometry {
-        points: Vec::new(),
-        segments: Vec::new(),
-        normals: Vec::new(),
-        patch: Vec::new(),
-        patches: Vec::new(),
-    };
+    let mut geo = InterfaceGeometry::default();
     for name in patches {
         let Some(p) = Mesh::patch_index(name) else {
             continue;
@@ -1425,9 +1406,9 @@ fn interface_of(mesh: &Mesh, patches: &[String]) -> (Vec<usize>, InterfaceGeomet
                 });
                 seg[k] = i as u32;
             }
-            geo.segments.push(seg);
+            geo.segments.push(seg.to_vec());
             geo.normals.push(edge.normal);
-            geo.patch.push(pi);
+            geo.segment_patch.push(pi);
         }
     }
     geo.points = nodes.iter().map(|&n| mesh.nodes[n]).collect();

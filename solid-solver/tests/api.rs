@@ -24,7 +24,11 @@ fn interface_geometry_lists_patch_nodes_and_outward_normals() {
     assert_eq!(g.points.len(), 21 + 4 + 20);
     assert_eq!(g.segments.len(), 10 + 2 + 10);
     assert_eq!(g.patches, ["top", "right", "bottom"]);
-    for (seg, (n, p)) in g.segments.iter().zip(g.normals.iter().zip(&g.patch)) {
+    for (seg, (n, p)) in g
+        .segments
+        .iter()
+        .zip(g.normals.iter().zip(&g.segment_patch))
+    {
         let want = match g.patches[*p as usize].as_str() {
             "top" => [0.0, 1.0],
             "right" => [1.0, 0.0],
@@ -32,7 +36,7 @@ fn interface_geometry_lists_patch_nodes_and_outward_normals() {
         };
         assert_eq!(*n, want);
         // The mid node lies halfway between the ends.
-        let [a, b, m] = seg.map(|i| g.points[i as usize]);
+        let [a, b, m] = [0, 1, 2].map(|k| g.points[seg[k] as usize]);
         assert!(((a[0] + b[0]) / 2.0 - m[0]).abs() < 1e-12);
     }
 }

@@ -150,14 +150,7 @@ impl ChannelParticipant {
         let (solver, channel) = turek_hron::solver(&case.channel)?;
         let mut fp = FluidInterface::new(solver, &[FLAG_PATCH], case.motion_radius);
         fp.set_wall_velocity(case.participant.interface_velocity);
-        let g = fp.interface();
-        let geometry = InterfaceGeometry {
-            points: g.points,
-            segments: g.segments.iter().map(|s| s.to_vec()).collect(),
-            normals: g.normals,
-            segment_patch: g.patch,
-            patches: g.patches,
-        };
+        let geometry = fp.interface();
         geometry.validate()?;
         let vtk_interval = case.participant.vtk_interval;
         Ok(ChannelParticipant {

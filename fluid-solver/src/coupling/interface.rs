@@ -8,22 +8,8 @@
 
 use crate::mesh::motion::MeshMotion;
 use crate::solver::{SolveError, Solver, State, StepReport};
+use ipc_schema::InterfaceGeometry;
 use serde::Serialize;
-
-/// Interface geometry for the handshake (reference configuration).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct InterfaceGeometry {
-    /// Reference positions of the interface points (m).
-    pub points: Vec<[f64; 2]>,
-    /// Point indices of each interface face.
-    pub segments: Vec<[u32; 2]>,
-    /// Unit normal of each face, out of the fluid (into the ice).
-    pub normals: Vec<[f64; 2]>,
-    /// Patch index of each face into `patches`.
-    pub patch: Vec<u32>,
-    /// Names of the interface (ice) patches.
-    pub patches: Vec<String>,
-}
 
 /// The velocity of the interface faces as moving walls (their no-slip condition).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, serde::Deserialize)]
@@ -172,7 +158,9 @@ impl FluidInterface {
         self.wall_velocity = v;
     }
 
-    /// Interface geometry in the reference configuration.
+    /// Interface geometry of the handshake in the reference configuration: the interface
+    /// points, the faces as linear segments (two point indices each), their unit normals
+    /// out of the fluid (into the solid) and patches.
     pub fn interface(&self) -> InterfaceGeometry {
         let m = &self.solver.mesh;
         let points = self
@@ -182,7 +170,7 @@ impl FluidInterface {
             .map(|&p| self.motion.reference[p])
             .collect();
         let mut normals = Vec::new();
-        let mut patch = Vec::new();
+        let mut segment_patch = Vec::new();
         for &f in &self.faces {
             let [a, b] = m.faces[f];
             let (pa, pb) = (self.motion.reference[a], self.motion.reference[b]);
@@ -193,13 +181,13 @@ impl FluidInterface {
                 .patch_of_face(f)
                 .and_then(|k| self.patches.iter().position(|n| *n == m.patches[k].name))
                 .unwrap_or(0);
-            patch.push(k as u32);
+            segment_patch.push(k as u32);
         }
         InterfaceGeometry {
             points,
-            segments: self.segments.clone(),
+            segments: self.segments.iter().map(|s| s.to_vec()).collect(),
             normals,
-            patch,
+            segment_patch,
             patches: self.patches.clone(),
         }
     }

@@ -305,14 +305,7 @@ impl FluidParticipant {
         let points = crate::io::probes::Points::new(&solver, &case.probes.points);
         let mut fp = FluidInterface::new(solver, &ICE_PATCHES, case.motion_radius);
         fp.set_wall_velocity(case.participant.interface_velocity);
-        let g = fp.interface();
-        let geometry = InterfaceGeometry {
-            points: g.points,
-            segments: g.segments.iter().map(|s| s.to_vec()).collect(),
-            normals: g.normals,
-            segment_patch: g.patch,
-            patches: g.patches,
-        };
+        let geometry = fp.interface();
         geometry.validate()?;
         let names: Vec<String> = gauges.iter().map(|g| g.0.clone()).collect();
         let ice_patches: Vec<String> = geometry.patches.clone();
