@@ -17,7 +17,8 @@
 //! average_from = 5.0      # optional: the periodic statistics (mean, amplitude, frequency of
 //!                         # drag and lift) over [average_from, end_time] (s); absent: the
 //!                         # last step's drag and lift (a steady case)
-//! time_scheme = "backward" # "euler" or "backward" (BDF2); default "backward"
+//! time_scheme = "backward" # "euler" or "backward" (BDF2, also while the flag moves the
+//!                         # mesh: TimeScheme::Backward); default "backward"
 //! convection = "linear_upwind" # "upwind", "linear" or "linear_upwind"; default
 //!                         # "linear_upwind"
 //! non_orthogonal_correctors = 1 # the non-orthogonal correction of the face gradients

@@ -53,7 +53,8 @@
 //!                         # tanks cases/verify/tank_case01 and tank_case19 run
 //!                         # "trapezoidal") or
 //!                         # "backward" (BDF2, with the α flux extrapolated to mid-step; checked
-//!                         # on a coarse tank only) or "euler-cn" (Euler in convective form with
+//!                         # on a coarse tank only; a fixed mesh only: a coupled tank refuses
+//!                         # it) or "euler-cn" (Euler in convective form with
 //!                         # Crank–Nicolson convection: far less spurious wave-driven surface
 //!                         # current, see TimeScheme::EulerCn; checked on a coarse tank only)
 //!                         # or "trapezoidal" (second order: euler-cn with α, the buoyancy

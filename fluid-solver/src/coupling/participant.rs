@@ -115,6 +115,16 @@ pub fn read_case(path: &Path) -> Result<CoupledCase, CaseError> {
         )
         .in_file(&path));
     };
+    if f.tank.time_scheme == crate::solver::TimeScheme::Backward {
+        // the mesh moves every window: BDF2 would fall back to Euler on all of them
+        return Err(CaseError::invalid(
+            "fluid.tank.time_scheme",
+            "\"backward\"",
+            "the coupled tank's mesh moves, where the two-phase step has no BDF2 (it would run \
+             Euler); take \"euler\", \"euler-cn\" or \"trapezoidal\"",
+        )
+        .in_file(&path));
+    }
     let waves: Option<WavesConfig> = ipc_schema::case::section(&text, "waves", &path)?;
     if let Some(w) = &waves {
         w.validate(
@@ -659,5 +669,15 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("icee"), "{e}");
+        let e = read_case(&write(&CASE.replace(
+            "band_half_height = 0.02\n",
+            "band_half_height = 0.02\ntime_scheme = \"backward\"\n",
+        )))
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("fluid.tank.time_scheme = \"backward\": the coupled tank's mesh moves"),
+            "{e}"
+        );
     }
 }

@@ -15,8 +15,9 @@ use std::path::{Path, PathBuf};
 
 const MAGIC: &[u8; 8] = b"FSIFLUID";
 /// Format of the files this build writes and reads (2: [`State`] holds p_rgh one step
-/// back; 3: and the flux correction's ψ; older files are refused, not misread).
-const FORMAT: u32 = 3;
+/// back; 3: and the flux correction's ψ; 4: and the last step's mesh flux; older files are
+/// refused, not misread).
+const FORMAT: u32 = 4;
 
 /// Why a restart file could not be written or used.
 #[derive(Debug, thiserror::Error)]
@@ -170,6 +171,7 @@ pub fn fits(state: &State, s: &Solver) -> bool {
         && state.alpha.len() == n
         && state.phi.len() == s.mesh.n_faces()
         && state.points.len() == s.mesh.points.len()
+        && (state.mesh_phi_prev.is_empty() || state.mesh_phi_prev.len() == s.mesh.n_faces())
 }
 
 #[cfg(test)]

@@ -75,6 +75,43 @@ impl Solver {
     pub fn mesh_flux(&self) -> &[f64] {
         &self.mesh_phi
     }
+
+    /// The mesh flux that the momentum's convection is relative to. With BDF2 momentum
+    /// (`history`, the time derivative's weights `coef`) the mesh velocity at tⁿ⁺¹ of the
+    /// same weights, `(a₀ Sⁿ − a₂ Sⁿ⁻¹) / Δt` from the swept volumes S of this step and the
+    /// last (OpenFOAM's backwardDdtScheme::meshPhi); else this step's `Sⁿ / Δt`. In the
+    /// convective form that BDF2 takes no space conservation law is needed (a uniform
+    /// velocity stays uniform on any mesh motion), but the convecting velocity must be the
+    /// relative one at tⁿ⁺¹: `Sⁿ / Δt` is the mesh's at the middle of the step, O(Δt) off.
+    pub(super) fn momentum_mesh_flux(
+        &self,
+        moved: bool,
+        history: bool,
+        coef: [f64; 3],
+        dt: f64,
+    ) -> std::borrow::Cow<'_, [f64]> {
+        let prev = &self.state.mesh_phi_prev;
+        if !history || (!moved && prev.is_empty()) {
+            return std::borrow::Cow::Borrowed(&self.mesh_phi);
+        }
+        let [a0, _, a2] = coef;
+        // Sⁿ⁻¹ / Δt = φ_m,prev Δt_prev / Δt
+        let b = a2 * self.state.dt_prev / dt;
+        std::borrow::Cow::Owned(
+            (0..self.mesh_phi.len())
+                .map(|f| a0 * self.mesh_phi[f] - prev.get(f).map_or(0.0, |p| b * p))
+                .collect(),
+        )
+    }
+
+    /// The single-phase mass flux relative to the mesh, `ρ (φ − φ_m)`, for the mesh flux
+    /// `mesh_phi` ([`Solver::momentum_mesh_flux`]).
+    pub(super) fn single_phase_mass_flux(&self, mesh_phi: &[f64]) -> Vec<f64> {
+        let r = self.settings.phases.rho_water;
+        (0..self.mesh.n_faces())
+            .map(|f| r * (self.state.phi[f] - mesh_phi[f]))
+            .collect()
+    }
 }
 
 impl Solver {
@@ -120,5 +157,58 @@ impl Solver {
             }
         }
         stats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::mesh::blockmesh::box_mesh;
+    use crate::mesh::dot;
+    use crate::solver::{PatchKind, Settings, Solver};
+
+    /// The BDF2 mesh flux is the face's swept rate at tⁿ⁺¹, exactly for a motion quadratic
+    /// in time (BDF2 differentiates quadratics exactly), with unequal steps; this step's
+    /// swept volume over Δt (Euler's, the space conservation law's) is the rate at the
+    /// middle of the step, Δt ẍ / 2 off.
+    #[test]
+    fn backward_mesh_flux_is_the_end_of_step_velocity() {
+        let m = box_mesh(1.0, 1.0, 3, 2, true);
+        let kinds = vec![PatchKind::Wall { velocity: [0.0; 2] }; m.patches.len()];
+        let mut s = Solver::new(m, kinds, Settings::default());
+        let rest = s.mesh.points.clone();
+        // rigid translation x(t) = x₀ + v t + ½ a t²
+        let (v, a) = ([0.3, -0.2], [2.0, 5.0]);
+        let at = |t: f64| -> Vec<[f64; 2]> {
+            rest.iter()
+                .map(|p| [0, 1].map(|d| p[d] + v[d] * t + 0.5 * a[d] * t * t))
+                .collect()
+        };
+        let (t1, t2) = (0.01, 0.025);
+        s.move_points(at(t1), t1);
+        // what a step commits
+        s.state.mesh_phi_prev = s.mesh_phi.clone();
+        s.state.dt_prev = t1;
+        let dt = t2 - t1;
+        s.move_points(at(t2), dt);
+        let w = dt / t1;
+        let coef = [(1.0 + 2.0 * w) / (1.0 + w), -(1.0 + w), w * w / (1.0 + w)];
+        let bdf2 = s.momentum_mesh_flux(true, true, coef, dt).into_owned();
+        let euler = s.momentum_mesh_flux(true, false, coef, dt).into_owned();
+        let vel = |t: f64| [0, 1].map(|d| v[d] + a[d] * t);
+        for f in 0..s.mesh.n_faces() {
+            let sf = s.mesh.face_areas[f];
+            let exact = dot(vel(t2), sf);
+            assert!(
+                (bdf2[f] - exact).abs() < 1e-12,
+                "face {f}: {} vs {exact}",
+                bdf2[f]
+            );
+            let mid = dot(vel(0.5 * (t1 + t2)), sf);
+            assert!(
+                (euler[f] - mid).abs() < 1e-12,
+                "face {f}: {} vs {mid}",
+                euler[f]
+            );
+        }
     }
 }

@@ -148,6 +148,7 @@ impl Solver {
             dt_prev: 0.0,
             p_rgh_prev: Vec::new(),
             psi: Vec::new(),
+            mesh_phi_prev: Vec::new(),
         };
         let mut s = Solver {
             mesh_phi: vec![0.0; mesh.n_faces()],
@@ -302,9 +303,11 @@ impl Solver {
         } else {
             Vec::new()
         };
-        // time derivative (a0 φⁿ⁺¹ + a1 φⁿ + a2 φⁿ⁻¹) / dt, variable-step BDF2 or Euler
+        // time derivative (a0 φⁿ⁺¹ + a1 φⁿ + a2 φⁿ⁻¹) / dt, variable-step BDF2 or Euler;
+        // on a moving mesh BDF2 for one phase only (the two-phase α step's Euler mesh flux
+        // and BDF2 momentum are not mass-consistent)
         let history = self.settings.time_scheme.bdf2()
-            && !moved
+            && !(moved && self.settings.two_phase)
             && self.state.dt_prev > 0.0
             && self.state.u_prev.len() == u_old.len()
             && self.state.alpha_prev.len() == u_old.len();
@@ -362,10 +365,8 @@ impl Solver {
             }
             self.update_properties();
         } else {
-            let r = self.settings.phases.rho_water;
-            rho_phi = (0..self.mesh.n_faces())
-                .map(|f| r * (self.state.phi[f] - self.mesh_phi[f]))
-                .collect();
+            rho_phi =
+                self.single_phase_mass_flux(&self.momentum_mesh_flux(moved, history, coef, dt));
         }
         // density of the time derivative: ρⁿ⁺¹, or in the trapezoidal step the mean
         // ½ (ρⁿ + ρⁿ⁺¹), with which the convective form is the conservative one exactly
@@ -433,10 +434,8 @@ impl Solver {
                 }
             }
             if outer > 0 && !self.settings.two_phase {
-                let r = self.settings.phases.rho_water;
-                rho_phi = (0..self.mesh.n_faces())
-                    .map(|f| r * (self.state.phi[f] - self.mesh_phi[f]))
-                    .collect();
+                rho_phi =
+                    self.single_phase_mass_flux(&self.momentum_mesh_flux(moved, history, coef, dt));
             }
             let pat = self
                 .mom_pattern
@@ -560,6 +559,11 @@ impl Solver {
         self.state.alpha_prev = alpha_old;
         self.state.phi_prev = phi_old;
         self.state.dt_prev = dt;
+        if moved {
+            self.state.mesh_phi_prev.clone_from(&self.mesh_phi);
+        } else {
+            self.state.mesh_phi_prev.clear();
+        }
         Ok(StepReport {
             dt,
             pressure: pstats,

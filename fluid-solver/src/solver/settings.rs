@@ -188,8 +188,12 @@ pub enum TimeScheme {
     /// damps the waves (0.81 and 0.62 of the target height 1 and 3 m after the generation
     /// zone: the trapezoidal–implicit pair loses amplitude at ~(ωΔt)²/4 per step).
     Trapezoidal,
-    /// Second-order backward (BDF2) time derivative of momentum on a static mesh (Euler on
-    /// the first step and while the mesh moves).
+    /// Second-order backward (BDF2) time derivative of momentum in convective form, on a
+    /// static mesh and, for one phase (the Turek–Hron channel), on a moving one, where the
+    /// convection is relative to the mesh velocity at tⁿ⁺¹ of the same weights
+    /// ([`Solver::momentum_mesh_flux`](super::Solver)). Euler on the first step, and
+    /// two-phase while the mesh moves (the explicit α step's Euler mesh flux and BDF2
+    /// momentum are not mass-consistent; a coupled tank refuses it).
     Backward,
 }
 

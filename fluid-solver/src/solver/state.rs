@@ -39,6 +39,11 @@ pub struct State {
     /// none).
     #[serde(default)]
     pub p_rgh_prev: Vec<f64>,
+    /// Mesh flux of the last step, `swept volume / dt` of each face (m²/s per m width;
+    /// empty: the mesh did not move in it): the older level of the BDF2 mesh velocity on
+    /// a moving mesh ([`super::TimeScheme::Backward`]).
+    #[serde(default)]
+    pub mesh_phi_prev: Vec<f64>,
     /// Potential ψ of the last step's flux correction on a moved mesh, the initial guess of
     /// the next one (empty: none).
     #[serde(default)]
