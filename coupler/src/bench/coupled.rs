@@ -13,7 +13,9 @@
 //!    must be within 1 % of the reference.
 //!
 //! Only the `[coupling]` section differs between the three cases, so the checkpoint of the
-//! spin-up fits both (a resume may change the coupling numerics).
+//! spin-up fits both (a resume may change the coupling numerics). The spans take the
+//! spin-up's own case with the case's `[coupling]` (`spun_case`): a spin-up kept from an
+//! older version of the case goes on with its physics and gauges, with a warning.
 
 use crate::supervisor::{self, RunOptions};
 use ipc_schema::checkpoint::Manifest;
@@ -145,6 +147,49 @@ fn spinup(o: &Options) -> Result<(PathBuf, Manifest), BoxError> {
     Ok((dir, m))
 }
 
+/// The case the timed spans start from: the spin-up's own (the physics and gauges its
+/// checkpoint belongs to) with the `[coupling]` of `o.case` (the reference's settings), in
+/// `<root>/cases/base`. A spin-up kept from an older version of the case is warned about: its
+/// checkpoint cannot go on with other physics, so the spans keep the spin-up's.
+fn spun_case(o: &Options, spin: &Path) -> Result<PathBuf, BoxError> {
+    let from = spin.join("case");
+    let spun = std::fs::read_to_string(from.join("case.toml"))?;
+    let now = std::fs::read_to_string(o.case.join("case.toml"))?;
+    let mut t: toml::Table = spun.parse()?;
+    let coupling = now
+        .parse::<toml::Table>()?
+        .get("coupling")
+        .cloned()
+        .ok_or("the case has no [coupling]")?;
+    t.insert("coupling".into(), coupling);
+    let text = toml::to_string(&t)?;
+    use ipc_schema::checkpoint::case_fingerprint;
+    if case_fingerprint(&text) != case_fingerprint(&now) {
+        tracing::warn!(
+            spinup = %spin.display(),
+            case = %o.case.display(),
+            "the kept spin-up ran an older version of the case (other sections than \
+             [coupling] differ): the timed spans go on with the spin-up's physics and gauges; \
+             delete the spin-up's folder to benchmark the case as it is now"
+        );
+    }
+    let dest = o.root.join("cases").join("base");
+    std::fs::create_dir_all(&dest)?;
+    for e in std::fs::read_dir(&from)? {
+        let e = e?;
+        if e.file_type()?.is_file() && e.file_name() != "case.toml" {
+            std::fs::copy(e.path(), dest.join(e.file_name()))?;
+        }
+    }
+    let header = format!(
+        "# written by `fsi bench coupled`: the spin-up's case ({}) with the [coupling] of {}\n",
+        from.display(),
+        o.case.display()
+    );
+    std::fs::write(dest.join("case.toml"), header + &text)?;
+    Ok(dest)
+}
+
 /// The span's figures of one timed run.
 struct Timed {
     dir: PathBuf,
@@ -170,12 +215,13 @@ fn timed(
     o: &Options,
     name: &str,
     spin: &(PathBuf, Manifest),
+    base: &Path,
     edit: &dyn Fn(&mut toml::Table),
     reuse: bool,
 ) -> Result<Timed, BoxError> {
     let case = o.root.join("cases").join(name);
     let before = std::fs::read_to_string(case.join("case.toml")).ok();
-    variant(&o.case, &case, edit)?;
+    variant(base, &case, edit)?;
     let same_case = before == std::fs::read_to_string(case.join("case.toml")).ok();
     let id = spin.0.file_name().ok_or("run folder")?;
     let dir = o.root.join("runs").join(name).join(id);
@@ -329,7 +375,8 @@ fn amplitudes(
 /// Runs the benchmark; the JSON of `results/bench/coupled.json`.
 pub fn run(o: &Options) -> Result<Value, BoxError> {
     let spin = spinup(o)?;
-    let case_text = std::fs::read_to_string(o.case.join("case.toml"))?;
+    let base = spun_case(o, &spin.0)?;
+    let case_text = std::fs::read_to_string(base.join("case.toml"))?;
     let case: toml::Table = case_text.parse()?;
     let cells = std::fs::read_to_string(spin.0.join("fluid.log"))
         .ok()
@@ -339,7 +386,14 @@ pub fn run(o: &Options) -> Result<Value, BoxError> {
                 .and_then(|r| r.split_whitespace().next()?.parse::<u64>().ok())
         });
     let (end, max_dt) = (o.spinup_end + o.span, o.max_dt);
-    let fast = timed(o, "fast", &spin, &|c| adaptive(c, end, max_dt), false)?;
+    let fast = timed(
+        o,
+        "fast",
+        &spin,
+        &base,
+        &|c| adaptive(c, end, max_dt),
+        false,
+    )?;
     let mut out = json!({
         "case": o.case.display().to_string(),
         "cells": cells,
@@ -358,6 +412,7 @@ pub fn run(o: &Options) -> Result<Value, BoxError> {
             o,
             "reference",
             &spin,
+            &base,
             &|c| {
                 c.insert("end_time".into(), end.into());
                 c.insert("checkpoint_interval".into(), 0.5.into());
@@ -407,5 +462,46 @@ mod tests {
         assert!(finished(&dir, 12.0));
         assert!(!finished(&dir, 13.0));
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// The spans' case is the spin-up's physics with the case's [coupling], its other files
+    /// copied along.
+    #[test]
+    fn the_spans_take_the_spin_ups_physics_and_the_cases_coupling() {
+        let root = std::env::temp_dir().join(format!("fsi-bench-spun-{}", std::process::id()));
+        let (case, spin) = (root.join("case"), root.join("spin"));
+        std::fs::create_dir_all(&case).unwrap();
+        std::fs::create_dir_all(spin.join("case")).unwrap();
+        std::fs::write(
+            case.join("case.toml"),
+            "[coupling]\ndt = 0.0005\n[fluid.tank]\nlength = 12.0\ndx = 0.01\n",
+        )
+        .unwrap();
+        std::fs::write(
+            spin.join("case").join("case.toml"),
+            "[coupling]\ndt = 0.002\nend_time = 10.0\n[fluid.tank]\nlength = 12.0\ndx = 0.02\n",
+        )
+        .unwrap();
+        std::fs::write(spin.join("case").join("analysis.toml"), "x = 1\n").unwrap();
+        let o = Options {
+            case: case.clone(),
+            spinup_end: 10.0,
+            span: 2.0,
+            max_dt: 1e-3,
+            reference: false,
+            reuse_reference: false,
+            root: root.join("runs"),
+            exe_dir: root.clone(),
+        };
+        let base = spun_case(&o, &spin).unwrap();
+        let t: toml::Table = std::fs::read_to_string(base.join("case.toml"))
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert_eq!(t["fluid"]["tank"]["dx"].as_float(), Some(0.02));
+        assert_eq!(t["coupling"]["dt"].as_float(), Some(0.0005));
+        assert!(t["coupling"].get("end_time").is_none());
+        assert!(base.join("analysis.toml").is_file());
+        let _ = std::fs::remove_dir_all(&root);
     }
 }
