@@ -104,7 +104,10 @@ pub struct Periodic {
     pub mean: f64,
     /// (max − min) / 2.
     pub amplitude: f64,
-    /// Hz, from the upward crossings of the mean (0 with fewer than two).
+    /// Hz, from the upward crossings of the mean (0 with fewer than two), each counted once
+    /// the signal has risen from below `mean − amplitude/4` to above `mean + amplitude/4`: a
+    /// ripple on the signal (the window-to-window alternation of a coupled run's forces)
+    /// crosses the mean several times a period without adding periods.
     pub frequency: f64,
 }
 
@@ -113,11 +116,21 @@ pub fn periodic(t: &[f64], x: &[f64]) -> Periodic {
     let max = x.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let min = x.iter().copied().fold(f64::INFINITY, f64::min);
     let mean = 0.5 * (max + min);
+    // hysteresis: a crossing counts when the rise it belongs to goes from below −h to above h
+    let h = 0.25 * (max - min) * 0.5;
     let mut ups = Vec::new();
+    let (mut armed, mut crossing) = (false, None);
     for k in 1..x.len() {
         let (a, b) = (x[k - 1] - mean, x[k] - mean);
+        if b < -h {
+            armed = true;
+        }
         if a < 0.0 && b >= 0.0 {
-            ups.push(t[k - 1] + (t[k] - t[k - 1]) * (-a) / (b - a));
+            crossing = Some(t[k - 1] + (t[k] - t[k - 1]) * (-a) / (b - a));
+        }
+        if armed && b > h {
+            ups.extend(crossing.take());
+            armed = false;
         }
     }
     let frequency = if ups.len() >= 2 {
@@ -628,5 +641,22 @@ mod tests {
         assert!((p.mean - 3.0).abs() < 1e-4);
         assert!((p.amplitude - 2.0).abs() < 1e-4);
         assert!((p.frequency - 5.0).abs() < 1e-6, "{}", p.frequency);
+    }
+
+    /// A ripple that alternates from sample to sample (a coupled run's forces at a loose
+    /// tolerance) crosses the mean many times a period; the hysteresis counts the period once.
+    #[test]
+    fn periodic_frequency_ignores_a_sample_to_sample_ripple() {
+        let t: Vec<f64> = (0..2000).map(|k| k as f64 * 1e-3).collect();
+        let x: Vec<f64> = t
+            .iter()
+            .enumerate()
+            .map(|(k, t)| {
+                let ripple = if k % 2 == 0 { 0.3 } else { -0.3 };
+                3.0 + 2.0 * (2.0 * std::f64::consts::PI * 5.3 * t).sin() + ripple
+            })
+            .collect();
+        let p = periodic(&t, &x);
+        assert!((p.frequency - 5.3).abs() < 0.01, "{}", p.frequency);
     }
 }
