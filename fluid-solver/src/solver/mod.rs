@@ -737,4 +737,63 @@ mod tests {
         // the failed step is not committed
         assert_eq!((s.state.step, s.state.time), (2, time));
     }
+
+    /// A plane Couette flow U = (y, 0) between a fixed bottom and a top moving at 1 m/s, fed
+    /// through its own profile at an inlet and leaving through an open outlet, is a steady
+    /// solution of the discrete equations: every gradient is exact for a linear field, so
+    /// the transpose viscous term Σ_f μ (∇U)ᵀ_f·S_f vanishes in every cell. Without the
+    /// term on the inlet and outlet faces the columns next to them felt μ ∂u/∂y |S| and
+    /// v drifted to ±0.005 m/s in one step (6 % of the flow).
+    #[test]
+    fn couette_flow_through_an_inlet_and_an_outlet_stays_steady() {
+        let xs = blockmesh::graded_lines(0.0, &[blockmesh::Segment::uniform(1.0, 8)]);
+        let ys = blockmesh::graded_lines(0.0, &[blockmesh::Segment::uniform(1.0, 8)]);
+        let m = blockmesh::tensor_mesh(&xs, &ys, &[], ["inlet", "outlet", "bottom", "top"]);
+        let kinds: Vec<PatchKind> = m
+            .patches
+            .iter()
+            .map(|p| match p.name.as_str() {
+                "inlet" => PatchKind::Inlet { velocity: [0.0; 2] },
+                "outlet" => PatchKind::Atmosphere,
+                "top" => PatchKind::Wall { velocity: [1.0, 0.0] },
+                _ => PatchKind::Wall { velocity: [0.0; 2] },
+            })
+            .collect();
+        let settings = Settings {
+            two_phase: false,
+            phases: Phases {
+                rho_water: 1.0,
+                mu_water: 0.1,
+                rho_air: 1.0,
+                mu_air: 0.1,
+            },
+            gravity: [0.0, 0.0],
+            ..Settings::default()
+        };
+        let mut s = Solver::new(m, kinds, settings);
+        let inlet: Vec<[f64; 2]> = s
+            .mesh
+            .patch("inlet")
+            .expect("an inlet")
+            .faces()
+            .map(|f| [s.mesh.face_centres[f][1], 0.0])
+            .collect();
+        s.set_wall_velocity("inlet", &inlet);
+        let nc = s.mesh.n_cells;
+        s.state.u = (0..nc).map(|c| [s.mesh.cell_centres[c][1], 0.0]).collect();
+        s.state.phi = (0..s.mesh.n_faces())
+            .map(|f| s.mesh.face_centres[f][1] * s.mesh.face_areas[f][0])
+            .collect();
+        for _ in 0..3 {
+            s.step(0.05).expect("a step");
+        }
+        let mut worst: f64 = 0.0;
+        for c in 0..nc {
+            let want = [s.mesh.cell_centres[c][1], 0.0];
+            for d in 0..2 {
+                worst = worst.max((s.state.u[c][d] - want[d]).abs());
+            }
+        }
+        assert!(worst < 1e-7, "Couette flow drifted by {worst:e} m/s");
+    }
 }

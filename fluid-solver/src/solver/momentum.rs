@@ -83,6 +83,27 @@ impl Solver {
         )
     }
 
+    /// `μ (∇U)ᵀ_f · S_f` on boundary face `f`, with the face gradient as OpenFOAM's boundary
+    /// gradient of U: the owner's, with its normal part replaced by the face's own normal
+    /// gradient, `(U_b − U_P)/|d|` where the velocity is given and zero where it has zero
+    /// gradient.
+    fn boundary_transpose(&self, gu: &[Vec<[f64; 2]>; 2], u: &[[f64; 2]], f: usize) -> [f64; 2] {
+        let m = &self.mesh;
+        let o = m.owner[f];
+        let s = m.face_areas[f];
+        let n = [s[0] / m.face_mag[f], s[1] / m.face_mag[f]];
+        let ub = self.u_boundary(u, f);
+        // g[k][d] = ∂u_k/∂x_d on the face
+        let g: [[f64; 2]; 2] = std::array::from_fn(|k| {
+            let go = gu[k][o];
+            let sn = (ub[k] - u[o][k]) * m.delta_coeff[f];
+            let fix = sn - dot(n, go);
+            [go[0] + n[0] * fix, go[1] + n[1] * fix]
+        });
+        let mu = self.mu[o];
+        std::array::from_fn(|d| mu * (g[0][d] * s[0] + g[1][d] * s[1]))
+    }
+
     pub(super) fn momentum_matrix(
         &self,
         mut pat: MeshPattern,
@@ -156,6 +177,12 @@ impl Solver {
         let wall_or_outflow = |f: usize| {
             let o = m.owner[f];
             let mut a = MomAcc::default();
+            // the transpose part on the boundary face, explicit: without it a cell on an
+            // inlet, outlet or open top with shear feels Σ (∇Uᵀ)·S of its other faces
+            let t = self.boundary_transpose(&gu, u, f);
+            for d in 0..2 {
+                a.b[d][1] = t[d];
+            }
             if self.is_wall(f) {
                 let dcoef = self.mu[o] * m.delta_coeff[f];
                 a.diag = dcoef;
