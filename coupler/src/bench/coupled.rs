@@ -48,15 +48,21 @@ pub struct Options {
     pub exe_dir: PathBuf,
 }
 
-/// Copies the case folder to `dest` with its `[coupling]` edited by `edit`.
-fn variant(case: &Path, dest: &Path, edit: &dyn Fn(&mut toml::Table)) -> Result<(), BoxError> {
+/// Copies every file of case folder `from` but its `case.toml` into `dest` (created).
+fn copy_case_files(from: &Path, dest: &Path) -> Result<(), BoxError> {
     std::fs::create_dir_all(dest)?;
-    for e in std::fs::read_dir(case)? {
+    for e in std::fs::read_dir(from)? {
         let e = e?;
         if e.file_type()?.is_file() && e.file_name() != "case.toml" {
             std::fs::copy(e.path(), dest.join(e.file_name()))?;
         }
     }
+    Ok(())
+}
+
+/// Copies the case folder to `dest` with its `[coupling]` edited by `edit`.
+fn variant(case: &Path, dest: &Path, edit: &dyn Fn(&mut toml::Table)) -> Result<(), BoxError> {
+    copy_case_files(case, dest)?;
     let text = std::fs::read_to_string(case.join("case.toml"))?;
     let mut t: toml::Table = text.parse()?;
     let coupling = t
@@ -174,13 +180,7 @@ fn spun_case(o: &Options, spin: &Path) -> Result<PathBuf, BoxError> {
         );
     }
     let dest = o.root.join("cases").join("base");
-    std::fs::create_dir_all(&dest)?;
-    for e in std::fs::read_dir(&from)? {
-        let e = e?;
-        if e.file_type()?.is_file() && e.file_name() != "case.toml" {
-            std::fs::copy(e.path(), dest.join(e.file_name()))?;
-        }
-    }
+    copy_case_files(&from, &dest)?;
     let header = format!(
         "# written by `fsi bench coupled`: the spin-up's case ({}) with the [coupling] of {}\n",
         from.display(),

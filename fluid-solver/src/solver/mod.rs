@@ -343,6 +343,13 @@ impl Solver {
         if !courant.is_finite() || courant > 50.0 {
             return Err(bad(step, time, format!("Courant number {courant} blew up")));
         }
+        // the single phase's convection is relative to this mesh flux in every outer
+        // iteration (the step's and the last step's swept volumes: fixed over the step)
+        let mesh_flux: Vec<f64> = if self.settings.two_phase {
+            Vec::new()
+        } else {
+            self.momentum_mesh_flux(moved, history, coef, dt).into_owned()
+        };
         let mut rho_phi: Vec<f64>;
         if self.settings.two_phase {
             // With BDF2 momentum the explicit α step takes the flux extrapolated to the
@@ -365,8 +372,7 @@ impl Solver {
             }
             self.update_properties();
         } else {
-            rho_phi =
-                self.single_phase_mass_flux(&self.momentum_mesh_flux(moved, history, coef, dt));
+            rho_phi = self.single_phase_mass_flux(&mesh_flux);
         }
         // density of the time derivative: ρⁿ⁺¹, or in the trapezoidal step the mean
         // ½ (ρⁿ + ρⁿ⁺¹), with which the convective form is the conservative one exactly
@@ -434,8 +440,7 @@ impl Solver {
                 }
             }
             if outer > 0 && !self.settings.two_phase {
-                rho_phi =
-                    self.single_phase_mass_flux(&self.momentum_mesh_flux(moved, history, coef, dt));
+                rho_phi = self.single_phase_mass_flux(&mesh_flux);
             }
             let pat = self
                 .mom_pattern
