@@ -1,6 +1,6 @@
 //! The Turek–Hron benchmark as a user runs it: `fsi verify turek-hron --quick` starts FSI1
 //! (fluid channel, flag solid, coupler: three processes) on the coarsest mesh with windows of
-//! 0.02 s for 6 s, then CFD1 on the same mesh, and writes `verify/turek-hron.json`.
+//! 0.02 s for 10 s, then CFD1 on the same mesh, and writes `verify/turek-hron.json`.
 
 use std::process::Command;
 
@@ -38,6 +38,6 @@ fn quick_turek_hron_fsi1_meets_the_benchmark_as_three_processes() {
         .as_f64()
         .unwrap();
     assert!(iterations < 50.0, "{iterations}");
-    assert_eq!(find("fsi1", "windows")["value"], 300.0);
+    assert_eq!(find("fsi1", "windows")["value"], 500.0);
     std::fs::remove_dir_all(&results).ok();
 }

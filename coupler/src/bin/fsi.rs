@@ -234,7 +234,7 @@ fn delegate(
 /// same tolerance, `fsi3_aitken`), run under `<results>/verify/turek-hron.runs/`, then
 /// `fluid-solver verify-turek-hron`, which runs the CFD cases and writes their entries and
 /// the coupled runs' into `results/verify/turek-hron.json`. `--quick`: CFD1 on the coarsest
-/// mesh (level 1), and FSI1 there with windows of 0.02 s for 6 s. A coupled run that fails
+/// mesh (level 1), and FSI1 there with windows of 0.02 s for the case's 10 s. A coupled run that fails
 /// is named and the others go on; the command then fails.
 fn turek_hron(args: &[String], results: &std::path::Path) -> Result<ExitCode, String> {
     let out = results.join("verify").join("turek-hron.json");
@@ -251,11 +251,11 @@ fn turek_hron(args: &[String], results: &std::path::Path) -> Result<ExitCode, St
         .ok_or("cannot locate the folder of the fsi executable")?;
     // (entry name, case folder, what the run changes in its case.toml)
     type Edit = fn(&mut toml::Table) -> Result<(), String>;
-    // the quick FSI1: the coarsest mesh, windows twice as long, 6 s (steady within 1.2 %)
+    // the quick FSI1: the coarsest mesh, windows twice as long, the case's 10 s (the flag
+    // still creeps towards its deflection at 6 s: u_y(A) 2.7 % short over 4-6 s)
     let coarse: Edit = |t| {
         set(t, &["fluid", "channel", "level"], toml::Value::Integer(1))?;
         set(t, &["coupling", "dt"], toml::Value::Float(0.02))?;
-        set(t, &["coupling", "end_time"], toml::Value::Float(6.0))?;
         set(
             t,
             &["fluid", "participant", "vtk_interval"],

@@ -348,7 +348,8 @@ impl Solver {
         let mesh_flux: Vec<f64> = if self.settings.two_phase {
             Vec::new()
         } else {
-            self.momentum_mesh_flux(moved, history, coef, dt).into_owned()
+            self.momentum_mesh_flux(moved, history, coef, dt)
+                .into_owned()
         };
         let mut rho_phi: Vec<f64>;
         if self.settings.two_phase {
@@ -760,7 +761,9 @@ mod tests {
             .map(|p| match p.name.as_str() {
                 "inlet" => PatchKind::Inlet { velocity: [0.0; 2] },
                 "outlet" => PatchKind::Atmosphere,
-                "top" => PatchKind::Wall { velocity: [1.0, 0.0] },
+                "top" => PatchKind::Wall {
+                    velocity: [1.0, 0.0],
+                },
                 _ => PatchKind::Wall { velocity: [0.0; 2] },
             })
             .collect();

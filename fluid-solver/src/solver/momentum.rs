@@ -83,10 +83,14 @@ impl Solver {
         )
     }
 
-    /// `μ (∇U)ᵀ_f · S_f` on boundary face `f`, with the face gradient as OpenFOAM's boundary
-    /// gradient of U: the owner's, with its normal part replaced by the face's own normal
-    /// gradient, `(U_b − U_P)/|d|` where the velocity is given and zero where it has zero
-    /// gradient.
+    /// `μ (∇U)ᵀ_f · S_f` on boundary face `f`. The face gradient's normal part is the face's
+    /// own normal gradient, `(U_b − U_P)/|d|` where the velocity is given and zero where it
+    /// has zero gradient; its tangential part is the owner's on inlets and open boundaries
+    /// (as OpenFOAM's boundary gradient) and zero on walls. On a no-slip wall the velocity's
+    /// tangential derivatives are those of the wall's motion: zero for a fixed wall (where
+    /// the owner's, half a cell off, made CFD1's drag 0.4 % higher on level 2 and FSI1's
+    /// u_y(A) 2 % lower on level 1), μ times the rotation rate for a turning one (the flag,
+    /// the bending ice), negligible beside the pressure.
     fn boundary_transpose(&self, gu: &[Vec<[f64; 2]>; 2], u: &[[f64; 2]], f: usize) -> [f64; 2] {
         let m = &self.mesh;
         let o = m.owner[f];
@@ -95,7 +99,11 @@ impl Solver {
         let ub = self.u_boundary(u, f);
         // g[k][d] = ∂u_k/∂x_d on the face
         let g: [[f64; 2]; 2] = std::array::from_fn(|k| {
-            let go = gu[k][o];
+            let go = if self.is_wall(f) && !self.is_inlet(f) {
+                [0.0; 2]
+            } else {
+                gu[k][o]
+            };
             let sn = (ub[k] - u[o][k]) * m.delta_coeff[f];
             let fix = sn - dot(n, go);
             [go[0] + n[0] * fix, go[1] + n[1] * fix]

@@ -303,10 +303,17 @@ pub fn entries(case: &str, cfg: &ChannelConfig, r: &ChannelResult) -> Result<Vec
     Ok(out)
 }
 
+/// The span at the end of a steady coupled run over which its values are averaged (s). The
+/// flag settles by a slowly damped oscillation about its steady deflection, whose phase the
+/// last window's value carries: FSI1 on level 1 read a lift of 0.788 N at 10 s against a
+/// mean of 0.760 N over 8–10 s (reference 0.7638), on level 2 0.732 N at 6 s and 0.739 N at
+/// 8 s.
+pub const STEADY_MEAN_S: f64 = 2.0;
+
 /// The entries of a finished coupled run (an FSI case, `RUN/case/case.toml` with
 /// `[fluid.channel]` and its outputs `forces.csv`, `points.csv` with point `A`,
 /// `fluid_steps.csv` and `coupling_steps.csv`): drag, lift and point A's `ux_A`, `uy_A`
-/// (m), steady (the last step's) or, with `fluid.channel.average_from`, periodic (`_mean`,
+/// (m), steady (the mean over the run's last [`STEADY_MEAN_S`]) or, with `fluid.channel.average_from`, periodic (`_mean`,
 /// `_amplitude`, `_frequency` over `[average_from, end]`), checked against
 /// `fluid.channel.reference`'s values (FSI1, FSI3) where it names one; the worst mesh over
 /// the run (`max_non_orthogonality`, `min_cell_volume`), `cells`, `wall_time` (the coupler's
@@ -341,9 +348,17 @@ pub fn coupled_entries(case: &str, run: &Path) -> Result<Vec<Entry>, String> {
     ];
     let mut out = Vec::new();
     for (q, unit, t, x) in &signals {
-        let Some(last) = x.last().copied() else {
+        let (Some(&t_end), Some(_)) = (t.time.last(), x.last()) else {
             return Err(format!("{}: no rows", t.path.display()));
         };
+        let tail: Vec<f64> = t
+            .time
+            .iter()
+            .zip(x)
+            .filter(|(t, _)| **t > t_end - STEADY_MEAN_S + 1e-9)
+            .map(|(_, x)| *x)
+            .collect();
+        let last = tail.iter().sum::<f64>() / tail.len() as f64;
         match cfg.average_from {
             None => out.push(match refs {
                 Some((name, rv)) => Entry::checked(
