@@ -82,12 +82,17 @@ pub fn write<E: Serialize>(
     fingerprint: u64,
     extra: &E,
 ) -> Result<(), RestartError> {
-    let io = |action, source| RestartError::Io {
+    // `<path>.tmp`, renamed to `path` once written and synced; an error names the file it
+    // concerns (the temporary one until the rename)
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    let at = |p: &Path, action, source| RestartError::Io {
         action,
-        path: path.to_path_buf(),
+        path: p.to_path_buf(),
         source,
     };
-    let tmp = path.with_extension("tmp");
+    let io = |action, source| at(&tmp, action, source);
     let mut f = std::io::BufWriter::new(std::fs::File::create(&tmp).map_err(|e| io("create", e))?);
     let cfg = bincode::config::standard();
     let encode = |e: bincode::error::EncodeError| io("write", std::io::Error::other(e));
@@ -101,7 +106,7 @@ pub fn write<E: Serialize>(
         .map_err(|e| io("write", e.into_error()))?
         .sync_all()
         .map_err(|e| io("write", e))?;
-    std::fs::rename(&tmp, path).map_err(|e| io("rename", e))
+    std::fs::rename(&tmp, path).map_err(|e| at(path, "rename", e))
 }
 
 /// Reads `path` (written by [`write`](fn@write) for a solver of this mesh and the same
@@ -211,5 +216,24 @@ mod tests {
         let e = read::<()>(&path, &solver(), 42).unwrap_err().to_string();
         assert!(e.contains("not a fluid-solver restart file"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A restart file that cannot be created names the temporary file it is written to
+    /// first, `<path>.tmp`, and the written file is `path` with nothing left beside it.
+    #[test]
+    fn a_failed_write_names_the_temporary_file() {
+        let dir = std::env::temp_dir().join(format!("fsi-restart-tmp-{}", std::process::id()));
+        let s = solver();
+        let missing = dir.join("no-such-folder").join("r.bin");
+        let e = write(&missing, &s, 1, &()).unwrap_err().to_string();
+        assert!(
+            e.contains("cannot create") && e.contains("r.bin.tmp"),
+            "{e}"
+        );
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("r.bin");
+        write(&path, &s, 1, &()).unwrap();
+        assert!(path.is_file() && !dir.join("r.bin.tmp").exists());
+        std::fs::remove_dir_all(&dir).ok();
     }
 }
