@@ -234,8 +234,8 @@ fn delegate(
 /// same tolerance, `fsi3_aitken`), run under `<results>/verify/turek-hron.runs/`, then
 /// `fluid-solver verify-turek-hron`, which runs the CFD cases and writes their entries and
 /// the coupled runs' into `results/verify/turek-hron.json`. `--quick`: CFD1 on the coarsest
-/// mesh (level 1), and FSI1 there with windows of 0.02 s for the case's 10 s. A coupled run that fails
-/// is named and the others go on; the command then fails.
+/// mesh (level 1), and FSI1 there with windows of 0.02 s for the case's 10 s. A coupled run
+/// that fails is named and the others go on; the command then fails.
 fn turek_hron(args: &[String], results: &std::path::Path) -> Result<ExitCode, String> {
     let out = results.join("verify").join("turek-hron.json");
     let quick = args.iter().any(|a| a == "--quick");

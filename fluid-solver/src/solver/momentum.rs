@@ -88,9 +88,9 @@ impl Solver {
     /// has zero gradient; its tangential part is the owner's on inlets and open boundaries
     /// (as OpenFOAM's boundary gradient) and zero on walls. On a no-slip wall the velocity's
     /// tangential derivatives are those of the wall's motion: zero for a fixed wall (where
-    /// the owner's, half a cell off, made CFD1's drag 0.4 % higher on level 2 and FSI1's
-    /// u_y(A) 2 % lower on level 1), μ times the rotation rate for a turning one (the flag,
-    /// the bending ice), negligible beside the pressure.
+    /// the owner's, half a cell off, made CFD1's drag 0.4 % higher on level 2 and the quick
+    /// FSI1's u_y(A) 0.4 % lower on level 1), μ times the rotation rate for a turning one
+    /// (the flag, the bending ice), negligible beside the pressure.
     fn boundary_transpose(&self, gu: &[Vec<[f64; 2]>; 2], u: &[[f64; 2]], f: usize) -> [f64; 2] {
         let m = &self.mesh;
         let o = m.owner[f];

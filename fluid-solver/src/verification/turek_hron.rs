@@ -313,8 +313,9 @@ pub const STEADY_MEAN_S: f64 = 2.0;
 /// The entries of a finished coupled run (an FSI case, `RUN/case/case.toml` with
 /// `[fluid.channel]` and its outputs `forces.csv`, `points.csv` with point `A`,
 /// `fluid_steps.csv` and `coupling_steps.csv`): drag, lift and point A's `ux_A`, `uy_A`
-/// (m), steady (the mean over the run's last [`STEADY_MEAN_S`]) or, with `fluid.channel.average_from`, periodic (`_mean`,
-/// `_amplitude`, `_frequency` over `[average_from, end]`), checked against
+/// (m), steady (the mean over the run's last [`STEADY_MEAN_S`]) or, with
+/// `fluid.channel.average_from`, periodic (`_mean`, `_amplitude`, `_frequency` over
+/// `[average_from, end]`), checked against
 /// `fluid.channel.reference`'s values (FSI1, FSI3) where it names one; the worst mesh over
 /// the run (`max_non_orthogonality`, `min_cell_volume`), `cells`, `wall_time` (the coupler's
 /// windows, s), `windows` and `mean_coupling_iterations`, `max_coupling_iterations`
