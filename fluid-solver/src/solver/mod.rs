@@ -748,8 +748,8 @@ mod tests {
     /// through its own profile at an inlet and leaving through an open outlet, is a steady
     /// solution of the discrete equations: every gradient is exact for a linear field, so
     /// the transpose viscous term Σ_f μ (∇U)ᵀ_f·S_f vanishes in every cell. Without the
-    /// term on the inlet and outlet faces the columns next to them felt μ ∂u/∂y |S| and
-    /// v drifted to ±0.005 m/s in one step (6 % of the flow).
+    /// term on the inlet and outlet faces the columns next to them felt μ ∂u/∂y |S|, and the
+    /// flow here drifted by 5.9e-2 m/s in three steps.
     #[test]
     fn couette_flow_through_an_inlet_and_an_outlet_stays_steady() {
         let xs = blockmesh::graded_lines(0.0, &[blockmesh::Segment::uniform(1.0, 8)]);
