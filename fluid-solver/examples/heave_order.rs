@@ -48,15 +48,7 @@ fn main() {
             pressure_tolerance: 1e-12,
             flux_correction_tolerance: None,
             max_failed_steps: 10,
-            ice: Some(IceConfig {
-                x0: 5.5,
-                length: 1.0,
-                thickness: 0.01,
-                density: 905.0,
-                barriers: false,
-                barrier_thickness: 0.005,
-                barrier_height: 0.02,
-            }),
+            ice: Some(IceConfig::paper(5.5)),
         };
         let t0 = std::time::Instant::now();
         let r = run(&HeaveRun {

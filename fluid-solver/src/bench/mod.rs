@@ -44,15 +44,7 @@ pub fn tank_config(dx: f64) -> TankConfig {
         pressure_tolerance: crate::config::DEFAULT_TANK_PRESSURE_TOLERANCE,
         flux_correction_tolerance: None,
         max_failed_steps: crate::solver::DEFAULT_MAX_FAILED_STEPS,
-        ice: Some(IceConfig {
-            x0: 5.0,
-            length: 1.0,
-            thickness: 0.01,
-            density: 905.0,
-            barriers: false,
-            barrier_thickness: 0.005,
-            barrier_height: 0.02,
-        }),
+        ice: Some(IceConfig::paper(5.0)),
     }
 }
 

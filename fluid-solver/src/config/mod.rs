@@ -360,6 +360,20 @@ impl TankConfig {
 }
 
 impl IceConfig {
+    /// The paper's ice sheet (Huang et al. 2019, Table 1 case 1): 1 m long, 0.01 m thick,
+    /// 905 kg/m³, its left end at `x0`, without edge barriers (their size the defaults).
+    pub fn paper(x0: f64) -> IceConfig {
+        IceConfig {
+            x0,
+            length: 1.0,
+            thickness: 0.01,
+            density: 905.0,
+            barriers: false,
+            barrier_thickness: d_bt(),
+            barrier_height: d_bhh(),
+        }
+    }
+
     /// Equilibrium draft ρ_ice t / ρ_water (m).
     pub fn draft(&self) -> f64 {
         self.density * self.thickness / RHO_WATER

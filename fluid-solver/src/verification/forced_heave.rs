@@ -60,15 +60,11 @@ pub struct HeaveResult {
 /// periods at the tank's `dt` and fits the force and the radiated waves over the last
 /// `fit_periods`. Fails if a step fails.
 pub fn run(cfg: &HeaveRun) -> Result<HeaveResult, SolveError> {
-    let ice = cfg.tank.ice.clone().unwrap_or(crate::config::IceConfig {
-        x0: 0.4 * cfg.tank.length,
-        length: 1.0,
-        thickness: 0.01,
-        density: 905.0,
-        barriers: false,
-        barrier_thickness: 0.005,
-        barrier_height: 0.02,
-    });
+    let ice = cfg
+        .tank
+        .ice
+        .clone()
+        .unwrap_or_else(|| crate::config::IceConfig::paper(0.4 * cfg.tank.length));
     let mut tcfg = cfg.tank.clone();
     tcfg.ice = Some(ice.clone());
     let s = tank::solver(&tcfg);
@@ -155,15 +151,7 @@ mod tests {
             pressure_tolerance: 1e-13,
             flux_correction_tolerance: None,
             max_failed_steps: crate::solver::DEFAULT_MAX_FAILED_STEPS,
-            ice: Some(crate::config::IceConfig {
-                x0: 1.5,
-                length: 1.0,
-                thickness: 0.01,
-                density: 905.0,
-                barriers: false,
-                barrier_thickness: 0.005,
-                barrier_height: 0.02,
-            }),
+            ice: Some(crate::config::IceConfig::paper(1.5)),
         };
         let r = run(&HeaveRun {
             tank,

@@ -352,25 +352,27 @@ pub fn coupled_entries(case: &str, run: &Path) -> Result<Vec<Entry>, String> {
         let (Some(&t_end), Some(_)) = (t.time.last(), x.last()) else {
             return Err(format!("{}: no rows", t.path.display()));
         };
-        let tail: Vec<f64> = t
-            .time
-            .iter()
-            .zip(x)
-            .filter(|(t, _)| **t > t_end - STEADY_MEAN_S + 1e-9)
-            .map(|(_, x)| *x)
-            .collect();
-        let last = tail.iter().sum::<f64>() / tail.len() as f64;
         match cfg.average_from {
-            None => out.push(match refs {
-                Some((name, rv)) => Entry::checked(
-                    case,
-                    *q,
-                    last,
-                    num(&rv[q], &format!("{name}.{q}"))?,
-                    *unit,
-                    Tolerance::Relative(num(&tol[name][q], &format!("{name} {q} tolerance"))?),
-                ),
-                None => Entry::reported(case, *q, last, *unit),
+            None => out.push({
+                let tail: Vec<f64> = t
+                    .time
+                    .iter()
+                    .zip(x)
+                    .filter(|(t, _)| **t > t_end - STEADY_MEAN_S + 1e-9)
+                    .map(|(_, x)| *x)
+                    .collect();
+                let steady = tail.iter().sum::<f64>() / tail.len() as f64;
+                match refs {
+                    Some((name, rv)) => Entry::checked(
+                        case,
+                        *q,
+                        steady,
+                        num(&rv[q], &format!("{name}.{q}"))?,
+                        *unit,
+                        Tolerance::Relative(num(&tol[name][q], &format!("{name} {q} tolerance"))?),
+                    ),
+                    None => Entry::reported(case, *q, steady, *unit),
+                }
             }),
             Some(t0) => {
                 let (ts, xs): (Vec<f64>, Vec<f64>) = t
