@@ -93,6 +93,14 @@ enum Cmd {
         /// that wrote their checkpoints); stopped runs then start again.
         #[arg(long)]
         fresh_executables: bool,
+        /// The archive of finished runs (reduced outputs, committed to the repository so
+        /// that the study outlives a checkout's results/): every finished run is copied
+        /// there, and a run finished there with the same case is not run again.
+        #[arg(long, default_value = coupler::reproduce::archive::DEFAULT_DIR)]
+        archive: PathBuf,
+        /// Neither read nor write the archive.
+        #[arg(long)]
+        no_archive: bool,
         /// Run nothing: analyse the finished runs and write the report.
         #[arg(long, conflicts_with = "generate_only")]
         report_only: bool,
@@ -626,6 +634,8 @@ struct ReproduceMode {
     report_only: bool,
     only_missing: bool,
     fresh_executables: bool,
+    /// The archive of finished runs (None: `--no-archive`).
+    archive: Option<PathBuf>,
     /// With `generate_only`: the study's folders go here alone.
     out: Option<PathBuf>,
 }
@@ -676,9 +686,16 @@ fn reproduce(
         return Ok(ExitCode::SUCCESS);
     }
     let root = results.join("reproduce");
-    let p = plan::Plan::new(&root, t, &tpl, cases)?;
+    let mut p = plan::Plan::new(&root, t, &tpl, cases)?;
+    if let Some(a) = &mode.archive {
+        p = p.with_archive(a);
+    }
     p.generate()?;
     let jobs = p.jobs()?;
+    // runs finished before the archive knew them
+    for j in &jobs {
+        run::archive(&p, j);
+    }
     let coupled = jobs
         .iter()
         .filter(|j| matches!(j.kind, plan::Kind::Coupled(_)))
@@ -777,6 +794,8 @@ fn main() -> ExitCode {
             only_missing,
             report_only,
             fresh_executables,
+            archive,
+            no_archive,
             generate_only,
             study,
             cells_per_wavelength,
@@ -790,6 +809,7 @@ fn main() -> ExitCode {
                 report_only: *report_only,
                 only_missing: *only_missing,
                 fresh_executables: *fresh_executables,
+                archive: (!*no_archive).then(|| archive.clone()),
                 out: out.clone(),
             },
             study,

@@ -8,9 +8,12 @@
 //! * [`study`] is the plan: the levels (the study's resolution and the mesh study's
 //!   others), their jobs and folders, and where each job stands on disk;
 //! * [`run`] runs what has not finished, with the study's progress and time left;
+//! * [`archive`] keeps the reduced outputs of every finished run in the repository
+//!   (`docs/reproduction/runs/`), where the next checkout finds them done;
 //! * [`report`] analyses the finished runs with their companions and writes
 //!   `summary.json`, `report.md` and the figures.
 
+pub mod archive;
 pub mod generate;
 pub mod report;
 pub mod run;

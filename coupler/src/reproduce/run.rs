@@ -283,6 +283,19 @@ fn run_coupled(plan: &Plan, j: &Job, st: &State, exe_dir: &Path) -> Result<PathB
     supervisor::run(&opts(None))
 }
 
+/// Writes the reduced copy of a finished job to the plan's archive, if it has one; a
+/// failure is reported (the run itself stays in `results/`).
+pub fn archive(plan: &Plan, j: &Job) {
+    let Some(dir) = &plan.archive else {
+        return;
+    };
+    match super::archive::store(plan, j, dir) {
+        Ok(Some(to)) => eprintln!("[reproduce] {}: archived in {}", j.label(), to.display()),
+        Ok(None) => {}
+        Err(e) => eprintln!("[reproduce] {}: not archived: {e}", j.label()),
+    }
+}
+
 /// Runs every job that is wanted, in the plan's order. Returns how it ended.
 pub fn run_all(plan: &Plan, jobs: &[Job], opts: &Options) -> Outcome {
     supervisor::install_signal_handlers();
@@ -323,11 +336,14 @@ pub fn run_all(plan: &Plan, jobs: &[Job], opts: &Options) -> Outcome {
         }
         states[i] = j.state();
         match result {
-            Ok(()) => eprintln!(
-                "[reproduce] {} finished in {}",
-                j.label(),
-                hms(start.elapsed().as_secs_f64())
-            ),
+            Ok(()) => {
+                eprintln!(
+                    "[reproduce] {} finished in {}",
+                    j.label(),
+                    hms(start.elapsed().as_secs_f64())
+                );
+                archive(plan, j);
+            }
             Err(RunError::Interrupted(sig)) => {
                 eprintln!(
                     "[reproduce] {} stopped; `fsi reproduce` goes on from here",

@@ -272,6 +272,9 @@ pub struct Plan {
     pub table: Table1,
     /// The levels, the study's own first.
     pub levels: Vec<Level>,
+    /// The archive of finished runs ([`super::archive`]), when the study reads one: a job
+    /// with nothing in `root` that is finished there is done.
+    pub archive: Option<PathBuf>,
 }
 
 impl Plan {
@@ -383,7 +386,34 @@ impl Plan {
             root: root.to_path_buf(),
             table,
             levels,
+            archive: None,
         })
+    }
+
+    /// The plan reading the archive of finished runs in `dir` ([`super::archive`]).
+    pub fn with_archive(mut self, dir: &Path) -> Plan {
+        self.archive = Some(dir.to_path_buf());
+        self
+    }
+
+    /// `job` as it stands: when it has nothing in `root` and the archive holds it finished
+    /// with the same case, the archived job (its folder the archive's).
+    fn resolved(&self, job: Job) -> Job {
+        let Some(archive) = &self.archive else {
+            return job;
+        };
+        if job.state() != State::New {
+            return job;
+        }
+        let Some(dir) = super::archive::archived(self, archive, &job.dir) else {
+            return job;
+        };
+        let held = Job { dir, ..job.clone() };
+        if matches!(held.state(), State::Done(_)) {
+            held
+        } else {
+            job
+        }
     }
 
     /// Writes every level's case folders (again).
@@ -402,7 +432,14 @@ impl Plan {
             Purpose::Solid { .. } => self.study(),
             _ => l,
         };
-        Some(l.runs_dir().join("companions").join(waves.name()))
+        let local = l.runs_dir().join("companions").join(waves.name());
+        let finished = |d: &Path| Record::read(d).finished;
+        match &self.archive {
+            Some(a) if !finished(&local) => super::archive::archived(self, a, &local)
+                .filter(|d| finished(d))
+                .or(Some(local)),
+            _ => Some(local),
+        }
     }
 
     /// The jobs in the order they run: level by level from the coarsest (at one resolution:
@@ -433,7 +470,7 @@ impl Plan {
                 let case = generate::companion_case(&self.table, &l.template, &w)?
                     .parse::<Table>()
                     .map_err(|e: toml::de::Error| e.to_string())?;
-                jobs.push(Job {
+                jobs.push(self.resolved(Job {
                     level: l.name.clone(),
                     name: w.name(),
                     kind: Kind::Companion(w),
@@ -441,7 +478,7 @@ impl Plan {
                     dir: l.runs_dir().join("companions").join(w.name()),
                     work: cells(&case) * windows(&case, &l.resolution),
                     case,
-                });
+                }));
             }
             let mut coupled: Vec<&Run> = match l.purpose {
                 Purpose::Waves { .. } => Vec::new(),
@@ -452,7 +489,7 @@ impl Plan {
             for r in coupled {
                 let (text, _) = generate::run_case(&self.table, &l.template, r)?;
                 let case: Table = text.parse().map_err(|e: toml::de::Error| e.to_string())?;
-                jobs.push(Job {
+                jobs.push(self.resolved(Job {
                     level: l.name.clone(),
                     name: r.name(),
                     kind: Kind::Coupled(Box::new(r.clone())),
@@ -460,7 +497,7 @@ impl Plan {
                     dir: l.runs_dir().join(r.name()),
                     work: cells(&case) * windows(&case, &l.resolution),
                     case,
-                });
+                }));
             }
         }
         Ok(jobs)
