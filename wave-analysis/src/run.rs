@@ -179,7 +179,7 @@ impl AnalysisSection {
             file.analysis.validate().map_err(cfg)?;
             return Ok(file.analysis);
         };
-        let mut doc: toml::Table = text
+        let doc: toml::Table = text
             .parse()
             .map_err(|e: toml::de::Error| cfg(e.to_string()))?;
         let case = |message: String| RunError::Config {
@@ -191,16 +191,22 @@ impl AnalysisSection {
         let case_doc: toml::Table = case_text
             .parse()
             .map_err(|e: toml::de::Error| case(e.to_string()))?;
+        AnalysisSection::with_case(doc, &case_doc).map_err(cfg)
+    }
+
+    /// The analysis of a file's table `doc` (holding `[analysis]`) with what the case
+    /// `case` gives ([`crate::from_case`]), checked. The errors name the field.
+    pub fn with_case(mut doc: toml::Table, case: &toml::Table) -> Result<AnalysisSection, String> {
         if let Some(toml::Value::Table(a)) = doc.get_mut("analysis") {
-            for d in crate::from_case::derived(&case_doc) {
-                crate::from_case::merge(a, &d).map_err(cfg)?;
+            for d in crate::from_case::derived(case) {
+                crate::from_case::merge(a, &d)?;
             }
         }
         // (errors of the merged table name the field, not its line)
         let file: AnalysisFile = toml::Value::Table(doc)
             .try_into()
-            .map_err(|e: toml::de::Error| cfg(e.to_string()))?;
-        file.analysis.validate().map_err(cfg)?;
+            .map_err(|e: toml::de::Error| e.to_string())?;
+        file.analysis.validate()?;
         Ok(file.analysis)
     }
 
@@ -325,8 +331,15 @@ impl AnalysisSection {
         })
     }
 
-    /// The common analysis window for the gauges in use (see the module doc).
-    pub fn window(&self, record_end: f64) -> Result<Window, RunError> {
+    /// The start of the analysis window, s: the ramp, the arrival of the wave (and of its
+    /// reflection by the ice) at the farthest gauge in use, and the transient periods
+    /// ([`window`](Self::window) with a record long enough).
+    pub fn window_start(&self) -> Result<f64, RunError> {
+        Ok(self.bounds()?.0)
+    }
+
+    /// (start, group velocity, arrival, end by the first tank-end reflection).
+    fn bounds(&self) -> Result<(f64, f64, f64, f64), RunError> {
         let cg = open_water_group_velocity(self.omega(), self.depth, self.g);
         if !cg.is_finite() {
             return Err(RunError::Other("cannot compute the group velocity".into()));
@@ -358,8 +371,13 @@ impl AnalysisSection {
             }
         }
         let start = self.ramp_time + arrive + self.transient_periods * self.period;
-        let end_by_reflection = end;
-        let end = end.min(record_end);
+        Ok((start, cg, arrive, end))
+    }
+
+    /// The common analysis window for the gauges in use (see the module doc).
+    pub fn window(&self, record_end: f64) -> Result<Window, RunError> {
+        let (start, cg, arrive, end_by_reflection) = self.bounds()?;
+        let end = end_by_reflection.min(record_end);
         let reason = format!(
             "group velocity {cg:.4} m/s; start = ramp {:.3} s + front/ice-reflection arrival {arrive:.3} s + {} transient periods; end = min(record end {record_end:.3} s, first tank-end reflection {})",
             self.ramp_time,
