@@ -45,6 +45,7 @@ fn main() {
             end_time: 4.0,
             time_scheme: scheme.parse().expect("a time scheme"),
             alpha_subcycles: 1,
+            pressure_correctors: fluid_solver::config::DEFAULT_TANK_CORRECTORS,
             pressure_tolerance: 1e-12,
             flux_correction_tolerance: None,
             max_failed_steps: 10,

@@ -41,6 +41,7 @@ pub fn tank_config(dx: f64) -> TankConfig {
         end_time: 1.0,
         time_scheme: crate::solver::TimeScheme::Euler,
         alpha_subcycles: 1,
+        pressure_correctors: crate::config::DEFAULT_TANK_CORRECTORS,
         pressure_tolerance: crate::config::DEFAULT_TANK_PRESSURE_TOLERANCE,
         flux_correction_tolerance: None,
         max_failed_steps: crate::solver::DEFAULT_MAX_FAILED_STEPS,

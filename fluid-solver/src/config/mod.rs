@@ -61,6 +61,9 @@
 //!                         # and the ddt density time-centred, two outer iterations; no
 //!                         # standing component in the tank, see TimeScheme::Trapezoidal)
 //! alpha_subcycles = 1     # explicit α sub-steps per time step (-), 1..=20; default 1
+//! pressure_correctors = 3 # PISO pressure correctors per step (-), 1..=10; default 3 (the
+//!                         # last solves to pressure_tolerance, the others to 5 % of their
+//!                         # initial residual)
 //! pressure_tolerance = 1e-10 # pressure solves stop at this RMS continuity error of a cell,
 //!                         # as a velocity (m/s; over the mean face area), > 0; default 1e-10
 //!                         # (1e-13 until 2026-12-19: coarse case-1 tank, 8 s, gauges equal
@@ -158,6 +161,9 @@ pub struct TankConfig {
     /// Explicit α sub-steps per time step (-), default 1.
     #[serde(default = "d_subcycles")]
     pub alpha_subcycles: usize,
+    /// PISO pressure correctors per step (-), default [`DEFAULT_TANK_CORRECTORS`].
+    #[serde(default = "d_correctors")]
+    pub pressure_correctors: usize,
     /// Absolute tolerance of the pressure solves as a velocity (m/s), default
     /// [`DEFAULT_TANK_PRESSURE_TOLERANCE`].
     #[serde(default = "d_p_tol")]
@@ -219,6 +225,12 @@ fn d_end() -> f64 {
 }
 fn d_subcycles() -> usize {
     1
+}
+/// Default `fluid.tank.pressure_correctors`: interFoam's `nCorrectors 3` of its wave
+/// tutorials, the tank's setting since it was first written.
+pub const DEFAULT_TANK_CORRECTORS: usize = 3;
+fn d_correctors() -> usize {
+    DEFAULT_TANK_CORRECTORS
 }
 /// Default `fluid.tank.pressure_tolerance` (m/s).
 pub const DEFAULT_TANK_PRESSURE_TOLERANCE: f64 = 1e-10;
@@ -299,6 +311,12 @@ impl TankConfig {
             "fluid.tank.alpha_subcycles",
             self.alpha_subcycles,
             "must be 1..=20",
+        )?;
+        require(
+            (1..=10).contains(&self.pressure_correctors),
+            "fluid.tank.pressure_correctors",
+            self.pressure_correctors,
+            "must be 1..=10",
         )?;
         pos(self.pressure_tolerance, "fluid.tank.pressure_tolerance")?;
         if let Some(t) = self.flux_correction_tolerance {
@@ -744,6 +762,13 @@ mod tests {
             .to_string();
         assert!(
             e.contains("fluid.tank.alpha_subcycles = 0: must be 1..=20"),
+            "{e}"
+        );
+        let e = parse(&format!("{tank}pressure_correctors = 0\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("fluid.tank.pressure_correctors = 0: must be 1..=10"),
             "{e}"
         );
         let e = parse("[fluid]\n").unwrap_err().to_string();

@@ -229,6 +229,7 @@ mod tests {
             end_time: 0.1,
             time_scheme: crate::solver::TimeScheme::Euler,
             alpha_subcycles: 1,
+            pressure_correctors: crate::config::DEFAULT_TANK_CORRECTORS,
             pressure_tolerance: 1e-13,
             flux_correction_tolerance: None,
             max_failed_steps: crate::solver::DEFAULT_MAX_FAILED_STEPS,

@@ -89,7 +89,7 @@ pub fn solver(cfg: &TankConfig) -> Solver {
         .collect();
     let settings = Settings {
         convection: Convection::LinearUpwind,
-        n_corr: 3,
+        n_corr: cfg.pressure_correctors,
         alpha_subcycles: cfg.alpha_subcycles,
         // hydrostatic part measured from the still-water level
         x_ref: [0.0, cfg.depth],
@@ -142,6 +142,7 @@ mod tests {
             end_time: 1.0,
             time_scheme: scheme.parse().expect("a time scheme"),
             alpha_subcycles: 1,
+            pressure_correctors: crate::config::DEFAULT_TANK_CORRECTORS,
             pressure_tolerance: 1e-13,
             flux_correction_tolerance: None,
             max_failed_steps: crate::solver::DEFAULT_MAX_FAILED_STEPS,
