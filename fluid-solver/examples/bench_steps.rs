@@ -15,8 +15,9 @@ fn main() {
         .build()
         .expect("thread pool");
     pool.install(|| {
-        use fluid_solver::bench::{tank_config, waves_config};
-        use fluid_solver::{tank, waves::Relaxation};
+        use fluid_solver::bench::tank_config;
+        use fluid_solver::waves::{Relaxation, WavesConfig};
+        use fluid_solver::tank;
         let mut cfg = tank_config(dx);
         if let Ok(scheme) = std::env::var("SCHEME") {
             // euler (the bench's), euler-cn or backward
@@ -28,7 +29,7 @@ fn main() {
             cfg.pressure_tolerance = tol.parse().expect("P_TOL");
         }
         let mut s = tank::solver(&cfg);
-        let mut relax = Relaxation::new(&s, &waves_config(), cfg.depth);
+        let mut relax = Relaxation::new(&s, &WavesConfig::case1(), cfg.depth);
         let mut its = 0;
         let mut u_its = 0;
         let mut t0 = std::time::Instant::now();

@@ -8,7 +8,8 @@
 //! relative size EPS is trustworthy only where the signal is far above the noise.
 //! Environment: DT (window, s; default 0.0025), RADIUS (mesh-motion radius, m; 0.25).
 
-use fluid_solver::bench::{tank_config, waves_config};
+use fluid_solver::bench::tank_config;
+use fluid_solver::waves::WavesConfig;
 use fluid_solver::coupling::interface::FluidInterface;
 use fluid_solver::tank::{self, ICE_PATCHES};
 use fluid_solver::waves::Relaxation;
@@ -32,7 +33,7 @@ fn main() {
     let radius = env("RADIUS", 0.25);
     let cfg = tank_config(dx);
     let s = tank::solver(&cfg);
-    let mut relax = Relaxation::new(&s, &waves_config(), cfg.depth);
+    let mut relax = Relaxation::new(&s, &WavesConfig::case1(), cfg.depth);
     let mut fp = FluidInterface::new(s, &ICE_PATCHES, radius);
     let pts = fp.interface();
     let xs: Vec<f64> = pts.points.iter().map(|p| p[0]).collect();

@@ -7,7 +7,8 @@
 //! same mesh (`perf record` splits the solve into its parts).
 //! Environment: DT (window, s; default 0.0005), RADIUS (mesh-motion radius, m; default 0.25).
 
-use fluid_solver::bench::{process_cpu_seconds, tank_config, waves_config};
+use fluid_solver::bench::{process_cpu_seconds, tank_config};
+use fluid_solver::waves::WavesConfig;
 use fluid_solver::coupling::interface::FluidInterface;
 use fluid_solver::tank::{self, ICE_PATCHES};
 use fluid_solver::waves::Relaxation;
@@ -32,7 +33,7 @@ fn main() {
         let cfg = tank_config(dx);
         // standalone steps on the same mesh
         let mut s = tank::solver(&cfg);
-        let mut relax = Relaxation::new(&s, &waves_config(), cfg.depth);
+        let mut relax = Relaxation::new(&s, &WavesConfig::case1(), cfg.depth);
         let n_std = windows.max(4);
         let mut t_std = 0.0;
         let mut cpu_std = 0.0;
@@ -53,7 +54,7 @@ fn main() {
         let cells = s.mesh.n_cells;
         // the coupled fluid
         let s = tank::solver(&cfg);
-        let mut relax = Relaxation::new(&s, &waves_config(), cfg.depth);
+        let mut relax = Relaxation::new(&s, &WavesConfig::case1(), cfg.depth);
         let mut fp = FluidInterface::new(s, &ICE_PATCHES, radius);
         let pts = fp.interface();
         let x_mid = 0.5

@@ -49,22 +49,6 @@ pub fn tank_config(dx: f64) -> TankConfig {
     }
 }
 
-/// Case-1 waves with zones 0–2 m and 9–12 m.
-pub fn waves_config() -> WavesConfig {
-    WavesConfig {
-        theory: "stokes1".into(),
-        height: 0.025,
-        period: 0.8,
-        ramp_time: Some(1.6),
-        generation_zone: [0.0, 2.0],
-        absorption_zone: [9.0, 12.0],
-        generation_fields: "velocity".into(),
-        relaxation_time: None,
-        absorption_fields: "velocity+alpha".into(),
-        absorption_relaxation_time: None,
-    }
-}
-
 /// CPU time of this process so far (s; user + system from /proc/self/stat, Linux), or
 /// None where it is not available.
 pub fn process_cpu_seconds() -> Option<f64> {
@@ -81,7 +65,7 @@ pub fn process_cpu_seconds() -> Option<f64> {
 pub fn time_tank(dx: f64, warmup: usize, steps: usize) -> Result<Timing, SolveError> {
     let cfg = tank_config(dx);
     let mut s = tank::solver(&cfg);
-    let mut relax = Relaxation::new(&s, &waves_config(), cfg.depth);
+    let mut relax = Relaxation::new(&s, &WavesConfig::case1(), cfg.depth);
     let mut its = 0;
     let mut t0 = std::time::Instant::now();
     let mut cpu0 = process_cpu_seconds();

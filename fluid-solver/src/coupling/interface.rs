@@ -348,7 +348,8 @@ impl FluidInterface {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bench::{tank_config, waves_config};
+    use crate::bench::tank_config;
+    use crate::waves::WavesConfig;
     use crate::tank::{self, ICE_PATCHES};
     use crate::waves::Relaxation;
 
@@ -359,7 +360,7 @@ mod tests {
     fn a_re_solve_from_the_last_pressures_gives_the_same_answer_in_fewer_iterations() {
         let cfg = tank_config(0.05);
         let s = tank::solver(&cfg);
-        let mut relax = Relaxation::new(&s, &waves_config(), cfg.depth);
+        let mut relax = Relaxation::new(&s, &WavesConfig::case1(), cfg.depth);
         let mut fp = FluidInterface::new(s, &ICE_PATCHES, 0.25);
         let (n, dt, w) = (fp.n_points(), 0.0025, 2.0 * std::f64::consts::PI / 0.8);
         // a heave of the sheet from rest, 2 mm

@@ -349,7 +349,7 @@ mod tests {
             ramp_time: Some(0.8),
             generation_zone: [0.0, 0.8],
             absorption_zone: [2.0, 3.0],
-            ..crate::bench::waves_config()
+            ..WavesConfig::case1()
         };
         let gauges = vec![Gauge {
             name: "g".into(),

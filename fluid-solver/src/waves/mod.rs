@@ -127,6 +127,24 @@ fn d_absorption_fields() -> String {
 }
 
 impl WavesConfig {
+    /// The waves of the paper's case 1 (H = 0.025 m, T = 0.8 s, linear, ramped over two
+    /// periods) with zones 0–2 m and 9–12 m of a 12 m tank: the fluid's benchmark and the
+    /// tests' waves.
+    pub fn case1() -> WavesConfig {
+        WavesConfig {
+            theory: "stokes1".into(),
+            height: 0.025,
+            period: 0.8,
+            ramp_time: Some(1.6),
+            generation_zone: [0.0, 2.0],
+            absorption_zone: [9.0, 12.0],
+            generation_fields: "velocity".into(),
+            relaxation_time: None,
+            absorption_fields: "velocity+alpha".into(),
+            absorption_relaxation_time: None,
+        }
+    }
+
     /// Checks the values against the tank (length, still-water depth) and the ice extent,
     /// if any.
     ///
@@ -482,7 +500,7 @@ mod tests {
     fn zones_are_validated() {
         let mut c = WavesConfig {
             ramp_time: None,
-            ..crate::bench::waves_config()
+            ..WavesConfig::case1()
         };
         c.validate(12.0, 0.9, Some((5.0, 6.0))).unwrap();
         let e = c
@@ -530,7 +548,7 @@ mod tests {
     fn impossible_waves_are_refused() {
         let mut c = WavesConfig {
             ramp_time: None,
-            ..crate::bench::waves_config()
+            ..WavesConfig::case1()
         };
         c.validate(12.0, 0.9, None).unwrap();
         c.height = 1.2;
