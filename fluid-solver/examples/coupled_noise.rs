@@ -9,10 +9,10 @@
 //! Environment: DT (window, s; default 0.0025), RADIUS (mesh-motion radius, m; 0.25).
 
 use fluid_solver::bench::tank_config;
-use fluid_solver::waves::WavesConfig;
 use fluid_solver::coupling::interface::FluidInterface;
 use fluid_solver::tank::{self, ICE_PATCHES};
 use fluid_solver::waves::Relaxation;
+use fluid_solver::waves::WavesConfig;
 
 fn norm(a: &[f64], b: &[f64]) -> f64 {
     a.iter()

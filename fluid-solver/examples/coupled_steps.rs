@@ -8,10 +8,10 @@
 //! Environment: DT (window, s; default 0.0005), RADIUS (mesh-motion radius, m; default 0.25).
 
 use fluid_solver::bench::{process_cpu_seconds, tank_config};
-use fluid_solver::waves::WavesConfig;
 use fluid_solver::coupling::interface::FluidInterface;
 use fluid_solver::tank::{self, ICE_PATCHES};
 use fluid_solver::waves::Relaxation;
+use fluid_solver::waves::WavesConfig;
 use std::time::Instant;
 
 fn main() {

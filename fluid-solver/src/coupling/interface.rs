@@ -349,9 +349,9 @@ impl FluidInterface {
 mod tests {
     use super::*;
     use crate::bench::tank_config;
-    use crate::waves::WavesConfig;
     use crate::tank::{self, ICE_PATCHES};
     use crate::waves::Relaxation;
+    use crate::waves::WavesConfig;
 
     /// A coupling iteration's re-solve starts its pressure solves from the last solve's
     /// answers where they are closer ([`crate::solver::Solver::pressure_guesses`]): the

@@ -462,7 +462,13 @@ pub fn tank_entries(
     resume: bool,
 ) -> Result<Vec<Entry>, RunError> {
     let (tank, w) = read_wave_case(path)?;
-    let wave = waves::StokesWave::new(w.height, w.period, tank.depth, w.theory == "stokes2", 0.0);
+    let wave = waves::StokesWave::new(
+        w.height,
+        w.period,
+        tank.depth,
+        w.theory == waves::WaveTheory::Stokes2,
+        0.0,
+    );
     let gauges = tank_waves::verification_gauges(&w, wave.wavelength());
     // point probes of the case's [probes] (e.g. the mean current under the troughs); the
     // verification places its own gauges

@@ -89,8 +89,8 @@ use serde::Deserialize;
 #[serde(deny_unknown_fields)]
 pub struct WavesConfig {
     /// Wave theory, default "stokes1".
-    #[serde(default = "d_theory")]
-    pub theory: String,
+    #[serde(default)]
+    pub theory: WaveTheory,
     /// Wave height H (m).
     pub height: f64,
     /// Wave period T (s).
@@ -103,12 +103,12 @@ pub struct WavesConfig {
     pub absorption_zone: [f64; 2],
     /// Fields relaxed in the generation zone: "velocity" (default) or "velocity+alpha".
     #[serde(default = "d_generation_fields")]
-    pub generation_fields: String,
+    pub generation_fields: RelaxedFields,
     /// Relaxation time τ (s) of both zones, default T/100.
     pub relaxation_time: Option<f64>,
     /// Fields relaxed in the absorption zone: "velocity+alpha" (default) or "velocity".
     #[serde(default = "d_absorption_fields")]
-    pub absorption_fields: String,
+    pub absorption_fields: RelaxedFields,
     /// Relaxation time of the absorption zone (s), default `relaxation_time`.
     pub absorption_relaxation_time: Option<f64>,
 }
@@ -116,14 +116,34 @@ pub struct WavesConfig {
 /// Miche's breaking steepness in deep water, H / λ = 0.142 (× tanh(k h) at depth h).
 pub const MICHE: f64 = 0.142;
 
-fn d_theory() -> String {
-    "stokes1".into()
+/// `waves.theory`: the wave the zones impose.
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
+pub enum WaveTheory {
+    /// `"stokes1"`: linear (Airy) waves.
+    #[default]
+    #[serde(rename = "stokes1")]
+    Stokes1,
+    /// `"stokes2"`: second-order Stokes waves.
+    #[serde(rename = "stokes2")]
+    Stokes2,
 }
-fn d_generation_fields() -> String {
-    "velocity".into()
+
+/// `waves.generation_fields`, `waves.absorption_fields`: what a relaxation zone relaxes.
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+pub enum RelaxedFields {
+    /// `"velocity"`: U alone.
+    #[serde(rename = "velocity")]
+    Velocity,
+    /// `"velocity+alpha"`: U and α.
+    #[serde(rename = "velocity+alpha")]
+    VelocityAlpha,
 }
-fn d_absorption_fields() -> String {
-    "velocity+alpha".into()
+
+fn d_generation_fields() -> RelaxedFields {
+    RelaxedFields::Velocity
+}
+fn d_absorption_fields() -> RelaxedFields {
+    RelaxedFields::VelocityAlpha
 }
 
 impl WavesConfig {
@@ -132,15 +152,15 @@ impl WavesConfig {
     /// tests' waves.
     pub fn case1() -> WavesConfig {
         WavesConfig {
-            theory: "stokes1".into(),
+            theory: WaveTheory::Stokes1,
             height: 0.025,
             period: 0.8,
             ramp_time: Some(1.6),
             generation_zone: [0.0, 2.0],
             absorption_zone: [9.0, 12.0],
-            generation_fields: "velocity".into(),
+            generation_fields: RelaxedFields::Velocity,
             relaxation_time: None,
-            absorption_fields: "velocity+alpha".into(),
+            absorption_fields: RelaxedFields::VelocityAlpha,
             absorption_relaxation_time: None,
         }
     }
@@ -159,24 +179,6 @@ impl WavesConfig {
         depth: f64,
         ice: Option<(f64, f64)>,
     ) -> Result<(), CaseError> {
-        require(
-            self.theory == "stokes1" || self.theory == "stokes2",
-            "waves.theory",
-            &self.theory,
-            "must be \"stokes1\" or \"stokes2\"",
-        )?;
-        require(
-            self.generation_fields == "velocity" || self.generation_fields == "velocity+alpha",
-            "waves.generation_fields",
-            &self.generation_fields,
-            "must be \"velocity\" or \"velocity+alpha\"",
-        )?;
-        require(
-            self.absorption_fields == "velocity" || self.absorption_fields == "velocity+alpha",
-            "waves.absorption_fields",
-            &self.absorption_fields,
-            "must be \"velocity\" or \"velocity+alpha\"",
-        )?;
         let pos = |v: f64, f: &str| require(v.is_finite() && v > 0.0, f, v, "must be > 0");
         pos(self.height, "waves.height")?;
         pos(self.period, "waves.period")?;
@@ -373,7 +375,13 @@ impl Relaxation {
     /// start, with their waves2Foam weights; the ramp defaults to 2 T, τ to T / 100.
     pub fn new(s: &Solver, cfg: &WavesConfig, depth: f64) -> Relaxation {
         let ramp = cfg.ramp_time.unwrap_or(2.0 * cfg.period);
-        let wave = StokesWave::new(cfg.height, cfg.period, depth, cfg.theory == "stokes2", ramp);
+        let wave = StokesWave::new(
+            cfg.height,
+            cfg.period,
+            depth,
+            cfg.theory == WaveTheory::Stokes2,
+            ramp,
+        );
         let m = &s.mesh;
         let [g0, g1] = cfg.generation_zone;
         let [a0, a1] = cfg.absorption_zone;
@@ -411,8 +419,8 @@ impl Relaxation {
             wave,
             cells,
             yrange,
-            generation_alpha: cfg.generation_fields == "velocity+alpha",
-            absorption_alpha: cfg.absorption_fields == "velocity+alpha",
+            generation_alpha: cfg.generation_fields == RelaxedFields::VelocityAlpha,
+            absorption_alpha: cfg.absorption_fields == RelaxedFields::VelocityAlpha,
             tau: {
                 let t = cfg.relaxation_time.unwrap_or(cfg.period / 100.0);
                 [t, cfg.absorption_relaxation_time.unwrap_or(t)]
@@ -496,6 +504,55 @@ mod tests {
         assert!((u[0] - c).abs() < 1e-12 && u[1].abs() < 1e-12);
     }
 
+    /// The string choices are serde enums: a case file's unknown choice is refused as it is
+    /// read, with the key, the value and the choices.
+    #[test]
+    fn an_unknown_choice_is_refused_with_its_key_and_the_choices() {
+        let read = |extra: &str| {
+            let text = format!(
+                "[waves]\nheight = 0.025\nperiod = 0.8\ngeneration_zone = [0.0, 1.0]\n\
+                 absorption_zone = [9.0, 12.0]\n{extra}"
+            );
+            ipc_schema::case::required_section::<WavesConfig>(
+                &text,
+                "waves",
+                std::path::Path::new("case.toml"),
+            )
+        };
+        let c = read("").unwrap();
+        assert_eq!(
+            (c.theory, c.generation_fields, c.absorption_fields),
+            (
+                WaveTheory::Stokes1,
+                RelaxedFields::Velocity,
+                RelaxedFields::VelocityAlpha
+            )
+        );
+        let c = read("theory = \"stokes2\"\ngeneration_fields = \"velocity+alpha\"\n").unwrap();
+        assert_eq!(c.theory, WaveTheory::Stokes2);
+        assert_eq!(c.generation_fields, RelaxedFields::VelocityAlpha);
+        for (line, key, allowed) in [
+            ("theory = \"airy\"", "theory", "`stokes1` or `stokes2`"),
+            (
+                "generation_fields = \"alpha\"",
+                "generation_fields",
+                "`velocity` or `velocity+alpha`",
+            ),
+            (
+                "absorption_fields = \"none\"",
+                "absorption_fields",
+                "`velocity` or `velocity+alpha`",
+            ),
+        ] {
+            let e = read(&format!("{line}\n")).unwrap_err().to_string();
+            let value = line.split('"').nth(1).unwrap();
+            assert!(
+                e.contains(key) && e.contains(value) && e.contains(allowed),
+                "{e}"
+            );
+        }
+    }
+
     #[test]
     fn zones_are_validated() {
         let mut c = WavesConfig {
@@ -519,21 +576,6 @@ mod tests {
         let e = c.validate(12.0, 0.9, None).unwrap_err().to_string();
         assert!(e.contains("waves.relaxation_time = 0: must be > 0"), "{e}");
         c.relaxation_time = None;
-        c.theory = "airy".into();
-        let e = c.validate(12.0, 0.9, None).unwrap_err().to_string();
-        assert!(e.contains("waves.theory = airy"), "{e}");
-        c.theory = "stokes1".into();
-        c.generation_fields = "alpha".into();
-        let e = c.validate(12.0, 0.9, None).unwrap_err().to_string();
-        assert!(
-            e.contains("waves.generation_fields = alpha: must be \"velocity\" or"),
-            "{e}"
-        );
-        c.generation_fields = "velocity".into();
-        c.absorption_fields = "none".into();
-        let e = c.validate(12.0, 0.9, None).unwrap_err().to_string();
-        assert!(e.contains("waves.absorption_fields = none: must be"), "{e}");
-        c.absorption_fields = "velocity".into();
         c.absorption_relaxation_time = Some(-1.0);
         let e = c.validate(12.0, 0.9, None).unwrap_err().to_string();
         assert!(
