@@ -224,6 +224,68 @@ impl Energies {
     }
 }
 
+/// The equation Newton solves ([`Solid::newton`]).
+enum Equation<'a> {
+    /// A time step of generalized-α / Newmark from (u0, v0, a0) over `dt`: M a_{n+1−α_m} +
+    /// f_int(u_{n+1−α_f}) = `f_alpha`.
+    Dynamic {
+        u0: &'a [f64],
+        v0: &'a [f64],
+        a0: &'a [f64],
+        f_alpha: &'a [f64],
+        dt: f64,
+        coeff: Coefficients,
+    },
+    /// A static load step: f_int(u) = `f_ext`.
+    Static { f_ext: &'a [f64] },
+}
+
+impl Equation<'_> {
+    /// The end-of-step acceleration of the Newmark update for the displacement `u1` (a
+    /// dynamic step; zero for a static one).
+    fn acceleration(&self, u1: &[f64], out: &mut [f64]) {
+        match *self {
+            Equation::Dynamic {
+                u0,
+                v0,
+                a0,
+                dt,
+                coeff,
+                ..
+            } => {
+                let beta = coeff.beta;
+                for d in 0..out.len() {
+                    out[d] = (u1[d] - u0[d] - dt * v0[d]) / (beta * dt * dt)
+                        - (0.5 - beta) / beta * a0[d];
+                }
+            }
+            Equation::Static { .. } => out.iter_mut().for_each(|a| *a = 0.0),
+        }
+    }
+
+    /// The mass matrix's coefficient in the Jacobian, (1 − α_m)/(β Δt²) (0 when static).
+    fn mass_coefficient(&self) -> f64 {
+        match *self {
+            Equation::Dynamic { dt, coeff, .. } => (1.0 - coeff.alpha_m) / (coeff.beta * dt * dt),
+            Equation::Static { .. } => 0.0,
+        }
+    }
+}
+
+/// What [`Solid::newton`] did.
+struct NewtonOutcome {
+    /// Linear solves done.
+    iterations: usize,
+    /// Residual 2-norm before each solve (and after the last).
+    residuals: Vec<f64>,
+    /// 2-norm of each update.
+    increments: Vec<f64>,
+    /// The solve stopped at its limit short of its tolerance (a dynamic step).
+    failed: Option<FailedSolve>,
+    /// Successive steps with failed solves, when this one failed.
+    in_row: usize,
+}
+
 /// Generalized-α / Newmark coefficients (see the module documentation); shared with the beam
 /// solver ([`crate::beam`]), so both solids integrate in time the same way.
 #[derive(Debug, Clone, Copy)]
@@ -980,12 +1042,7 @@ impl Solid {
     /// [`SolidError::Newton`] on divergence or a NaN, [`SolidError::Linear`] if the Jacobian
     /// cannot be factorized. The committed state is untouched.
     pub fn solve_step(&mut self, dt: f64) -> Result<StepReport, SolidError> {
-        let Coefficients {
-            alpha_m,
-            alpha_f,
-            beta,
-            gamma,
-        } = self.coeff;
+        let Coefficients { alpha_f, gamma, .. } = self.coeff;
         let s0 = &self.state;
         let t1 = s0.time + dt;
         let step = s0.step + 1;
@@ -1006,121 +1063,24 @@ impl Solid {
                 u1[d] = u0[d];
             }
         }
-        let accel = |u1: &[f64], out: &mut [f64]| {
-            for d in 0..n {
-                out[d] =
-                    (u1[d] - u0[d] - dt * v0[d]) / (beta * dt * dt) - (0.5 - beta) / beta * a0[d];
-            }
+        let eq = Equation::Dynamic {
+            u0: &u0,
+            v0: &v0,
+            a0: &a0,
+            f_alpha: &f_alpha,
+            dt,
+            coeff: self.coeff,
         };
-        let c_mass = (1.0 - alpha_m) / (beta * dt * dt);
+        let out = self.newton(&eq, &mut u1, &u0, step, t1)?;
         let mut a1 = vec![0.0; n];
-        let mut am = vec![0.0; n];
-        let mut m_am = vec![0.0; n];
-        let mut u_alpha = vec![0.0; n];
-        let mut f_int = vec![0.0; n];
-        let mut r = vec![0.0; n];
-        let mut residuals = Vec::new();
-        let mut increments = Vec::new();
-        let tol = self.cfg.newton_tolerance;
-        let max_it = self.cfg.newton_max_iterations;
-        let mut iterations = 0;
-        let (mut failed, mut in_row) = (None, 0);
-        loop {
-            accel(&u1, &mut a1);
-            for d in 0..n {
-                am[d] = (1.0 - alpha_m) * a1[d] + alpha_m * a0[d];
-                u_alpha[d] = (1.0 - alpha_f) * u1[d] + alpha_f * u0[d];
-            }
-            self.mass_mul(&am, &mut m_am);
-            // Jacobian J = (1 − α_m)/(β Δt²) M + (1 − α_f) K_T, assembled with f_int; with
-            // `tangent = "first_iteration"` it is kept after the first iteration unless the
-            // updates contract by less than 100x (then refreshed).
-            let refresh = match self.cfg.tangent {
-                Tangent::EveryIteration => true,
-                Tangent::FirstIteration => {
-                    iterations == 0 || matches!(increments[..], [.., p, l] if l > 1e-2 * p)
-                }
-            };
-            let jac = refresh.then_some((c_mass, 1.0 - alpha_f));
-            self.assemble(&u_alpha, &mut f_int, jac);
-            for d in 0..n {
-                r[d] = if self.held[d] {
-                    0.0
-                } else {
-                    m_am[d] + f_int[d] - f_alpha[d]
-                };
-            }
-            let res = norm(&r);
-            let scale = norm(&m_am) + norm(&f_int) + norm(&f_alpha);
-            let target = tol * scale;
-            residuals.push(res);
-            let fail = |reason: &str, iterations: usize| SolidError::Newton {
-                step,
-                time: t1,
-                iterations,
-                residual: res,
-                target,
-                reason: reason.into(),
-            };
-            if !res.is_finite() {
-                return Err(fail("residual is not a number", iterations));
-            }
-            if res <= target || scale == 0.0 {
-                break;
-            }
-            if iterations >= max_it {
-                let limit = self.cfg.max_failed_steps;
-                in_row = self.failed_steps.record(step, true);
-                if in_row > limit {
-                    let why = too_many_failed_steps(in_row, limit, "solid.max_failed_steps");
-                    return Err(fail(&why, iterations));
-                }
-                tracing::warn!(
-                    step,
-                    time = t1,
-                    solver = "newton",
-                    iterations,
-                    residual = res,
-                    tolerance = target,
-                    successive_steps = in_row,
-                    "solid: Newton stopped short of its tolerance; the step keeps its last iterate"
-                );
-                failed = Some(FailedSolve {
-                    solver: "newton",
-                    iterations,
-                    residual: res,
-                    tolerance: target,
-                });
-                break;
-            }
-            let lin_err = |e: FactorError| SolidError::Linear {
-                step,
-                time: t1,
-                message: e.to_string(),
-            };
-            match jac {
-                Some(jac) => self.factorize_and_solve(&u_alpha, &mut f_int, jac, &mut r),
-                None => self.solve_jacobian(&mut r),
-            }
-            .map_err(lin_err)?;
-            for d in 0..n {
-                u1[d] -= r[d];
-            }
-            iterations += 1;
-            let inc = norm(&r);
-            increments.push(inc);
-            let moved: f64 = u1
-                .iter()
-                .zip(&u0)
-                .map(|(a, b)| (a - b).powi(2))
-                .sum::<f64>();
-            if remaining_error(&increments) <= tol * moved.sqrt() {
-                // The residual of a thin sheet has a round-off floor (stiff membrane next to
-                // soft bending); an update this small means the iterate is converged.
-                accel(&u1, &mut a1);
-                break;
-            }
-        }
+        eq.acceleration(&u1, &mut a1);
+        let NewtonOutcome {
+            iterations,
+            residuals,
+            increments,
+            failed,
+            in_row,
+        } = out;
         let v1: Vec<f64> = (0..n)
             .map(|d| v0[d] + dt * ((1.0 - gamma) * a0[d] + gamma * a1[d]))
             .collect();
@@ -1151,6 +1111,188 @@ impl Solid {
         })
     }
 
+    /// Newton–Raphson for `eq` from the guess `u` (updated in place), `u_ref` the start of
+    /// the step (the size of the step's motion in the stopping test on the updates), `time`
+    /// the step's end (the load factor of a static step) for the errors. It stops when the
+    /// residual is below `newton_tolerance` × its scale, or when the estimated error left
+    /// after an update is below `newton_tolerance` × the step's motion (the residual of a
+    /// thin sheet has a round-off floor: a stiff membrane next to soft bending). At
+    /// `newton_max_iterations` a dynamic step keeps its last iterate (counted against
+    /// `max_failed_steps`, warned about) and a static one fails.
+    ///
+    /// # Errors
+    /// [`SolidError::Newton`] on a NaN, at the limit of a static step or after too many
+    /// failed dynamic steps; [`SolidError::Linear`] if the Jacobian cannot be factorized.
+    fn newton(
+        &mut self,
+        eq: &Equation,
+        u: &mut [f64],
+        u_ref: &[f64],
+        step: usize,
+        time: f64,
+    ) -> Result<NewtonOutcome, SolidError> {
+        let n = self.n_dofs();
+        let dynamic = matches!(eq, Equation::Dynamic { .. });
+        let mut a1 = vec![0.0; n];
+        let mut am = vec![0.0; n];
+        let mut m_am = vec![0.0; n];
+        let mut u_alpha = vec![0.0; n];
+        let mut f_int = vec![0.0; n];
+        let mut r = vec![0.0; n];
+        let mut residuals = Vec::new();
+        let mut increments = Vec::new();
+        let tol = self.cfg.newton_tolerance;
+        let max_it = self.cfg.newton_max_iterations;
+        let mut iterations = 0;
+        let (mut failed, mut in_row) = (None, 0);
+        loop {
+            let (res, scale, jac) = match *eq {
+                Equation::Dynamic {
+                    u0,
+                    a0,
+                    f_alpha,
+                    coeff,
+                    ..
+                } => {
+                    eq.acceleration(u, &mut a1);
+                    let (alpha_m, alpha_f) = (coeff.alpha_m, coeff.alpha_f);
+                    for d in 0..n {
+                        am[d] = (1.0 - alpha_m) * a1[d] + alpha_m * a0[d];
+                        u_alpha[d] = (1.0 - alpha_f) * u[d] + alpha_f * u0[d];
+                    }
+                    self.mass_mul(&am, &mut m_am);
+                    // Jacobian J = (1 − α_m)/(β Δt²) M + (1 − α_f) K_T, assembled with
+                    // f_int; with `tangent = "first_iteration"` it is kept after the first
+                    // iteration unless the updates contract by less than 100x (then
+                    // refreshed).
+                    let refresh = match self.cfg.tangent {
+                        Tangent::EveryIteration => true,
+                        Tangent::FirstIteration => {
+                            iterations == 0 || matches!(increments[..], [.., p, l] if l > 1e-2 * p)
+                        }
+                    };
+                    let jac = refresh.then_some((eq.mass_coefficient(), 1.0 - alpha_f));
+                    self.assemble(&u_alpha, &mut f_int, jac);
+                    for d in 0..n {
+                        r[d] = if self.held[d] {
+                            0.0
+                        } else {
+                            m_am[d] + f_int[d] - f_alpha[d]
+                        };
+                    }
+                    (norm(&r), norm(&m_am) + norm(&f_int) + norm(f_alpha), jac)
+                }
+                Equation::Static { f_ext } => {
+                    self.assemble(u, &mut f_int, Some((0.0, 1.0)));
+                    for d in 0..n {
+                        r[d] = if self.held[d] {
+                            0.0
+                        } else {
+                            f_int[d] - f_ext[d]
+                        };
+                    }
+                    (norm(&r), norm(&f_int) + norm(f_ext), Some((0.0, 1.0)))
+                }
+            };
+            let target = tol * scale;
+            residuals.push(res);
+            if self.verbose && !dynamic {
+                tracing::info!(
+                    step,
+                    load_factor = time,
+                    iteration = iterations,
+                    "residual {res:.3e}"
+                );
+            }
+            let fail = |reason: &str| SolidError::Newton {
+                step,
+                time,
+                iterations,
+                residual: res,
+                target,
+                reason: reason.into(),
+            };
+            if !res.is_finite() {
+                return Err(fail("residual is not a number"));
+            }
+            if res <= target || scale == 0.0 {
+                break;
+            }
+            if iterations >= max_it {
+                if !dynamic {
+                    return Err(fail("no convergence"));
+                }
+                let limit = self.cfg.max_failed_steps;
+                in_row = self.failed_steps.record(step, true);
+                if in_row > limit {
+                    let why = too_many_failed_steps(in_row, limit, "solid.max_failed_steps");
+                    return Err(fail(&why));
+                }
+                tracing::warn!(
+                    step,
+                    time,
+                    solver = "newton",
+                    iterations,
+                    residual = res,
+                    tolerance = target,
+                    successive_steps = in_row,
+                    "solid: Newton stopped short of its tolerance; the step keeps its last iterate"
+                );
+                failed = Some(FailedSolve {
+                    solver: "newton",
+                    iterations,
+                    residual: res,
+                    tolerance: target,
+                });
+                break;
+            }
+            let lin_err = |e: FactorError| SolidError::Linear {
+                step,
+                time,
+                message: if dynamic {
+                    e.to_string()
+                } else {
+                    format!("{e} (is the body held against rigid motion?)")
+                },
+            };
+            let at: &[f64] = if dynamic { &u_alpha } else { u };
+            match jac {
+                Some(jac) => self.factorize_and_solve(at, &mut f_int, jac, &mut r),
+                None => self.solve_jacobian(&mut r),
+            }
+            .map_err(lin_err)?;
+            for d in 0..n {
+                u[d] -= r[d];
+            }
+            iterations += 1;
+            let inc = norm(&r);
+            increments.push(inc);
+            let moved: f64 = u
+                .iter()
+                .zip(u_ref)
+                .map(|(a, b)| (a - b).powi(2))
+                .sum::<f64>();
+            if self.verbose && !dynamic {
+                tracing::info!(
+                    step,
+                    load_factor = time,
+                    iteration = iterations,
+                    "increment {inc:.3e}"
+                );
+            }
+            if remaining_error(&increments) <= tol * moved.sqrt() {
+                break;
+            }
+        }
+        Ok(NewtonOutcome {
+            iterations,
+            residuals,
+            increments,
+            failed,
+            in_row,
+        })
+    }
+
     fn log_newton(&self, step: usize, time: f64, residuals: &[f64], increments: &[f64]) {
         let fmt = |v: &[f64]| {
             v.iter()
@@ -1177,81 +1319,15 @@ impl Solid {
         let step = self.state.step + 1;
         let f_ext = self.external_force(0.0, load_factor);
         let mut u = self.state.u.clone();
-        let mut f_int = vec![0.0; n];
-        let mut r = vec![0.0; n];
-        let mut residuals = Vec::new();
-        let mut increments = Vec::new();
-        let mut iterations = 0;
-        let tol = self.cfg.newton_tolerance;
         let u_start = self.state.u.clone();
-        loop {
-            self.assemble(&u, &mut f_int, Some((0.0, 1.0)));
-            for d in 0..n {
-                r[d] = if self.held[d] {
-                    0.0
-                } else {
-                    f_int[d] - f_ext[d]
-                };
-            }
-            let res = norm(&r);
-            let scale = norm(&f_int) + norm(&f_ext);
-            let target = tol * scale;
-            residuals.push(res);
-            if self.verbose {
-                tracing::info!(
-                    step,
-                    load_factor,
-                    iteration = iterations,
-                    "residual {res:.3e}"
-                );
-            }
-            let fail = |reason: &str| SolidError::Newton {
-                step,
-                time: load_factor,
-                iterations,
-                residual: res,
-                target,
-                reason: reason.into(),
-            };
-            if !res.is_finite() {
-                return Err(fail("residual is not a number"));
-            }
-            if res <= target || scale == 0.0 {
-                break;
-            }
-            if iterations >= self.cfg.newton_max_iterations {
-                return Err(fail("no convergence"));
-            }
-            let lin_err = |e: FactorError| SolidError::Linear {
-                step,
-                time: load_factor,
-                message: format!("{e} (is the body held against rigid motion?)"),
-            };
-            self.factorize_and_solve(&u, &mut f_int, (0.0, 1.0), &mut r)
-                .map_err(lin_err)?;
-            for d in 0..n {
-                u[d] -= r[d];
-            }
-            iterations += 1;
-            let inc = norm(&r);
-            increments.push(inc);
-            let moved: f64 = u
-                .iter()
-                .zip(&u_start)
-                .map(|(a, b)| (a - b).powi(2))
-                .sum::<f64>();
-            if self.verbose {
-                tracing::info!(
-                    step,
-                    load_factor,
-                    iteration = iterations,
-                    "increment {inc:.3e}"
-                );
-            }
-            if remaining_error(&increments) <= tol * moved.sqrt() {
-                break;
-            }
-        }
+        let out = self.newton(
+            &Equation::Static { f_ext: &f_ext },
+            &mut u,
+            &u_start,
+            step,
+            load_factor,
+        )?;
+        let (iterations, residuals, increments) = (out.iterations, out.residuals, out.increments);
         let work: f64 = (0..n)
             .map(|d| 0.5 * (self.state.f_ext[d] + f_ext[d]) * (u[d] - self.state.u[d]))
             .sum();
