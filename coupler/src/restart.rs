@@ -205,7 +205,8 @@ mod tests {
 
     #[test]
     fn periodic_checkpoints_come_at_multiples_of_the_interval() {
-        let dir = std::env::temp_dir().join(format!("fsi-restart-{}", std::process::id()));
+        let dir_tmp = tempfile::tempdir().expect("a temporary folder");
+        let dir = dir_tmp.path().to_path_buf();
         let mut c = Checkpoints::new(&dir, 0.02, "[coupling]\n", false).unwrap();
         let dt = 0.005;
         let mut at = Vec::new();

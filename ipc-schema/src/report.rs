@@ -420,7 +420,8 @@ mod tests {
 
     #[test]
     fn entries_are_written_as_they_come() {
-        let dir = std::env::temp_dir().join(format!("fsi-report-{}", std::process::id()));
+        let dir_tmp = tempfile::tempdir().expect("a temporary folder");
+        let dir = dir_tmp.path().to_path_buf();
         let path = dir.join("verify/solid.json");
         let mut r = VerifyReport::create(&path).unwrap();
         r.push(Entry::checked(
@@ -508,7 +509,8 @@ mod tests {
 
     #[test]
     fn finish_collects_the_failures_and_fails_the_run() {
-        let dir = std::env::temp_dir().join(format!("fsi-verdict-{}", std::process::id()));
+        let dir_tmp = tempfile::tempdir().expect("a temporary folder");
+        let dir = dir_tmp.path().to_path_buf();
         let path = dir.join("fluid.json");
         let mut r = VerifyReport::create(&path).unwrap();
         let abs = Tolerance::Absolute(0.02);

@@ -34,7 +34,8 @@ proptest! {
 
     #[test]
     fn state_files_decode_or_fail_cleanly(bytes in proptest::collection::vec(any::<u8>(), 0..256)) {
-        let dir = std::env::temp_dir().join(format!("fsi-fuzz-state-{}", std::process::id()));
+        let dir_tmp = tempfile::tempdir().expect("a temporary folder");
+        let dir = dir_tmp.path().to_path_buf();
         std::fs::create_dir_all(&dir).unwrap();
         let p = dir.join("s.bin");
         let mut b = b"FSISTATE".to_vec();

@@ -151,7 +151,8 @@ fn newton_failure_names_step_time_residual_and_keeps_histories() {
         x: "0".into(),
         y: "-1e5*t^2".into(),
     });
-    let dir = std::env::temp_dir().join(format!("solid-fail-{}", std::process::id()));
+    let dir_tmp = tempfile::tempdir().expect("a temporary folder");
+    let dir = dir_tmp.path().to_path_buf();
     let err = solid_solver::run::run_config(cfg, &dir)
         .unwrap_err()
         .to_string();
@@ -233,7 +234,8 @@ fn newton_failures_are_counted_and_stop_the_run_past_the_limit() {
         "{text}"
     );
     // the standalone run: the same steps, its histories up to the step before
-    let dir = std::env::temp_dir().join(format!("solid-fail-limit-{}", std::process::id()));
+    let dir_tmp = tempfile::tempdir().expect("a temporary folder");
+    let dir = dir_tmp.path().to_path_buf();
     let e = solid_solver::run::run_config(cfg, &dir).unwrap_err();
     assert_eq!(e.to_string(), text);
     let points = std::fs::read_to_string(dir.join("energy.csv")).unwrap();
@@ -254,7 +256,8 @@ fn max_failed_steps_is_validated_by_name() {
 
 #[test]
 fn standalone_static_run_of_the_csm1_case_writes_outputs() {
-    let dir = std::env::temp_dir().join(format!("solid-csm1-{}", std::process::id()));
+    let dir_tmp = tempfile::tempdir().expect("a temporary folder");
+    let dir = dir_tmp.path().to_path_buf();
     let mut cfg = solid_solver::run::read_case(
         &solid_solver::verify::default_cases_dir().join("verify/csm1"),
     )

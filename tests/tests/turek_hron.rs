@@ -6,7 +6,8 @@ use std::process::Command;
 
 #[test]
 fn quick_turek_hron_fsi1_meets_the_benchmark_as_three_processes() {
-    let results = std::env::temp_dir().join(format!("fsi-turek-hron-{}", std::process::id()));
+    let results_tmp = tempfile::tempdir().expect("a temporary folder");
+    let results = results_tmp.path().to_path_buf();
     let out = Command::new(fsi_tests::bin_dir().join("fsi"))
         .current_dir(fsi_tests::repo_root())
         .arg("--results")
@@ -39,5 +40,4 @@ fn quick_turek_hron_fsi1_meets_the_benchmark_as_three_processes() {
         .unwrap();
     assert!(iterations < 50.0, "{iterations}");
     assert_eq!(find("fsi1", "windows")["value"], 500.0);
-    std::fs::remove_dir_all(&results).ok();
 }

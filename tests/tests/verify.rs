@@ -10,7 +10,8 @@ fn fluid_solver() -> Command {
 
 #[test]
 fn cavity_runs_at_a_reynolds_number_without_reference() {
-    let dir = std::env::temp_dir().join(format!("fsi-cavity-re50-{}", std::process::id()));
+    let dir_tmp = tempfile::tempdir().expect("a temporary folder");
+    let dir = dir_tmp.path().to_path_buf();
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(
         dir.join("case.toml"),

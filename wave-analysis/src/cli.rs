@@ -581,7 +581,8 @@ mod tests {
 
     #[test]
     fn analyse_several_runs_writes_summary_plots() {
-        let root = std::env::temp_dir().join(format!("wave-cli-{}", std::process::id()));
+        let root_tmp = tempfile::tempdir().expect("a temporary folder");
+        let root = root_tmp.path().to_path_buf();
         let runs = [root.join("ice"), root.join("ice2")];
         crate::run::tests::write_run(&runs[0], 0.0075, 0.01, true);
         crate::run::tests::write_run(&runs[1], 0.005, 0.011, true);
@@ -602,7 +603,8 @@ mod tests {
 
     #[test]
     fn quick_verify_writes_every_entry() {
-        let dir = std::env::temp_dir().join(format!("wave-verify-{}", std::process::id()));
+        let dir_tmp = tempfile::tempdir().expect("a temporary folder");
+        let dir = dir_tmp.path().to_path_buf();
         let out = dir.join("theory.json");
         verify(&out, true).unwrap();
         let v: serde_json::Value =

@@ -211,7 +211,8 @@ mod tests {
 
     #[test]
     fn writes_png_and_csv() {
-        let dir = std::env::temp_dir().join(format!("wave-plot-{}", std::process::id()));
+        let dir_tmp = tempfile::tempdir().expect("a temporary folder");
+        let dir = dir_tmp.path().to_path_buf();
         let png = dir.join("f.png");
         let f = Figure::new("test", "time t (s)", "elevation η (m)")
             .with(Series::new(

@@ -1048,7 +1048,8 @@ ice_points = { A = 0.1, C = 0.5, E = 0.9 }
 
     #[test]
     fn synthetic_run_gives_known_r_t_overwash_and_amplitudes() {
-        let root = std::env::temp_dir().join(format!("wave-run-{}", std::process::id()));
+        let root_tmp = tempfile::tempdir().expect("a temporary folder");
+        let root = root_tmp.path().to_path_buf();
         let run = root.join("ice");
         write_run(&run, 0.0075, 0.01, true);
         write_run(&root.join("no-ice"), 0.0, 0.0, false);
@@ -1122,7 +1123,8 @@ ice_points = { A = 0.1, C = 0.5, E = 0.9 }
 
     #[test]
     fn run_without_ice_needs_no_companion() {
-        let root = std::env::temp_dir().join(format!("wave-run-noice-{}", std::process::id()));
+        let root_tmp = tempfile::tempdir().expect("a temporary folder");
+        let root = root_tmp.path().to_path_buf();
         let run = root.join("no-ice");
         write_run(&run, 0.0, 0.0, false);
         let cfg = CONFIG
@@ -1143,7 +1145,8 @@ ice_points = { A = 0.1, C = 0.5, E = 0.9 }
 
     #[test]
     fn missing_companion_run_is_explained() {
-        let root = std::env::temp_dir().join(format!("wave-run-nc-{}", std::process::id()));
+        let root_tmp = tempfile::tempdir().expect("a temporary folder");
+        let root = root_tmp.path().to_path_buf();
         let run = root.join("ice");
         write_run(&run, 0.0075, 0.01, true);
         let e = analyse_run(&run, None, &run.join("a"), None)

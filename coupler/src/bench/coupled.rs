@@ -450,7 +450,8 @@ mod tests {
     /// time (the `time` column holds the window's end, not its start).
     #[test]
     fn a_span_is_finished_when_its_last_window_ends_at_the_end() {
-        let dir = std::env::temp_dir().join(format!("fsi-bench-finished-{}", std::process::id()));
+        let dir_tmp = tempfile::tempdir().expect("a temporary folder");
+        let dir = dir_tmp.path().to_path_buf();
         std::fs::create_dir_all(&dir).unwrap();
         std::fs::write(
             dir.join("coupling_steps.csv"),
@@ -461,14 +462,14 @@ mod tests {
         std::fs::write(dir.join("coupling_summary.json"), "{}").unwrap();
         assert!(finished(&dir, 12.0));
         assert!(!finished(&dir, 13.0));
-        let _ = std::fs::remove_dir_all(&dir);
     }
 
     /// The spans' case is the spin-up's physics with the case's [coupling], its other files
     /// copied along.
     #[test]
     fn the_spans_take_the_spin_ups_physics_and_the_cases_coupling() {
-        let root = std::env::temp_dir().join(format!("fsi-bench-spun-{}", std::process::id()));
+        let root_tmp = tempfile::tempdir().expect("a temporary folder");
+        let root = root_tmp.path().to_path_buf();
         let (case, spin) = (root.join("case"), root.join("spin"));
         std::fs::create_dir_all(&case).unwrap();
         std::fs::create_dir_all(spin.join("case")).unwrap();
@@ -502,6 +503,5 @@ mod tests {
         assert_eq!(t["coupling"]["dt"].as_float(), Some(0.0005));
         assert!(t["coupling"].get("end_time").is_none());
         assert!(base.join("analysis.toml").is_file());
-        let _ = std::fs::remove_dir_all(&root);
     }
 }

@@ -835,7 +835,8 @@ mod tests {
     /// `Err` into a non-zero exit); reported-only entries do not.
     #[test]
     fn a_failing_entry_fails_the_verification() {
-        let dir = std::env::temp_dir().join(format!("fsi-judge-{}", std::process::id()));
+        let dir_tmp = tempfile::tempdir().expect("a temporary folder");
+        let dir = dir_tmp.path().to_path_buf();
         let out = dir.join("area.json");
         let mut report = VerifyReport::create(&out).unwrap();
         let tol = Tolerance::Relative(0.01);

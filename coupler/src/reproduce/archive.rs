@@ -223,8 +223,8 @@ mod tests {
     /// results folder is empty, with the archive's folders; with another case they are not.
     #[test]
     fn an_archived_run_is_done_in_a_fresh_checkout() {
-        let tmp = std::env::temp_dir().join(format!("study-archive-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&tmp);
+        let tmp_tmp = tempfile::tempdir().expect("a temporary folder");
+        let tmp = tmp_tmp.path().to_path_buf();
         let (root, archive) = (tmp.join("results"), tmp.join("archive"));
         let plan = || {
             let t = Table1::read(&repo("cases/huang2019/table1.toml")).unwrap();
@@ -307,6 +307,5 @@ mod tests {
         let mut changed = find(&run.label()).clone();
         changed.case["coupling"]["end_time"] = toml::Value::Float(21.0);
         assert_eq!(changed.state(), State::Stale(held));
-        std::fs::remove_dir_all(&tmp).unwrap();
     }
 }

@@ -554,7 +554,8 @@ mod tests {
     fn the_whole_study_is_written() {
         let t = Table1::read(&repo("cases/huang2019/table1.toml")).unwrap();
         let tpl = Template::read(&repo("cases/huang2019/template.toml")).unwrap();
-        let dir = std::env::temp_dir().join(format!("reproduce-made-{}", std::process::id()));
+        let dir_tmp = tempfile::tempdir().expect("a temporary folder");
+        let dir = dir_tmp.path().to_path_buf();
         let runs = t.runs(None).unwrap();
         let written = write_study(&dir, &t, &tpl, &runs).unwrap();
         assert_eq!(written.len(), 28 + 19);
@@ -563,6 +564,5 @@ mod tests {
             dir.join("companions/waves-T0.7-H0.017-h0.3/case.toml")
                 .is_file()
         );
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

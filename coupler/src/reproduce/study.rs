@@ -657,8 +657,8 @@ mod tests {
 
     #[test]
     fn a_run_is_done_only_with_the_case_generated_now() {
-        let root = std::env::temp_dir().join(format!("study-state-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&root);
+        let root_tmp = tempfile::tempdir().expect("a temporary folder");
+        let root = root_tmp.path().to_path_buf();
         let p = plan(&root, Some(&[19]));
         let jobs = p.jobs().unwrap();
         let j = jobs
@@ -690,6 +690,5 @@ mod tests {
         )
         .unwrap();
         assert_eq!(j.state(), State::Stale(run));
-        std::fs::remove_dir_all(&root).unwrap();
     }
 }

@@ -370,7 +370,8 @@ mod tests {
     #[test]
     fn the_flag_is_the_interface_and_a_still_flag_feels_the_flow() {
         let case = read_case(Path::new("case.toml"), CASE).unwrap();
-        let dir = std::env::temp_dir().join(format!("channel-participant-{}", std::process::id()));
+        let dir_tmp = tempfile::tempdir().expect("a temporary folder");
+        let dir = dir_tmp.path().to_path_buf();
         let mut p = ChannelParticipant::new(&case, &dir).unwrap();
         let g = p.interface();
         let length: f64 = g
@@ -428,6 +429,5 @@ mod tests {
                 "{row:?} {f:?}"
             );
         }
-        std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -193,7 +193,8 @@ mod tests {
 
     #[test]
     fn state_and_records_come_back_and_other_cases_are_refused() {
-        let dir = std::env::temp_dir().join(format!("fsi-restart-{}", std::process::id()));
+        let dir_tmp = tempfile::tempdir().expect("a temporary folder");
+        let dir = dir_tmp.path().to_path_buf();
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("r.bin");
         let mut s = solver();
@@ -215,14 +216,14 @@ mod tests {
         std::fs::write(&path, b"not a restart").unwrap();
         let e = read::<()>(&path, &solver(), 42).unwrap_err().to_string();
         assert!(e.contains("not a fluid-solver restart file"), "{e}");
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     /// A restart file that cannot be created names the temporary file it is written to
     /// first, `<path>.tmp`, and the written file is `path` with nothing left beside it.
     #[test]
     fn a_failed_write_names_the_temporary_file() {
-        let dir = std::env::temp_dir().join(format!("fsi-restart-tmp-{}", std::process::id()));
+        let dir_tmp = tempfile::tempdir().expect("a temporary folder");
+        let dir = dir_tmp.path().to_path_buf();
         let s = solver();
         let missing = dir.join("no-such-folder").join("r.bin");
         let e = write(&missing, &s, 1, &()).unwrap_err().to_string();
@@ -234,6 +235,5 @@ mod tests {
         let path = dir.join("r.bin");
         write(&path, &s, 1, &()).unwrap();
         assert!(path.is_file() && !dir.join("r.bin.tmp").exists());
-        std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -365,7 +365,8 @@ mod tests {
 
     #[test]
     fn a_run_resumed_from_its_checkpoint_ends_as_the_straight_run() {
-        let dir = std::env::temp_dir().join(format!("fsi-tank-resume-{}", std::process::id()));
+        let dir_tmp = tempfile::tempdir().expect("a temporary folder");
+        let dir = dir_tmp.path().to_path_buf();
         std::fs::create_dir_all(&dir).unwrap();
         let (mut cfg, waves, gauges, points) = small_tank();
         let (csv, pcsv, scsv) = (dir.join("g.csv"), dir.join("p.csv"), dir.join("s.csv"));
@@ -434,7 +435,6 @@ mod tests {
                 .contains("case fingerprint = 7, this run has 8"),
             "{e}"
         );
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     /// Pressure solves of one iteration on a stirred tank stop short of their tolerance:
@@ -442,7 +442,8 @@ mod tests {
     /// the limit in the step after `max_failed_steps`, its files kept up to the step before.
     #[test]
     fn failed_solves_are_written_and_stop_the_run_past_the_limit() {
-        let dir = std::env::temp_dir().join(format!("fsi-tank-failed-{}", std::process::id()));
+        let dir_tmp = tempfile::tempdir().expect("a temporary folder");
+        let dir = dir_tmp.path().to_path_buf();
         std::fs::create_dir_all(&dir).unwrap();
         let (mut cfg, waves, gauges, points) = small_tank();
         // 150 x 19 cells: the pressure's AMG has two levels (one would solve exactly)
@@ -488,6 +489,5 @@ mod tests {
             let failed: usize = r.rsplit(',').next().unwrap().parse().unwrap();
             assert!(failed >= 1, "{r}");
         }
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -826,7 +826,8 @@ mod tests {
     /// case without gauges by naming the field.
     #[test]
     fn a_tank_with_probes_writes_its_gauges_and_needs_some() {
-        let dir = std::env::temp_dir().join(format!("tank-probes-{}", std::process::id()));
+        let dir_tmp = tempfile::tempdir().expect("a temporary folder");
+        let dir = dir_tmp.path().to_path_buf();
         std::fs::create_dir_all(&dir).unwrap();
         let case = dir.join("case.toml");
         std::fs::write(&case, TANK).unwrap();
@@ -841,6 +842,5 @@ mod tests {
         let g = std::fs::read_to_string(dir.join("out").join("gauges.csv")).unwrap();
         assert!(g.starts_with("time,mid\n"), "{}", &g[..g.len().min(80)]);
         assert!(dir.join("out").join("fluid_restart.bin").exists());
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

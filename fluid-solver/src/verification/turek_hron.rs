@@ -618,7 +618,8 @@ mod tests {
     #[test]
     fn first_steps_conserve_mass_and_push_the_cylinder_downstream() {
         let c = cfg();
-        let dir = std::env::temp_dir().join(format!("turek-hron-test-{}", std::process::id()));
+        let dir_tmp = tempfile::tempdir().expect("a temporary folder");
+        let dir = dir_tmp.path().to_path_buf();
         let r = run(&c, &dir).unwrap();
         assert_eq!(r.steps, 5);
         assert!(r.last[0] > 0.0, "{:?}", r.last);
@@ -627,7 +628,6 @@ mod tests {
         let e = entries("cfd1", &c, &r).unwrap();
         assert_eq!(e[0].quantity, "drag");
         assert_eq!(e[0].reference, Some(14.29));
-        std::fs::remove_dir_all(&dir).ok();
     }
 
     /// CFD1 on the coarsest mesh (4 464 cells), 5 s: drag and lift within the benchmark's
@@ -638,14 +638,14 @@ mod tests {
             end_time: 5.0,
             ..cfg()
         };
-        let dir = std::env::temp_dir().join(format!("turek-hron-cfd1-{}", std::process::id()));
+        let dir_tmp = tempfile::tempdir().expect("a temporary folder");
+        let dir = dir_tmp.path().to_path_buf();
         let r = run(&c, &dir).unwrap();
         let e = entries("cfd1", &c, &r).unwrap();
         for q in ["drag", "lift"] {
             let x = e.iter().find(|e| e.quantity == q).unwrap();
             assert_eq!(x.pass, Some(true), "{x:?}");
         }
-        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]

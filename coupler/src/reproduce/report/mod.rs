@@ -565,7 +565,8 @@ mod tests {
     fn entries_check_the_acceptance_and_the_mesh_change() {
         let t = Table1::read(&repo("cases/huang2019/table1.toml")).unwrap();
         let tpl = Template::read(&repo("cases/huang2019/template.toml")).unwrap();
-        let root = std::env::temp_dir().join(format!("study-report-{}", std::process::id()));
+        let root_tmp = tempfile::tempdir().expect("a temporary folder");
+        let root = root_tmp.path().to_path_buf();
         let plan = Plan::new(&root, t.clone(), &tpl, Some(&[1, 19])).unwrap();
         let runs = t.runs(Some(&[1, 19])).unwrap();
         let study = plan.study().name.clone();
@@ -644,6 +645,5 @@ mod tests {
         }
         let back = ipc_schema::report::read_entries(&root.join("summary.json")).unwrap();
         assert_eq!(back.len(), entries(&plan, &a).len());
-        std::fs::remove_dir_all(&root).unwrap();
     }
 }
