@@ -77,6 +77,7 @@ pub struct DummyConfig {
 }
 
 impl DummyConfig {
+    /// Reads and checks `[dummy]` of `case_dir/case.toml` (or of the file `case_dir`).
     pub fn read(case_dir: &Path) -> Result<DummyConfig, CaseError> {
         let path = if case_dir.is_dir() {
             case_dir.join("case.toml")
@@ -89,6 +90,7 @@ impl DummyConfig {
         Ok(c)
     }
 
+    /// Checks the values; the error names the field.
     pub fn validate(&self) -> Result<(), CaseError> {
         let pos = |v: f64| v.is_finite() && v > 0.0;
         require(
@@ -214,7 +216,9 @@ fn tributary(xs: &[f64]) -> Vec<f64> {
 
 /// The spring "solid".
 pub struct SpringSolid {
+    /// Its `[dummy]` section.
     pub config: DummyConfig,
+    /// Its command line.
     pub args: DummyArgs,
     geometry: InterfaceGeometry,
     stiffness: Vec<f64>,
@@ -225,6 +229,7 @@ pub struct SpringSolid {
 }
 
 impl SpringSolid {
+    /// The spring solid of `config`, at rest.
     pub fn new(config: DummyConfig, args: DummyArgs) -> Self {
         let geometry = config.solid_geometry();
         let xs: Vec<f64> = geometry.points.iter().map(|p| p[0]).collect();
@@ -308,12 +313,15 @@ impl Participant for SpringSolid {
 
 /// The pressure "fluid".
 pub struct PressureFluid {
+    /// Its `[dummy]` section.
     pub config: DummyConfig,
+    /// Its command line.
     pub args: DummyArgs,
     geometry: InterfaceGeometry,
 }
 
 impl PressureFluid {
+    /// The pressure fluid of `config`.
     pub fn new(config: DummyConfig, args: DummyArgs) -> Self {
         let geometry = config.fluid_geometry();
         PressureFluid {

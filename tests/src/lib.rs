@@ -1,5 +1,7 @@
 //! Helpers for the process-spawning integration tests in `tests/tests/`.
 
+#![warn(missing_docs)]
+
 pub mod dummy;
 pub mod restart;
 
@@ -31,8 +33,11 @@ pub fn repo_root() -> PathBuf {
 /// A spawned process, killed (SIGKILL) and reaped on drop so a failing assertion never
 /// leaks one. Its stdout and stderr go to `<dir>/<name>.out` and `<dir>/<name>.log`.
 pub struct Proc {
+    /// Its name in messages and log files (`fluid`, `coupler`, ...).
     pub name: String,
+    /// The process.
     pub child: std::process::Child,
+    /// `<dir>/<name>.log`: its stderr.
     pub log: PathBuf,
     status: Option<std::process::ExitStatus>,
 }
@@ -119,7 +124,9 @@ pub fn wait_all(
 /// iceoryx2 resources through `Link::remove_resources`). Declare it before the `Proc`s so it
 /// is dropped after them.
 pub struct TestRun {
+    /// The run's iceoryx2 link (its run id and services).
     pub link: ipc_schema::Link,
+    /// The scratch folder of the run.
     pub dir: PathBuf,
 }
 
@@ -145,6 +152,7 @@ impl TestRun {
         TestRun { link, dir }
     }
 
+    /// The run id.
     pub fn id(&self) -> &str {
         self.link.run_id()
     }

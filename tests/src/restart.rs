@@ -29,6 +29,7 @@ impl Rng {
         Rng(seed)
     }
 
+    /// The next number (splitmix64).
     pub fn next_u64(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;
@@ -153,9 +154,11 @@ pub fn windows_done(run_dir: &Path) -> usize {
 /// What happened to one stopped and resumed run.
 #[derive(Debug)]
 pub struct Stopped {
+    /// The run folder.
     pub run_dir: PathBuf,
-    /// The process killed ("fluid", "solid", "coupler") and how many windows were done then.
+    /// The process killed ("fluid", "solid", "coupler").
     pub victim: String,
+    /// How many windows were done when it was killed.
     pub at_window: usize,
     /// Resumes needed to finish (1 unless a resume failed).
     pub resumes: u32,
