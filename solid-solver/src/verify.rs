@@ -1,4 +1,4 @@
-//! Verification cases of issue 2, each a function of its mesh size so that `cargo test` runs
+//! Verification cases, each a function of its mesh size so that `cargo test` runs
 //! small versions and `solid-solver verify` the full ones. `run_all` writes the entries of
 //! `results/verify/solid.json`, each with its tolerance and verdict; `solid-solver verify`
 //! fails (non-zero exit, a table of the failures) when any entry fails.
@@ -9,11 +9,11 @@
 //! | `freefree`, `cantilever` | `f1`, `f2`, `f3` | Euler–Bernoulli (β_n L)²/(2π L²) √(D/(ρt)) | relative 1 % |
 //! | `csm1` | `ux_A`, `uy_A` | Turek & Hron (2006) | relative 1 % |
 //! | `csm3` | `ux_A_mean`, `ux_A_amp`, `uy_A_mean`, `uy_A_amp`, `freq` | Turek & Hron (2006) | relative 2 % |
-//! | `energy` | `drift` | 0 (undamped Newmark conserves energy) | absolute 1e-3 (issue 2: below 0.1 % over 50 periods) |
+//! | `energy` | `drift` | 0 (undamped Newmark conserves energy) | absolute 1e-3 (acceptance: below 0.1 % over 50 periods) |
 //! | `large_rotation` | `tip_rotation` | inextensible elastica ([`elastica_tip_rotation`], not published) | relative 1 % |
 //! | `large_rotation` | `newton_iterations_max`, `_mean` | – | reported |
 //!
-//! The tolerances are issue 2's criteria, asserted as well by the small versions in
+//! The tolerances are the solid's acceptance criteria, asserted as well by the small versions in
 //! `tests/verification.rs` (and the elastica's 1 % there): 1 % against the thin-beam theory,
 //! which neglects shear and rotary inertia (t/L = 0.01: the Timoshenko correction of the
 //! frequencies is 0.01–0.25 %, `beam::verify`), and against the static CSM1; 2 % for the
@@ -404,7 +404,7 @@ fn rel(v: f64, r: f64) -> f64 {
 pub const TOLERANCE: f64 = 0.01;
 /// Relative tolerance of CSM3.
 pub const CSM3_TOLERANCE: f64 = 0.02;
-/// Largest relative energy drift over 50 periods (issue 2).
+/// Largest relative energy drift over 50 periods.
 pub const ENERGY_DRIFT: f64 = 1e-3;
 
 /// Runs every case and writes the entries to `out` as they come.
@@ -439,7 +439,7 @@ pub fn run_all(out: &Path, cases: &Path, sizes: Sizes) -> Result<VerifyReport, B
     for (k, cells) in sizes.cantilever.iter().enumerate() {
         let (v, r) = cantilever_tip(*cells)?;
         let name = format!("tip_deflection_{}x{}", cells[0], cells[1]);
-        // issue 2: within 1 % at 4 cells through the thickness
+        // acceptance: within 1 % at 4 cells through the thickness
         let t = if cells[1] >= 4 { tol } else { None };
         push(&mut report, "cantilever", &name, v, Some(r), "m", t)?;
         if k == 1 {

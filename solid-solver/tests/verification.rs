@@ -1,4 +1,4 @@
-//! Small versions of the verification cases of issue 2 (the full ones run in
+//! Small versions of the verification cases (the full ones run in
 //! `solid-solver verify`, release build).
 //!
 //! References: Euler–Bernoulli beam theory with the plane-strain bending stiffness

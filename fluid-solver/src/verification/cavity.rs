@@ -8,7 +8,7 @@
 //! * **Reference:** Ghia, Ghia & Shin, J. Comput. Phys. 48 (1982) 387–411, Tables I and II
 //!   (Re = 100 and 1000 copied into `data/ghia_1982.json`, with their sources). At another
 //!   Re the profiles are reported at the same points without reference.
-//! * **Tolerance:** absolute [`MAX_DEVIATION`] = 0.02 (lid speed 1) on every point, issue 3's
+//! * **Tolerance:** absolute [`MAX_DEVIATION`] = 0.02 (lid speed 1) on every point, the acceptance
 //!   criterion on the 128 × 128 mesh: Ghia's values are themselves a numerical solution
 //!   (129 × 129 multigrid, 5 decimals), and 0.02 leaves room for the discretisation error of
 //!   either (the unit test below meets it already on 32 cells at Re 100).
@@ -28,7 +28,7 @@ pub struct GhiaProfiles {
     pub v_vs_x: Vec<(f64, f64)>,
 }
 
-/// Largest deviation from Ghia's profiles that passes (lid speed 1; issue 3).
+/// Largest deviation from Ghia's profiles that passes (lid speed 1).
 pub const MAX_DEVIATION: f64 = 0.02;
 
 /// Name of the cavity case at `re` in the report: `cavity_re100`, ...

@@ -10,12 +10,12 @@
 //! * **Reference:** Martin & Moyce, Phil. Trans. R. Soc. A 244 (1952) 312–324, column
 //!   a = 2.25 in, n² = 2 (`data/dam_break_martin_moyce.json`). The experiment's gate takes
 //!   time to open, so its time origin lags the simulation's.
-//! * **Tolerance:** relative [`FRONT_TOLERANCE`] = 5 % on the shifted front (issue 3's
+//! * **Tolerance:** relative [`FRONT_TOLERANCE`] = 5 % on the shifted front (the acceptance
 //!   criterion against the experiment, with the shift stated); volume drift absolute 1e-12
 //!   and α within 1e-6 of [0, 1] (the unit test's bounds: the VOF scheme conserves and
 //!   bounds to round-off).
 
-/// Relative tolerance of the surge front against Martin & Moyce (issue 3).
+/// Relative tolerance of the surge front against Martin & Moyce.
 pub const FRONT_TOLERANCE: f64 = 0.05;
 
 use crate::config::DamBreakConfig;

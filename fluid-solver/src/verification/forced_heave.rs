@@ -7,7 +7,7 @@
 //! * **Reference:** symmetry (exact: 0) and conservation (0). The force amplitude is shown
 //!   beside the hydrostatic ρ_w g L A without a verdict: at the verification's 1 s period
 //!   added mass and radiation damping change it (no closed form here).
-//! * **Tolerance:** absolute 0.02 on the asymmetry (issue 3, item 6: equal within 2 %),
+//! * **Tolerance:** absolute 0.02 on the asymmetry (acceptance: equal within 2 %),
 //!   1e-10 on the volume drift (the unit test's bound).
 
 use super::harmonic::harmonic_amplitude;

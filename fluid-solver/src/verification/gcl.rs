@@ -5,7 +5,7 @@
 //! * **Checked:** the largest speed, the largest |α − 1| and the space-conservation error
 //!   |V_new − V_old − Σ swept| / V of any cell at any step (`moving_mesh_gcl`).
 //! * **Reference:** exact: 0 for all three (the fluid is at rest whatever the mesh does).
-//! * **Tolerance:** round-off: absolute 1e-10 m/s on the speed and 1e-12 on α (issue 3,
+//! * **Tolerance:** round-off: absolute 1e-10 m/s on the speed and 1e-12 on α (acceptance,
 //!   item 5), and [`scl_round_off`] on the conservation error: the swept volumes are
 //!   differences of products of point coordinates of order L = 1 m, rounded to about
 //!   ε L², which relative to a cell of volume L²/n² is ε n²; 64 of those (2e-12 on 12 × 12,

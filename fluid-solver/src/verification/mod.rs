@@ -1,9 +1,9 @@
-//! `fluid-solver verify`: the verification cases of issue 3, each writing its entries to
+//! `fluid-solver verify`: the verification cases, each writing its entries to
 //! the report as soon as it is done; the command fails (non-zero exit, a table of the
 //! failing entries) when any entry is outside its tolerance
 //! ([`ipc_schema::report::Verdict`]).
 //!
-//! The tolerances are issue 3's criteria ("Verification", items 1-6) unless a line says
+//! The tolerances are the fluid's acceptance criteria (the table below) unless a line says
 //! otherwise; "reported" entries carry no tolerance (`pass: null`).
 //!
 //! | case | quantity | reference (source) | tolerance |
@@ -23,7 +23,7 @@
 //! | | `reflection` | 0 | absolute 0.03 |
 //! | `moving_mesh_gcl` | `max_speed`, `alpha_change` | 0 (exact) | absolute 1e-10 m/s, 1e-12 |
 //! | | `max_scl_error` | 0 (exact) | absolute 64 ε n² (round-off of swept volumes from O(1) coordinates relative to a cell of 1/n²: 1.5e-11 on 32 × 32) |
-//! | `forced_heave` | `force_amplitude` | hydrostatic ρ g L A | shown beside it, not judged (issue 3: "compared with") |
+//! | `forced_heave` | `force_amplitude` | hydrostatic ρ g L A | shown beside it, not judged (the acceptance asks it "compared with") |
 //! | | `radiated_asymmetry` | 0 | absolute 0.02 |
 //! | | `volume_drift` | 0 | absolute 1e-10 (the unit test's bound) |
 //!
@@ -51,7 +51,7 @@ use std::path::{Path, PathBuf};
 /// Error of a verification or case run, with a message for the user.
 pub type RunError = String;
 
-/// How far α may leave [0, 1] (issue 3, item 3): `alpha_min` within this of 0 and
+/// How far α may leave [0, 1] (acceptance): `alpha_min` within this of 0 and
 /// `alpha_max` of 1.
 pub const ALPHA_BOUND: f64 = 1e-6;
 
@@ -109,7 +109,7 @@ pub fn cavity_entries(
     );
     let case = cavity::case_name(re);
     let push = |rep: &mut VerifyReport, e: Entry| rep.push(e).map_err(|e| e.to_string());
-    // issue 3: max_dev_u and max_dev_v at most 0.02 (lid speed 1); each profile point then
+    // acceptance: max_dev_u and max_dev_v at most 0.02 (lid speed 1); each profile point then
     // lies within 0.02 of Ghia's value
     let tol = Tolerance::Absolute(cavity::MAX_DEVIATION);
     let compared = reference.is_some();
@@ -220,7 +220,7 @@ pub fn still_water_entries(
     let c = "still_water";
     let push = |rep: &mut VerifyReport, e: Entry| rep.push(e).map_err(|e| e.to_string());
     let abs = Tolerance::Absolute;
-    // issue 3, item 3: max_speed below 1e-3 m/s, volume_drift below 1e-10, alpha within
+    // acceptance: max_speed below 1e-3 m/s, volume_drift below 1e-10, alpha within
     // 1e-6 of [0, 1], buoyancy_balance within 1e-4
     push(
         report,
@@ -281,7 +281,7 @@ pub fn gcl_entries(report: &mut VerifyReport) -> Result<(), RunError> {
     let c = "moving_mesh_gcl";
     let push = |rep: &mut VerifyReport, e: Entry| rep.push(e).map_err(|e| e.to_string());
     let abs = Tolerance::Absolute;
-    // issue 3, item 5: max_speed at round-off (1e-10 m/s), alpha_change 1e-12; the space
+    // acceptance: max_speed at round-off (1e-10 m/s), alpha_change 1e-12; the space
     // conservation error at round-off, gcl::scl_round_off (the swept volumes come from
     // point coordinates of order 1 m, so their rounding relative to a cell is eps L^2 / V)
     push(
@@ -333,7 +333,7 @@ pub fn forced_heave_entries(
     let c = "forced_heave";
     let push = |rep: &mut VerifyReport, e: Entry| rep.push(e).map_err(|e| e.to_string());
     // shown beside the hydrostatic restoring force, not judged: at 1 s the added mass and
-    // the radiation damping make it another number (issue 3 asks it "compared with")
+    // the radiation damping make it another number (the acceptance asks it "compared with")
     push(
         report,
         Entry::new(
@@ -344,7 +344,7 @@ pub fn forced_heave_entries(
             "N/m",
         ),
     )?;
-    // issue 3, item 6: the waves radiated to both sides equal within 2 %
+    // acceptance: the waves radiated to both sides equal within 2 %
     push(
         report,
         Entry::checked(
@@ -531,7 +531,7 @@ pub fn tank_entries(
         case = name, wall_s = t0.elapsed().as_secs_f64(), gauges = %csv.display(),
         analysed_from = t_fit, "wave tank done"
     );
-    // issue 3, item 4: gauge heights within 3 % of the target, wavelength within 1 % of the
+    // acceptance: gauge heights within 3 % of the target, wavelength within 1 % of the
     // dispersion relation, reflection below 0.03
     let rel = Tolerance::Relative;
     Ok(vec![

@@ -7,8 +7,8 @@
 //! * **Reference:** exact: rest, no drift, α in [0, 1], and the two-phase hydrostatic
 //!   balance, whose air column on the freeboard adds ρ_air (t − d)/(ρ_ice t) ≈ 1.05e-4 to
 //!   F/W − 1 (`buoyancy_balance_exact`; no published number).
-//! * **Tolerance:** issue 3's: absolute 1e-3 m/s on the speed, 1e-10 on the volume drift,
-//!   1e-6 on α, 1e-4 on the buoyancy balance against the exact value (issue 3: two-phase
+//! * **Tolerance:** the acceptance: absolute 1e-3 m/s on the speed, 1e-10 on the volume drift,
+//!   1e-6 on α, 1e-4 on the buoyancy balance against the exact value (acceptance: two-phase
 //!   solvers get the balance wrong surprisingly often); with the consistent face buoyancy
 //!   of the p_rgh formulation they are met at round-off.
 

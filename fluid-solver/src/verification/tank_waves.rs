@@ -8,7 +8,7 @@
 //!   reflected waves separated over the array), over the last 4 periods.
 //! * **Reference:** the target height H of `[waves]`; the linear dispersion relation
 //!   ω² = g k tanh(k h); no reflection (0).
-//! * **Tolerance:** issue 3, item 4: relative 3 % on the heights, relative 1 % on the
+//! * **Tolerance:** acceptance: relative 3 % on the heights, relative 1 % on the
 //!   wavelength, absolute 0.03 on the reflection, at the paper's resolution: the errors a
 //!   coupled run inherits in the waves that reach the ice.
 
