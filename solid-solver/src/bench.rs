@@ -66,7 +66,7 @@ pub fn run(
     cfg.fixed.push(Fixed {
         patch: None,
         point: Some([0.5 * SHEET.0, 0.0]),
-        components: "x".into(),
+        components: crate::config::HeldComponents::X,
     });
     let k = 2.0 * std::f64::consts::PI;
     let c = (g / k).sqrt();

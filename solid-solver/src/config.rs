@@ -106,12 +106,35 @@ pub struct Fixed {
     #[serde(default)]
     pub point: Option<[f64; 2]>,
     /// Held displacement components: `"x"`, `"y"` or `"xy"` (default `"xy"`).
-    #[serde(default = "default_components")]
-    pub components: String,
+    #[serde(default)]
+    pub components: HeldComponents,
 }
 
-fn default_components() -> String {
-    "xy".into()
+/// `components` of a held patch or point (`solid.fixed`, `beam.fixed`): which displacement
+/// components are held. An unknown choice is refused as the case file is read.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum HeldComponents {
+    /// `"x"`: u_x alone.
+    #[serde(rename = "x")]
+    X,
+    /// `"y"`: u_y alone.
+    #[serde(rename = "y")]
+    Y,
+    /// `"xy"`: both.
+    #[default]
+    #[serde(rename = "xy")]
+    Xy,
+}
+
+impl HeldComponents {
+    /// The held components' indices (0: x, 1: y).
+    pub fn indices(self) -> &'static [usize] {
+        match self {
+            HeldComponents::X => &[0],
+            HeldComponents::Y => &[1],
+            HeldComponents::Xy => &[0, 1],
+        }
+    }
 }
 
 /// A prescribed traction (force per reference area, N/m^2, global axes, dead load) on a patch.
@@ -499,12 +522,6 @@ impl SolidConfig {
                     ));
                 }
             }
-            require(
-                matches!(f.components.as_str(), "x" | "y" | "xy"),
-                &format!("{field}.components"),
-                format!("\"{}\"", f.components),
-                "must be \"x\", \"y\" or \"xy\"",
-            )?;
         }
         for (i, t) in self.traction.iter().enumerate() {
             let field = format!("solid.traction[{i}]");

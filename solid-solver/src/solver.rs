@@ -490,11 +490,7 @@ impl Solid {
         // Held DOFs.
         let mut held = vec![false; ndof];
         for f in &cfg.fixed {
-            let comps: &[usize] = match f.components.as_str() {
-                "x" => &[0],
-                "y" => &[1],
-                _ => &[0, 1],
-            };
+            let comps: &[usize] = f.components.indices();
             let nodes = match (&f.patch, f.point) {
                 (Some(p), _) => Mesh::patch_index(p)
                     .map(|i| mesh.patch_nodes(i))
@@ -1506,7 +1502,7 @@ mod tests {
         cfg.fixed.push(Fixed {
             patch: Some("left".into()),
             point: None,
-            components: "xy".into(),
+            components: crate::config::HeldComponents::Xy,
         });
         let p_euler = std::f64::consts::PI.powi(2) * cfg.bending_stiffness() / 4.0;
         cfg.traction.push(Traction {

@@ -75,7 +75,7 @@ fn clamp_left(cfg: &mut SolidConfig) {
     cfg.fixed.push(Fixed {
         patch: Some("left".into()),
         point: None,
-        components: "xy".into(),
+        components: crate::config::HeldComponents::Xy,
     });
 }
 

@@ -10,7 +10,7 @@ fn strip() -> SolidConfig {
     cfg.fixed.push(Fixed {
         patch: Some("left".into()),
         point: None,
-        components: "xy".into(),
+        components: solid_solver::config::HeldComponents::Xy,
     });
     cfg.interface = vec!["top".into(), "right".into(), "bottom".into()];
     cfg

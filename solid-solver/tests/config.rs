@@ -95,9 +95,11 @@ fn constrained_point_outside_the_body() {
         "cases/x/case.toml: invalid value solid.fixed[0].patch = \"middle\": must be one of \
          \"bottom\", \"right\", \"top\", \"left\""
     );
+    // an unknown choice is refused as the file is read: the line, the value, the choices
     let msg = error_of("[[solid.fixed]]\ncomponents = \"z\"\n", None);
     assert!(
-        msg.contains("solid.fixed[0] = neither patch nor point"),
+        msg.contains("components = \"z\"")
+            && msg.contains("unknown variant `z`, expected one of `x`, `y`, `xy`"),
         "{msg}"
     );
 }

@@ -61,12 +61,8 @@ pub struct Fixed {
     #[serde(default)]
     pub point: Option<[f64; 2]>,
     /// `"x"`, `"y"` or `"xy"` (default `"xy"`).
-    #[serde(default = "default_components")]
-    pub components: String,
-}
-
-fn default_components() -> String {
-    "xy".into()
+    #[serde(default)]
+    pub components: crate::config::HeldComponents,
 }
 
 /// A named material point whose displacement and velocity are written to `points.csv`.
@@ -361,12 +357,6 @@ impl BeamConfig {
                     ));
                 }
             }
-            require(
-                matches!(f.components.as_str(), "x" | "y" | "xy"),
-                &format!("{field}.components"),
-                format!("\"{}\"", f.components),
-                "must be \"x\", \"y\" or \"xy\"",
-            )?;
         }
         for (i, p) in self.probe.iter().enumerate() {
             let field = format!("beam.probe[{i}]");

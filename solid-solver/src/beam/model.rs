@@ -311,11 +311,7 @@ impl Beam {
         let h = 0.5 * self.le;
         let last = self.n_nodes - 1;
         for f in self.cfg.fixed.clone() {
-            let comps: &[usize] = match f.components.as_str() {
-                "x" => &[0],
-                "y" => &[1],
-                _ => &[0, 1],
-            };
+            let comps: &[usize] = f.components.indices();
             match (&f.patch, f.point) {
                 (Some(p), _) => {
                     let node = if p == "left" { 0 } else { last };
@@ -1273,7 +1269,7 @@ mod tests {
         cfg.fixed.push(super::super::config::Fixed {
             patch: Some("left".into()),
             point: None,
-            components: "xy".into(),
+            components: crate::config::HeldComponents::Xy,
         });
         // Released from the static shape under a tip load (tip deflection 5 % of L).
         let mut b = Beam::new(cfg).unwrap();
@@ -1344,7 +1340,7 @@ mod tests {
         cfg.fixed.push(super::super::config::Fixed {
             patch: Some("left".into()),
             point: None,
-            components: "xy".into(),
+            components: crate::config::HeldComponents::Xy,
         });
         cfg.newton_max_iterations = 1;
         cfg.max_failed_steps = 2;

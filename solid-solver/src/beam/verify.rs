@@ -62,7 +62,7 @@ fn clamp_left(cfg: &mut BeamConfig) {
     cfg.fixed.push(Fixed {
         patch: Some("left".into()),
         point: None,
-        components: "xy".into(),
+        components: crate::config::HeldComponents::Xy,
     });
 }
 
@@ -241,7 +241,7 @@ pub fn continuum_cantilever(
     cfg.fixed.push(crate::config::Fixed {
         patch: Some("left".into()),
         point: None,
-        components: "xy".into(),
+        components: crate::config::HeldComponents::Xy,
     });
     let p = load * cfg.bending_stiffness() / cfg.length.powi(2);
     cfg.traction.push(crate::config::Traction {
