@@ -294,8 +294,9 @@ impl Console {
     }
 }
 
-/// Copies the regular files and folders of `from` into `to` (the case as run).
-fn copy_dir(from: &Path, to: &Path) -> std::io::Result<()> {
+/// Copies the regular files and folders of `from` into `to` (the case as run; the study's
+/// archive copies a run's `case/` with it).
+pub(crate) fn copy_dir(from: &Path, to: &Path) -> std::io::Result<()> {
     std::fs::create_dir_all(to)?;
     for e in std::fs::read_dir(from)? {
         let e = e?;

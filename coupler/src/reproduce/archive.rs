@@ -134,14 +134,8 @@ pub fn store(plan: &Plan, j: &Job, archive: &Path) -> Result<Option<PathBuf>, St
             // one run per job: an older (stale) run goes
             let _ = std::fs::remove_dir_all(&dest_job);
             let dest = dest_job.join(id);
-            let case = dest.join("case");
-            std::fs::create_dir_all(&case).map_err(err(&case))?;
-            for e in std::fs::read_dir(src.join("case")).map_err(err(&src))? {
-                let p = e.map_err(err(&src))?.path();
-                if p.is_file() {
-                    copy(&p, &case.join(p.file_name().unwrap_or_default()))?;
-                }
-            }
+            let case = src.join("case");
+            crate::supervisor::copy_dir(&case, &dest.join("case")).map_err(err(&case))?;
             copy(
                 &src.join("coupling_summary.json"),
                 &dest.join("coupling_summary.json"),
