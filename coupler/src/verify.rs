@@ -142,9 +142,9 @@ pub struct LinearProblem {
 }
 
 impl LinearProblem {
-    /// n-dimensional map whose eigenvalues are spread evenly over [−18, 0.5] (the added-mass
-    /// ratio of DESIGN.md: plain Dirichlet–Neumann iteration diverges), A = S Λ S⁻¹ with a
-    /// non-orthogonal S; b and S pseudo-random from `seed`.
+    /// n-dimensional map whose eigenvalues are spread evenly over [−18, 0.5] (as for a
+    /// strongly added-mass-dominated interface: plain Dirichlet–Neumann iteration diverges),
+    /// A = S Λ S⁻¹ with a non-orthogonal S; b and S pseudo-random from `seed`.
     pub fn added_mass_like(n: usize, seed: u64) -> Self {
         let lambda: Vec<f64> = (0..n)
             .map(|i| {

@@ -3,7 +3,8 @@
 //! Shared contract of the wave–ice co-simulation.
 //!
 //! * [`case`]: reading one participant's section of a case file (`cases/<name>/case.toml`),
-//!   with errors that name the file, the line, the field and the value.
+//!   with errors that name the file and the field, and the line (syntax, type, unknown and
+//!   missing fields) or the value and what is allowed (values out of range).
 //! * [`report`]: the `results/verify/<area>.json` and `results/bench/<area>.json` writers.
 //! * [`logging`]: one `tracing` set-up for every executable.
 //! * [`messages`]: the versioned messages ([`SCHEMA_VERSION`], [`StepHeader`], [`Command`],

@@ -90,7 +90,8 @@ pub struct Entry {
     pub quantity: String,
     /// The computed value, in `unit`; `None` when it is not a finite number.
     pub value: Option<f64>,
-    /// The reference value, in `unit`; `None` when none is published or it is not finite.
+    /// The reference value, in `unit` (0 for an upper bound, see the module documentation);
+    /// `None` when none is published or it is not finite.
     pub reference: Option<f64>,
     /// Unit of `value` and `reference` (`-` for a dimensionless quantity).
     pub unit: String,

@@ -39,9 +39,9 @@ pub const ICE: (f64, f64, f64) = (1.6e9, 0.4, 905.0);
 /// The paper's ice sheet: length and thickness (m).
 pub const SHEET: (f64, f64) = (1.0, 0.01);
 
-/// Turek & Hron (2006) CSM reference values of point A (m, Hz); copied from
-/// `shared/reference/turek_hron_csm.json` (which quotes the feelpp toolbox README
-/// `benchmarks/modules/csm/pages/TurekHron/README.adoc`, rows `Reference [TurekHron]`).
+/// Turek & Hron (2006) CSM reference values of point A (m, Hz), as the feelpp toolbox
+/// README `benchmarks/modules/csm/pages/TurekHron/README.adoc` quotes them (rows
+/// `Reference [TurekHron]`).
 pub mod turek_hron {
     /// CSM1 (static): u_x of point A (m).
     pub const CSM1_UX: f64 = -7.187e-3;

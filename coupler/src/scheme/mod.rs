@@ -13,10 +13,11 @@
 //! The coupler owns all coupling state (acceleration history, predictor history). Both
 //! participants get `write-checkpoint` before the first window, a restore with every
 //! further iteration's solve (`flags::RESTORE`) and `advance` at a window's end, with the
-//! next window's checkpoint folded in (`flags::CHECKPOINT`). Every window and every iteration is written to
-//! the convergence history (`coupling_steps.csv`, `coupling_iterations.csv`) with the wall
-//! time split into fluid, solid, numerics (mapping + acceleration), transport and other
-//! (the coupler's own time between requests).
+//! next window's checkpoint folded in (`flags::CHECKPOINT`). Every window and every
+//! iteration is written to the convergence history (`coupling_steps.csv`,
+//! `coupling_iterations.csv`) with the wall time split into fluid, solid, numerics
+//! (mapping, convergence measure, acceleration) and transport, a window's also with other
+//! (the coupler's own time between requests) and the total ([`WallTimes`]).
 //!
 //! Restart checkpoints ([`crate::restart`]) are taken at a window's start, now and then,
 //! at the end and before a stop asked for by a signal; a resumed loop starts from one

@@ -1,5 +1,9 @@
-//! Finite-volume operators on the mesh: face interpolation, Gauss gradients and the
-//! face-to-cell reconstruction used for the pressure and buoyancy forces.
+//! Finite-volume operators on the mesh: the per-cell sums of face contributions that the
+//! solver's face loops run through ([`scatter_faces`], [`face_sums`]: on the thread team,
+//! bitwise the serial sums on any number of threads), Gauss gradients with linearly
+//! interpolated face values ([`grad`], [`grad_components`]) and the face-to-cell
+//! reconstruction used for the pressure and buoyancy forces ([`reconstruct`]). The
+//! data-parallel loop helpers are in [`crate::parallel`].
 
 use crate::mesh::Mesh;
 

@@ -49,8 +49,9 @@ pub(super) fn dot2(r: &[f64], q: &[f64], z: &[f64], par: bool) -> (f64, f64) {
     }
 }
 
-/// Flexible conjugate gradient preconditioned by one AMG K-cycle, until
-/// ‖r‖ ≤ max(rel ‖r₀‖, abs).
+/// Flexible conjugate gradient preconditioned by one AMG cycle an iteration ([`Amg::apply`];
+/// the K-cycles of its coarse corrections make the preconditioner nonlinear, hence the
+/// flexible, Polak–Ribière β), until ‖r‖ ≤ max(rel ‖r₀‖, abs).
 pub fn pcg_amg(
     a: &Csr,
     amg: &mut Amg,

@@ -260,8 +260,9 @@ impl Csr {
     /// One Gauss–Seidel sweep on A x = b (`inv`: [`Csr::inv_diag`]). On several threads the
     /// rows are split into one contiguous block per thread, each swept by Gauss–Seidel with
     /// the other blocks' values from before the sweep (hybrid Gauss–Seidel / block Jacobi):
-    /// the forward and backward sweeps stay each other's transpose, so a V-cycle with them
-    /// remains a symmetric preconditioner. `halo` is scratch space for those values.
+    /// the forward and backward sweeps stay each other's transpose, so the smoothing of a
+    /// multigrid cycle (forward before its coarse correction, backward after it) stays
+    /// symmetric. `halo` is scratch space for those values.
     pub fn gs_sweep(
         &self,
         inv: &[f64],

@@ -157,7 +157,9 @@ impl Default for Settings {
 }
 
 /// The time scheme of a step: `fluid.tank.time_scheme` of a case, one of "euler" (the
-/// default, the verified one), "euler-cn", "trapezoidal", "backward".
+/// default: the cavity, dam-break, still-water and forced-heave verifications, the coupled
+/// cases and the demo run it), "euler-cn", "trapezoidal" (the verified wave tanks
+/// `cases/verify/tank_case01` and `tank_case19` run it), "backward".
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum TimeScheme {

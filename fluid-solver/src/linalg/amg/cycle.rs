@@ -1,4 +1,7 @@
-//! The multigrid cycle: K-cycles on the fine levels, V-cycle smoothing, the coarse solve.
+//! The multigrid cycle ([`Amg::mg_cycle`]: pre-smoothing, a coarse correction, post-smoothing)
+//! with its coarse corrections by K-cycles ([`Amg::kcycle`]) on every coarse level but the
+//! last two: the level above the coarsest gets a plain cycle, the coarsest the direct solve
+//! ([`Amg::coarse_solve`]).
 
 use super::Amg;
 use crate::linalg::cg::blocks_if;
@@ -6,9 +9,9 @@ use crate::linalg::csr::{Csr, Sweep};
 use crate::parallel::team;
 use faer::dyn_stack::MemBuffer;
 
-/// Work vectors of the V-cycle on one level (on the coarsest, the direct solve's).
+/// Work vectors of [`Amg::mg_cycle`] on one level (on the coarsest, the direct solve's).
 #[derive(Default)]
-pub(super) struct VWork {
+pub(super) struct CycleWork {
     pub(super) bc: Vec<f64>,
     pub(super) xc: Vec<f64>,
     pub(super) halo: Vec<f64>,
@@ -27,7 +30,7 @@ pub(super) struct KWork {
 }
 
 impl Amg {
-    pub(super) fn coarse_solve(&self, b: &[f64], x: &mut [f64], w: &mut VWork) {
+    pub(super) fn coarse_solve(&self, b: &[f64], x: &mut [f64], w: &mut CycleWork) {
         if let Some(cs) = self.coarse.as_ref().filter(|cs| cs.factored) {
             x.copy_from_slice(b);
             cs.solve(x, &mut w.solve);
@@ -53,23 +56,28 @@ impl Amg {
         if lev == 0 { a } else { &self.ops[lev - 1] }
     }
 
-    /// One cycle on level `lev` (smoothing, then the coarser level by a K-cycle or, next to
-    /// the coarsest, this same cycle); `vw` holds the V-cycle work of levels lev.., `kw` the
-    /// K-cycle work of levels lev + 1...
-    pub(super) fn vcycle(
+    /// One multigrid cycle on level `lev`: a forward Gauss–Seidel sweep from zero, the
+    /// residual restricted to level lev + 1 and solved there, the correction prolongated, a
+    /// backward sweep. The solve on lev + 1 is a K-cycle ([`Amg::kcycle`]) while lev + 1 is
+    /// two or more levels above the coarsest; on the level above the coarsest it is this
+    /// same cycle, on the coarsest the direct solve ([`Amg::coarse_solve`]). So only the
+    /// last three levels form a plain V-cycle (the whole hierarchy when it has at most
+    /// three). `cw` holds the cycle work of levels lev.., `kw` the K-cycle work of levels
+    /// lev + 1...
+    pub(super) fn mg_cycle(
         &self,
         a: &Csr,
         lev: usize,
         b: &[f64],
         x: &mut [f64],
-        vw: &mut [VWork],
+        cw: &mut [CycleWork],
         kw: &mut [KWork],
     ) {
         if lev == self.transfers.len() {
-            self.coarse_solve(b, x, &mut vw[0]);
+            self.coarse_solve(b, x, &mut cw[0]);
             return;
         }
-        let (w, vrest) = vw.split_first_mut().expect("work of each level");
+        let (w, cw_rest) = cw.split_first_mut().expect("work of each level");
         let m = self.op(a, lev);
         let t = &self.transfers[lev];
         let nc = self.ops[lev].n;
@@ -108,9 +116,9 @@ impl Amg {
             // K-cycle (Notay): two coarse cycles combined by two steps of flexible CG on
             // the coarse level; unsmoothed aggregation needs it to keep the iteration count
             // independent of the number of levels
-            self.kcycle(a, lev + 1, &w.bc, &mut w.xc, vrest, kw);
+            self.kcycle(a, lev + 1, &w.bc, &mut w.xc, cw_rest, kw);
         } else {
-            self.vcycle(a, lev + 1, &w.bc, &mut w.xc, vrest, kw);
+            self.mg_cycle(a, lev + 1, &w.bc, &mut w.xc, cw_rest, kw);
         }
         if m.parallel() {
             let xc = &w.xc;
@@ -128,15 +136,15 @@ impl Amg {
     }
 
     /// Approximate solution of `A_lev x = b` by two cycles on level `lev`, accelerated by
-    /// two steps of flexible conjugate gradients (Notay's K-cycle). `vw` holds the V-cycle
-    /// work of levels lev.., `kw` the K-cycle work of levels lev...
+    /// two steps of flexible conjugate gradients (Notay's K-cycle). `cw` holds the cycle work
+    /// ([`Amg::mg_cycle`]) of levels lev.., `kw` the K-cycle work of levels lev...
     pub(super) fn kcycle(
         &self,
         a: &Csr,
         lev: usize,
         b: &[f64],
         x: &mut [f64],
-        vw: &mut [VWork],
+        cw: &mut [CycleWork],
         kw: &mut [KWork],
     ) {
         let n = b.len();
@@ -162,7 +170,7 @@ impl Amg {
                 |(), ()| (),
             )
         };
-        self.vcycle(a, lev, b, &mut k.x1, vw, krest);
+        self.mg_cycle(a, lev, b, &mut k.x1, cw, krest);
         let (rho1, [alpha1, bb]) = m.mul_dots(&k.x1, &mut k.v1, [(&k.x1, b), (b, b)]);
         if rho1 <= 0.0 || !rho1.is_finite() {
             x.copy_from_slice(&k.x1);
@@ -190,7 +198,7 @@ impl Amg {
             combine(x, t, &k.x1, None);
             return;
         }
-        self.vcycle(a, lev, &k.r2, &mut k.x2, vw, krest);
+        self.mg_cycle(a, lev, &k.r2, &mut k.x2, cw, krest);
         let (beta, [gamma, alpha2]) =
             m.mul_dots(&k.x2, &mut k.v2, [(&k.x2, &k.v1), (&k.x2, &k.r2)]);
         let rho2 = beta - gamma * gamma / rho1;

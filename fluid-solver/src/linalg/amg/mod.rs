@@ -13,7 +13,7 @@ use aggregation::{
     smoother_values,
 };
 use coarse::CoarseSolver;
-use cycle::{KWork, VWork};
+use cycle::{CycleWork, KWork};
 
 /// Aggregation AMG hierarchy; the aggregates are fixed at construction, the values can be
 /// refreshed with [`Amg::update`] when only the coefficients change. The finest level is
@@ -29,7 +29,7 @@ pub struct Amg {
     /// then falls back to smoothing sweeps).
     coarse: Option<CoarseSolver>,
     /// One per level, the coarsest included.
-    vwork: Vec<VWork>,
+    cycle_work: Vec<CycleWork>,
     kwork: Vec<KWork>,
     /// Work vectors of [`pcg_amg`]: r, z, p, q.
     pub(super) pcg: [Vec<f64>; 4],
@@ -145,7 +145,7 @@ impl Amg {
             transfers,
             ops,
             coarse: None,
-            vwork: (0..=nl).map(|_| VWork::default()).collect(),
+            cycle_work: (0..=nl).map(|_| CycleWork::default()).collect(),
             kwork: (0..=nl).map(|_| KWork::default()).collect(),
             pcg: Default::default(),
         };
@@ -192,10 +192,10 @@ impl Amg {
     /// z = M⁻¹ r for the fine matrix `a` the hierarchy was built or updated from: one cycle
     /// from a zero initial guess.
     pub fn apply(&mut self, a: &Csr, r: &[f64], z: &mut [f64]) {
-        let mut vw = std::mem::take(&mut self.vwork);
+        let mut cw = std::mem::take(&mut self.cycle_work);
         let mut kw = std::mem::take(&mut self.kwork);
-        self.vcycle(a, 0, r, z, &mut vw, &mut kw[1..]);
-        self.vwork = vw;
+        self.mg_cycle(a, 0, r, z, &mut cw, &mut kw[1..]);
+        self.cycle_work = cw;
         self.kwork = kw;
     }
 }
