@@ -13,6 +13,8 @@
 //!   `fsi/<run-id>/<role>/<channel>`, bounded waits with dead-peer checks, cleanup.
 //! * [`checkpoint`]: restart checkpoints of a coupled run on disk (atomic files, the
 //!   manifest, identity checks) and the resumable CSV-history writer.
+//! * [`vtk`]: the one VTK writer (a 2D unstructured grid as `.vtu`, time series with their
+//!   `.pvd`) that every participant's field output goes through.
 //! * [`fuzz`]: bad-input variants of case files for the readers' property tests.
 //! * [`participant`]: the [`Participant`] trait and the driver [`participant::run`] that a
 //!   solver calls, and the coupler's side of the same protocol ([`ParticipantLink`]).
@@ -29,6 +31,7 @@ pub mod messages;
 pub mod participant;
 pub mod report;
 pub mod transport;
+pub mod vtk;
 
 pub use geometry::InterfaceGeometry;
 pub use messages::{Command, Role, SCHEMA_VERSION, Status, StepHeader, flags, monotonic_ns};

@@ -16,7 +16,8 @@
 //!   blocked envelope Cholesky factorizes the narrow-banded ice-sheet matrices).
 //! * [`solver`]: [`Solid`], the participant API (interface geometry, nodal forces, save and
 //!   restore, solve a step, advance).
-//! * [`output`], [`run`]: histories, VTK, and the standalone run of a case.
+//! * [`output`], [`run`]: histories and VTK of any solid model ([`output::Recorded`]), and
+//!   the standalone run of a case.
 //! * [`modal`], [`verify`], [`bench`](mod@bench): natural frequencies, the verification cases and the
 //!   benchmark.
 

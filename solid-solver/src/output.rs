@@ -1,12 +1,14 @@
-//! Histories and fields of a run: `points.csv` (probe displacement and velocity every step),
+//! Histories and fields of a run of any solid model ([`Recorded`]: the continuum solid, the
+//! beam): `points.csv` (probe displacement and velocity every step),
 //! `energy.csv` (kinetic, strain, external work, total every step), and VTK
 //! (`solid_<k>.vtu` per output time plus `solid.pvd`) with displacement, velocity and Cauchy
 //! stress at the nodes of the biquadratic cells, for ParaView.
 //!
 //! Every row is flushed when written, so a run that stops keeps all its history.
 
-use crate::solver::{Solid, State};
+use crate::solver::{Energies, Solid, State};
 use ipc_schema::checkpoint::{self, HistoryFile, HistoryLengths};
+use ipc_schema::vtk::{CellType, Data, Grid, Series};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -15,7 +17,7 @@ pub struct Output {
     dir: PathBuf,
     points: HistoryFile,
     energy: HistoryFile,
-    vtk: Vec<(f64, String)>,
+    vtk: Series,
 }
 
 /// What a restart checkpoint keeps of an [`Output`]: the history files' lengths and the
@@ -28,14 +30,31 @@ pub struct OutputState {
     pub vtk: Vec<(f64, String)>,
 }
 
+/// A structural model whose run folder [`Output`] writes: the continuum [`Solid`] and the
+/// [`crate::beam::Beam`] (a new solid implements this to get the same files).
+pub trait Recorded {
+    /// The model's state (time, step, fields).
+    type State;
+    /// Names of the probes, the column prefixes of `points.csv`.
+    fn probe_names(&self) -> Vec<String>;
+    /// `[ux, uy, vx, vy]` at each probe.
+    fn probe_values(&self, state: &Self::State) -> Vec<[f64; 4]>;
+    /// Kinetic and strain energy and external work.
+    fn energies(&mut self, state: &Self::State) -> Energies;
+    /// Time (s) and committed steps of `state`.
+    fn time_and_step(state: &Self::State) -> (f64, usize);
+    /// The `.vtu` text of `state` ([`ipc_schema::vtk::Grid::vtu`]).
+    fn vtu(&self, state: &Self::State) -> String;
+}
+
 impl Output {
     /// Creates `dir` and the CSV files with their headers.
-    pub fn create(dir: &Path, solid: &Solid) -> std::io::Result<Output> {
+    pub fn create<M: Recorded>(dir: &Path, model: &M) -> std::io::Result<Output> {
         std::fs::create_dir_all(dir)?;
         let mut header = String::from("time");
-        for p in solid.probes() {
+        for name in model.probe_names() {
             for c in ["ux", "uy", "vx", "vy"] {
-                header.push_str(&format!(",{}_{c}", p.name));
+                header.push_str(&format!(",{name}_{c}"));
             }
         }
         let points = HistoryFile::create(&dir.join("points.csv"), &header)?;
@@ -47,7 +66,7 @@ impl Output {
             dir: dir.to_path_buf(),
             points,
             energy,
-            vtk: Vec::new(),
+            vtk: Series::new(dir, "solid"),
         })
     }
 
@@ -57,7 +76,7 @@ impl Output {
             dir: dir.to_path_buf(),
             points: checkpoint::resume_in(dir, "points.csv", &saved.files)?,
             energy: checkpoint::resume_in(dir, "energy.csv", &saved.files)?,
-            vtk: saved.vtk,
+            vtk: Series::resume(dir, "solid", saved.vtk),
         })
     }
 
@@ -65,26 +84,25 @@ impl Output {
     pub fn save_state(&mut self) -> std::io::Result<OutputState> {
         Ok(OutputState {
             files: checkpoint::lengths([&mut self.points, &mut self.energy])?,
-            vtk: self.vtk.clone(),
+            vtk: self.vtk.files().to_vec(),
         })
     }
 
     /// Appends one row to each history.
-    pub fn history(&mut self, solid: &mut Solid, state: &State) -> std::io::Result<()> {
-        let mut row = format!("{:.9e}", state.time);
-        for v in solid.probe_values(state) {
+    pub fn history<M: Recorded>(&mut self, model: &mut M, state: &M::State) -> std::io::Result<()> {
+        let (time, step) = M::time_and_step(state);
+        let mut row = format!("{time:.9e}");
+        for v in model.probe_values(state) {
             for c in v {
                 row.push_str(&format!(",{c:.9e}"));
             }
         }
         writeln!(self.points, "{row}")?;
         self.points.flush()?;
-        let e = solid.energies(state);
+        let e = model.energies(state);
         writeln!(
             self.energy,
-            "{:.9e},{},{:.12e},{:.12e},{:.12e},{:.12e}",
-            state.time,
-            state.step,
+            "{time:.9e},{step},{:.12e},{:.12e},{:.12e},{:.12e}",
             e.kinetic,
             e.strain,
             e.external_work,
@@ -94,20 +112,9 @@ impl Output {
     }
 
     /// Writes `solid_<k>.vtu` of `state` and rewrites `solid.pvd`.
-    pub fn vtk(&mut self, solid: &Solid, state: &State) -> std::io::Result<()> {
-        let name = format!("solid_{:05}.vtu", self.vtk.len());
-        write_vtu(&self.dir.join(&name), solid, state)?;
-        self.vtk.push((state.time, name));
-        let mut pvd = String::from(
-            "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n<Collection>\n",
-        );
-        for (t, f) in &self.vtk {
-            pvd.push_str(&format!(
-                "<DataSet timestep=\"{t:.9e}\" group=\"\" part=\"0\" file=\"{f}\"/>\n"
-            ));
-        }
-        pvd.push_str("</Collection>\n</VTKFile>\n");
-        std::fs::write(self.dir.join("solid.pvd"), pvd)
+    pub fn vtk<M: Recorded>(&mut self, model: &M, state: &M::State) -> std::io::Result<()> {
+        let (time, _) = M::time_and_step(state);
+        self.vtk.write(time, &model.vtu(state))
     }
 
     /// The run folder written into.
@@ -116,59 +123,49 @@ impl Output {
     }
 }
 
+impl Recorded for Solid {
+    type State = State;
+    fn probe_names(&self) -> Vec<String> {
+        self.probes().iter().map(|p| p.name.clone()).collect()
+    }
+    fn probe_values(&self, state: &State) -> Vec<[f64; 4]> {
+        Solid::probe_values(self, state)
+    }
+    fn energies(&mut self, state: &State) -> Energies {
+        Solid::energies(self, state)
+    }
+    fn time_and_step(state: &State) -> (f64, usize) {
+        (state.time, state.step)
+    }
+    fn vtu(&self, state: &State) -> String {
+        vtu(self, state)
+    }
+}
+
 /// VTK_BIQUADRATIC_QUAD node order (corners, mid-sides, centre) in the tensor order a = 3j+i.
 const VTK_ORDER: [usize; 9] = [0, 2, 8, 6, 1, 5, 7, 3, 4];
 
-fn write_vtu(path: &Path, solid: &Solid, state: &State) -> std::io::Result<()> {
+fn vtu(solid: &Solid, state: &State) -> String {
     let mesh = solid.mesh();
     let stress = solid.nodal_stress(&state.u);
-    let mut s = String::new();
-    s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\">\n");
-    s.push_str(&format!(
-        "<UnstructuredGrid>\n<Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">\n",
-        mesh.n_nodes(),
-        mesh.elements.len()
-    ));
-    s.push_str(
-        "<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n",
-    );
-    for p in &mesh.nodes {
-        s.push_str(&format!("{:.9e} {:.9e} 0\n", p[0], p[1]));
-    }
-    s.push_str("</DataArray>\n</Points>\n<Cells>\n");
-    s.push_str("<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n");
-    for e in &mesh.elements {
-        let ids: Vec<String> = VTK_ORDER.iter().map(|&k| e[k].to_string()).collect();
-        s.push_str(&ids.join(" "));
-        s.push('\n');
-    }
-    s.push_str("</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n");
-    for k in 1..=mesh.elements.len() {
-        s.push_str(&format!("{}\n", 9 * k));
-    }
-    s.push_str("</DataArray>\n<DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">\n");
-    for _ in &mesh.elements {
-        s.push_str("28\n");
-    }
-    s.push_str("</DataArray>\n</Cells>\n<PointData Vectors=\"displacement\">\n");
-    for (name, v) in [("displacement", &state.u), ("velocity", &state.v)] {
-        s.push_str(&format!(
-            "<DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"3\" format=\"ascii\">\n"
-        ));
-        for n in 0..mesh.n_nodes() {
-            s.push_str(&format!("{:.9e} {:.9e} 0\n", v[2 * n], v[2 * n + 1]));
-        }
-        s.push_str("</DataArray>\n");
-    }
-    for (k, name) in ["sigma_xx", "sigma_yy", "sigma_xy"].iter().enumerate() {
-        s.push_str(&format!(
-            "<DataArray type=\"Float64\" Name=\"{name}\" format=\"ascii\">\n"
-        ));
-        for st in &stress {
-            s.push_str(&format!("{:.9e}\n", st[k]));
-        }
-        s.push_str("</DataArray>\n");
-    }
-    s.push_str("</PointData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
-    std::fs::write(path, s)
+    let connectivity: Vec<usize> = mesh
+        .elements
+        .iter()
+        .flat_map(|e| VTK_ORDER.map(|k| e[k]))
+        .collect();
+    let pairs = |v: &[f64]| -> Vec<[f64; 2]> { v.chunks(2).map(|c| [c[0], c[1]]).collect() };
+    let (u, v) = (pairs(&state.u), pairs(&state.v));
+    let sigma: Vec<Vec<f64>> = (0..3)
+        .map(|k| stress.iter().map(|s| s[k]).collect())
+        .collect();
+    Grid::uniform(&mesh.nodes, &connectivity, 9, CellType::BiquadraticQuad).vtu(
+        &[
+            Data::Vector("displacement", &u),
+            Data::Vector("velocity", &v),
+            Data::Scalar("sigma_xx", &sigma[0]),
+            Data::Scalar("sigma_yy", &sigma[1]),
+            Data::Scalar("sigma_xy", &sigma[2]),
+        ],
+        &[],
+    )
 }

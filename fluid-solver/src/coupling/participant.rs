@@ -412,7 +412,7 @@ impl FluidParticipant {
         if let Some(v) = &mut self.vtk
             && t >= self.next_vtk * (1.0 - 1e-9)
         {
-            v.write(s, t)?;
+            v.write(t, &crate::io::vtk::vtu(s))?;
             written = Some(v.len() - 1);
             while self.next_vtk <= t * (1.0 + 1e-9) {
                 self.next_vtk += self.vtk_interval;
@@ -607,7 +607,7 @@ impl Participant for FluidParticipant {
     fn finalize(&mut self) -> Result<(), BoxError> {
         if let Some(v) = &mut self.vtk {
             let s = &self.fp.solver;
-            v.write(s, s.state.time)?;
+            v.write(s.state.time, &crate::io::vtk::vtu(s))?;
         }
         Ok(())
     }

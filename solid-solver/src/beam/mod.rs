@@ -8,7 +8,8 @@
 //! * [`config`]: the `[beam]` case section, field by field.
 //! * [`model`]: [`Beam`], the element, Newton, time integration, interface, probes.
 //! * [`band`]: the band LU of its Newton and mass matrices.
-//! * [`output`]: `points.csv`, `energy.csv`, `solid_*.vtu` + `solid.pvd`.
+//! * [`output`]: the beam as a [`crate::output::Recorded`] model, so that the solid's own
+//!   writer gives it `points.csv`, `energy.csv`, `solid_*.vtu` + `solid.pvd`.
 //! * [`verify`]: frequencies and the large-rotation cantilever for `beam-solver verify`.
 //!
 //! The executable is `src/bin/beam-solver.rs`.

@@ -5,110 +5,32 @@
 //! node interval between its bottom and top points (placed by the section rotation), with
 //! displacement, velocity, rotation and the section resultants (axial force, shear force,
 //! bending moment, interpolated to the nodes) as point data. Rows are flushed as written.
+//! The files are [`crate::output::Output`]'s, the same writer as the continuum solid's; this
+//! module gives it the beam's probes, energies and grid.
 
 use super::model::{Beam, NDOF, State};
-use ipc_schema::checkpoint::{self, HistoryFile, HistoryLengths};
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use crate::output::Recorded;
+use crate::solver::Energies;
+use ipc_schema::vtk::{CellType, Data, Grid};
 
-/// Writers of one run folder.
-pub struct Output {
-    dir: PathBuf,
-    points: HistoryFile,
-    energy: HistoryFile,
-    vtk: Vec<(f64, String)>,
-}
+pub use crate::output::{Output, OutputState};
 
-/// What a restart checkpoint keeps of an [`Output`]: the history files' lengths and the
-/// VTK files written.
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-pub struct OutputState {
-    /// Length in bytes of `points.csv` and `energy.csv`, by file name.
-    pub files: HistoryLengths,
-    /// Time (s) and file name of each `solid_<k>.vtu` written (the entries of `solid.pvd`).
-    pub vtk: Vec<(f64, String)>,
-}
-
-impl Output {
-    /// Creates `dir` and the CSV files with their headers.
-    pub fn create(dir: &Path, beam: &Beam) -> std::io::Result<Output> {
-        std::fs::create_dir_all(dir)?;
-        let mut header = String::from("time");
-        for p in beam.probes() {
-            for c in ["ux", "uy", "vx", "vy"] {
-                header.push_str(&format!(",{}_{c}", p.name));
-            }
-        }
-        let points = HistoryFile::create(&dir.join("points.csv"), &header)?;
-        let energy = HistoryFile::create(
-            &dir.join("energy.csv"),
-            "time,step,kinetic,strain,external_work,total",
-        )?;
-        Ok(Output {
-            dir: dir.to_path_buf(),
-            points,
-            energy,
-            vtk: Vec::new(),
-        })
+impl Recorded for Beam {
+    type State = State;
+    fn probe_names(&self) -> Vec<String> {
+        self.probes().iter().map(|p| p.name.clone()).collect()
     }
-
-    /// Reopens the files of `dir` cut back to a checkpoint's `saved` state.
-    pub fn resume(dir: &Path, saved: OutputState) -> std::io::Result<Output> {
-        Ok(Output {
-            dir: dir.to_path_buf(),
-            points: checkpoint::resume_in(dir, "points.csv", &saved.files)?,
-            energy: checkpoint::resume_in(dir, "energy.csv", &saved.files)?,
-            vtk: saved.vtk,
-        })
+    fn probe_values(&self, state: &State) -> Vec<[f64; 4]> {
+        Beam::probe_values(self, state)
     }
-
-    /// The state a restart checkpoint keeps (the files flushed).
-    pub fn save_state(&mut self) -> std::io::Result<OutputState> {
-        Ok(OutputState {
-            files: checkpoint::lengths([&mut self.points, &mut self.energy])?,
-            vtk: self.vtk.clone(),
-        })
+    fn energies(&mut self, state: &State) -> Energies {
+        Beam::energies(self, state)
     }
-
-    /// Appends one row to each history.
-    pub fn history(&mut self, beam: &mut Beam, state: &State) -> std::io::Result<()> {
-        let mut row = format!("{:.9e}", state.time);
-        for v in beam.probe_values(state) {
-            for c in v {
-                row.push_str(&format!(",{c:.9e}"));
-            }
-        }
-        writeln!(self.points, "{row}")?;
-        self.points.flush()?;
-        let e = beam.energies(state);
-        writeln!(
-            self.energy,
-            "{:.9e},{},{:.12e},{:.12e},{:.12e},{:.12e}",
-            state.time,
-            state.step,
-            e.kinetic,
-            e.strain,
-            e.external_work,
-            e.total()
-        )?;
-        self.energy.flush()
+    fn time_and_step(state: &State) -> (f64, usize) {
+        (state.time, state.step)
     }
-
-    /// Writes `solid_<k>.vtu` of `state` and rewrites `solid.pvd`.
-    pub fn vtk(&mut self, beam: &Beam, state: &State) -> std::io::Result<()> {
-        let name = format!("solid_{:05}.vtu", self.vtk.len());
-        std::fs::write(self.dir.join(&name), vtu(beam, state))?;
-        self.vtk.push((state.time, name));
-        let mut pvd = String::from(
-            "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n<Collection>\n",
-        );
-        for (t, f) in &self.vtk {
-            pvd.push_str(&format!(
-                "<DataSet timestep=\"{t:.9e}\" group=\"\" part=\"0\" file=\"{f}\"/>\n"
-            ));
-        }
-        pvd.push_str("</Collection>\n</VTKFile>\n");
-        std::fs::write(self.dir.join("solid.pvd"), pvd)
+    fn vtu(&self, state: &State) -> String {
+        vtu(self, state)
     }
 }
 
@@ -148,65 +70,21 @@ fn vtu(beam: &Beam, state: &State) -> String {
             fields.push(res[i].map(|v| v / count[i]));
         }
     }
-    let cells = nn - 1;
-    let mut s = String::new();
-    s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\">\n");
-    s.push_str(&format!(
-        "<UnstructuredGrid>\n<Piece NumberOfPoints=\"{}\" NumberOfCells=\"{cells}\">\n",
-        pos.len()
-    ));
-    s.push_str(
-        "<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n",
-    );
-    for p in &pos {
-        s.push_str(&format!("{:.9e} {:.9e} 0\n", p[0], p[1]));
-    }
-    s.push_str("</DataArray>\n</Points>\n<Cells>\n");
-    s.push_str("<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n");
-    for i in 0..cells {
-        s.push_str(&format!(
-            "{} {} {} {}\n",
-            2 * i,
-            2 * i + 2,
-            2 * i + 3,
-            2 * i + 1
-        ));
-    }
-    s.push_str("</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n");
-    for k in 1..=cells {
-        s.push_str(&format!("{}\n", 4 * k));
-    }
-    s.push_str("</DataArray>\n<DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">\n");
-    for _ in 0..cells {
-        s.push_str("9\n");
-    }
-    s.push_str("</DataArray>\n</Cells>\n<PointData Vectors=\"displacement\">\n");
-    for (name, v) in [("displacement", &disp), ("velocity", &vel)] {
-        s.push_str(&format!(
-            "<DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"3\" format=\"ascii\">\n"
-        ));
-        for x in v.iter() {
-            s.push_str(&format!("{:.9e} {:.9e} 0\n", x[0], x[1]));
-        }
-        s.push_str("</DataArray>\n");
-    }
-    s.push_str("<DataArray type=\"Float64\" Name=\"rotation\" format=\"ascii\">\n");
-    for r in &rot {
-        s.push_str(&format!("{r:.9e}\n"));
-    }
-    s.push_str("</DataArray>\n");
-    for (k, name) in ["axial_force", "shear_force", "bending_moment"]
-        .iter()
-        .enumerate()
-    {
-        s.push_str(&format!(
-            "<DataArray type=\"Float64\" Name=\"{name}\" format=\"ascii\">\n"
-        ));
-        for f in &fields {
-            s.push_str(&format!("{:.9e}\n", f[k]));
-        }
-        s.push_str("</DataArray>\n");
-    }
-    s.push_str("</PointData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
-    s
+    let connectivity: Vec<usize> = (0..nn - 1)
+        .flat_map(|i| [2 * i, 2 * i + 2, 2 * i + 3, 2 * i + 1])
+        .collect();
+    let resultant: Vec<Vec<f64>> = (0..3)
+        .map(|k| fields.iter().map(|f| f[k]).collect())
+        .collect();
+    Grid::uniform(&pos, &connectivity, 4, CellType::Quad).vtu(
+        &[
+            Data::Vector("displacement", &disp),
+            Data::Vector("velocity", &vel),
+            Data::Scalar("rotation", &rot),
+            Data::Scalar("axial_force", &resultant[0]),
+            Data::Scalar("shear_force", &resultant[1]),
+            Data::Scalar("bending_moment", &resultant[2]),
+        ],
+        &[],
+    )
 }
