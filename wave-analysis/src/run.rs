@@ -678,7 +678,7 @@ pub fn analyse_with(
     if cfg.separation_gauges.len() >= 2
         && let Some(s) = separated(&cfg.separation_gauges)
     {
-        r_sep = Some(s.r);
+        r_sep = Some(s.reflection_energy);
         inc_amp = Some(s.incident.norm());
     }
     if let (Some(a_i), true) = (inc_amp, cfg.transmission_gauges.len() >= 2 && has_ice)

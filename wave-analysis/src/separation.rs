@@ -20,10 +20,19 @@ pub struct Separated {
     pub incident: Complex64,
     /// Reflected complex amplitude Z (m), phase at x = 0.
     pub reflected: Complex64,
-    /// Energy reflection coefficient |Z|²/|I|².
-    pub r: f64,
+    /// Energy reflection coefficient |Z|²/|I|² (the R of the study, paper eq. 23; the
+    /// amplitude ratio is [`Separated::reflection_amplitude`]).
+    pub reflection_energy: f64,
     /// Warnings about the gauge spacing.
     pub warnings: Vec<String>,
+}
+
+impl Separated {
+    /// Amplitude reflection coefficient |Z|/|I|, the square root of the energy's (an
+    /// absorption zone's figure of merit).
+    pub fn reflection_amplitude(&self) -> f64 {
+        self.reflection_energy.sqrt()
+    }
 }
 
 /// Spacing checks: for each pair, Δx/λ mod ½ within [0.05, 0.45].
@@ -77,11 +86,11 @@ pub fn separate(positions: &[f64], coef: &[Complex64], k: f64) -> Result<Separat
     // [uu uv; conj(uv) vv] [I; Z] = [uc; vc].
     let incident = (uc * vv - uv * vc) / det;
     let reflected = (vc * uu - uv.conj() * uc) / det;
-    let r = reflected.norm_sqr() / incident.norm_sqr().max(1e-300);
+    let reflection_energy = reflected.norm_sqr() / incident.norm_sqr().max(1e-300);
     Ok(Separated {
         incident,
         reflected,
-        r,
+        reflection_energy,
         warnings: spacing_warnings(positions, k),
     })
 }
@@ -125,7 +134,9 @@ mod tests {
         assert!((s.incident.norm() - 0.0085).abs() < 0.01 * 0.0085, "{s:?}");
         assert!((s.reflected.norm() - 0.0034).abs() < 0.01 * 0.0034, "{s:?}");
         assert!(s.warnings.is_empty());
-        assert!((s.r - (0.0034f64 / 0.0085).powi(2)).abs() < 0.02 * s.r);
+        let r = s.reflection_energy;
+        assert!((r - (0.0034f64 / 0.0085).powi(2)).abs() < 0.02 * r);
+        assert_eq!(s.reflection_amplitude(), r.sqrt());
     }
 
     #[test]

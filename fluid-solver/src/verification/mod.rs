@@ -522,7 +522,7 @@ pub fn tank_entries(
             h_gauge1 = cw.h_gauge1,
             h_gauge2 = cw.h_gauge2,
             wavelength = cw.wavelength,
-            reflection = cw.reflection,
+            reflection_amplitude = cw.reflection_amplitude,
             "wave tank window"
         );
         t_win += 2.0 * w.period;
@@ -548,7 +548,7 @@ pub fn tank_entries(
         Entry::checked(
             name,
             "reflection",
-            c.reflection,
+            c.reflection_amplitude,
             0.0,
             "-",
             Tolerance::Absolute(0.03),

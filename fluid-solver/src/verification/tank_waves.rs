@@ -4,8 +4,9 @@
 //! * **Checked** (`tank_case01`, `tank_case19`: waves of paper cases 1 and 19 in a tank
 //!   without ice at the paper's resolution): `H_gauge1` 1 m after the generation zone,
 //!   `H_gauge2` 1 m before the absorption zone, the `wavelength` from the phase slope of a
-//!   gauge array, and the `reflection` coefficient of the absorption zone (incident and
-//!   reflected waves separated over the array), over the last 4 periods.
+//!   gauge array, and the `reflection` of the absorption zone, the amplitude ratio
+//!   |a_R| / |a_I| (incident and reflected waves separated over the array by
+//!   `wave_analysis`, whose energy ratio is the square), over the last 4 periods.
 //! * **Reference:** the target height H of `[waves]`; the linear dispersion relation
 //!   ω² = g k tanh(k h); no reflection (0).
 //! * **Tolerance:** acceptance: relative 3 % on the heights, relative 1 % on the
@@ -16,6 +17,8 @@ use super::harmonic::complex_amplitude;
 use crate::config::probes::Gauge;
 use crate::io::probes::GaugeRecord;
 use crate::waves::WavesConfig;
+use num_complex::Complex64;
+use wave_analysis::separation::separate;
 
 /// Tank verification figures.
 #[derive(Debug, Clone, PartialEq)]
@@ -28,9 +31,9 @@ pub struct TankCheck {
     pub wavelength: f64,
     /// Wavelength 2π / k of the `k_theory` given (m).
     pub wavelength_theory: f64,
-    /// Reflection coefficient |a_R| / |a_I| of the incident/reflected split (NaN if the
-    /// fit is singular).
-    pub reflection: f64,
+    /// Amplitude reflection coefficient |a_R| / |a_I| of the incident/reflected split
+    /// ([`wave_analysis::separation::separate`]; NaN if the fit is singular).
+    pub reflection_amplitude: f64,
 }
 
 /// Analyses the record: gauges 0 and 1 are gauge1 and gauge2, gauges 2.. an array with
@@ -72,35 +75,23 @@ pub fn analyse_window(rec: &GaugeRecord, omega: f64, k_theory: f64, t0: f64, t1:
         sxx += (p.0 - mx) * (p.0 - mx);
     }
     let k_meas = sxy / sxx;
-    // incident / reflected split with the theoretical k
-    let mut a = nalgebra::DMatrix::<f64>::zeros(2 * arr.len(), 4);
-    let mut b = nalgebra::DVector::<f64>::zeros(2 * arr.len());
-    for (j, &g) in arr.iter().enumerate() {
-        let (c, s) = ((k_theory * rec.x[g]).cos(), (k_theory * rec.x[g]).sin());
-        // (aI_re + i aI_im)(c + i s) + (aR_re + i aR_im)(c − i s)
-        a[(2 * j, 0)] = c;
-        a[(2 * j, 1)] = -s;
-        a[(2 * j, 2)] = c;
-        a[(2 * j, 3)] = s;
-        a[(2 * j + 1, 0)] = s;
-        a[(2 * j + 1, 1)] = c;
-        a[(2 * j + 1, 2)] = -s;
-        a[(2 * j + 1, 3)] = c;
-        b[2 * j] = z[g].0;
-        b[2 * j + 1] = z[g].1;
-    }
-    let ata = a.transpose() * &a;
-    let atb = a.transpose() * &b;
-    let sol = ata.lu().solve(&atb);
-    let reflection = sol
-        .map(|x| x[2].hypot(x[3]) / x[0].hypot(x[1]))
+    // incident / reflected split with the theoretical k (wave_analysis's separation: its
+    // first harmonics are c with η = Re{c e^{iωt}}, the conjugates of ours, a + i b with
+    // η = a cos ωt + b sin ωt)
+    let positions: Vec<f64> = arr.iter().map(|&g| rec.x[g]).collect();
+    let coef: Vec<Complex64> = arr
+        .iter()
+        .map(|&g| Complex64::new(z[g].0, -z[g].1))
+        .collect();
+    let reflection_amplitude = separate(&positions, &coef, k_theory)
+        .map(|s| s.reflection_amplitude())
         .unwrap_or(f64::NAN);
     TankCheck {
         h_gauge1: h(0),
         h_gauge2: h(1),
         wavelength: 2.0 * std::f64::consts::PI / k_meas,
         wavelength_theory: 2.0 * std::f64::consts::PI / k_theory,
-        reflection,
+        reflection_amplitude,
     }
 }
 
@@ -160,7 +151,7 @@ mod tests {
             );
         }
         let c = analyse(&rec, w, k, 0.0);
-        assert!((c.reflection - 0.04).abs() < 1e-6, "{c:?}");
+        assert!((c.reflection_amplitude - 0.04).abs() < 1e-6, "{c:?}");
         assert!((c.wavelength - 1.0).abs() < 0.02, "{c:?}");
         assert!((c.h_gauge1 / 0.025 - 1.0).abs() < 0.05, "{c:?}");
     }
