@@ -30,17 +30,17 @@
 //! non-orthogonality in degrees and smallest cell area in m², checked every step).
 
 use crate::config::channel::ChannelConfig;
+use crate::coupling::core::Core;
 use crate::coupling::interface::FluidInterface;
-use crate::coupling::participant::{ParticipantConfig, SavedState};
+use crate::coupling::participant::ParticipantConfig;
 use crate::mesh::cylinder_flag::CylinderFlag;
 use crate::verification::turek_hron;
 use ipc_schema::case::{CaseError, require};
-use ipc_schema::checkpoint::{self, HistoryFile};
 use ipc_schema::participant::{Participant, Window};
 use ipc_schema::{BoxError, InterfaceGeometry, Role};
 use serde::Deserialize;
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The interface patch of the channel: the flag's top, bottom and tip.
 pub const FLAG_PATCH: &str = "flag";
@@ -130,41 +130,21 @@ const STEPS: usize = 1;
 
 /// The fluid participant of a Turek–Hron FSI run.
 pub struct ChannelParticipant {
-    fp: FluidInterface,
+    core: Core,
     cfg: ChannelConfig,
     channel: CylinderFlag,
-    geometry: InterfaceGeometry,
-    checkpoint: crate::solver::State,
-    out: PathBuf,
-    files: Vec<HistoryFile>,
-    vtk: Option<crate::io::vtk::Series>,
-    vtk_interval: f64,
-    next_vtk: f64,
-    solved: bool,
 }
 
 impl ChannelParticipant {
     /// Builds the channel's solver and its flag interface.
     pub fn new(case: &ChannelCase, out: &Path) -> Result<Self, BoxError> {
-        std::fs::create_dir_all(out)?;
         let (solver, channel) = turek_hron::solver(&case.channel)?;
         let mut fp = FluidInterface::new(solver, &[FLAG_PATCH], case.motion_radius);
         fp.set_wall_velocity(case.participant.interface_velocity);
-        let geometry = fp.interface();
-        geometry.validate()?;
-        let vtk_interval = case.participant.vtk_interval;
         Ok(ChannelParticipant {
-            checkpoint: fp.save_state(),
-            fp,
+            core: Core::new(fp, out, &HISTORIES, case.participant.vtk_interval)?,
             cfg: case.channel.clone(),
             channel,
-            geometry,
-            out: out.to_path_buf(),
-            files: Vec::new(),
-            vtk: (vtk_interval > 0.0).then(|| crate::io::vtk::Series::new(out, "fluid")),
-            vtk_interval,
-            next_vtk: 0.0,
-            solved: false,
         })
     }
 
@@ -177,14 +157,10 @@ impl ChannelParticipant {
     }
 
     fn write_histories(&mut self) -> std::io::Result<()> {
-        let s = &self.fp.solver;
+        self.core.check_files()?;
+        let s = &self.core.fp.solver;
         let t = s.state.time;
-        let files = &mut self.files;
-        if files.len() != HISTORIES.len() {
-            return Err(std::io::Error::other(
-                "the history files are not open (no initialize or resume)",
-            ));
-        }
+        let files = &mut self.core.files;
         let [drag, lift] = turek_hron::drag_lift(s);
         let flag = s.patch_force(FLAG_PATCH);
         writeln!(
@@ -194,7 +170,7 @@ impl ChannelParticipant {
             flag.pressure[1] + flag.viscous[1]
         )?;
         files[FORCES].flush()?;
-        if let Some(r) = self.fp.last_report() {
+        if let Some(r) = self.core.fp.last_report() {
             let q = s.mesh.quality();
             writeln!(
                 files[STEPS],
@@ -208,14 +184,7 @@ impl ChannelParticipant {
             )?;
             files[STEPS].flush()?;
         }
-        if let Some(v) = &mut self.vtk
-            && t >= self.next_vtk * (1.0 - 1e-9)
-        {
-            v.write(t, &crate::io::vtk::vtu(s))?;
-            while self.next_vtk <= t * (1.0 + 1e-9) {
-                self.next_vtk += self.vtk_interval;
-            }
-        }
+        self.core.write_vtk_if_due()?;
         Ok(())
     }
 }
@@ -228,56 +197,37 @@ impl Participant for ChannelParticipant {
         "fluid-solver (Turek-Hron channel)".into()
     }
     fn interface(&self) -> InterfaceGeometry {
-        self.geometry.clone()
+        self.core.geometry.clone()
     }
     fn initialize(&mut self, window: &Window, _output: &mut [f64]) -> Result<(), BoxError> {
-        let q = self.fp.solver.mesh.quality();
+        let c = &self.core;
+        let q = c.fp.solver.mesh.quality();
         tracing::info!(
             level = self.cfg.level,
             cells = q.cells,
             max_non_orthogonality_deg = q.max_non_orthogonality_deg,
-            interface_points = self.geometry.points.len(),
-            interface_faces = self.geometry.segments.len(),
+            interface_points = c.geometry.points.len(),
+            interface_faces = c.geometry.segments.len(),
             dt = window.dt,
-            out = %self.out.display(),
+            out = %c.out.display(),
             "channel participant ready"
         );
-        self.files = HISTORIES
-            .iter()
-            .zip(Self::headers())
-            .map(|(name, header)| HistoryFile::create(&self.out.join(name), header))
-            .collect::<std::io::Result<_>>()?;
+        self.core.create_files(Self::headers())?;
         self.write_histories()?;
         Ok(())
     }
     fn save_state(&mut self, _window: &Window) -> Result<Vec<u8>, BoxError> {
-        SavedState::encode(&self.fp, self.vtk.as_ref(), self.next_vtk, &mut self.files)
+        self.core.save_state()
     }
     fn load_state(&mut self, window: &Window, state: &[u8]) -> Result<(), BoxError> {
-        let saved = SavedState::restore(state, window, &mut self.fp)?;
-        self.checkpoint = saved.state;
-        if self.vtk.is_some() {
-            self.vtk = Some(crate::io::vtk::Series::resume(
-                &self.out, "fluid", saved.vtk,
-            ));
-        }
-        self.next_vtk = saved.next_vtk;
-        self.files = HISTORIES
-            .iter()
-            .map(|name| checkpoint::resume_in(&self.out, name, &saved.files))
-            .collect::<std::io::Result<_>>()?;
-        self.solved = false;
-        Ok(())
+        self.core.load_state(window, state)
     }
     fn write_checkpoint(&mut self, _window: &Window) -> Result<(), BoxError> {
-        self.checkpoint = self.fp.save_state();
+        self.core.write_checkpoint();
         Ok(())
     }
     fn restore_checkpoint(&mut self, _window: &Window) -> Result<(), BoxError> {
-        if !self.fp.starts_from(&self.checkpoint) {
-            self.fp.restore_state(&self.checkpoint);
-        }
-        self.solved = false;
+        self.core.restore_checkpoint();
         Ok(())
     }
     fn solve(
@@ -286,25 +236,16 @@ impl Participant for ChannelParticipant {
         input: &[f64],
         output: &mut [f64],
     ) -> Result<(), BoxError> {
-        let n = 2 * self.fp.n_points();
-        if input.len() != 2 * n {
-            return Err(format!(
-                "fluid input: expected {} values ([d | v] at {} points), got {}",
-                2 * n,
-                n / 2,
-                input.len()
-            )
-            .into());
-        }
-        self.fp.set_interface_motion(&input[..n], &input[n..])?;
+        self.core.set_motion(input)?;
+        let fp = &mut self.core.fp;
         let u_in = turek_hron::inflow(
-            &self.fp.solver.mesh,
+            &fp.solver.mesh,
             &self.channel,
             &self.cfg,
             window.time + window.dt,
         );
-        self.fp.solver.set_wall_velocity("inlet", &u_in);
-        let r = self.fp.solve_step(window.dt)?;
+        fp.solver.set_wall_velocity("inlet", &u_in);
+        let r = fp.solve_step(window.dt)?;
         if r.courant.is_nan() || r.courant > 10.0 {
             return Err(format!(
                 "the Courant number of the solved flux is {:.3e} with a window of {} s: the \
@@ -313,24 +254,17 @@ impl Participant for ChannelParticipant {
             )
             .into());
         }
-        output.copy_from_slice(&self.fp.interface_forces());
-        self.solved = true;
+        output.copy_from_slice(&fp.interface_forces());
+        self.core.solved();
         Ok(())
     }
     fn advance(&mut self, _window: &Window) -> Result<(), BoxError> {
-        if !self.solved {
-            return Err("advance without a solved time window".into());
-        }
-        self.solved = false;
-        self.fp.advance();
+        self.core.advance()?;
         self.write_histories()?;
         Ok(())
     }
     fn finalize(&mut self) -> Result<(), BoxError> {
-        if let Some(v) = &mut self.vtk {
-            let s = &self.fp.solver;
-            v.write(s.state.time, &crate::io::vtk::vtu(s))?;
-        }
+        self.core.finalize()?;
         Ok(())
     }
 }

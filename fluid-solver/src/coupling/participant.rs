@@ -45,18 +45,18 @@
 
 use crate::config::TankConfig;
 use crate::config::probes::ProbesConfig;
+use crate::coupling::core::Core;
 use crate::coupling::interface::FluidInterface;
 use crate::io::probes::Column;
 use crate::tank::{self, ICE_PATCHES};
 use crate::waves::{Relaxation, WavesConfig};
 use ipc_schema::case::{CaseError, require};
-use ipc_schema::checkpoint::{self, HistoryFile, HistoryLengths};
 use ipc_schema::participant::{Participant, Window};
 use ipc_schema::{BoxError, InterfaceGeometry, Role};
-use serde::{Deserialize, Serialize};
+use serde::Deserialize;
 use std::fs::File;
 use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// `[fluid.participant]`.
 #[derive(Debug, Clone, Deserialize, PartialEq, Default)]
@@ -195,8 +195,7 @@ pub fn read_case(path: &Path) -> Result<CoupledCase, CaseError> {
 /// The fluid participant of a coupled run: a [`FluidInterface`] with its wave zones,
 /// probes and history files, driven by the coupler through [`Participant`].
 pub struct FluidParticipant {
-    fp: FluidInterface,
-    geometry: InterfaceGeometry,
+    core: Core,
     relax: Option<Relaxation>,
     depth: f64,
     /// Interface patches present in the mesh.
@@ -204,16 +203,8 @@ pub struct FluidParticipant {
     gauges: Vec<(String, Column)>,
     points: crate::io::probes::Points,
     overwash: Column,
-    checkpoint: crate::solver::State,
-    out: PathBuf,
-    /// History files and their header lines, in [`HISTORIES`] order; created at
-    /// `initialize` or reopened at a resume.
-    files: Vec<HistoryFile>,
+    /// Header lines of the history files, in [`HISTORIES`] order.
     headers: [String; 5],
-    vtk: Option<crate::io::vtk::Series>,
-    vtk_interval: f64,
-    next_vtk: f64,
-    solved: bool,
     /// `fluid.tank.max_courant`: the Courant number of the next window's stable size.
     max_courant: Option<f64>,
     /// `fluid.tank.max_interface_courant`: the same in the free-surface cells.
@@ -237,56 +228,6 @@ const POINTS: usize = 1;
 const OVERWASH: usize = 2;
 const FORCES: usize = 3;
 const STEPS: usize = 4;
-
-/// What a restart checkpoint holds of a fluid participant (the tank's and the channel's):
-/// the start-of-window state, the pressure hierarchy's aggregates (so that the solves go on
-/// bitwise as before), the VTK series and the history files' lengths.
-#[derive(Serialize, Deserialize)]
-pub(crate) struct SavedState {
-    pub(crate) state: crate::solver::State,
-    amg_aggregates: Option<Vec<Vec<u32>>>,
-    pub(crate) vtk: Vec<(f64, String)>,
-    pub(crate) next_vtk: f64,
-    pub(crate) files: HistoryLengths,
-}
-
-impl SavedState {
-    /// The checkpoint bytes of `fp` at its window start, with its outputs' positions.
-    pub(crate) fn encode(
-        fp: &FluidInterface,
-        vtk: Option<&crate::io::vtk::Series>,
-        next_vtk: f64,
-        files: &mut [HistoryFile],
-    ) -> Result<Vec<u8>, BoxError> {
-        checkpoint::encode(&SavedState {
-            state: fp.save_state(),
-            amg_aggregates: fp.solver.amg_aggregates(),
-            vtk: vtk.map(|v| v.files().to_vec()).unwrap_or_default(),
-            next_vtk,
-            files: checkpoint::lengths(files)?,
-        })
-    }
-
-    /// Decodes a checkpoint of `window` and restores `fp` from it (fields, mesh, AMG
-    /// aggregates); the outputs' positions are the caller's to resume. Fails on a checkpoint
-    /// of another window or of fields of other sizes than this mesh's.
-    pub(crate) fn restore(
-        bytes: &[u8],
-        window: &Window,
-        fp: &mut FluidInterface,
-    ) -> Result<SavedState, BoxError> {
-        let mut saved: SavedState =
-            checkpoint::decode(bytes, |s: &SavedState| s.state.time, window)?;
-        if !crate::io::restart::fits(&saved.state, &fp.solver) {
-            return Err("the checkpoint's fields have other sizes than this mesh".into());
-        }
-        fp.restore_state(&saved.state);
-        if let Some(aggregates) = saved.amg_aggregates.take() {
-            fp.solver.use_amg_aggregates(aggregates);
-        }
-        Ok(saved)
-    }
-}
 
 impl FluidParticipant {
     /// Builds the tank solver, wave zones, probes and interface of `case`, writing into
@@ -315,17 +256,15 @@ impl FluidParticipant {
         let points = crate::io::probes::Points::new(&solver, &case.probes.points);
         let mut fp = FluidInterface::new(solver, &ICE_PATCHES, case.motion_radius);
         fp.set_wall_velocity(case.participant.interface_velocity);
-        let geometry = fp.interface();
-        geometry.validate()?;
+        let core = Core::new(fp, out, &HISTORIES, case.participant.vtk_interval)?;
         let names: Vec<String> = gauges.iter().map(|g| g.0.clone()).collect();
-        let ice_patches: Vec<String> = geometry.patches.clone();
+        let ice_patches: Vec<String> = core.geometry.patches.clone();
         let mut forces_header = String::from("time,fx_pressure,fy_pressure,fx_viscous,fy_viscous");
         for p in &ice_patches {
             for c in ["fx_pressure", "fy_pressure", "fx_viscous", "fy_viscous"] {
                 forces_header.push_str(&format!(",{p}_{c}"));
             }
         }
-        let vtk_interval = case.participant.vtk_interval;
         let headers = [
             format!("time,{}", names.join(",")),
             crate::io::probes::Points::header(&case.probes.points),
@@ -334,36 +273,24 @@ impl FluidParticipant {
             "time,courant,alpha_min,alpha_max,pressure_iterations,water_volume,flux_correction_iterations,failed_solves".to_string(),
         ];
         Ok(FluidParticipant {
-            checkpoint: fp.save_state(),
-            fp,
-            geometry,
+            core,
             relax,
             depth: case.tank.depth,
             ice_patches,
             gauges,
             points,
             overwash,
-            out: out.to_path_buf(),
-            files: Vec::new(),
             headers,
-            vtk: (vtk_interval > 0.0).then(|| crate::io::vtk::Series::new(out, "fluid")),
-            vtk_interval,
-            next_vtk: 0.0,
-            solved: false,
             max_courant: case.tank.max_courant,
             max_interface_courant: case.tank.max_interface_courant,
         })
     }
 
     fn write_histories(&mut self) -> std::io::Result<()> {
-        let s = &self.fp.solver;
+        self.core.check_files()?;
+        let s = &self.core.fp.solver;
         let t = s.state.time;
-        let files = &mut self.files;
-        if files.len() != HISTORIES.len() {
-            return Err(std::io::Error::other(
-                "the history files are not open (no initialize or resume)",
-            ));
-        }
+        let files = &mut self.core.files;
         let mut row = format!("{t:.9e}");
         for (_, c) in &self.gauges {
             row.push_str(&format!(",{:.9e}", c.water(s) - self.depth));
@@ -394,7 +321,7 @@ impl FluidParticipant {
         ));
         writeln!(files[FORCES], "{row}")?;
         files[FORCES].flush()?;
-        if let Some(r) = self.fp.last_report() {
+        if let Some(r) = self.core.fp.last_report() {
             writeln!(
                 files[STEPS],
                 "{t:.9e},{:.4e},{:.9e},{:.9e},{},{:.12e},{},{}",
@@ -408,17 +335,7 @@ impl FluidParticipant {
             )?;
             files[STEPS].flush()?;
         }
-        let mut written = None;
-        if let Some(v) = &mut self.vtk
-            && t >= self.next_vtk * (1.0 - 1e-9)
-        {
-            v.write(t, &crate::io::vtk::vtu(s))?;
-            written = Some(v.len() - 1);
-            while self.next_vtk <= t * (1.0 + 1e-9) {
-                self.next_vtk += self.vtk_interval;
-            }
-        }
-        if let Some(k) = written {
+        if let Some(k) = self.core.write_vtk_if_due()? {
             self.write_interface_tractions(k)?;
         }
         Ok(())
@@ -429,21 +346,22 @@ impl FluidParticipant {
     /// `fluid_<k>.vtu`.
     fn write_interface_tractions(&self, k: usize) -> std::io::Result<()> {
         let mut w = BufWriter::new(File::create(
-            self.out.join(format!("fluid_interface_{k:05}.csv")),
+            self.core.out.join(format!("fluid_interface_{k:05}.csv")),
         )?);
         writeln!(
             w,
             "# time {:.9e} s\npatch,x,y,area_x,area_y,traction_x,traction_y,pressure_traction_x,pressure_traction_y",
-            self.fp.solver.state.time
+            self.core.fp.solver.state.time
         )?;
+        let geometry = &self.core.geometry;
         for (f, seg_patch) in self
+            .core
             .fp
             .interface_tractions()
             .iter()
-            .zip(&self.geometry.segment_patch)
+            .zip(&geometry.segment_patch)
         {
-            let name = self
-                .geometry
+            let name = geometry
                 .patches
                 .get(*seg_patch as usize)
                 .map_or("?", String::as_str);
@@ -464,7 +382,7 @@ impl FluidParticipant {
     }
 
     fn write_forces(&self, output: &mut [f64]) {
-        output.copy_from_slice(&self.fp.interface_forces());
+        output.copy_from_slice(&self.core.fp.interface_forces());
     }
 }
 
@@ -476,43 +394,28 @@ impl Participant for FluidParticipant {
         "fluid-solver".into()
     }
     fn interface(&self) -> InterfaceGeometry {
-        self.geometry.clone()
+        self.core.geometry.clone()
     }
     fn initialize(&mut self, window: &Window, _output: &mut [f64]) -> Result<(), BoxError> {
-        let s = &self.fp.solver;
+        let c = &self.core;
         tracing::info!(
-            cells = s.mesh.n_cells,
-            interface_points = self.geometry.points.len(),
-            interface_faces = self.geometry.segments.len(),
+            cells = c.fp.solver.mesh.n_cells,
+            interface_points = c.geometry.points.len(),
+            interface_faces = c.geometry.segments.len(),
             dt = window.dt,
-            out = %self.out.display(),
+            out = %c.out.display(),
             "fluid participant ready"
         );
-        self.files = HISTORIES
-            .iter()
-            .zip(&self.headers)
-            .map(|(name, header)| HistoryFile::create(&self.out.join(name), header))
-            .collect::<std::io::Result<_>>()?;
+        self.core
+            .create_files(self.headers.iter().map(String::as_str))?;
         self.write_histories()?;
         Ok(())
     }
     fn save_state(&mut self, _window: &Window) -> Result<Vec<u8>, BoxError> {
-        SavedState::encode(&self.fp, self.vtk.as_ref(), self.next_vtk, &mut self.files)
+        self.core.save_state()
     }
     fn load_state(&mut self, window: &Window, state: &[u8]) -> Result<(), BoxError> {
-        let saved = SavedState::restore(state, window, &mut self.fp)?;
-        self.checkpoint = saved.state;
-        if self.vtk.is_some() {
-            self.vtk = Some(crate::io::vtk::Series::resume(
-                &self.out, "fluid", saved.vtk,
-            ));
-        }
-        self.next_vtk = saved.next_vtk;
-        self.files = HISTORIES
-            .iter()
-            .map(|name| checkpoint::resume_in(&self.out, name, &saved.files))
-            .collect::<std::io::Result<_>>()?;
-        self.solved = false;
+        self.core.load_state(window, state)?;
         tracing::info!(
             time = window.time,
             step = window.step,
@@ -521,16 +424,11 @@ impl Participant for FluidParticipant {
         Ok(())
     }
     fn write_checkpoint(&mut self, _window: &Window) -> Result<(), BoxError> {
-        self.checkpoint = self.fp.save_state();
+        self.core.write_checkpoint();
         Ok(())
     }
     fn restore_checkpoint(&mut self, _window: &Window) -> Result<(), BoxError> {
-        // the checkpoint of the window being iterated is where every solve starts from:
-        // nothing to do until that solve (and no advance before it)
-        if !self.fp.starts_from(&self.checkpoint) {
-            self.fp.restore_state(&self.checkpoint);
-        }
-        self.solved = false;
+        self.core.restore_checkpoint();
         Ok(())
     }
     fn solve(
@@ -539,18 +437,8 @@ impl Participant for FluidParticipant {
         input: &[f64],
         output: &mut [f64],
     ) -> Result<(), BoxError> {
-        let n = 2 * self.fp.n_points();
-        if input.len() != 2 * n {
-            return Err(format!(
-                "fluid input: expected {} values ([d | v] at {} points), got {}",
-                2 * n,
-                n / 2,
-                input.len()
-            )
-            .into());
-        }
-        self.fp.set_interface_motion(&input[..n], &input[n..])?;
-        let r = self.fp.solve_step(window.dt)?;
+        self.core.set_motion(input)?;
+        let r = self.core.fp.solve_step(window.dt)?;
         // a Courant number far beyond any stable step: the run has blown up
         let blow_up = COURANT_BLOW_UP * self.max_courant.unwrap_or(1.0).max(1.0);
         if r.courant.is_nan() || r.courant > blow_up {
@@ -562,7 +450,7 @@ impl Participant for FluidParticipant {
             .into());
         }
         if let Some(relax) = &mut self.relax {
-            relax.apply(&mut self.fp.solver, window.time + window.dt, window.dt);
+            relax.apply(&mut self.core.fp.solver, window.time + window.dt, window.dt);
         }
         tracing::debug!(
             step = window.step,
@@ -572,16 +460,20 @@ impl Participant for FluidParticipant {
             "fluid solve"
         );
         self.write_forces(output);
-        self.solved = true;
+        self.core.solved();
         Ok(())
     }
     fn max_window_size(&self) -> Option<f64> {
         // the Courant number of the solved flux per second of step (a pass over the faces,
         // only with a limit to report)
         let co = self.max_courant?;
-        let dt = self.fp.solver.stable_dt(co, self.max_interface_courant);
+        let dt = self
+            .core
+            .fp
+            .solver
+            .stable_dt(co, self.max_interface_courant);
         if tracing::enabled!(tracing::Level::DEBUG) {
-            let s = &self.fp.solver;
+            let s = &self.core.fp.solver;
             let (c, co) = s.courant_peak();
             let [x, y] = s.mesh.cell_centres[c];
             tracing::debug!(
@@ -596,19 +488,12 @@ impl Participant for FluidParticipant {
         dt.is_finite().then_some(dt)
     }
     fn advance(&mut self, _window: &Window) -> Result<(), BoxError> {
-        if !self.solved {
-            return Err("advance without a solved time window".into());
-        }
-        self.solved = false;
-        self.fp.advance();
+        self.core.advance()?;
         self.write_histories()?;
         Ok(())
     }
     fn finalize(&mut self) -> Result<(), BoxError> {
-        if let Some(v) = &mut self.vtk {
-            let s = &self.fp.solver;
-            v.write(s.state.time, &crate::io::vtk::vtu(s))?;
-        }
+        self.core.finalize()?;
         Ok(())
     }
 }
@@ -616,6 +501,7 @@ impl Participant for FluidParticipant {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::path::PathBuf;
 
     fn write(text: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("fluid-participant-{}", std::process::id()));
