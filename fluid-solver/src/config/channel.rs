@@ -78,7 +78,7 @@ pub struct ChannelConfig {
     #[serde(default = "d_ptol")]
     pub pressure_tolerance: f64,
     /// The benchmark case the run is checked against.
-    pub reference: Option<String>,
+    pub reference: Option<Benchmark>,
 }
 
 fn d_level() -> usize {
@@ -109,8 +109,39 @@ fn d_ptol() -> f64 {
     1e-8
 }
 
-/// The benchmark cases a channel run may be checked against.
-pub const REFERENCES: [&str; 5] = ["CFD1", "CFD2", "CFD3", "FSI1", "FSI3"];
+/// The benchmark cases of Turek and Hron a channel run may be checked against, as the case
+/// file names them (`"CFD1"` ...).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+pub enum Benchmark {
+    /// Steady flow, Re 20 (fluid alone).
+    #[serde(rename = "CFD1")]
+    Cfd1,
+    /// Steady flow, Re 100 (fluid alone).
+    #[serde(rename = "CFD2")]
+    Cfd2,
+    /// Periodic flow, Re 200 (fluid alone).
+    #[serde(rename = "CFD3")]
+    Cfd3,
+    /// Steady FSI, Re 20 (coupled).
+    #[serde(rename = "FSI1")]
+    Fsi1,
+    /// Periodic FSI, Re 200, a flag as light as the fluid (coupled).
+    #[serde(rename = "FSI3")]
+    Fsi3,
+}
+
+impl Benchmark {
+    /// The case's name in the case file and in `data/turek_hron.json`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Benchmark::Cfd1 => "CFD1",
+            Benchmark::Cfd2 => "CFD2",
+            Benchmark::Cfd3 => "CFD3",
+            Benchmark::Fsi1 => "FSI1",
+            Benchmark::Fsi3 => "FSI3",
+        }
+    }
+}
 
 impl ChannelConfig {
     /// Checks every field.
@@ -162,14 +193,6 @@ impl ChannelConfig {
             "must be 0..=10",
         )?;
         pos(self.pressure_tolerance, "fluid.channel.pressure_tolerance")?;
-        if let Some(r) = &self.reference {
-            require(
-                REFERENCES.contains(&r.as_str()),
-                "fluid.channel.reference",
-                r,
-                "must be one of CFD1, CFD2, CFD3 (fluid alone), FSI1, FSI3 (coupled)",
-            )?;
-        }
         Ok(())
     }
 }

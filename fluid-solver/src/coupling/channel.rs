@@ -272,6 +272,7 @@ impl Participant for ChannelParticipant {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::channel::Benchmark;
 
     const CASE: &str = "[fluid.channel]\nlevel = 1\nmean_velocity = 0.2\n";
 
@@ -297,6 +298,16 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("waves") && e.contains("wave tank"), "{e}");
+        // the benchmark is a choice of five, refused as the file is read
+        let r = read_case(p, &format!("{CASE}reference = \"FSI3\"\n")).unwrap();
+        assert_eq!(r.channel.reference, Some(Benchmark::Fsi3));
+        let e = read_case(p, &format!("{CASE}reference = \"FSI2\"\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("FSI2") && e.contains("`CFD1`") && e.contains("`FSI3`"),
+            "{e}"
+        );
     }
 
     /// The flag's interface: its top, bottom and tip, every face's normal out of the fluid

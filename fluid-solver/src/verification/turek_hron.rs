@@ -19,7 +19,7 @@
 //! * **Tolerance:** issue 22's: CFD1 and CFD2 drag and lift within 2 % (CFD1's lift 5 %);
 //!   CFD3's means and amplitudes within 5 %, frequencies within 2 %.
 
-use crate::config::channel::ChannelConfig;
+use crate::config::channel::{Benchmark, ChannelConfig};
 use crate::mesh::cylinder_flag::CylinderFlag;
 use crate::mesh::{Mesh, Quality};
 use crate::solver::{PatchKind, Phases, Settings, Solver};
@@ -236,7 +236,7 @@ pub fn run(cfg: &ChannelConfig, out: &Path) -> Result<ChannelResult, String> {
 pub fn entries(case: &str, cfg: &ChannelConfig, r: &ChannelResult) -> Result<Vec<Entry>, String> {
     let data: serde_json::Value =
         serde_json::from_str(REFERENCE_JSON).map_err(|e| format!("data/turek_hron.json: {e}"))?;
-    let refs = cfg.reference.as_ref().map(|name| &data["CFD"][name]);
+    let refs = cfg.reference.map(|name| &data["CFD"][name.as_str()]);
     let tol = &data["tolerances_issue22"];
     let num = |v: &serde_json::Value, what: &str| -> Result<f64, String> {
         v.as_f64()
@@ -246,7 +246,7 @@ pub fn entries(case: &str, cfg: &ChannelConfig, r: &ChannelResult) -> Result<Vec
     match (&r.periodic, refs) {
         (None, refs) => {
             for (k, q) in ["drag", "lift"].into_iter().enumerate() {
-                out.push(match (refs, cfg.reference.as_deref()) {
+                out.push(match (refs, cfg.reference.map(Benchmark::as_str)) {
                     (Some(rv), Some(name)) => Entry::checked(
                         case,
                         q,
@@ -331,8 +331,7 @@ pub fn coupled_entries(case: &str, run: &Path) -> Result<Vec<Entry>, String> {
     let tol = &data["tolerances_issue22"];
     let refs = cfg
         .reference
-        .as_ref()
-        .map(|name| (name.as_str(), &data[name]));
+        .map(|name| (name.as_str(), &data[name.as_str()]));
     let num = |v: &serde_json::Value, what: &str| -> Result<f64, String> {
         v.as_f64()
             .ok_or_else(|| format!("data/turek_hron.json lacks {what}"))
@@ -584,7 +583,7 @@ mod tests {
             convection: crate::solver::Convection::LinearUpwind,
             pressure_tolerance: 1e-8,
             non_orthogonal_correctors: 1,
-            reference: Some("CFD1".into()),
+            reference: Some(Benchmark::Cfd1),
         }
     }
 
