@@ -66,9 +66,10 @@
 //!                         # initial residual)
 //! pressure_tolerance = 1e-10 # pressure solves stop at this RMS continuity error of a cell,
 //!                         # as a velocity (m/s; over the mean face area), > 0; default 1e-10
-//!                         # (1e-13 until 2026-12-19: coarse case-1 tank, 8 s, gauges equal
-//!                         # to 1e-10 m = 4e-9 H; still water max_speed 2.1e-7 m/s against
-//!                         # 3.5e-11; the bench tank's pressure iterations 16.7 -> 8.2 a step)
+//!                         # (a tighter one leaves the waves at the gauges as they are and
+//!                         # costs many more pressure iterations; measurements:
+//!                         # docs/verification/fluid.md, section
+//!                         # "fluid.tank.pressure_tolerance")
 //! flux_correction_tolerance = 1e-8 # optional: the flux correction after a mesh motion
 //!                         # (OpenFOAM's correctPhi, solved in every coupling iteration)
 //!                         # stops at this RMS continuity error of a cell (m/s), > 0;

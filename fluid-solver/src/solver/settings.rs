@@ -139,11 +139,9 @@ impl Default for Settings {
             c_alpha: 1.0,
             p_tol: 1e-9,
             // interFoam's relTol of p_rgh in the benchmark's peer case (and OpenFOAM's
-            // tutorials). The last corrector solves to p_tol, so the waves do not see it:
-            // a 12 m tank at dx 0.02 (40 800 cells), 5.6 s of case-1 waves, elevations at 26
-            // gauges differ from those with 0.01 by 1.1e-9 m at most (H = 0.025 m); with
-            // the extrapolated first guess the bench tank takes 7.63 pressure iterations a
-            // step instead of 9.70 (20 + 200 steps)
+            // tutorials). The last corrector solves to p_tol, so the waves do not see it,
+            // and the looser solves before it save pressure iterations (measurements:
+            // docs/verification/fluid.md, section "`Settings::p_rel_tol`, the default")
             p_rel_tol: 0.05,
             p_final_rel_tol: 1e-6,
             flux_correction_tol: None,
@@ -170,25 +168,23 @@ pub enum TimeScheme {
     /// Crank–Nicolson-centred, ½ (Uⁿ + Uⁿ⁺¹), on the mass flux of the α step (ignored while
     /// BDF2 is on). The conservative Euler form leaves a first-order term
     /// (Uⁿ⁺¹ − Uⁿ) ∇·(ρφ) = −Δt ∂U/∂t ∂ρ/∂t at the free surface whose mean over a wave period
-    /// is a forward stress: a surface current spins up that lengthens the waves by ~3 % at
-    /// Co 0.3 in 15 s. This form takes most of it out.
+    /// is a forward stress: a surface current spins up that lengthens the waves. This form
+    /// takes most of it out (measurements: docs/verification/fluid.md, section
+    /// "`TimeScheme::EulerCn`").
     EulerCn,
     /// Second-order trapezoidal step (with the convective form and Crank–Nicolson convection of [`TimeScheme::EulerCn`]): a first iterate as above, then α
     /// again from αⁿ with the mean flux ½ (φⁿ + φⁿ⁺¹) (two Euler stages averaged, SSP-RK2,
     /// on a static mesh; one on a moving mesh), and momentum with the density
     /// ½ (ρⁿ + ρⁿ⁺¹) in its time derivative and in the buoyancy (two outer iterations).
     /// The explicit half of the Crank–Nicolson convection stays of Uⁿ on the second
-    /// iteration. Coarse case-1 tank (8 m, x = 3 m, 1.5 cm below the still-water level,
-    /// mean U over 14.4–16 s): a counter-current of −13.4 mm/s with one α stage and that
-    /// half of the iterate, −9.5 with the second α stage, +5.9 with Uⁿ (Co 0.4: −26, −15,
-    /// +6.6); with it the wavelength holds at +0.1 % (was drifting −0.1 %/s) and the height
-    /// 1 m after the generation zone at +0.1 % (was creeping up to +1.4 %).
+    /// iteration: with one α stage, or that half of the iterate, a spurious near-surface
+    /// counter-current remains, the wavelength drifts and the height after the generation
+    /// zone creeps up; the second α stage and Uⁿ take the counter-current out.
     /// The first iterate alone (α with φⁿ, buoyancy on ρⁿ⁺¹) is the neutral symplectic
     /// Euler pair of the free surface: first order, its O(Δt) error at the surface leaves a
-    /// standing component in the tank (coarse case-1 tank, 8 m, 2–4 m array at 14.4–16 s:
-    /// R 0.010 against 0.0016 trapezoidal); the trapezoidal α with the buoyancy on ρⁿ⁺¹
-    /// damps the waves (0.81 and 0.62 of the target height 1 and 3 m after the generation
-    /// zone: the trapezoidal–implicit pair loses amplitude at ~(ωΔt)²/4 per step).
+    /// standing component in the tank; the trapezoidal α with the buoyancy on ρⁿ⁺¹
+    /// damps the waves (the trapezoidal–implicit pair loses amplitude at ~(ωΔt)²/4 per
+    /// step). Measurements: docs/verification/fluid.md, section "`TimeScheme::Trapezoidal`".
     Trapezoidal,
     /// Second-order backward (BDF2) time derivative of momentum in convective form, on a
     /// static mesh and, for one phase (the Turek–Hron channel), on a moving one, where the

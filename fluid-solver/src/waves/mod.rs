@@ -5,55 +5,38 @@
 //! `w(σ) = 1 − (exp(σ^3.5) − 1)/(e − 1)`, σ = 0 at the zone's edge towards the computed
 //! domain and σ = 1 at the tank end, and τ the relaxation time (`relaxation_time`, default
 //! T/100). waves2Foam applies w itself each step (τ = Δt): its zones then stiffen as Δt
-//! shrinks, and reflect more; with a fixed τ they act the same at any Δt (coarse case-1 tank,
-//! 2 m generation zone: R 0.023 / 0.021 at Co 0.3 / 0.15 with τ = 8 ms; per step, on an 8 m
-//! tank: 0.017 / 0.030).
+//! shrinks, and reflect more; with a fixed τ they act the same at any Δt.
+//!
+//! The measurements behind the choices below are in docs/verification/fluid.md, section
+//! "Relaxation zones (the header of fluid-solver/src/waves/mod.rs)".
 //!
 //! The absorption zone relaxes U and α by default (`absorption_fields`), with its own τ if
 //! `absorption_relaxation_time` is set. The standing component the tank verification
-//! measured with the first-order (euler-cn) step does not come from this zone: on an 8 m
-//! copy of the case-1 tank (2–4 m array, 14.4–16 s) R was 0.030 with U and α relaxed,
-//! 0.029 with U alone, 0.033 with τ ten times longer and 0.032 with a 6 m zone; it grows
-//! towards the generation zone and with time, and the second-order step
-//! (`time_scheme = "trapezoidal"`, see `TimeScheme::Trapezoidal`) removes it (the same
-//! 8 m copies at the paper's resolution, 8–16 s, one α stage: case 1 R 0.0003–0.0020,
-//! case 19 0.0009–0.0012).
+//! measured with the first-order (euler-cn) step does not come from this zone: the fields
+//! it relaxes, its τ and its length hardly change it; it grows towards the generation zone
+//! and with time, and the second-order step (`time_scheme = "trapezoidal"`, see
+//! `TimeScheme::Trapezoidal`) removes it.
 //!
 //! The generation zone relaxes U only by default (`generation_fields = "velocity"`), towards
 //! the target velocity times the computed α; `"velocity+alpha"` relaxes α too, as waves2Foam
-//! does. With the first-order step that left a standing pattern growing towards the zone
-//! (coarse case-1 tank, Co 0.3: R 0.09 against 0.035 with U alone); with the trapezoidal one
-//! both are clean (R about 0.001). Masking the target velocity with the target α instead of
-//! the computed one left a disturbance 1 m after the zone that reads as R 0.025 there.
+//! does. With the first-order step that left a standing pattern growing towards the zone;
+//! with the trapezoidal one both are clean. Masking the target velocity with the target α
+//! instead of the computed one left a disturbance after the zone that reads as a
+//! reflection.
 //!
-//! The height a zone generates depends on its strength and length. At the paper's
-//! resolution (8 m copies of the verification tanks, trapezoidal step, Co 0.2, first
-//! harmonic 1 m after the zone, steady from about 6 s):
-//!
-//! | zone, relaxed fields | τ | case 1 | case 19 |
-//! | --- | --- | --- | --- |
-//! | 1 λ, U | T/100 | +2.9 % | +5.0 % |
-//! | 1 λ, U and α | T/100 | +2.6 % | +5.2 % |
-//! | 1 λ, U | T/400 | −0.3 % | +2.5 % |
-//! | 2 λ, U | T/100 | −2.9 % | −2.2 % |
-//!
-//! The tank verification uses 1 λ and T/400 in the generation zone, and keeps T/100 in the
-//! absorption zone (T/400 there too: R 0.005 against 0.001). So set, the 8 m copy of
-//! tank_case19 gives H 1 m after the zone +2.5 %, 4 m after it +1.5 %, wavelength +0.03 %
-//! and R 0.0018 over its last 4 periods. The coarse tank (Δx 0.02 m)
-//! gives +0.1 % with T/100.
+//! The height a zone generates depends on its strength and length: a weak or short zone
+//! generates waves higher than its target. The tank verification uses 1 λ and T/400 in the
+//! generation zone, and keeps T/100 in the absorption zone (T/400 there reflects more).
 //!
 //! Where the excess comes from: outside the zone the free wave's horizontal velocity near
-//! the trough level is 6–7 % below linear theory for its measured η (case 1, x = 3 m,
-//! 1.5–2 cm below the still-water level; within 2.5 % from 3 cm down, the vertical velocity
-//! within 1.5 % everywhere), where the reversed potential flow of the air above is smeared
-//! into the water. The zone imposes linear theory; where its rate −ln w / τ is below ω
-//! (σ below about 0.5 at T/100, 0.36 at T/400) the free wave and the target differ and the
-//! difference leaves with the wave, less so the stronger the zone. Tried and left out:
-//! relaxing the zone's air towards its potential flow instead of rest (case 19 +5.1 %), and
-//! letting the next step's fluxes follow the relaxed U (the Rhie–Chow time term measured
-//! against the unrelaxed U; coarse case 1 +1.1 % more; waves2Foam leaves φ as it is, as
-//! here).
+//! the trough level is below linear theory for its measured η, where the reversed potential
+//! flow of the air above is smeared into the water. The zone imposes linear theory; where
+//! its rate −ln w / τ is below ω (σ below about 0.5 at T/100, 0.36 at T/400) the free wave
+//! and the target differ and the difference leaves with the wave, less so the stronger the
+//! zone. Tried and left out: relaxing the zone's air towards its potential flow instead of
+//! rest, and letting the next step's fluxes follow the relaxed U (the Rhie–Chow time term
+//! measured against the unrelaxed U; waves2Foam leaves φ as it is, as here); neither made
+//! the excess smaller.
 //!
 //! Generation target: Stokes waves (first or second order) with a ramp
 //! `r(t) = ½(1 − cos(π t / t_ramp))`; absorption target: still water.

@@ -28,11 +28,10 @@ pub(super) struct Transfer {
 /// The values of `fine` in single precision (`val32`) and the reciprocals of their diagonal
 /// (`inv`), for the smoothing of a multigrid level. The cycle is then exactly that of the
 /// rounded matrix (in double-precision arithmetic): symmetric, since a_ij and a_ji round
-/// alike, and a preconditioner as good (bench tank: the same iteration counts), while the
-/// smoother, the level's most frequent pass, reads 12 bytes per entry instead of 16: less
-/// traffic to the cache that the two cores (and the host's other guests) share, which is
-/// what holds the sweeps back on 2 threads. A few per cent per cell-step, at the edge of
-/// the host's noise (alternating rounds on 2 threads: 0.682 -> 0.656 µs, 16 rounds).
+/// alike, and a preconditioner as good, while the smoother, the level's most frequent pass,
+/// reads 12 bytes per entry instead of 16: less traffic to the cache that the two cores
+/// (and the host's other guests) share, which is what holds the sweeps back on 2 threads
+/// (measurements: docs/verification/fluid.md, section "`smoother_values`").
 /// The coarse operators are restricted from the double-precision values.
 pub(super) fn smoother_values(fine: &Csr, val32: &mut Vec<f32>, inv: &mut Vec<f64>) {
     val32.resize(fine.val.len(), 0.0);

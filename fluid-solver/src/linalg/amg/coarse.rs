@@ -11,12 +11,11 @@ use faer::{Conj, MatMut, Par, Side};
 
 /// The coarsest level's direct solver: faer's sparse Cholesky factorization with a
 /// fill-reducing (AMD) ordering, analysed once for the level's pattern and refactorized
-/// whenever the values change. On the benchmark tank the coarsest level (1 611 rows, 9 999
-/// entries) has a factor of 16 568 entries, so a solve is ~70 000 flops, reached twice per
-/// cycle. Before, with a dense LU below 200 rows, that level was smoothed 8 times per cycle
-/// and two more levels (420 and 119 rows, the LU) visited 16 times each, all on one thread
-/// while the others waited: 0.924 -> 0.857 µs per cell-step on 2 threads, the same
-/// iteration counts.
+/// whenever the values change. The sparse factor of a coarsest level of up to `DIRECT_MAX`
+/// rows stays small, so its solve is cheap next to a cycle; a dense LU needed a far smaller
+/// coarsest level, and the extra levels above it were smoothed and visited many times per
+/// cycle on one thread while the others waited (measurements: docs/verification/fluid.md,
+/// section "`CoarseSolver`").
 pub(super) struct CoarseSolver {
     /// The level's pattern in faer's column-compressed form (the matrix is symmetric, so
     /// its rows serve as columns).

@@ -109,9 +109,8 @@ impl Amg {
         }
         // the level just above the coarsest gets a V-cycle: the direct solve below makes
         // its coarse correction exact, and the K-cycle's second cycle and CG steps there
-        // bought less than they cost (bench tank, 102 600 cells: 9.1 -> 9.8 pressure
-        // iterations a step but 0.776 -> 0.737 us per cell-step on 2 threads, 1.110 -> 1.007
-        // on 1; fewer iterations lost on the larger meshes)
+        // bought less than they cost: a few more pressure iterations, but each cheaper
+        // (measurements: docs/verification/fluid.md, section "`Amg::mg_cycle`")
         if lev + 2 < self.transfers.len() {
             // K-cycle (Notay): two coarse cycles combined by two steps of flexible CG on
             // the coarse level; unsmoothed aggregation needs it to keep the iteration count
