@@ -76,10 +76,9 @@ impl Solver {
 
     /// The initial guess of a step's first pressure solve: p_rgh extrapolated linearly in
     /// time from this step's start and the one before, `pⁿ + (Δt/Δtⁿ⁻¹)(pⁿ − pⁿ⁻¹)` (None
-    /// without history); `state.p_rgh_prev` is advanced to pⁿ. On the bench
-    /// tank (102 600 cells, 20 + 100 steps) the first solve's initial residual falls from
-    /// 1.1e-5 to 5e-7 once the waves are in, and the pressure iterations of a step from
-    /// 9.80 to 8.30. In a closed box, whose pressure level the solve fixes at the guess's
+    /// without history); `state.p_rgh_prev` is advanced to pⁿ. A far smaller first
+    /// residual in waves, and fewer pressure iterations a step (measurements:
+    /// docs/verification/fluid.md, `Solver::extrapolated_p_rgh`). In a closed box, whose pressure level the solve fixes at the guess's
     /// x[0] ([`Solver::face_laplacian`]), the guess is shifted to keep x[0] = pⁿ[0]: the
     /// level stays where it was instead of drifting on linearly.
     pub(super) fn extrapolated_p_rgh(&mut self, dt: f64) -> Option<Vec<f64>> {
