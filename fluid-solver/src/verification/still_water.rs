@@ -117,13 +117,8 @@ mod tests {
             flux_correction_tolerance: None,
             max_failed_steps: crate::solver::DEFAULT_MAX_FAILED_STEPS,
             ice: Some(IceConfig {
-                x0: 0.6,
                 length: 0.8,
-                thickness: 0.01,
-                density: 905.0,
-                barriers: false,
-                barrier_thickness: 0.005,
-                barrier_height: 0.02,
+                ..IceConfig::paper(0.6)
             }),
         }
     }
