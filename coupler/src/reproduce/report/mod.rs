@@ -396,7 +396,7 @@ pub fn write(
     if !mesh.is_empty() {
         let _ = writeln!(
             md,
-            "\n## The fluid-mesh study\n\nEach case at each resolution (cells per wavelength along x; cells per wave height in the free-surface band and the window bound refined with it). The acceptance: at the study's resolution, one refinement changes R and T by less than 0.02 and the amplitudes at A-E by less than 3 % (the `mesh_change_*` entries).\n\n| case | cells per λ | cells per H | max window (ms) | fluid cells | R sep. | T sep. | R + T | A | C | E (mm) | wall |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
+            "\n## The fluid-mesh study\n\nEach case at each resolution (cells per wavelength along x; cells per wave height in the free-surface band and the window bound refined with it). The acceptance: at the study's resolution, one refinement changes R and T by less than 0.02 and the amplitudes at A-E by less than 3 % (the `mesh_change_*` entries). The window bound refines with the mesh, so each level's change holds a time part as well: the coupled answers are first order in the window, about 1 % per millisecond of window at D, E and behind the sheet on the coarse case 1 (docs/verification/coupled.md), so the study's 1 ms windows leave about 1 % there against the paper's 0.5 ms.\n\n| case | cells per λ | cells per H | max window (ms) | fluid cells | R sep. | T sep. | R + T | A | C | E (mm) | wall |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
         );
         for (case, rows) in &mesh {
             for (l, a) in rows {
