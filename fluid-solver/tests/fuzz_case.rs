@@ -4,7 +4,7 @@
 //! panic.
 
 use proptest::prelude::*;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 fn cases() -> Vec<String> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
@@ -14,10 +14,14 @@ fn cases() -> Vec<String> {
         .collect()
 }
 
-fn file(seed: u64) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("fsi-fuzz-fluid-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(format!("case-{}.toml", seed % 64))
+/// A scratch case file, removed when the returned path is dropped.
+fn file() -> tempfile::TempPath {
+    tempfile::Builder::new()
+        .prefix("fsi-fuzz-fluid-")
+        .suffix(".toml")
+        .tempfile()
+        .unwrap()
+        .into_temp_path()
 }
 
 proptest! {
@@ -26,7 +30,7 @@ proptest! {
     #[test]
     fn mutated_fluid_sections_are_read_or_refused(seed in any::<u64>(), which in 0usize..3) {
         let text = ipc_schema::fuzz::mutate(&cases()[which], seed);
-        let path = file(seed);
+        let path = file();
         std::fs::write(&path, &text).unwrap();
         let name = path.file_name().unwrap().to_string_lossy().to_string();
         if let Err(e) = fluid_solver::coupling::participant::read_case(&path) {

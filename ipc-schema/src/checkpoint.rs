@@ -506,11 +506,12 @@ pub fn resume_in(dir: &Path, name: &str, lengths: &HistoryLengths) -> std::io::R
 mod tests {
     use super::*;
 
-    fn tmp(name: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("fsi-ckpt-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        d
+    /// A scratch folder removed when the test ends, passed or failed.
+    fn tmp(name: &str) -> tempfile::TempDir {
+        tempfile::Builder::new()
+            .prefix(&format!("fsi-ckpt-{name}-"))
+            .tempdir()
+            .unwrap()
     }
 
     #[test]
@@ -530,7 +531,8 @@ mod tests {
 
     #[test]
     fn state_files_refuse_another_participant_window_or_file() {
-        let d = tmp("state");
+        let tmp_dir = tmp("state");
+        let d = tmp_dir.path();
         let p = d.join("fluid.bin");
         write_atomic(&p, &encode_state("fluid-solver", 7, b"abc")).unwrap();
         assert_eq!(decode_state(&p, "fluid-solver", 7, false).unwrap(), b"abc");
@@ -553,7 +555,8 @@ mod tests {
 
     #[test]
     fn manifest_publish_keeps_only_its_folder_and_checks_the_case() {
-        let root = tmp("manifest");
+        let tmp_dir = tmp("manifest");
+        let root = tmp_dir.path();
         assert!(matches!(
             Manifest::read(&root),
             Err(CheckpointError::Missing { .. })
@@ -584,7 +587,8 @@ mod tests {
 
     #[test]
     fn history_files_resume_at_the_recorded_length() {
-        let d = tmp("history");
+        let tmp_dir = tmp("history");
+        let d = tmp_dir.path();
         let p = d.join("h.csv");
         let mut h = HistoryFile::create(&p, "time,x").unwrap();
         writeln!(h, "0,1").unwrap();

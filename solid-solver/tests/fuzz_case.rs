@@ -19,14 +19,12 @@ proptest! {
     #[test]
     fn mutated_solid_sections_are_read_or_refused(seed in any::<u64>(), which in 0usize..3) {
         let text = ipc_schema::fuzz::mutate(&cases()[which], seed);
-        let dir = std::env::temp_dir()
-            .join(format!("fsi-fuzz-solid-{}", std::process::id()))
-            .join(format!("c{}", seed % 64));
-        std::fs::create_dir_all(&dir).unwrap();
+        let scratch = tempfile::Builder::new().prefix("fsi-fuzz-solid-").tempdir().unwrap();
+        let dir = scratch.path();
         std::fs::write(dir.join("case.toml"), &text).unwrap();
         for r in [
-            solid_solver::run::read_case(&dir).map(|_| ()),
-            solid_solver::beam::config::read_case(&dir).map(|_| ()),
+            solid_solver::run::read_case(dir).map(|_| ()),
+            solid_solver::beam::config::read_case(dir).map(|_| ()),
         ] {
             if let Err(e) = r {
                 let msg = e.to_string();

@@ -501,14 +501,12 @@ impl Participant for FluidParticipant {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::path::PathBuf;
 
-    fn write(text: &str) -> PathBuf {
-        let dir = std::env::temp_dir().join(format!("fluid-participant-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let p = dir.join(format!("case-{}.toml", text.len()));
-        std::fs::write(&p, text).unwrap();
-        p
+    /// `text` in a scratch case file, removed when the returned path is dropped.
+    fn write(text: &str) -> tempfile::TempPath {
+        let f = tempfile::Builder::new().suffix(".toml").tempfile().unwrap();
+        std::fs::write(f.path(), text).unwrap();
+        f.into_temp_path()
     }
 
     const CASE: &str = "[fluid.tank]\nlength = 4.0\nheight = 0.5\ndepth = 0.3\ndx = 0.05\n\
