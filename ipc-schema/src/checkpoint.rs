@@ -558,11 +558,11 @@ mod tests {
         let tmp_dir = tmp("manifest");
         let root = tmp_dir.path();
         assert!(matches!(
-            Manifest::read(&root),
+            Manifest::read(root),
             Err(CheckpointError::Missing { .. })
         ));
         for s in [3, 9] {
-            std::fs::create_dir_all(step_dir(&root, s)).unwrap();
+            std::fs::create_dir_all(step_dir(root, s)).unwrap();
         }
         let case = "[coupling]\ndt = 0.1\nend_time = 1.0\n";
         let m = Manifest {
@@ -573,13 +573,13 @@ mod tests {
             numerics: numerics_fingerprint(case),
             dir: step_dir(Path::new(""), 9).display().to_string(),
         };
-        m.publish(&root).unwrap();
-        assert!(!step_dir(&root, 3).exists() && step_dir(&root, 9).exists());
-        let back = Manifest::read(&root).unwrap();
+        m.publish(root).unwrap();
+        assert!(!step_dir(root, 3).exists() && step_dir(root, 9).exists());
+        let back = Manifest::read(root).unwrap();
         assert_eq!(back, m);
-        back.check_case(&root, &case.replace("1.0", "3.0")).unwrap();
+        back.check_case(root, &case.replace("1.0", "3.0")).unwrap();
         let e = back
-            .check_case(&root, &format!("{case}[solid]\nlength = 1.0\n"))
+            .check_case(root, &format!("{case}[solid]\nlength = 1.0\n"))
             .unwrap_err()
             .to_string();
         assert!(e.contains("another case"), "{e}");
@@ -595,10 +595,10 @@ mod tests {
         let lens = lengths([&mut h]).unwrap();
         writeln!(h, "1,2").unwrap();
         drop(h);
-        let mut h = resume_in(&d, "h.csv", &lens).unwrap();
+        let mut h = resume_in(d, "h.csv", &lens).unwrap();
         writeln!(h, "1,3").unwrap();
         drop(h);
         assert_eq!(std::fs::read_to_string(&p).unwrap(), "time,x\n0,1\n1,3\n");
-        assert!(resume_in(&d, "other.csv", &lens).is_err());
+        assert!(resume_in(d, "other.csv", &lens).is_err());
     }
 }
