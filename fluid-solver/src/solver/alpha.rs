@@ -2,6 +2,8 @@
 //! it gives the momentum equation.
 
 use super::Solver;
+use super::momentum::TimeTerms;
+use super::step::Start;
 use crate::fvm;
 use crate::mesh::{dot, sub};
 use crate::parallel;
@@ -23,6 +25,63 @@ impl fvm::Acc for MaxMin {
 }
 
 impl Solver {
+    /// The α phase of a step: the explicit VOF step (two phases) and the mass flux of the
+    /// momentum's convection (with one phase, relative to the mesh flux).
+    pub(super) fn alpha_phase(&mut self, s: &Start, ddt: &TimeTerms) -> Vec<f64> {
+        let mut rho_phi: Vec<f64>;
+        if self.settings.two_phase {
+            // With BDF2 momentum the explicit α step takes the flux extrapolated to the
+            // middle of the step, φⁿ + (ω/2)(φⁿ − φⁿ⁻¹) (Adams–Bashforth): with φⁿ alone the
+            // free surface (explicit) and momentum (BDF2) together amplify an oscillation by
+            // ~3% per wave period at 160 steps per period; Euler momentum with φⁿ is the
+            // neutral symplectic pair.
+            let extrapolate = ddt.prev.is_some() && self.state.phi_prev.len() == s.phi.len();
+            if extrapolate {
+                let r = 0.5 * s.dt / self.state.dt_prev;
+                for (p, q) in self.state.phi.iter_mut().zip(&self.state.phi_prev) {
+                    *p += r * (*p - q);
+                }
+            }
+            let alpha_phi = self.advect_alpha(s.dt);
+            rho_phi = parallel::filled(self.mesh.n_faces(), 0.0);
+            self.mass_flux(&alpha_phi, &mut rho_phi);
+            if extrapolate {
+                self.state.phi.clone_from(&s.phi);
+            }
+            self.update_properties();
+        } else {
+            rho_phi = self.single_phase_mass_flux(&s.mesh_flux);
+        }
+        rho_phi
+    }
+
+    /// The trapezoidal step's second outer iteration: α again from αⁿ with the mean flux
+    /// ½ (φⁿ + φⁿ⁺¹) of the last iterate (SSP-RK2 on a fixed mesh), its mass flux into
+    /// `rho_phi` and the properties.
+    pub(super) fn alpha_again(&mut self, s: &Start, rho_phi: &mut [f64]) {
+        // α again from αⁿ with the mean flux ½ (φⁿ + φⁿ⁺¹) of the last iterate
+        self.state.alpha.clone_from(&s.alpha);
+        let latest = parallel::par_copy(&self.state.phi);
+        for (p, q) in self.state.phi.iter_mut().zip(&s.phi_alpha) {
+            *p = 0.5 * (*p + q);
+        }
+        let mut alpha_phi = self.advect_alpha(s.dt);
+        if !s.moved {
+            // SSP-RK2 (Heun) in α: αⁿ⁺¹ = ½ (αⁿ + α₂), α₂ the second Euler stage
+            // from α₁; bounded as a convex combination of bounded stages
+            let f2 = self.advect_alpha(s.dt);
+            for (a, a0) in self.state.alpha.iter_mut().zip(&s.alpha) {
+                *a = 0.5 * (*a + a0);
+            }
+            for (f1, f2) in alpha_phi.iter_mut().zip(&f2) {
+                *f1 = 0.5 * (*f1 + f2);
+            }
+        }
+        self.mass_flux(&alpha_phi, rho_phi);
+        self.state.phi = latest;
+        self.update_properties();
+    }
+
     /// Mass flux relative to the mesh of every face from the water-volume flux `alpha_phi`
     /// of the α step and the volume flux it was advected with (`state.phi`).
     pub(super) fn mass_flux(&self, alpha_phi: &[f64], rho_phi: &mut [f64]) {

@@ -12,6 +12,7 @@
 //! `φ ← φ − δ_f Δψ`, `Σ_f δ_f (ψ_N − ψ_P) = Σ_f φ_f` per cell, ψ = 0 on open boundaries,
 //! ∂ψ/∂n = 0 on walls (whose flux stays the wall's own).
 
+use super::state::Failures;
 use super::{Solver, State};
 use crate::fvm;
 use crate::linalg::SolveStats;
@@ -115,6 +116,43 @@ impl Solver {
 }
 
 impl Solver {
+    /// The step's mesh phase: whether the mesh was moved for this step and some face swept
+    /// a volume (a fixed mesh skips this pass over the faces), with the motion's bookkeeping
+    /// reset, and the walls' fluxes of this step set.
+    pub(super) fn take_mesh_motion(&mut self) -> bool {
+        let moved = self.moved && self.mesh_phi.iter().any(|v| *v != 0.0);
+        if !self.moved && !self.at_rest {
+            self.mesh_phi.iter_mut().for_each(|v| *v = 0.0);
+            self.v_old.clone_from(&self.mesh.volumes);
+        }
+        self.at_rest = !self.moved;
+        self.moved = false;
+        // walls carry their own motion: no flow through them relative to the mesh; inlets
+        // carry their given velocity's flux
+        for f in self.mesh.n_internal()..self.mesh.n_faces() {
+            if self.is_wall(f) {
+                self.state.phi[f] = self.given_flux(f);
+            }
+        }
+        moved
+    }
+
+    /// The flux correction phase: on a moved two-phase mesh, φ made divergence-free
+    /// ([`Solver::correct_moved_flux`], from the last coupling iteration's ψ where there is
+    /// one); its iterations (0 when skipped).
+    pub(super) fn flux_correction_phase(&mut self, moved: bool, failures: &mut Failures) -> usize {
+        // the α transport gets divergence-free fluxes on the moved mesh; the Rhie–Chow time
+        // term keeps the old flux as it was (OpenFOAM: correctPhi acts on φ, not φ.oldTime())
+        if moved && self.settings.two_phase {
+            let guess = self.psi_guess.take();
+            let st = self.correct_moved_flux(guess);
+            failures.check("flux_correction", &st);
+            st.iterations
+        } else {
+            0
+        }
+    }
+
     /// Makes `state.phi` divergence-free on the current mesh, wall fluxes unchanged. The
     /// solve for ψ starts from `guess` (a coupling iteration before), else from the last
     /// step's ψ (`state.psi`), else from zero; `state.psi` keeps the result. Returns the

@@ -3,7 +3,9 @@
 
 use super::Convection;
 use super::Solver;
+use super::state::Failures;
 use crate::fvm;
+use crate::linalg;
 use crate::linalg::MeshPattern;
 use crate::mesh::{Mesh, dot, sub};
 use crate::parallel;
@@ -323,5 +325,81 @@ impl Solver {
             lo,
             b,
         }
+    }
+}
+
+impl Solver {
+    /// The time terms of the momentum: the derivative's weights, `(a0 φⁿ⁺¹ + a1 φⁿ + a2
+    /// φⁿ⁻¹) / dt`, variable-step BDF2 or Euler, with BDF2's tⁿ⁻¹ fields; and whether BDF2
+    /// history is used.
+    pub(super) fn time_terms(&self, moved: bool, dt: f64, u_old: &[[f64; 2]]) -> (TimeTerms, bool) {
+        // variable-step BDF2 or Euler;
+        // on a moving mesh BDF2 for one phase only (the two-phase α step's Euler mesh flux
+        // and BDF2 momentum are not mass-consistent)
+        let history = self.settings.time_scheme.bdf2()
+            && !(moved && self.settings.two_phase)
+            && self.state.dt_prev > 0.0
+            && self.state.u_prev.len() == u_old.len()
+            && self.state.alpha_prev.len() == u_old.len();
+        let coef = if history {
+            let w = dt / self.state.dt_prev;
+            [(1.0 + 2.0 * w) / (1.0 + w), -(1.0 + w), w * w / (1.0 + w)]
+        } else {
+            [1.0, -1.0, 0.0]
+        };
+        let ph = self.settings.phases;
+        let prev: Option<(Vec<[f64; 2]>, Vec<f64>)> = history.then(|| {
+            let rp = self
+                .state
+                .alpha_prev
+                .iter()
+                .map(|&a| {
+                    let a = if self.settings.two_phase {
+                        a.clamp(0.0, 1.0)
+                    } else {
+                        1.0
+                    };
+                    a * ph.rho_water + (1.0 - a) * ph.rho_air
+                })
+                .collect();
+            (self.state.u_prev.clone(), rp)
+        });
+        (
+            TimeTerms {
+                coef,
+                prev,
+                rho: None,
+            },
+            history,
+        )
+    }
+
+    /// The momentum predictor: both components' right-hand sides (with the pressure force
+    /// reconstructed from the faces) and initial guesses, each in one pass; then a
+    /// Gauss–Seidel solve per component. Returns the sweeps.
+    pub(super) fn momentum_predictor(&mut self, eq: &MomentumEq, failures: &mut Failures) -> usize {
+        let mut iterations = 0;
+        // both components' right-hand sides (with the pressure force reconstructed
+        // from the faces) and initial guesses, each in one pass; then a
+        // Gauss–Seidel solve per component
+        let force = self.face_force_flux();
+        let g = fvm::reconstruct(&self.mesh, &self.recon_inv, &force);
+        let vol = &self.mesh.volumes;
+        let nc = self.mesh.n_cells;
+        let bs = parallel::par_columns(
+            nc,
+            #[inline(always)]
+            |c| [eq.b[0][c] + g[c][0] * vol[c], eq.b[1][c] + g[c][1] * vol[c]],
+        );
+        let u = &self.state.u;
+        let mut xs = parallel::par_columns(nc, |c| u[c]);
+        for ((x, b), name) in xs.iter_mut().zip(&bs).zip(["momentum_x", "momentum_y"]) {
+            let st = linalg::gauss_seidel(&eq.a.csr, x, b, 1e-4, self.settings.u_tol, 50);
+            failures.check(name, &st);
+            iterations += st.iterations;
+        }
+        let [x0, x1] = &xs;
+        parallel::for_each_par(&mut self.state.u, |c, uc| *uc = [x0[c], x1[c]]);
+        iterations
     }
 }

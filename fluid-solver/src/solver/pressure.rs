@@ -3,6 +3,7 @@
 
 use super::Solver;
 use super::momentum::{MomentumEq, TimeTerms};
+use super::state::Failures;
 use crate::fvm;
 use crate::linalg::{self, Amg, SolveStats};
 use crate::mesh::dot;
@@ -492,6 +493,49 @@ impl Solver {
             phig,
             buoy: self.face_buoyancy(),
         }
+    }
+
+    /// The PISO correctors of an outer iteration: each a pressure solve (the last of the
+    /// step's last outer iteration to the final tolerance, the others relative), from the
+    /// last coupling iteration's solution where `guesses` has one. `at` is (step, outer
+    /// iteration, whether it is the last outer iteration). Returns the last solve's figures
+    /// (`None` without correctors) and the pressure iterations.
+    pub(super) fn piso_correctors(
+        &mut self,
+        eq: &MomentumEq,
+        cf: &CorrectorFaces,
+        at: (usize, usize, bool),
+        guesses: &mut impl Iterator<Item = Vec<f64>>,
+        failures: &mut Failures,
+    ) -> (Option<SolveStats>, usize) {
+        let (step, outer, last_outer) = at;
+        let (mut last_stats, mut iterations) = (None, 0);
+        for corr in 0..self.settings.n_corr {
+            let last = last_outer && corr + 1 == self.settings.n_corr;
+            self.p_rel = if last {
+                self.settings.p_final_rel_tol
+            } else {
+                self.settings.p_rel_tol
+            };
+            self.p_better = guesses.next();
+            let st = self.piso_corrector(eq, cf);
+            if self.keep_p_solutions {
+                self.p_solutions.push(parallel::par_copy(&self.state.p_rgh));
+            }
+            tracing::trace!(
+                step,
+                outer,
+                corr,
+                iterations = st.iterations,
+                initial = st.initial_residual,
+                final_residual = st.final_residual,
+                "pressure solve"
+            );
+            failures.check("pressure", &st);
+            iterations += st.iterations;
+            last_stats = Some(st);
+        }
+        (last_stats, iterations)
     }
 
     /// One pressure correction. The Rhie–Chow time term uses the old levels with the
