@@ -273,6 +273,17 @@ pub fn apply_inverse(inv: [f64; 3], sum: [f64; 2]) -> [f64; 2] {
     [a * x + b * y, b * x + d * y]
 }
 
+/// `k_f = S_f − δ_f d_f` of internal face `f`: the part of the face area vector that the
+/// orthogonal gradient `δ_f (x_N − x_P)` (along `d_f`, centre to centre) leaves out.
+#[inline(always)]
+pub(crate) fn non_orthogonal_vector(m: &crate::mesh::Mesh, f: usize) -> [f64; 2] {
+    let (o, n) = (m.owner[f], m.neighbour[f]);
+    let d = crate::mesh::sub(m.cell_centres[n], m.cell_centres[o]);
+    let s = m.face_areas[f];
+    let dc = m.delta_coeff[f];
+    [s[0] - dc * d[0], s[1] - dc * d[1]]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -3,25 +3,10 @@
 use super::SolveStats;
 use super::amg::Amg;
 use super::csr::Csr;
-use crate::parallel::{parallel, team};
+use crate::parallel::{blocks_if, parallel, team};
 
 pub(super) fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(a, b)| a * b).sum()
-}
-
-/// `f(0..n, out)` on this thread, or with `par` [`team::blocks_reduce`] of it over the
-/// team's pieces (the same on one thread).
-pub(super) fn blocks_if<T: Send, R: Send>(
-    par: bool,
-    out: &mut [T],
-    f: impl Fn(std::ops::Range<usize>, &mut [T]) -> R + Sync,
-    reduce: impl Fn(R, R) -> R,
-) -> R {
-    if par {
-        team::blocks_reduce(out, f, reduce)
-    } else {
-        f(0..out.len(), out)
-    }
 }
 
 pub(super) fn pdot(a: &[f64], b: &[f64]) -> f64 {

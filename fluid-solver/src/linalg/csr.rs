@@ -1,6 +1,6 @@
 //! Compressed-row matrices and their kernels: products, Gauss–Seidel sweeps, residuals.
 
-use super::cg::blocks_if;
+use crate::parallel::blocks_if;
 use crate::parallel::{PAR_MIN, team};
 
 /// A square sparse matrix in compressed-row form, columns sorted within each row.

@@ -85,3 +85,18 @@ pub fn max_par(n: usize, f: impl Fn(usize) -> f64 + Sync + Send) -> f64 {
         (0..n).map(f).fold(0.0, f64::max)
     }
 }
+
+/// `f(0..n, out)` on this thread, or with `par` [`super::team::blocks_reduce`] of it over the
+/// team's pieces (the same on one thread).
+pub(crate) fn blocks_if<T: Send, R: Send>(
+    par: bool,
+    out: &mut [T],
+    f: impl Fn(std::ops::Range<usize>, &mut [T]) -> R + Sync,
+    reduce: impl Fn(R, R) -> R,
+) -> R {
+    if par {
+        super::team::blocks_reduce(out, f, reduce)
+    } else {
+        f(0..out.len(), out)
+    }
+}

@@ -5,5 +5,5 @@
 mod loops;
 pub mod team;
 
-pub(crate) use loops::{PAR_MIN, parallel};
+pub(crate) use loops::{PAR_MIN, blocks_if, parallel};
 pub use loops::{filled, for_each_par, max_par, par_columns, par_copy, par_map, par_map_from};

@@ -269,7 +269,7 @@ impl Solver {
                     let mut t = muf * (gt[0] * s[0] + gt[1] * s[1]);
                     if non_orth {
                         // the non-orthogonal part of the face gradient of U_d, explicit
-                        let k = super::pressure::non_orthogonal_vector(m, f);
+                        let k = fvm::non_orthogonal_vector(m, f);
                         let g = [
                             w * gu[d][o][0] + (1.0 - w) * gu[d][n][0],
                             w * gu[d][o][1] + (1.0 - w) * gu[d][n][1],

@@ -10,17 +10,6 @@ use crate::mesh::dot;
 use crate::parallel;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-/// `k_f = S_f − δ_f d_f` of internal face `f`: the part of the face area vector that the
-/// orthogonal gradient `δ_f (x_N − x_P)` (along `d_f`, centre to centre) leaves out.
-#[inline(always)]
-pub(super) fn non_orthogonal_vector(m: &crate::mesh::Mesh, f: usize) -> [f64; 2] {
-    let (o, n) = (m.owner[f], m.neighbour[f]);
-    let d = crate::mesh::sub(m.cell_centres[n], m.cell_centres[o]);
-    let s = m.face_areas[f];
-    let dc = m.delta_coeff[f];
-    [s[0] - dc * d[0], s[1] - dc * d[1]]
-}
-
 /// See [`Solver::corrector_faces`].
 pub(super) struct CorrectorFaces {
     /// V/A of each cell and face.
@@ -421,7 +410,7 @@ impl Solver {
                         w * g[o][0] + (1.0 - w) * g[n][0],
                         w * g[o][1] + (1.0 - w) * g[n][1],
                     ];
-                    dot(non_orthogonal_vector(m, f), gf)
+                    dot(fvm::non_orthogonal_vector(m, f), gf)
                 } else {
                     0.0
                 }

@@ -1,8 +1,8 @@
 //! Coarsening: pairwise aggregation, the Galerkin coarse pattern and the restriction of
 //! the values, and the single-precision smoother values of a level.
 
-use crate::linalg::cg::blocks_if;
 use crate::linalg::csr::Csr;
+use crate::parallel::blocks_if;
 use crate::parallel::team;
 
 /// Transfer from one level to the next coarser one.

@@ -4,8 +4,8 @@
 //! ([`Amg::coarse_solve`]).
 
 use super::Amg;
-use crate::linalg::cg::blocks_if;
 use crate::linalg::csr::{Csr, Sweep};
+use crate::parallel::blocks_if;
 use crate::parallel::team;
 use faer::dyn_stack::MemBuffer;
 
