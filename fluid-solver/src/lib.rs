@@ -31,6 +31,7 @@
 //! * [`waves`]: Stokes waves and the relaxation zones.
 //! * [`tank`]: the numerical wave tank (builder) and its run loop with checkpoints
 //!   ([`tank::run`]).
+//! * [`channel`]: the Turek–Hron channel (its solver, inflow, drag and lift).
 //! * [`io`]: wave gauges, point probes and gauge records, VTK output, restart files.
 //! * [`coupling`]: the participant API ([`coupling::interface`]) and the coupled fluid
 //!   participant of `fsi run` ([`coupling::participant`]).
@@ -56,6 +57,7 @@ pub mod parallel;
 pub mod solver;
 
 // physics and drivers
+pub mod channel;
 pub mod coupling;
 pub mod io;
 pub mod tank;

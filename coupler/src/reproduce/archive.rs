@@ -31,11 +31,6 @@ const HISTORIES: &[&str] = &["gauges.csv", "points.csv", "overwash.csv"];
 /// The head of `fluid.log` that is kept, bytes.
 const LOG_HEAD: usize = 16 * 1024;
 
-/// The archived folder of `dir` (a folder under `plan.root`), if `dir` is under it.
-pub fn archived(plan: &Plan, archive: &Path, dir: &Path) -> Option<PathBuf> {
-    Some(archive.join(dir.strip_prefix(&plan.root).ok()?))
-}
-
 /// The rows of a CSV history at least `spacing` apart in its first column (time), with
 /// its header, its first row and its last.
 pub fn thin(text: &str, spacing: f64) -> String {
@@ -118,7 +113,7 @@ pub fn store(plan: &Plan, j: &Job, archive: &Path) -> Result<Option<PathBuf>, St
     let State::Done(src) = j.state() else {
         return Ok(None);
     };
-    let Some(dest_job) = archived(plan, archive, &j.dir) else {
+    let Some(dest_job) = plan.archived(archive, &j.dir) else {
         // already the archive's
         return Ok(None);
     };

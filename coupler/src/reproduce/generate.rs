@@ -4,7 +4,7 @@
 //! companion run without ice (`case.toml`, run as `fluid-solver tank CASE --out DIR`).
 
 use super::table::{Barriers, Run, Table1, Waves};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 use toml::{Table, Value};
 
@@ -48,7 +48,7 @@ pub struct MeshStudy {
     /// Table 1 cases it runs (each case's run with barriers where it has one).
     pub cases: Vec<u32>,
     /// The resolutions; the one equal to the template's is the study's own level.
-    pub levels: Vec<super::study::Resolution>,
+    pub levels: Vec<Resolution>,
 }
 
 /// `[wave_study]` of the template (the paper's Fig. 4): the waves of one case without ice at
@@ -437,6 +437,52 @@ pub fn write_study(
         written.push(dir);
     }
     Ok(written)
+}
+
+/// A resolution of the fluid mesh and time window.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Resolution {
+    /// Fluid cells per wavelength ([`Generate::cells_per_wavelength`]).
+    pub cells_per_wavelength: f64,
+    /// Fluid cells per wave height ([`Generate::cells_per_height`]).
+    pub cells_per_height: f64,
+    /// The adaptive window's bound (s).
+    pub max_dt: f64,
+}
+
+impl Resolution {
+    /// `cpw50`: the folder name of a mesh-study level.
+    pub fn label(&self) -> String {
+        format!("cpw{}", self.cells_per_wavelength)
+    }
+
+    /// The resolution a template gives (its `[generate]` and the adaptive window's bound);
+    /// an error if `coupling.time_window.max_dt` is missing.
+    pub fn of(tpl: &Template) -> Result<Resolution, String> {
+        let max_dt = tpl
+            .case
+            .get("coupling")
+            .and_then(|c| c.get("time_window"))
+            .and_then(|w| w.get("max_dt"))
+            .and_then(Value::as_float)
+            .ok_or("template: coupling.time_window.max_dt is missing (an adaptive window)")?;
+        Ok(Resolution {
+            cells_per_wavelength: tpl.generate.cells_per_wavelength,
+            cells_per_height: tpl.generate.cells_per_height,
+            max_dt,
+        })
+    }
+
+    /// The template at this resolution; an error if its window is not adaptive or
+    /// `max_dt` is not a finite number > 0 ([`Template::set_max_dt`]).
+    pub fn apply(&self, tpl: &Template) -> Result<Template, String> {
+        let mut t = tpl.clone();
+        t.generate.cells_per_wavelength = self.cells_per_wavelength;
+        t.generate.cells_per_height = self.cells_per_height;
+        t.set_max_dt(self.max_dt)?;
+        Ok(t)
+    }
 }
 
 #[cfg(test)]

@@ -26,51 +26,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use toml::{Table, Value};
 
-/// A resolution of the fluid mesh and time window.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct Resolution {
-    /// Fluid cells per wavelength ([`generate::Generate::cells_per_wavelength`]).
-    pub cells_per_wavelength: f64,
-    /// Fluid cells per wave height ([`generate::Generate::cells_per_height`]).
-    pub cells_per_height: f64,
-    /// The adaptive window's bound (s).
-    pub max_dt: f64,
-}
-
-impl Resolution {
-    /// `cpw50`: the folder name of a mesh-study level.
-    pub fn label(&self) -> String {
-        format!("cpw{}", self.cells_per_wavelength)
-    }
-
-    /// The resolution a template gives (its `[generate]` and the adaptive window's bound);
-    /// an error if `coupling.time_window.max_dt` is missing.
-    pub fn of(tpl: &Template) -> Result<Resolution, String> {
-        let max_dt = tpl
-            .case
-            .get("coupling")
-            .and_then(|c| c.get("time_window"))
-            .and_then(|w| w.get("max_dt"))
-            .and_then(Value::as_float)
-            .ok_or("template: coupling.time_window.max_dt is missing (an adaptive window)")?;
-        Ok(Resolution {
-            cells_per_wavelength: tpl.generate.cells_per_wavelength,
-            cells_per_height: tpl.generate.cells_per_height,
-            max_dt,
-        })
-    }
-
-    /// The template at this resolution; an error if its window is not adaptive or
-    /// `max_dt` is not a finite number > 0 ([`Template::set_max_dt`]).
-    pub fn apply(&self, tpl: &Template) -> Result<Template, String> {
-        let mut t = tpl.clone();
-        t.generate.cells_per_wavelength = self.cells_per_wavelength;
-        t.generate.cells_per_height = self.cells_per_height;
-        t.set_max_dt(self.max_dt)?;
-        Ok(t)
-    }
-}
+pub use super::generate::Resolution;
 
 /// What a level is for.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -278,6 +234,12 @@ pub struct Plan {
 }
 
 impl Plan {
+    /// The archived folder of `dir` (a folder under `self.root`) in `archive`, if `dir` is
+    /// under the root.
+    pub fn archived(&self, archive: &Path, dir: &Path) -> Option<PathBuf> {
+        Some(archive.join(dir.strip_prefix(&self.root).ok()?))
+    }
+
     /// The levels for `cases` (all when None): the study at the template's resolution, each
     /// other resolution of `[mesh_study]` for its cases, and the levels of `[wave_study]`
     /// and `[solid_study]` when their case is wanted. Errors: a case not in Table 1, a
@@ -405,7 +367,7 @@ impl Plan {
         if job.state() != State::New {
             return job;
         }
-        let Some(dir) = super::archive::archived(self, archive, &job.dir) else {
+        let Some(dir) = self.archived(archive, &job.dir) else {
             return job;
         };
         let held = Job { dir, ..job.clone() };
@@ -435,7 +397,8 @@ impl Plan {
         let local = l.runs_dir().join("companions").join(waves.name());
         let finished = |d: &Path| Record::read(d).finished;
         match &self.archive {
-            Some(a) if !finished(&local) => super::archive::archived(self, a, &local)
+            Some(a) if !finished(&local) => self
+                .archived(a, &local)
                 .filter(|d| finished(d))
                 .or(Some(local)),
             _ => Some(local),

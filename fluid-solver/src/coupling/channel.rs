@@ -1,6 +1,6 @@
 //! The fluid participant of the Turek–Hron FSI cases (`fluid-solver couple CASE --out RUN`
 //! on a case with `[fluid.channel]`): the benchmark channel of
-//! [`crate::verification::turek_hron`] whose `flag` patch is the coupling interface.
+//! [`crate::channel`] whose `flag` patch is the coupling interface.
 //!
 //! Each coupling iteration receives the displacement and velocity of the flag's points,
 //! moves the mesh (the same inverse-distance motion as the ice cases, blended to zero at
@@ -34,7 +34,6 @@ use crate::coupling::core::Core;
 use crate::coupling::interface::FluidInterface;
 use crate::coupling::participant::ParticipantConfig;
 use crate::mesh::cylinder_flag::CylinderFlag;
-use crate::verification::turek_hron;
 use ipc_schema::case::{CaseError, require};
 use ipc_schema::participant::{Participant, Window};
 use ipc_schema::{BoxError, InterfaceGeometry, Role};
@@ -138,7 +137,7 @@ pub struct ChannelParticipant {
 impl ChannelParticipant {
     /// Builds the channel's solver and its flag interface.
     pub fn new(case: &ChannelCase, out: &Path) -> Result<Self, BoxError> {
-        let (solver, channel) = turek_hron::solver(&case.channel)?;
+        let (solver, channel) = crate::channel::solver(&case.channel)?;
         let mut fp = FluidInterface::new(solver, &[FLAG_PATCH], case.motion_radius);
         fp.set_wall_velocity(case.participant.interface_velocity);
         Ok(ChannelParticipant {
@@ -161,7 +160,7 @@ impl ChannelParticipant {
         let s = &self.core.fp.solver;
         let t = s.state.time;
         let files = &mut self.core.files;
-        let [drag, lift] = turek_hron::drag_lift(s);
+        let [drag, lift] = crate::channel::drag_lift(s);
         let flag = s.patch_force(FLAG_PATCH);
         writeln!(
             files[FORCES],
@@ -238,7 +237,7 @@ impl Participant for ChannelParticipant {
     ) -> Result<(), BoxError> {
         self.core.set_motion(input)?;
         let fp = &mut self.core.fp;
-        let u_in = turek_hron::inflow(
+        let u_in = crate::channel::inflow(
             &fp.solver.mesh,
             &self.channel,
             &self.cfg,
