@@ -28,7 +28,6 @@ impl Solver {
     /// The α phase of a step: the explicit VOF step (two phases) and the mass flux of the
     /// momentum's convection (with one phase, relative to the mesh flux).
     pub(super) fn alpha_phase(&mut self, s: &Start, ddt: &TimeTerms) -> Vec<f64> {
-        let mut rho_phi: Vec<f64>;
         if self.settings.two_phase {
             // With BDF2 momentum the explicit α step takes the flux extrapolated to the
             // middle of the step, φⁿ + (ω/2)(φⁿ − φⁿ⁻¹) (Adams–Bashforth): with φⁿ alone the
@@ -43,23 +42,22 @@ impl Solver {
                 }
             }
             let alpha_phi = self.advect_alpha(s.dt);
-            rho_phi = parallel::filled(self.mesh.n_faces(), 0.0);
+            let mut rho_phi = parallel::filled(self.mesh.n_faces(), 0.0);
             self.mass_flux(&alpha_phi, &mut rho_phi);
             if extrapolate {
                 self.state.phi.clone_from(&s.phi);
             }
             self.update_properties();
+            rho_phi
         } else {
-            rho_phi = self.single_phase_mass_flux(&s.mesh_flux);
+            self.single_phase_mass_flux(&s.mesh_flux)
         }
-        rho_phi
     }
 
     /// The trapezoidal step's second outer iteration: α again from αⁿ with the mean flux
     /// ½ (φⁿ + φⁿ⁺¹) of the last iterate (SSP-RK2 on a fixed mesh), its mass flux into
     /// `rho_phi` and the properties.
     pub(super) fn alpha_again(&mut self, s: &Start, rho_phi: &mut [f64]) {
-        // α again from αⁿ with the mean flux ½ (φⁿ + φⁿ⁺¹) of the last iterate
         self.state.alpha.clone_from(&s.alpha);
         let latest = parallel::par_copy(&self.state.phi);
         for (p, q) in self.state.phi.iter_mut().zip(&s.phi_alpha) {

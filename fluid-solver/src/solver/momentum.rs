@@ -330,10 +330,9 @@ impl Solver {
 
 impl Solver {
     /// The time terms of the momentum: the derivative's weights, `(a0 φⁿ⁺¹ + a1 φⁿ + a2
-    /// φⁿ⁻¹) / dt`, variable-step BDF2 or Euler, with BDF2's tⁿ⁻¹ fields; and whether BDF2
-    /// history is used.
-    pub(super) fn time_terms(&self, moved: bool, dt: f64, u_old: &[[f64; 2]]) -> (TimeTerms, bool) {
-        // variable-step BDF2 or Euler;
+    /// φⁿ⁻¹) / dt`, variable-step BDF2 or Euler, with BDF2's tⁿ⁻¹ fields (`prev`: BDF2's
+    /// history is used).
+    pub(super) fn time_terms(&self, moved: bool, dt: f64, u_old: &[[f64; 2]]) -> TimeTerms {
         // on a moving mesh BDF2 for one phase only (the two-phase α step's Euler mesh flux
         // and BDF2 momentum are not mass-consistent)
         let history = self.settings.time_scheme.bdf2()
@@ -364,14 +363,11 @@ impl Solver {
                 .collect();
             (self.state.u_prev.clone(), rp)
         });
-        (
-            TimeTerms {
-                coef,
-                prev,
-                rho: None,
-            },
-            history,
-        )
+        TimeTerms {
+            coef,
+            prev,
+            rho: None,
+        }
     }
 
     /// The momentum predictor: both components' right-hand sides (with the pressure force
@@ -379,9 +375,6 @@ impl Solver {
     /// Gauss–Seidel solve per component. Returns the sweeps.
     pub(super) fn momentum_predictor(&mut self, eq: &MomentumEq, failures: &mut Failures) -> usize {
         let mut iterations = 0;
-        // both components' right-hand sides (with the pressure force reconstructed
-        // from the faces) and initial guesses, each in one pass; then a
-        // Gauss–Seidel solve per component
         let force = self.face_force_flux();
         let g = fvm::reconstruct(&self.mesh, &self.recon_inv, &force);
         let vol = &self.mesh.volumes;

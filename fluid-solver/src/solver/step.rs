@@ -13,7 +13,7 @@ use crate::parallel;
 /// What the phases of a step read of its start: the fields at tⁿ, and the fluxes fixed over
 /// the step.
 pub(super) struct Start {
-    /// Step number and end time of the step, its size.
+    /// The step's number and size.
     pub(super) step: usize,
     pub(super) dt: f64,
     /// The mesh was moved for this step (some face swept a volume).
@@ -49,7 +49,7 @@ impl Solver {
         } else {
             Vec::new()
         };
-        let (mut ddt, history) = self.time_terms(moved, dt, &u);
+        let mut ddt = self.time_terms(moved, dt, &u);
         let courant = self.courant(dt);
         if !courant.is_finite() || courant > 50.0 {
             return Err(bad(step, time, format!("Courant number {courant} blew up")));
@@ -59,7 +59,7 @@ impl Solver {
         let mesh_flux: Vec<f64> = if self.settings.two_phase {
             Vec::new()
         } else {
-            self.momentum_mesh_flux(moved, history, ddt.coef, dt)
+            self.momentum_mesh_flux(moved, ddt.prev.is_some(), ddt.coef, dt)
                 .into_owned()
         };
         let start = Start {
